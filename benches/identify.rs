@@ -1,0 +1,44 @@
+//! One identification of 100 poses, 16 parameters, from nominal (issue 2's target:
+//! under 1 ms on one core), and the model evaluation it is made of.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use meta::identify::{self, FitOptions, Problem};
+use meta::kinematics::{self, Columns};
+use meta::machine::Machine;
+use meta::simulate::{TruthFile, model_frame_observations, random_joints};
+use std::hint::black_box;
+use std::path::Path;
+
+fn setup() -> (Machine, Vec<f64>) {
+    let m = Machine::load(Path::new("pipelines/compound5.toml")).unwrap();
+    let t = TruthFile::load(Path::new("pipelines/table3-truth.toml")).unwrap();
+    let truth = m.values_from(&t.parameters).unwrap();
+    (m, truth)
+}
+
+fn bench(c: &mut Criterion) {
+    let (m, truth) = setup();
+    let strokes: Vec<(f64, f64)> = m.joints.iter().map(|j| j.measure).collect();
+    let qs = random_joints(&strokes, 100, &mut meta::rng::stream(1, 0));
+    let obs = model_frame_observations(&m, &truth, &qs, Some(&m.sigma), &mut meta::rng::stream(1, 1));
+    let problem = Problem::new(&m, &obs, m.identified(), m.sigma).unwrap();
+    let opts = FitOptions::default();
+    let fit = identify::identify(&problem, &m.nominal(), &opts).unwrap();
+    eprintln!("identify: {} iterations, {} evaluations, {:?}", fit.iterations, fit.evaluations, fit.termination);
+
+    c.bench_function("identify_100_poses_16_params", |b| {
+        b.iter(|| identify::lm::solve(black_box(&problem), black_box(&m.nominal()), &opts))
+    });
+    c.bench_function("identifiability_100_poses", |b| {
+        b.iter(|| identify::identifiability::analyse(black_box(&problem), &m.nominal(), &opts.identifiability))
+    });
+    let cols = Columns::new(m.params.len(), &m.identified());
+    let mut jac = vec![0.0; 6 * 16];
+    c.bench_function("pose_and_jacobian", |b| {
+        b.iter(|| kinematics::pose_and_jacobian(&m, black_box(&truth), black_box(&qs[0]), &cols, &mut jac))
+    });
+    c.bench_function("pose", |b| b.iter(|| kinematics::pose(&m, black_box(&truth), black_box(&qs[0]))));
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,75 @@
+//! Command line and the one exit-code policy of meta.
+//!
+//! Exit codes (a scheduler can act on them):
+//! - 0: success
+//! - 1: failure of meta or of the system (I/O, a bug)
+//! - 2: wrong usage (bad flags)
+//! - 3: data error: an input file or definition cannot be used (the message names
+//!   the file, the line and what to do)
+
+use crate::cmd;
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+pub const EXIT_OK: u8 = 0;
+pub const EXIT_FAILURE: u8 = 1;
+pub const EXIT_USAGE: u8 = 2;
+pub const EXIT_DATA: u8 = 3;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "meta",
+    version,
+    about = "Calibrate multi-axis machine tools from laser-tracker measurements (Wu & Shen 2021)",
+    after_help = "Exit codes: 0 success, 1 failure (I/O, internal), 2 wrong usage, 3 data error (bad input)."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Read a raw session folder (SA exports + axis log) into poses in the base frame.
+    Ingest(cmd::ingest::Args),
+    /// Write a simulated calibration session (SA export(s), axes.csv, truth.toml).
+    Simulate(cmd::simulate::Args),
+}
+
+/// A data error: the input cannot be used as it is. Carries its own message.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct DataError(pub String);
+
+/// Exit code for an error: data errors (bad files, bad definitions, a refused fit)
+/// are 3, everything else 1.
+pub fn exit_code(err: &anyhow::Error) -> u8 {
+    let data = err.chain().any(|c| {
+        c.is::<DataError>()
+            || c.is::<crate::machine::MachineError>()
+            || c.is::<crate::identify::IdentifyError>()
+            || c.is::<crate::ingest::session::IngestError>()
+    });
+    if data { EXIT_DATA } else { EXIT_FAILURE }
+}
+
+pub fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { EXIT_USAGE } else { EXIT_OK });
+        }
+    };
+    let result = match cli.command {
+        Command::Ingest(args) => cmd::ingest::run(args),
+        Command::Simulate(args) => cmd::simulate::run(args),
+    };
+    match result {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(exit_code(&e))
+        }
+    }
+}

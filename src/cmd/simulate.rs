@@ -1,0 +1,245 @@
+//! `meta simulate`: write a simulated calibration session.
+
+use super::{parse_list, parse_stroke};
+use crate::cli::{DataError, EXIT_OK};
+use crate::identify::{self, FitOptions, Problem};
+use crate::machine::Machine;
+use crate::simulate::{self, Dialect, LengthUnit, LineEnding, NameFormat, Placement, Separator, SimSpec, TruthFile};
+use anyhow::Context;
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Session folder to write (replaced whole if it exists).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Machine definition.
+    #[arg(long, default_value = "pipelines/compound5.toml")]
+    pub machine: PathBuf,
+    /// True parameter values ([parameters] name = value; others stay nominal),
+    /// optionally a [tracker] placement. Default: the nominal machine.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+    /// Number of identification poses.
+    #[arg(long, default_value_t = 100)]
+    pub identify: usize,
+    /// Number of verification poses.
+    #[arg(long, default_value_t = 20)]
+    pub verify: usize,
+    /// Point noise, 1 sigma in mm: one value (isotropic) or x,y,z along the base axes.
+    #[arg(long, default_value = "0.03,0.07,0.05")]
+    pub noise: String,
+    /// Spindle retraction between P and P' (mm).
+    #[arg(long, default_value_t = 150.0)]
+    pub retract: f64,
+    /// Points on each base-frame line (X alone, Y alone).
+    #[arg(long, default_value_t = 12)]
+    pub line_points: usize,
+    /// Stroke of a joint for the poses, e.g. `X=-280:0` (repeatable; default: the
+    /// machine's `measure`, the half strokes).
+    #[arg(long, value_parser = parse_stroke)]
+    pub stroke: Vec<(String, f64, f64)>,
+    /// Tracker rotation about x,y,z (deg).
+    #[arg(long, value_parser = parse_list::<3>, allow_hyphen_values = true)]
+    pub tracker_rotation: Option<[f64; 3]>,
+    /// Tracker translation x,y,z (mm).
+    #[arg(long, value_parser = parse_list::<3>, allow_hyphen_values = true)]
+    pub tracker_translation: Option<[f64; 3]>,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// SA export separator.
+    #[arg(long, value_enum, default_value = "comma")]
+    pub separator: Separator,
+    /// SA export name columns.
+    #[arg(long, value_enum, default_value = "collection-group-point")]
+    pub names: NameFormat,
+    /// Length unit of the SA export.
+    #[arg(long, value_enum, default_value = "mm")]
+    pub unit: LengthUnit,
+    #[arg(long, value_enum, default_value = "lf")]
+    pub line_ending: LineEnding,
+    /// Start the SA export with a UTF-8 byte-order mark.
+    #[arg(long)]
+    pub bom: bool,
+    /// Leave out the `//` header lines.
+    #[arg(long)]
+    pub no_header: bool,
+    /// Write frame points and poses into separate files.
+    #[arg(long)]
+    pub split: bool,
+    /// Decimals of the coordinates in mm.
+    #[arg(long, default_value_t = 6)]
+    pub decimals: usize,
+    /// Length unit of the axis log.
+    #[arg(long, value_enum, default_value = "mm")]
+    pub axes_length_unit: LengthUnit,
+    /// Write rotary axes in rad in the axis log.
+    #[arg(long)]
+    pub axes_rad: bool,
+    /// Leave out the set column (ingest then splits identify/verify itself).
+    #[arg(long)]
+    pub no_set: bool,
+    /// Also identify the machine from the simulated poses (tracker frame known) and
+    /// print the result.
+    #[arg(long)]
+    pub fit: bool,
+}
+
+pub fn run(args: Args) -> anyhow::Result<u8> {
+    let machine = Machine::load(&args.machine)?;
+    let truth_file = match &args.truth {
+        Some(p) => TruthFile::load(p).map_err(DataError)?,
+        None => TruthFile::default(),
+    };
+    let truth = machine
+        .values_from(&truth_file.parameters)
+        .map_err(|e| DataError(format!("{}: {e}", args.truth.as_deref().unwrap_or(Path::new("")).display())))?;
+    let mut placement = truth_file.tracker.unwrap_or_default();
+    if let Some(r) = args.tracker_rotation {
+        placement.rotation_deg = r;
+    }
+    if let Some(t) = args.tracker_translation {
+        placement.translation_mm = t;
+    }
+    let noise_mm = match args.noise.split(',').count() {
+        1 => [parse_list::<1>(&args.noise).map_err(|e| DataError(format!("--noise: {e}")))?[0]; 3],
+        _ => parse_list::<3>(&args.noise).map_err(|e| DataError(format!("--noise: {e}")))?,
+    };
+    if noise_mm.iter().any(|s| *s < 0.0) || !(args.retract > 0.0) {
+        return Err(DataError("--noise must be >= 0 and --retract > 0".into()).into());
+    }
+    let mut strokes: Vec<(f64, f64)> = machine.joints.iter().map(|j| j.measure).collect();
+    for (name, lo, hi) in &args.stroke {
+        let j = machine
+            .joint_index(name)
+            .ok_or_else(|| DataError(format!("--stroke {name}=...: machine {} has no joint {name}", machine.name)))?;
+        let (min, max) = machine.joints[j].range;
+        if *lo < min || *hi > max {
+            return Err(DataError(format!("--stroke {name}={lo}:{hi} leaves the joint's range {min}:{max}")).into());
+        }
+        strokes[j] = (*lo, *hi);
+    }
+    let spec = SimSpec {
+        truth: truth.clone(),
+        placement,
+        noise_mm,
+        retract_mm: args.retract,
+        n_identify: args.identify,
+        n_verify: args.verify,
+        strokes,
+        line_points: args.line_points,
+        seed: args.seed,
+    };
+    let dialect = Dialect {
+        separator: args.separator,
+        names: args.names,
+        unit: args.unit,
+        line_ending: args.line_ending,
+        bom: args.bom,
+        header: !args.no_header,
+        split: args.split,
+        decimals: args.decimals,
+        axes_length: args.axes_length_unit,
+        axes_angle_rad: args.axes_rad,
+        write_set: !args.no_set,
+        ..Dialect::default()
+    };
+    let session = simulate::simulate(&machine, &spec);
+    let files = simulate::sa_writer::render(&machine, &session, &dialect);
+    let truth_out = truth_toml(&machine, &spec, &dialect)?;
+    crate::atomic::replace_dir(&args.out, |dir| -> anyhow::Result<()> {
+        for (name, bytes) in &files {
+            std::fs::write(dir.join(name), bytes)?;
+        }
+        std::fs::write(dir.join("truth.toml"), truth_out.as_bytes())?;
+        Ok(())
+    })
+    .with_context(|| format!("writing the session to {}", args.out.display()))?;
+    println!(
+        "wrote {} ({} identify + {} verify poses, {} points) to {}",
+        machine.name,
+        args.identify,
+        args.verify,
+        session.points.len(),
+        args.out.display()
+    );
+
+    if args.fit {
+        print_fit(&machine, &session, &spec)?;
+    }
+    Ok(EXIT_OK)
+}
+
+fn truth_toml(machine: &Machine, spec: &SimSpec, d: &Dialect) -> anyhow::Result<String> {
+    #[derive(serde::Serialize)]
+    struct Out<'a> {
+        machine: &'a str,
+        seed: u64,
+        noise_mm: [f64; 3],
+        retract_mm: f64,
+        parameters: std::collections::BTreeMap<String, f64>,
+        tracker: Placement,
+        dialect: &'a Dialect,
+    }
+    let parameters = machine.params.iter().zip(&spec.truth).map(|(p, v)| (p.name.clone(), *v)).collect();
+    let out = Out {
+        machine: &machine.name,
+        seed: spec.seed,
+        noise_mm: spec.noise_mm,
+        retract_mm: spec.retract_mm,
+        parameters,
+        tracker: spec.placement,
+        dialect: d,
+    };
+    Ok(format!(
+        "# Truth of a session written by meta simulate {}: the true machine and tracker placement.\n{}",
+        env!("CARGO_PKG_VERSION"),
+        toml::to_string(&out)?
+    ))
+}
+
+fn print_fit(machine: &Machine, session: &simulate::Session, spec: &SimSpec) -> anyhow::Result<()> {
+    let ident = simulate::observations_known_frame(session, &spec.placement, "identify");
+    let verify = simulate::observations_known_frame(session, &spec.placement, "verify");
+    let problem = Problem::new(machine, &ident, machine.identified(), machine.sigma)?;
+    let fit = identify::identify(&problem, &machine.nominal(), &FitOptions::default())?;
+    println!(
+        "\nidentified from {} poses (tracker frame known): {}, {} iterations, reduced chi2 {:.3}",
+        ident.len(),
+        fit.termination.describe(),
+        fit.iterations,
+        fit.reduced_chi2
+    );
+    println!(
+        "{:<8} {:>6} {:>12} {:>12} {:>12} {:>10} {:>8}",
+        "param", "unit", "nominal", "truth", "identified", "std", "z"
+    );
+    for (c, &i) in fit.free.iter().enumerate() {
+        let p = &machine.params[i];
+        println!(
+            "{:<8} {:>6} {:>12.4} {:>12.4} {:>12.4} {:>10.5} {:>8.2}",
+            p.name,
+            p.unit.as_str(),
+            p.nominal,
+            spec.truth[i],
+            fit.identified[c],
+            fit.std[c],
+            (fit.identified[c] - spec.truth[i]) / fit.std[c]
+        );
+    }
+    if !verify.is_empty() {
+        let mean = |params: &[f64]| {
+            let r = identify::residuals(machine, params, &verify);
+            let n = r.len() as f64;
+            let (p, o) = r.iter().map(identify::error_norms).fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+            (p / n, o / n)
+        };
+        let (pb, ob) = mean(&machine.nominal());
+        let (pa, oa) = mean(&fit.params);
+        println!(
+            "verification on {} poses: position error {pb:.4} -> {pa:.4} mm, orientation error {ob:.3e} -> {oa:.3e} rad",
+            verify.len()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,163 @@
+use super::*;
+use crate::machine::{Machine, Unit};
+use crate::simulate::{TruthFile, model_frame_observations, random_joints};
+use std::path::Path;
+
+fn compound5() -> Machine {
+    Machine::from_toml(include_str!("../../pipelines/compound5.toml"), Path::new("compound5.toml")).unwrap()
+}
+
+fn table3(m: &Machine) -> Vec<f64> {
+    let t = TruthFile::parse(include_str!("../../pipelines/table3-truth.toml"), Path::new("t.toml")).unwrap();
+    m.values_from(&t.parameters).unwrap()
+}
+
+fn half_strokes(m: &Machine) -> Vec<(f64, f64)> {
+    m.joints.iter().map(|j| j.measure).collect()
+}
+
+fn poses(m: &Machine, n: usize, seed: u64) -> Vec<Vec<f64>> {
+    random_joints(&half_strokes(m), n, &mut crate::rng::stream(seed, 0))
+}
+
+#[test]
+fn noise_free_recovers_every_parameter() {
+    let m = compound5();
+    let truth = table3(&m);
+    let qs = poses(&m, 100, 1);
+    let obs = model_frame_observations(&m, &truth, &qs, None, &mut crate::rng::stream(1, 1));
+    let problem = Problem::new(&m, &obs, m.identified(), m.sigma).unwrap();
+    let fit = identify(&problem, &m.nominal(), &FitOptions::default()).unwrap();
+    assert!(fit.converged(), "{:?}", fit.termination);
+    for (c, &i) in fit.free.iter().enumerate() {
+        let err = (fit.identified[c] - truth[i]).abs();
+        assert!(err < 1e-6, "{}: {} vs {} (err {err:e})", m.params[i].name, fit.identified[c], truth[i]);
+    }
+    assert!(fit.chi2 < 1e-12);
+    assert!(fit.iterations < 30, "took {} iterations", fit.iterations);
+}
+
+#[test]
+fn identifiability_of_the_sixteen() {
+    let m = compound5();
+    let qs = poses(&m, 100, 2);
+    let obs = model_frame_observations(&m, &m.nominal(), &qs, None, &mut crate::rng::stream(2, 1));
+    let problem = Problem::new(&m, &obs, m.identified(), m.sigma).unwrap();
+    let rep = identifiability::analyse(&problem, &m.nominal(), &Default::default());
+    assert!(rep.is_identifiable(), "{}", rep.refusal());
+    assert_eq!(rep.singular_values.len(), 16);
+    // model.md: about 650 on the sigma-weighted Jacobian in degrees and millimetres
+    assert!(rep.condition_number > 400.0 && rep.condition_number < 1000.0, "cond {}", rep.condition_number);
+}
+
+#[test]
+fn identifiability_of_all_twenty_finds_the_null_directions() {
+    let m = compound5();
+    let qs = poses(&m, 100, 3);
+    let obs = model_frame_observations(&m, &m.nominal(), &qs, None, &mut crate::rng::stream(3, 1));
+    let all: Vec<usize> = (0..m.params.len()).collect();
+    let problem = Problem::new(&m, &obs, all.clone(), m.sigma).unwrap();
+    let rep = identifiability::analyse(&problem, &m.nominal(), &Default::default());
+    assert!(!rep.is_identifiable());
+    let structural: Vec<&Direction> = rep.undetermined.iter().filter(|d| d.kind == DirectionKind::Structural).collect();
+    let practical: Vec<&Direction> = rep.undetermined.iter().filter(|d| d.kind == DirectionKind::Practical).collect();
+    assert_eq!(structural.len(), 3, "{}", rep.refusal());
+    assert_eq!(practical.len(), 1, "{}", rep.refusal());
+    // exact nulls: combinations of d4, L3, L2, a2, a3 and a few angles
+    let allowed_lengths = ["d4", "L3", "L2", "a2", "a3"];
+    for d in &structural {
+        let lengths: Vec<&str> = d
+            .components
+            .iter()
+            .map(|(n, _)| n.as_str())
+            .filter(|n| m.params[m.param_index(n).unwrap()].unit == Unit::Mm)
+            .collect();
+        assert!(lengths.iter().all(|n| allowed_lengths.contains(n)), "unexpected lengths in {:?}", d.components);
+    }
+    // nearly null: a1 against L1, singular value about 0.2
+    let p = practical[0];
+    let names: Vec<&str> = p.components.iter().take(2).map(|(n, _)| n.as_str()).collect();
+    assert!(names.contains(&"a1") && names.contains(&"L1"), "{:?}", p.components);
+    assert!(p.singular_value > 0.05 && p.singular_value < 0.5, "s = {}", p.singular_value);
+    // every determined direction is at 10 and more
+    let determined = &rep.singular_values[..rep.singular_values.len() - 4];
+    assert!(determined.iter().all(|&s| s >= 10.0), "{:?}", rep.singular_values);
+    // a proposal that was checked, with as many parameters as undetermined directions
+    assert!(rep.proposal_checked);
+    assert_eq!(rep.proposed_fix.len(), 4);
+    let msg = rep.refusal();
+    assert!(msg.contains("identify = false") && msg.contains("--fix"), "{msg}");
+
+    // the fit is refused with that message
+    let err = identify(&problem, &m.nominal(), &FitOptions::default()).unwrap_err();
+    assert!(matches!(err, IdentifyError::NotIdentifiable(_)));
+    assert!(err.to_string().contains("cannot determine"));
+
+    // the paper's choice, fixing a1, a2, a3, d4, is a cure
+    let fixed = m.param_indices(&["a1", "a2", "a3", "d4"].map(String::from)).unwrap();
+    let free: Vec<usize> = all.iter().copied().filter(|i| !fixed.contains(i)).collect();
+    let cured = Problem::new(&m, &obs, free, m.sigma).unwrap();
+    assert!(identifiability::analyse(&cured, &m.nominal(), &Default::default()).is_identifiable());
+    // and so is the proposal
+    let proposed = m.param_indices(&rep.proposed_fix).unwrap();
+    let free: Vec<usize> = all.iter().copied().filter(|i| !proposed.contains(i)).collect();
+    let cured = Problem::new(&m, &obs, free, m.sigma).unwrap();
+    assert!(identifiability::analyse(&cured, &m.nominal(), &Default::default()).is_identifiable());
+}
+
+/// Over many seeds the standardised errors (identified - truth) / std are N(0, 1) and
+/// the reduced chi2 is near 1: the covariance is honest and the weights are right.
+#[test]
+fn noisy_fits_are_statistically_consistent() {
+    let m = compound5();
+    let truth = table3(&m);
+    let seeds = 200;
+    let mut z = Vec::new();
+    let mut red = Vec::new();
+    for seed in 0..seeds {
+        let qs = poses(&m, 100, 1000 + seed);
+        let obs = model_frame_observations(&m, &truth, &qs, Some(&m.sigma), &mut crate::rng::stream(1000 + seed, 1));
+        let problem = Problem::new(&m, &obs, m.identified(), m.sigma).unwrap();
+        let fit = identify(&problem, &m.nominal(), &FitOptions::default()).unwrap();
+        assert!(fit.converged(), "seed {seed}: {:?}", fit.termination);
+        for (c, &i) in fit.free.iter().enumerate() {
+            z.push((fit.identified[c] - truth[i]) / fit.std[c]);
+        }
+        red.push(fit.reduced_chi2);
+    }
+    let n = z.len() as f64;
+    let mean = z.iter().sum::<f64>() / n;
+    let sd = (z.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    // 3200 standardised errors: the mean's own sd is about 0.018 (more with correlation)
+    assert!(mean.abs() < 0.1, "mean of standardised errors {mean}");
+    assert!((sd - 1.0).abs() < 0.08, "spread of standardised errors {sd}");
+    let red_mean = red.iter().sum::<f64>() / red.len() as f64;
+    assert!((red_mean - 1.0).abs() < 0.03, "mean reduced chi2 {red_mean}");
+}
+
+#[test]
+fn a_fit_that_cannot_converge_says_why() {
+    let m = compound5();
+    let truth = table3(&m);
+    let qs = poses(&m, 100, 4);
+    let obs = model_frame_observations(&m, &truth, &qs, Some(&m.sigma), &mut crate::rng::stream(4, 1));
+    let problem = Problem::new(&m, &obs, m.identified(), m.sigma).unwrap();
+    let opts = FitOptions { max_iterations: 1, ..FitOptions::default() };
+    let fit = identify(&problem, &m.nominal(), &opts).unwrap();
+    assert_eq!(fit.termination, Termination::MaxIterations);
+    assert!(!fit.converged());
+    assert!(fit.termination.describe().contains("NOT converged"));
+}
+
+#[test]
+fn bad_problems_are_errors_not_panics() {
+    let m = compound5();
+    let obs = vec![Observation { q: vec![0.0; 5], y: [0.0, 0.0, 0.0, 0.0, 0.0, 1.0] }];
+    assert!(matches!(Problem::new(&m, &obs, m.identified(), m.sigma), Err(IdentifyError::TooFewPoses { .. })));
+    assert!(matches!(Problem::new(&m, &[], m.identified(), m.sigma), Err(IdentifyError::NoPoses)));
+    let bad = vec![Observation { q: vec![0.0; 4], y: [0.0; 6] }; 10];
+    assert!(matches!(Problem::new(&m, &bad, m.identified(), m.sigma), Err(IdentifyError::JointCount { .. })));
+    let nan = vec![Observation { q: vec![f64::NAN; 5], y: [0.0; 6] }; 10];
+    assert!(matches!(Problem::new(&m, &nan, m.identified(), m.sigma), Err(IdentifyError::NonFinite { .. })));
+    assert!(matches!(Problem::new(&m, &nan, vec![], m.sigma), Err(IdentifyError::NothingFree)));
+}

@@ -1,0 +1,226 @@
+//! The axis log (`axes.csv`): the axis positions the machine held for each measured
+//! point. Header `pose,X[mm],Y[mm],Z[mm],A[deg],B[deg],retract[mm],set`; units in
+//! brackets (`A[rad]`, `X[m]` too; none means mm / deg); `retract` and `set` optional.
+
+use super::sa::BadLine;
+use crate::machine::{JointKind, Machine};
+use std::io::Read;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Set {
+    Identify,
+    Verify,
+}
+
+impl Set {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Set::Identify => "identify",
+            Set::Verify => "verify",
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct AxisRow {
+    /// 1-based line number.
+    pub line: usize,
+    pub id: String,
+    /// Joint values in the machine's chain order (mm, deg).
+    pub q: Vec<f64>,
+    /// Commanded retraction (mm).
+    pub retract: Option<f64>,
+    pub set: Option<Set>,
+}
+
+#[derive(Debug, Clone)]
+pub struct AxisLog {
+    pub rows: Vec<AxisRow>,
+    pub bad_lines: Vec<BadLine>,
+    pub warnings: Vec<String>,
+    pub has_set_column: bool,
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum AxisLogError {
+    #[error("{source_name}: cannot be read: {message}")]
+    Io { source_name: String, message: String },
+    #[error("{source_name}: the axis log is empty: it needs a header `pose,X[mm],...` and one row per measured point")]
+    Empty { source_name: String },
+    #[error("{source_name}: binary data: the axis log must be a CSV text file")]
+    Binary { source_name: String },
+    #[error("{source_name}, line {line}: {message}")]
+    Header { source_name: String, line: usize, message: String },
+}
+
+/// Factor to mm of a length unit in brackets.
+fn length_factor(u: &str) -> Option<f64> {
+    match u {
+        "" | "mm" => Some(1.0),
+        "m" => Some(1000.0),
+        "cm" => Some(10.0),
+        "um" | "µm" => Some(0.001),
+        "in" => Some(25.4),
+        "ft" => Some(304.8),
+        _ => None,
+    }
+}
+
+fn angle_factor(u: &str) -> Option<f64> {
+    match u {
+        "" | "deg" | "°" => Some(1.0),
+        "rad" => Some(180.0 / std::f64::consts::PI),
+        "mrad" => Some(0.18 / std::f64::consts::PI),
+        _ => None,
+    }
+}
+
+/// `X[mm]` -> (`X`, `mm`).
+fn split_header(h: &str) -> (String, String) {
+    let h = h.trim();
+    match (h.find('['), h.ends_with(']')) {
+        (Some(i), true) => (h[..i].trim().to_string(), h[i + 1..h.len() - 1].trim().to_string()),
+        _ => (h.to_string(), String::new()),
+    }
+}
+
+/// Converted axis values are kept to 1e-9 of their unit: far below any CNC's
+/// resolution, and it makes `A[rad]` and `A[deg]` logs of the same program agree to
+/// the last bit.
+fn clean(v: f64) -> f64 {
+    let r = (v * 1e9).round() / 1e9;
+    if r.is_finite() { r } else { v }
+}
+
+enum Column {
+    Joint(usize, f64),
+    Retract(f64),
+    Set,
+    Pose,
+    Ignored,
+}
+
+pub fn parse(mut reader: impl Read, source_name: &str, machine: &Machine) -> Result<AxisLog, AxisLogError> {
+    let mut bytes = Vec::new();
+    reader
+        .read_to_end(&mut bytes)
+        .map_err(|e| AxisLogError::Io { source_name: source_name.into(), message: e.to_string() })?;
+    let src = source_name.to_string();
+    let bytes = bytes.strip_prefix(b"\xef\xbb\xbf").unwrap_or(&bytes);
+    if bytes.iter().any(|&b| b == 0) {
+        return Err(AxisLogError::Binary { source_name: src });
+    }
+    let text = String::from_utf8_lossy(bytes);
+    let mut lines = super::numbered_lines(&text).into_iter().filter(|(_, l)| !l.trim().is_empty());
+    let (header_line, header) = lines.next().ok_or_else(|| AxisLogError::Empty { source_name: src.clone() })?;
+    let herr = |message: String| AxisLogError::Header { source_name: src.clone(), line: header_line, message };
+
+    let mut columns = Vec::new();
+    let mut seen = vec![false; machine.joints.len()];
+    let mut warnings = Vec::new();
+    let mut has_pose = false;
+    let mut has_set_column = false;
+    for h in header.split(',') {
+        let (name, unit) = split_header(h);
+        let lower = name.to_ascii_lowercase();
+        let col = if lower == "pose" || lower == "point" || lower == "name" {
+            has_pose = true;
+            Column::Pose
+        } else if lower == "retract" {
+            Column::Retract(
+                length_factor(&unit)
+                    .ok_or_else(|| herr(format!("unknown unit `{unit}` of retract: use mm, m, cm, in or ft")))?,
+            )
+        } else if lower == "set" {
+            has_set_column = true;
+            Column::Set
+        } else if let Some(j) = machine.joint_index(&name) {
+            if seen[j] {
+                return Err(herr(format!("axis {name} appears twice in the header")));
+            }
+            seen[j] = true;
+            let f = match machine.joints[j].kind {
+                JointKind::Prismatic => length_factor(&unit).ok_or_else(|| {
+                    herr(format!("unknown unit `{unit}` of linear axis {name}: use mm, m, cm, um, in or ft"))
+                })?,
+                JointKind::Revolute => angle_factor(&unit)
+                    .ok_or_else(|| herr(format!("unknown unit `{unit}` of rotary axis {name}: use deg or rad")))?,
+            };
+            Column::Joint(j, f)
+        } else {
+            warnings.push(format!("{src}, line {header_line}: column `{}` is not used", h.trim()));
+            Column::Ignored
+        };
+        columns.push(col);
+    }
+    if !has_pose {
+        return Err(herr("no `pose` column: the first column names the pose or point of each row".into()));
+    }
+    let missing: Vec<&str> = (0..seen.len()).filter(|&j| !seen[j]).map(|j| machine.joints[j].name.as_str()).collect();
+    if !missing.is_empty() {
+        return Err(herr(format!(
+            "no column for axis {} of machine {}: the log needs one column per axis, e.g. {}[mm]",
+            missing.join(", "),
+            machine.name,
+            missing[0]
+        )));
+    }
+
+    let mut rows = Vec::new();
+    let mut bad_lines = Vec::new();
+    for (line, content) in lines {
+        let fields: Vec<&str> = content.split(',').map(str::trim).collect();
+        let mut id = None;
+        let mut q = vec![f64::NAN; machine.joints.len()];
+        let mut retract = None;
+        let mut set = None;
+        let mut problem = None;
+        if fields.len() < columns.len() {
+            problem = Some(format!("{} fields where the header has {}", fields.len(), columns.len()));
+        }
+        for (col, text) in columns.iter().zip(fields.iter()) {
+            let num = |what: &str| -> Result<f64, String> {
+                match text.parse::<f64>() {
+                    Ok(v) if v.is_finite() => Ok(v),
+                    Ok(_) => Err(format!("{what} = `{text}` is not a finite number")),
+                    Err(_) if text.is_empty() => Err(format!("{what} is missing")),
+                    Err(_) => Err(format!("{what} = `{text}` is not a number")),
+                }
+            };
+            match col {
+                Column::Pose => id = Some(text.to_string()).filter(|s| !s.is_empty()),
+                Column::Joint(j, f) => match num(&machine.joints[*j].name) {
+                    Ok(v) => q[*j] = clean(v * f),
+                    Err(e) => {
+                        problem.get_or_insert(e);
+                    }
+                },
+                Column::Retract(f) if !text.is_empty() => match num("retract") {
+                    Ok(v) => retract = Some(clean(v * f)),
+                    Err(e) => {
+                        problem.get_or_insert(e);
+                    }
+                },
+                Column::Set => {
+                    set = match text.to_ascii_lowercase().as_str() {
+                        "" => None,
+                        "identify" | "identification" | "id" => Some(Set::Identify),
+                        "verify" | "verification" => Some(Set::Verify),
+                        other => {
+                            problem.get_or_insert(format!("set `{other}` is neither identify nor verify"));
+                            None
+                        }
+                    }
+                }
+                _ => {}
+            }
+        }
+        match (id, problem) {
+            (None, _) => bad_lines.push(BadLine { line, name: None, reason: "the pose name is empty".into() }),
+            (Some(name), Some(reason)) => bad_lines.push(BadLine { line, name: Some(name), reason }),
+            (Some(id), None) => rows.push(AxisRow { line, id, q, retract, set }),
+        }
+    }
+    Ok(AxisLog { rows, bad_lines, warnings, has_set_column })
+}

@@ -1,0 +1,179 @@
+//! The machine's base frame from tracker points: the origin O and the trajectories
+//! of the first two prismatic joints moving alone, each fitted by orthogonal least
+//! squares.
+//!
+//! Which line is the primary axis matters (model.md): link 0-1 is fixed, so the model
+//! makes the motion of the chain's first joint exactly parallel to its base-frame
+//! direction, while the second joint's direction is free through the identified
+//! angles. The default construction therefore takes the first joint's line as exact
+//! and uses the second only to fix the plane (`FirstJoint`). The paper's construction
+//! (x along lx, the second joint for compound5) is kept as `Paper` so that its numbers
+//! can be reproduced; it leaves a systematic error when the axes are not square.
+
+use crate::kinematics;
+use crate::machine::Machine;
+use nalgebra::{DMatrix, Matrix3, Vector3};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Construction {
+    /// Primary axis along the line of the chain's first joint (exact in the model).
+    FirstJoint,
+    /// The paper's: primary axis along the second line (lx for compound5).
+    Paper,
+}
+
+impl Construction {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Construction::FirstJoint => "first-joint",
+            Construction::Paper => "paper",
+        }
+    }
+}
+
+/// A straight line fitted to the points of one joint moving alone.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct LineFit {
+    pub joint: String,
+    pub points: usize,
+    /// Tracker frame, mm.
+    pub centroid: [f64; 3],
+    /// Unit direction, oriented along the joint's positive motion.
+    pub direction: [f64; 3],
+    pub rms_mm: f64,
+    pub max_mm: f64,
+    /// (joint value, distance from the fitted line) per point, in stroke order.
+    pub deviations: Vec<(f64, f64)>,
+}
+
+/// Fit a line through `points` (tracker frame) measured at joint values `values`.
+pub fn fit_line(joint: &str, points: &[Vector3<f64>], values: &[f64]) -> Result<LineFit, String> {
+    let n = points.len();
+    if n < 3 {
+        return Err(format!("line of axis {joint} has {n} points: it needs at least 3"));
+    }
+    let c = points.iter().fold(Vector3::zeros(), |a, p| a + p) / n as f64;
+    let m = DMatrix::from_fn(n, 3, |r, k| points[r][k] - c[k]);
+    let svd = m.svd(false, true);
+    let vt = svd.v_t.ok_or("line fit failed")?;
+    let (imax, _) =
+        svd.singular_values.iter().enumerate().fold((0, f64::MIN), |acc, (i, &s)| if s > acc.1 { (i, s) } else { acc });
+    let mut d = Vector3::new(vt[(imax, 0)], vt[(imax, 1)], vt[(imax, 2)]).normalize();
+    // orient along the positive motion: projections must grow with the joint value
+    let vmean = values.iter().sum::<f64>() / n as f64;
+    let slope: f64 = points.iter().zip(values).map(|(p, v)| (p - c).dot(&d) * (v - vmean)).sum();
+    if slope.abs() < f64::EPSILON || values.iter().all(|v| (v - values[0]).abs() < 1e-12) {
+        return Err(format!("line of axis {joint}: the axis log shows no motion along it"));
+    }
+    if slope < 0.0 {
+        d = -d;
+    }
+    let mut deviations: Vec<(f64, f64)> = points
+        .iter()
+        .zip(values)
+        .map(|(p, v)| {
+            let r = p - c;
+            (*v, (r - d * r.dot(&d)).norm())
+        })
+        .collect();
+    deviations.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let rms = (deviations.iter().map(|(_, e)| e * e).sum::<f64>() / n as f64).sqrt();
+    let max = deviations.iter().map(|(_, e)| *e).fold(0.0, f64::max);
+    Ok(LineFit {
+        joint: joint.into(),
+        points: n,
+        centroid: c.into(),
+        direction: d.into(),
+        rms_mm: rms,
+        max_mm: max,
+        deviations,
+    })
+}
+
+/// Direction of each joint's motion in the base frame at the zero pose, from the
+/// nominal model (for compound5: Y -> +y, X -> +x).
+pub fn model_direction(machine: &Machine, joint: usize) -> Vector3<f64> {
+    let p = machine.nominal();
+    let mut q = vec![0.0; machine.joints.len()];
+    q[joint] = 1.0;
+    let a = kinematics::pose(machine, &p, &q);
+    q[joint] = -1.0;
+    let b = kinematics::pose(machine, &p, &q);
+    Vector3::new(a[0] - b[0], a[1] - b[1], a[2] - b[2]).normalize()
+}
+
+/// The base frame: a tracker point p is at `rotation * (p - origin)` in the base frame.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct BaseFrame {
+    pub construction: Construction,
+    pub origin: [f64; 3],
+    /// Rows: the base x, y, z axes in tracker coordinates.
+    pub rotation: [[f64; 3]; 3],
+    /// Angle between the two measured lines minus the angle the model gives them (deg).
+    pub squareness_deg: f64,
+    /// First joint's line, then the second's.
+    pub lines: Vec<LineFit>,
+}
+
+fn triad(primary: Vector3<f64>, secondary: Vector3<f64>) -> Matrix3<f64> {
+    let e1 = primary.normalize();
+    let e3 = e1.cross(&secondary).normalize();
+    let e2 = e3.cross(&e1);
+    Matrix3::from_columns(&[e1, e2, e3])
+}
+
+impl BaseFrame {
+    /// Build the frame from O and the lines of the first (`first`) and second joint.
+    pub fn build(
+        origin: Vector3<f64>,
+        first: LineFit,
+        second: LineFit,
+        model_first: Vector3<f64>,
+        model_second: Vector3<f64>,
+        construction: Construction,
+    ) -> Result<BaseFrame, String> {
+        let l1 = Vector3::from(first.direction);
+        let l2 = Vector3::from(second.direction);
+        let sin = l1.cross(&l2).norm();
+        if sin < 1e-3 {
+            return Err(format!(
+                "the lines of axes {} and {} are parallel: they cannot define a plane",
+                first.joint, second.joint
+            ));
+        }
+        let (measured, model) = match construction {
+            Construction::FirstJoint => (triad(l1, l2), triad(model_first, model_second)),
+            Construction::Paper => (triad(l2, l1), triad(model_second, model_first)),
+        };
+        let r = model * measured.transpose();
+        let measured_angle = l1.dot(&l2).clamp(-1.0, 1.0).acos();
+        let model_angle = model_first.dot(&model_second).clamp(-1.0, 1.0).acos();
+        Ok(BaseFrame {
+            construction,
+            origin: origin.into(),
+            rotation: [
+                [r[(0, 0)], r[(0, 1)], r[(0, 2)]],
+                [r[(1, 0)], r[(1, 1)], r[(1, 2)]],
+                [r[(2, 0)], r[(2, 1)], r[(2, 2)]],
+            ],
+            squareness_deg: (measured_angle - model_angle).to_degrees(),
+            lines: vec![first, second],
+        })
+    }
+
+    pub fn matrix(&self) -> Matrix3<f64> {
+        let r = self.rotation;
+        Matrix3::new(r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2], r[2][0], r[2][1], r[2][2])
+    }
+
+    /// A tracker point in the base frame.
+    pub fn to_base(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        self.matrix() * (p - Vector3::from(self.origin))
+    }
+
+    /// A tracker direction in the base frame.
+    pub fn dir_to_base(&self, d: &Vector3<f64>) -> Vector3<f64> {
+        self.matrix() * d
+    }
+}

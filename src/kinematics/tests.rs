@@ -1,0 +1,160 @@
+use super::*;
+use crate::machine::Machine;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
+
+fn compound5() -> Machine {
+    Machine::from_toml(include_str!("../../pipelines/compound5.toml"), Path::new("compound5.toml")).unwrap()
+}
+
+/// Eq. (6) of the paper: the closed form at nominal angles.
+fn closed_form(l: [f64; 4], q: &[f64]) -> Pose {
+    let [l1, l2, l3, l4] = l;
+    let (y, x, z, a, b) = (q[0], q[1], q[2], q[3] * DEG, q[4] * DEG);
+    let (sa, ca) = a.sin_cos();
+    let (sb, cb) = b.sin_cos();
+    [
+        x - l3 + l3 * cb - l4 * sb,
+        y + l2 - l1 * sa - l2 * ca + l3 * sa * sb + l4 * sa * cb,
+        z - l1 + l4 + l1 * ca - l2 * sa - l3 * ca * sb - l4 * ca * cb,
+        sb,
+        -sa * cb,
+        ca * cb,
+    ]
+}
+
+fn random_q(m: &Machine, rng: &mut ChaCha8Rng) -> Vec<f64> {
+    m.joints.iter().map(|j| rng.random_range(j.range.0..=j.range.1)).collect()
+}
+
+#[test]
+fn chain_matches_closed_form_over_full_strokes() {
+    let m = compound5();
+    let p = m.nominal();
+    let l = ["L1", "L2", "L3", "L4"].map(|n| p[m.param_index(n).unwrap()]);
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    for _ in 0..1000 {
+        let q = random_q(&m, &mut rng);
+        let got = pose(&m, &p, &q);
+        let want = closed_form(l, &q);
+        for r in 0..3 {
+            assert!((got[r] - want[r]).abs() < 1e-9, "position {r} at {q:?}: {} vs {}", got[r], want[r]);
+        }
+        for r in 3..6 {
+            assert!((got[r] - want[r]).abs() < 1e-12, "axis {r} at {q:?}");
+        }
+    }
+}
+
+#[test]
+fn closed_form_holds_for_other_link_lengths() {
+    // Eq. (6) holds for any L1..L4 at nominal angles: a check that each L is one parameter.
+    let m = compound5();
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    for _ in 0..100 {
+        let mut p = m.nominal();
+        let mut l = [0.0; 4];
+        for (i, n) in ["L1", "L2", "L3", "L4"].iter().enumerate() {
+            l[i] = rng.random_range(-500.0..500.0);
+            p[m.param_index(n).unwrap()] = l[i];
+        }
+        let q = random_q(&m, &mut rng);
+        let got = pose(&m, &p, &q);
+        let want = closed_form(l, &q);
+        for r in 0..6 {
+            assert!((got[r] - want[r]).abs() < 1e-9);
+        }
+    }
+}
+
+#[test]
+fn zero_pose_is_identity_tcp_frame() {
+    let m = compound5();
+    let t = transform(&m, &m.nominal(), &[0.0; 5]);
+    let err = (t - Matrix4::identity()).abs().max();
+    assert!(err < 1e-12, "T07 at the zero pose differs from identity by {err}\n{t}");
+}
+
+#[test]
+fn plus_ninety_alpha2_breaks_the_identity_frame() {
+    // The printed Table 1 value: this is why the file says -90.
+    let m = compound5();
+    let mut p = m.nominal();
+    p[m.param_index("alpha2").unwrap()] = 90.0;
+    let t = transform(&m, &p, &[0.0; 5]);
+    assert!((t - Matrix4::identity()).abs().max() > 0.5);
+}
+
+fn numeric_jacobian(m: &Machine, p: &[f64], q: &[f64], free: &[usize]) -> Vec<f64> {
+    let k = free.len();
+    let mut out = vec![0.0; 6 * k];
+    for (c, &pi) in free.iter().enumerate() {
+        let h = 1e-6 * (1.0 + p[pi].abs());
+        let mut pp = p.to_vec();
+        pp[pi] += h;
+        let fp = pose(m, &pp, q);
+        pp[pi] -= 2.0 * h;
+        let fm = pose(m, &pp, q);
+        for r in 0..6 {
+            out[r * k + c] = (fp[r] - fm[r]) / (2.0 * h);
+        }
+    }
+    out
+}
+
+#[test]
+fn jacobian_matches_central_differences() {
+    let m = compound5();
+    let all: Vec<usize> = (0..m.params.len()).collect(); // including a1, a2, a3, d4
+    let cols = Columns::new(m.params.len(), &all);
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut jac = vec![0.0; 6 * all.len()];
+    for _ in 0..200 {
+        let mut p = m.nominal();
+        for (i, v) in p.iter_mut().enumerate() {
+            *v += match m.params[i].unit {
+                Unit::Deg => rng.random_range(-3.0..3.0),
+                Unit::Mm => rng.random_range(-20.0..20.0),
+            };
+        }
+        let q = random_q(&m, &mut rng);
+        let f = pose_and_jacobian(&m, &p, &q, &cols, &mut jac);
+        assert_eq!(f, pose(&m, &p, &q));
+        let num = numeric_jacobian(&m, &p, &q, &all);
+        for (i, (a, n)) in jac.iter().zip(num.iter()).enumerate() {
+            assert!((a - n).abs() < 1e-6 * (1.0 + n.abs()), "entry {i}: analytic {a} numeric {n}");
+        }
+    }
+}
+
+#[test]
+fn jacobian_of_a_subset_is_the_matching_columns() {
+    let m = compound5();
+    let all: Vec<usize> = (0..m.params.len()).collect();
+    let free = m.identified();
+    let q = [-100.0, -200.0, -50.0, 3.0, -4.0];
+    let p = m.nominal();
+    let mut full = vec![0.0; 6 * all.len()];
+    let mut sub = vec![0.0; 6 * free.len()];
+    pose_and_jacobian(&m, &p, &q, &Columns::new(p.len(), &all), &mut full);
+    pose_and_jacobian(&m, &p, &q, &Columns::new(p.len(), &free), &mut sub);
+    for r in 0..6 {
+        for (c, &pi) in free.iter().enumerate() {
+            assert_eq!(sub[r * free.len() + c], full[r * all.len() + pi]);
+        }
+    }
+}
+
+#[test]
+fn hm_link_matches_its_definition() {
+    // Trans(z,d) Rot(x,alpha) Rot(y,beta) built from elementary rotations
+    let (d, a, b): (f64, f64, f64) = (12.5, 0.3, -0.7);
+    let rx =
+        Matrix4::new(1.0, 0.0, 0.0, 0.0, 0.0, a.cos(), -a.sin(), 0.0, 0.0, a.sin(), a.cos(), 0.0, 0.0, 0.0, 0.0, 1.0);
+    let ry =
+        Matrix4::new(b.cos(), 0.0, b.sin(), 0.0, 0.0, 1.0, 0.0, 0.0, -b.sin(), 0.0, b.cos(), 0.0, 0.0, 0.0, 0.0, 1.0);
+    let mut tz = Matrix4::identity();
+    tz[(2, 3)] = d;
+    assert!((hm(d, a, b) - tz * rx * ry).abs().max() < 1e-15);
+}

@@ -1,0 +1,269 @@
+//! Simulated calibration sessions: a true machine (the machine file with true
+//! parameter values), a laser tracker placed somewhere, noisy point measurements,
+//! written exactly as a real session arrives (SA export(s) + axes.csv), plus a truth
+//! file beside them.
+//!
+//! The points are what the tracker sees: the origin O (TCP at the zero pose), the
+//! trajectories of the first two prismatic joints moving alone (the base-frame lines),
+//! and per pose the tip P and the retracted tip P' = P + r z7 (the spindle retracts
+//! along the tool axis, which points into the spindle). Noise is added in the model
+//! frame, per base axis, before the tracker transform.
+
+pub mod sa_writer;
+
+use crate::identify::Observation;
+use crate::kinematics::{self, Pose};
+use crate::machine::{JointKind, Machine, Sigma};
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+pub use sa_writer::{Dialect, LengthUnit, LineEnding, NameFormat, Separator};
+
+/// Where the tracker stands: a point p in the model frame is seen at R p + t.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Placement {
+    /// Rotation as angles about x, y, z (deg), applied as Rz Ry Rx.
+    pub rotation_deg: [f64; 3],
+    /// Translation (mm).
+    pub translation_mm: [f64; 3],
+}
+
+impl Default for Placement {
+    /// An arbitrary, far from axis-aligned placement a few metres away.
+    fn default() -> Self {
+        Placement { rotation_deg: [3.5, -2.0, 137.0], translation_mm: [1177.6, -1244.9, -2191.0] }
+    }
+}
+
+impl Placement {
+    pub fn rotation(&self) -> Matrix3<f64> {
+        let r = self.rotation_deg.map(f64::to_radians);
+        *Rotation3::from_euler_angles(r[0], r[1], r[2]).matrix()
+    }
+
+    pub fn apply(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        self.rotation() * p + Vector3::from(self.translation_mm)
+    }
+}
+
+/// The role a simulated point plays in the session.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    Origin,
+    /// Line of the joint with this index.
+    Line(usize),
+    Tip,
+    Retracted,
+}
+
+/// One point as the tracker measured it, and the axis values it was taken at.
+#[derive(Debug, Clone)]
+pub struct SimPoint {
+    /// Pose id or point name (`O`, `LX01`, `017`).
+    pub id: String,
+    pub role: Role,
+    /// Group name for the role (`O`, `LX`, `P`, `P'`).
+    pub group: String,
+    /// Tracker frame, mm.
+    pub tracker: Vector3<f64>,
+}
+
+/// One row of the axis log.
+#[derive(Debug, Clone)]
+pub struct AxisRow {
+    pub id: String,
+    /// Joint values in chain order, mm and deg.
+    pub q: Vec<f64>,
+    pub retract: Option<f64>,
+    pub set: Option<&'static str>,
+}
+
+/// A simulated pose in the model frame (truth, without noise).
+#[derive(Debug, Clone)]
+pub struct TruePose {
+    pub id: String,
+    pub set: &'static str,
+    pub q: Vec<f64>,
+    pub pose: Pose,
+}
+
+#[derive(Debug, Clone)]
+pub struct SimSpec {
+    /// True values of all parameters (full vector).
+    pub truth: Vec<f64>,
+    pub placement: Placement,
+    /// Point noise (1 sigma) along the base axes x, y, z (mm).
+    pub noise_mm: [f64; 3],
+    pub retract_mm: f64,
+    pub n_identify: usize,
+    pub n_verify: usize,
+    /// Strokes the poses are drawn from, per joint (default: the machine's `measure`).
+    pub strokes: Vec<(f64, f64)>,
+    pub line_points: usize,
+    pub seed: u64,
+}
+
+#[derive(Debug, Clone)]
+pub struct Session {
+    pub points: Vec<SimPoint>,
+    pub axes: Vec<AxisRow>,
+    pub poses: Vec<TruePose>,
+}
+
+/// Joints whose trajectories define the base frame: the first two prismatic joints in
+/// chain order (for compound5: Y, then X).
+pub fn line_joints(machine: &Machine) -> Vec<usize> {
+    (0..machine.joints.len()).filter(|&j| machine.joints[j].kind == JointKind::Prismatic).take(2).collect()
+}
+
+/// Axis values rounded as a CNC log prints them (4 decimals), so that the truth is
+/// computed from exactly the values written.
+fn round4(v: f64) -> f64 {
+    (v * 1e4).round() / 1e4
+}
+
+/// `n` joint vectors drawn uniformly inside `strokes`.
+pub fn random_joints(strokes: &[(f64, f64)], n: usize, rng: &mut ChaCha8Rng) -> Vec<Vec<f64>> {
+    (0..n)
+        .map(|_| strokes.iter().map(|&(lo, hi)| round4(if hi > lo { rng.random_range(lo..=hi) } else { lo })).collect())
+        .collect()
+}
+
+fn gauss(rng: &mut ChaCha8Rng, sigma: f64) -> f64 {
+    let z: f64 = StandardNormal.sample(rng);
+    z * sigma
+}
+
+/// Simulate a session.
+pub fn simulate(machine: &Machine, spec: &SimSpec) -> Session {
+    let mut pose_rng = crate::rng::stream(spec.seed, crate::rng::streams::POSES);
+    let mut noise_rng = crate::rng::stream(spec.seed, crate::rng::streams::NOISE);
+    let nj = machine.joints.len();
+    let mut points = Vec::new();
+    let mut axes = Vec::new();
+
+    let measure = |p: Vector3<f64>, rng: &mut ChaCha8Rng| -> Vector3<f64> {
+        let noisy =
+            p + Vector3::new(gauss(rng, spec.noise_mm[0]), gauss(rng, spec.noise_mm[1]), gauss(rng, spec.noise_mm[2]));
+        spec.placement.apply(&noisy)
+    };
+    let tcp = |q: &[f64]| -> (Vector3<f64>, Vector3<f64>) {
+        let f = kinematics::pose(machine, &spec.truth, q);
+        (Vector3::new(f[0], f[1], f[2]), Vector3::new(f[3], f[4], f[5]))
+    };
+
+    let zero = vec![0.0; nj];
+    points.push(SimPoint {
+        id: "O".into(),
+        role: Role::Origin,
+        group: "O".into(),
+        tracker: measure(tcp(&zero).0, &mut noise_rng),
+    });
+    axes.push(AxisRow { id: "O".into(), q: zero.clone(), retract: None, set: None });
+
+    for j in line_joints(machine) {
+        let (lo, hi) = spec.strokes[j];
+        let group = format!("L{}", machine.joints[j].name);
+        let n = spec.line_points.max(2);
+        for k in 0..n {
+            let mut q = zero.clone();
+            q[j] = round4(lo + (hi - lo) * k as f64 / (n - 1) as f64);
+            let id = format!("{group}{:02}", k + 1);
+            points.push(SimPoint {
+                id: id.clone(),
+                role: Role::Line(j),
+                group: group.clone(),
+                tracker: measure(tcp(&q).0, &mut noise_rng),
+            });
+            axes.push(AxisRow { id, q, retract: None, set: None });
+        }
+    }
+
+    let total = spec.n_identify + spec.n_verify;
+    let qs = random_joints(&spec.strokes, total, &mut pose_rng);
+    let width = total.to_string().len().max(3);
+    let mut poses = Vec::new();
+    for (i, q) in qs.into_iter().enumerate() {
+        let id = format!("{:0width$}", i + 1);
+        let set = if i < spec.n_identify { "identify" } else { "verify" };
+        let (p, z) = tcp(&q);
+        let tip = measure(p, &mut noise_rng);
+        let retracted = measure(p + z * spec.retract_mm, &mut noise_rng);
+        points.push(SimPoint { id: id.clone(), role: Role::Tip, group: "P".into(), tracker: tip });
+        points.push(SimPoint { id: id.clone(), role: Role::Retracted, group: "P'".into(), tracker: retracted });
+        axes.push(AxisRow { id: id.clone(), q: q.clone(), retract: Some(spec.retract_mm), set: Some(set) });
+        poses.push(TruePose { id, set, pose: [p.x, p.y, p.z, z.x, z.y, z.z], q });
+    }
+    Session { points, axes, poses }
+}
+
+/// Observations computed directly in the model frame from known parameters, with
+/// optional Gaussian noise of `sigma` on each pose component (the tool axis is
+/// perturbed component-wise, as the weights assume). For tests and benchmarks of the
+/// identification without the measurement chain.
+pub fn model_frame_observations(
+    machine: &Machine,
+    truth: &[f64],
+    qs: &[Vec<f64>],
+    sigma: Option<&Sigma>,
+    rng: &mut ChaCha8Rng,
+) -> Vec<Observation> {
+    qs.iter()
+        .map(|q| {
+            let mut y = kinematics::pose(machine, truth, q);
+            if let Some(s) = sigma {
+                for r in 0..6 {
+                    y[r] += gauss(rng, s[r]);
+                }
+            }
+            Observation { q: q.clone(), y }
+        })
+        .collect()
+}
+
+/// The measured poses of a simulated session as the model frame sees them when the
+/// tracker frame is known exactly (P, and normalize(P' - P)): what `--fit` shows
+/// before ingest builds the base frame itself.
+pub fn observations_known_frame(session: &Session, placement: &Placement, set: &str) -> Vec<Observation> {
+    let r = placement.rotation();
+    let t = Vector3::from(placement.translation_mm);
+    let back = |p: &Vector3<f64>| r.transpose() * (p - t);
+    let find = |id: &str, role: Role| session.points.iter().find(|p| p.id == id && p.role == role);
+    session
+        .poses
+        .iter()
+        .filter(|p| p.set == set)
+        .filter_map(|tp| {
+            let tip = back(&find(&tp.id, Role::Tip)?.tracker);
+            let ret = back(&find(&tp.id, Role::Retracted)?.tracker);
+            let axis = (ret - tip).normalize();
+            Some(Observation { q: tp.q.clone(), y: [tip.x, tip.y, tip.z, axis.x, axis.y, axis.z] })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests;
+
+/// A truth file: the true parameter values (those not named keep their nominal
+/// value) and, optionally, the tracker placement.
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TruthFile {
+    #[serde(default)]
+    pub parameters: std::collections::BTreeMap<String, f64>,
+    pub tracker: Option<Placement>,
+}
+
+impl TruthFile {
+    pub fn parse(text: &str, path: &std::path::Path) -> Result<TruthFile, String> {
+        toml::from_str(text).map_err(|e| format!("{}: not a valid truth file: {e}", path.display()))
+    }
+
+    pub fn load(path: &std::path::Path) -> Result<TruthFile, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        TruthFile::parse(&text, path)
+    }
+}

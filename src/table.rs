@@ -1,0 +1,41 @@
+//! Tables in and out through polars: parquet files written whole (atomic rename) and
+//! read back with a message naming the file and the column when they do not hold
+//! what meta wrote.
+
+use crate::atomic;
+use polars::prelude::*;
+use std::path::Path;
+
+/// Write `df` as parquet to `path` atomically.
+pub fn write_parquet(path: &Path, df: &mut DataFrame) -> anyhow::Result<()> {
+    let mut buf = Vec::new();
+    ParquetWriter::new(&mut buf).finish(df).map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
+    atomic::write(path, &buf).map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
+    Ok(())
+}
+
+pub fn read_parquet(path: &Path) -> anyhow::Result<DataFrame> {
+    let file = std::fs::File::open(path)
+        .map_err(|e| anyhow::anyhow!("cannot open {}: {e} (run the stage that writes it first)", path.display()))?;
+    ParquetReader::new(file)
+        .finish()
+        .map_err(|e| anyhow::anyhow!("{}: not a readable parquet file: {e}", path.display()))
+}
+
+/// A float column as a vector (nulls as NaN).
+pub fn f64_column(df: &DataFrame, name: &str, path: &Path) -> anyhow::Result<Vec<f64>> {
+    let c = df
+        .column(name)
+        .map_err(|_| anyhow::anyhow!("{}: no column `{name}`", path.display()))?
+        .cast(&DataType::Float64)
+        .map_err(|e| anyhow::anyhow!("{}: column `{name}` is not numeric: {e}", path.display()))?;
+    let ca = c.f64().map_err(|e| anyhow::anyhow!("{}: column `{name}`: {e}", path.display()))?;
+    Ok(ca.iter().map(|v| v.unwrap_or(f64::NAN)).collect())
+}
+
+/// A string column as a vector (nulls as empty strings).
+pub fn str_column(df: &DataFrame, name: &str, path: &Path) -> anyhow::Result<Vec<String>> {
+    let c = df.column(name).map_err(|_| anyhow::anyhow!("{}: no column `{name}`", path.display()))?;
+    let ca = c.str().map_err(|e| anyhow::anyhow!("{}: column `{name}` is not text: {e}", path.display()))?;
+    Ok(ca.iter().map(|v| v.unwrap_or("").to_string()).collect())
+}
