@@ -32,13 +32,18 @@ fn bench(c: &mut Criterion) {
     c.bench_function("identifiability_100_poses", |b| {
         b.iter(|| identify::identifiability::analyse(black_box(&problem), &m.nominal(), &opts.identifiability))
     });
-    let cols = Columns::new(m.params.len(), &m.identified());
+    let cols = Columns::new(&m, &m.identified());
     let mut jac = vec![0.0; 6 * 16];
-    c.bench_function("pose_and_jacobian", |b| {
-        b.iter(|| kinematics::pose_and_jacobian(&m, black_box(&truth), black_box(&qs[0]), &cols, &mut jac))
-    });
-    c.bench_function("pose", |b| b.iter(|| kinematics::pose(&m, black_box(&truth), black_box(&qs[0]))));
+    let chain = kinematics::Chain::new(&m, &truth);
+    c.bench_function("pose_and_jacobian", |b| b.iter(|| chain.pose_and_jacobian(black_box(&qs[0]), &cols, &mut jac)));
+    c.bench_function("pose", |b| b.iter(|| chain.pose(black_box(&qs[0]))));
+    c.bench_function("chain_prepare", |b| b.iter(|| kinematics::Chain::new(&m, black_box(&truth))));
 }
 
-criterion_group!(benches, bench);
+criterion_group! {
+    name = benches;
+    // no HTML plots: they need a system font, which meta does not rely on
+    config = Criterion::default().without_plots();
+    targets = bench
+}
 criterion_main!(benches);

@@ -8,8 +8,8 @@
 //! Only two columns of the suffix products are needed (the position and the z axis),
 //! so the cost is one pass forward and one pass backward over the chain.
 
-use crate::machine::{Field, LinkKind, Machine, Unit};
-use nalgebra::{Matrix4, Vector4};
+use crate::machine::{Field, LinkKind, Machine};
+use nalgebra::{Matrix4, Vector3};
 
 pub type Pose = [f64; 6];
 
@@ -63,131 +63,180 @@ pub fn hm(d: f64, alpha: f64, beta: f64) -> Matrix4<f64> {
     )
 }
 
-/// Derivatives of the D-H matrix with respect to theta, d, a, alpha (radians, mm).
-fn dh_derivatives(theta: f64, _d: f64, a: f64, alpha: f64) -> [Matrix4<f64>; 4] {
-    let (st, ct) = theta.sin_cos();
-    let (sa, ca) = alpha.sin_cos();
-    let z = 0.0;
-    let d_theta = Matrix4::new(
-        -st,
-        -ct * ca,
-        ct * sa,
-        -a * st, //
-        ct,
-        -st * ca,
-        st * sa,
-        a * ct, //
-        z,
-        z,
-        z,
-        z, //
-        z,
-        z,
-        z,
-        z,
-    );
-    let mut d_d = Matrix4::zeros();
-    d_d[(2, 3)] = 1.0;
-    let mut d_a = Matrix4::zeros();
-    d_a[(0, 3)] = ct;
-    d_a[(1, 3)] = st;
-    let d_alpha = Matrix4::new(
-        z,
-        st * sa,
-        st * ca,
-        z, //
-        z,
-        -ct * sa,
-        -ct * ca,
-        z, //
-        z,
-        ca,
-        -sa,
-        z, //
-        z,
-        z,
-        z,
-        z,
-    );
-    [d_theta, d_d, d_a, d_alpha]
-}
-
-/// Derivatives of the H-M matrix with respect to d, alpha, beta.
-fn hm_derivatives(_d: f64, alpha: f64, beta: f64) -> [Matrix4<f64>; 3] {
-    let (sa, ca) = alpha.sin_cos();
-    let (sb, cb) = beta.sin_cos();
-    let z = 0.0;
-    let mut d_d = Matrix4::zeros();
-    d_d[(2, 3)] = 1.0;
-    let d_alpha = Matrix4::new(
-        z,
-        z,
-        z,
-        z, //
-        ca * sb,
-        -sa,
-        -ca * cb,
-        z, //
-        sa * sb,
-        ca,
-        -sa * cb,
-        z, //
-        z,
-        z,
-        z,
-        z,
-    );
-    let d_beta = Matrix4::new(
-        -sb,
-        z,
-        cb,
-        z, //
-        sa * cb,
-        z,
-        sa * sb,
-        z, //
-        -ca * cb,
-        z,
-        -ca * sb,
-        z, //
-        z,
-        z,
-        z,
-        z,
-    );
-    [d_d, d_alpha, d_beta]
-}
-
-/// Field values of one link, converted to radians and millimetres, in the order of
-/// [`dh_derivatives`] / [`hm_derivatives`].
-fn link_values(kind: &LinkKind, params: &[f64], q: &[f64]) -> ([f64; 4], usize) {
+/// Field values of one link in radians and millimetres, in the order of the fields.
+fn link_values(kind: &LinkKind, params: &[f64], q: &[f64]) -> [f64; 4] {
     let v = |f: &Field| f.value(params, q);
     match kind {
-        LinkKind::Dh { theta, d, a, alpha } => ([v(theta) * DEG, v(d), v(a), v(alpha) * DEG], 4),
-        LinkKind::Hm { d, alpha, beta } => ([v(d), v(alpha) * DEG, v(beta) * DEG, 0.0], 3),
+        LinkKind::Dh { theta, d, a, alpha } => [v(theta) * DEG, v(d), v(a), v(alpha) * DEG],
+        LinkKind::Hm { d, alpha, beta } => [v(d), v(alpha) * DEG, v(beta) * DEG, 0.0],
     }
 }
 
-fn link_matrix(kind: &LinkKind, vals: &[f64; 4]) -> Matrix4<f64> {
-    match kind {
-        LinkKind::Dh { .. } => dh(vals[0], vals[1], vals[2], vals[3]),
-        LinkKind::Hm { .. } => hm(vals[0], vals[1], vals[2]),
+/// A rigid frame: rotation columns x, y, z and origin o, in base coordinates.
+/// Links are applied to it in place, which costs about half a 4x4 product.
+#[derive(Debug, Clone, Copy)]
+struct Frame {
+    x: Vector3<f64>,
+    y: Vector3<f64>,
+    z: Vector3<f64>,
+    o: Vector3<f64>,
+}
+
+impl Frame {
+    fn identity() -> Frame {
+        Frame { x: Vector3::x(), y: Vector3::y(), z: Vector3::z(), o: Vector3::zeros() }
+    }
+
+    /// `self * Rot(z,theta) Trans(z,d) Trans(x,a) Rot(x,alpha)`.
+    fn apply_dh(&mut self, (st, ct): (f64, f64), d: f64, a: f64, (sa, ca): (f64, f64)) {
+        let x = self.x * ct + self.y * st;
+        let y = self.y * ct - self.x * st;
+        self.o += self.z * d + x * a;
+        self.x = x;
+        let z = self.z;
+        self.y = y * ca + z * sa;
+        self.z = z * ca - y * sa;
+    }
+
+    /// `self * Trans(z,d) Rot(x,alpha) Rot(y,beta)`.
+    fn apply_hm(&mut self, d: f64, (sa, ca): (f64, f64), (sb, cb): (f64, f64)) {
+        self.o += self.z * d;
+        let y = self.y * ca + self.z * sa;
+        let z = self.z * ca - self.y * sa;
+        let x = self.x;
+        self.y = y;
+        self.x = x * cb - z * sb;
+        self.z = x * sb + z * cb;
+    }
+
+    /// `self * other`.
+    fn then(&self, other: &Frame) -> Frame {
+        let r = |v: &Vector3<f64>| self.x * v.x + self.y * v.y + self.z * v.z;
+        Frame { x: r(&other.x), y: r(&other.y), z: r(&other.z), o: self.o + r(&other.o) }
+    }
+
+    fn matrix(&self) -> Matrix4<f64> {
+        let (x, y, z, o) = (self.x, self.y, self.z, self.o);
+        #[rustfmt::skip]
+        let m = Matrix4::new(
+            x.x, y.x, z.x, o.x,
+            x.y, y.y, z.y, o.y,
+            x.z, y.z, z.z, o.z,
+            0.0, 0.0, 0.0, 1.0,
+        );
+        m
+    }
+
+    fn pose(&self) -> Pose {
+        [self.o.x, self.o.y, self.o.z, self.z.x, self.z.y, self.z.z]
+    }
+}
+
+/// The chain prepared for one parameter vector: the links that no joint moves are
+/// multiplied out once, and the sines and cosines of the angles that only parameters
+/// set are computed once, so that a pose costs the joint-driven trig and the link
+/// products. Build one per parameter vector, evaluate many poses.
+pub struct Chain<'a> {
+    machine: &'a Machine,
+    links: Vec<PreparedLink>,
+}
+
+struct PreparedLink {
+    /// Field values without the joint terms, in radians and millimetres.
+    base: [f64; 4],
+    /// (sin, cos) of `base` for the angle fields.
+    trig: [(f64, f64); 4],
+    /// (field index, joint, coefficient in radians or millimetres per joint unit).
+    joints: Vec<(usize, usize, f64)>,
+    /// The link's frame when no joint moves it.
+    fixed: Option<Frame>,
+    dh: bool,
+}
+
+fn is_angle_field(dh: bool, field: usize) -> bool {
+    if dh { field == 0 || field == 3 } else { field == 1 || field == 2 }
+}
+
+fn apply(f: &mut Frame, dh: bool, v: &[f64; 4], trig: &[(f64, f64); 4]) {
+    if dh { f.apply_dh(trig[0], v[1], v[2], trig[3]) } else { f.apply_hm(v[0], trig[1], trig[2]) }
+}
+
+impl<'a> Chain<'a> {
+    pub fn new(machine: &'a Machine, params: &[f64]) -> Chain<'a> {
+        let no_joints = vec![0.0; machine.joints.len()];
+        let links = machine
+            .links
+            .iter()
+            .map(|link| {
+                let base = link_values(&link.kind, params, &no_joints);
+                let dh = matches!(link.kind, LinkKind::Dh { .. });
+                let mut trig = [(0.0, 1.0); 4];
+                for (i, t) in trig.iter_mut().enumerate() {
+                    if is_angle_field(dh, i) {
+                        *t = base[i].sin_cos();
+                    }
+                }
+                let mut joints = Vec::new();
+                for (fi, (_, field)) in link.fields().enumerate() {
+                    let scale = if is_angle_field(dh, fi) { DEG } else { 1.0 };
+                    joints.extend(field.joints.iter().map(|&(j, c)| (fi, j, c * scale)));
+                }
+                let fixed = joints.is_empty().then(|| {
+                    let mut f = Frame::identity();
+                    apply(&mut f, dh, &base, &trig);
+                    f
+                });
+                PreparedLink { base, trig, joints, fixed, dh }
+            })
+            .collect();
+        Chain { machine, links }
+    }
+
+    /// Apply link `link` at joint values `q` to the frame `f`.
+    fn advance(&self, f: &mut Frame, link: &PreparedLink, q: &[f64]) {
+        if let Some(fixed) = &link.fixed {
+            *f = f.then(fixed);
+            return;
+        }
+        let mut v = link.base;
+        let mut trig = link.trig;
+        for &(fi, j, c) in &link.joints {
+            v[fi] += c * q[j];
+        }
+        for &(fi, _, _) in &link.joints {
+            if is_angle_field(link.dh, fi) {
+                trig[fi] = v[fi].sin_cos();
+            }
+        }
+        apply(f, link.dh, &v, &trig);
+    }
+
+    fn frame(&self, q: &[f64]) -> Frame {
+        let mut f = Frame::identity();
+        for l in &self.links {
+            self.advance(&mut f, l, q);
+        }
+        f
+    }
+
+    /// Chain transform T_0n at the joint values `q` (chain order, mm and deg).
+    pub fn transform(&self, q: &[f64]) -> Matrix4<f64> {
+        self.frame(q).matrix()
+    }
+
+    pub fn pose(&self, q: &[f64]) -> Pose {
+        self.frame(q).pose()
     }
 }
 
 /// Chain transform T_0n for the full parameter vector and the joint values.
 pub fn transform(machine: &Machine, params: &[f64], q: &[f64]) -> Matrix4<f64> {
-    let mut t = Matrix4::identity();
-    for link in &machine.links {
-        let (vals, _) = link_values(&link.kind, params, q);
-        t *= link_matrix(&link.kind, &vals);
-    }
-    t
+    Chain::new(machine, params).transform(q)
 }
 
 /// Pose `[x y z i j k]` for the full parameter vector and the joint values.
 pub fn pose(machine: &Machine, params: &[f64], q: &[f64]) -> Pose {
-    pose_of(&transform(machine, params, q))
+    Chain::new(machine, params).pose(q)
 }
 
 pub fn pose_of(t: &Matrix4<f64>) -> Pose {
@@ -200,81 +249,107 @@ pub fn pose_of(t: &Matrix4<f64>) -> Pose {
 pub struct Columns {
     pub of_param: Vec<Option<usize>>,
     pub count: usize,
+    /// Per link, the fields that carry free parameters: (field index, [(column,
+    /// coefficient in the field's internal unit per parameter unit)]).
+    active: Vec<Vec<(usize, Vec<(usize, f64)>)>>,
 }
 
 impl Columns {
-    pub fn new(n_params: usize, free: &[usize]) -> Columns {
-        let mut of_param = vec![None; n_params];
+    pub fn new(machine: &Machine, free: &[usize]) -> Columns {
+        let mut of_param = vec![None; machine.params.len()];
         for (c, &p) in free.iter().enumerate() {
             of_param[p] = Some(c);
         }
-        Columns { of_param, count: free.len() }
+        let active = machine
+            .links
+            .iter()
+            .map(|link| {
+                let dh = matches!(link.kind, LinkKind::Dh { .. });
+                link.fields()
+                    .enumerate()
+                    .filter_map(|(fi, (_, field))| {
+                        // angle fields are in degrees in the file, radians in the matrices
+                        let scale = if is_angle_field(dh, fi) { DEG } else { 1.0 };
+                        let cols: Vec<(usize, f64)> =
+                            field.params.iter().filter_map(|&(p, c)| of_param[p].map(|col| (col, c * scale))).collect();
+                        (!cols.is_empty()).then_some((fi, cols))
+                    })
+                    .collect()
+            })
+            .collect();
+        Columns { of_param, count: free.len(), active }
     }
+}
+
+/// How a small change of one link field moves the end of the chain: a translation
+/// along an axis, or a rotation about an axis through a point (all in the base frame).
+enum Motion {
+    Translate(Vector3<f64>),
+    Rotate(Vector3<f64>, Vector3<f64>),
 }
 
 /// Pose and its Jacobian with respect to the free parameters, written row-major into
 /// `jac` (6 rows, `cols.count` columns), in the parameters' units (mm, deg).
+///
+/// The derivative of each link matrix with respect to each field, carried through the
+/// rest of the chain, is a translation or a rotation of everything after it:
+/// D-H `Rot(z,theta) Trans(z,d) Trans(x,a) Rot(x,alpha)`: theta rotates about z of the
+/// frame before the link, d translates along it, a translates along x of the frame
+/// after the link, alpha rotates about that x through the link's end; H-M
+/// `Trans(z,d) Rot(x,alpha) Rot(y,beta)`: d along z before, alpha about x before
+/// (through the end origin), beta about y after. With p and z the TCP position and
+/// tool axis, a rotation about u through c gives (u x (p - c), u x z), a translation
+/// along u gives (u, 0). One forward pass, no suffix products, no matrix derivatives.
 pub fn pose_and_jacobian(machine: &Machine, params: &[f64], q: &[f64], cols: &Columns, jac: &mut [f64]) -> Pose {
-    let m = cols.count;
-    debug_assert_eq!(jac.len(), 6 * m);
-    jac.iter_mut().for_each(|x| *x = 0.0);
-    let n = machine.links.len();
+    Chain::new(machine, params).pose_and_jacobian(q, cols, jac)
+}
 
-    // Forward pass: link matrices and prefix products P_k = A_0 .. A_{k-1}.
-    let mut vals = Vec::with_capacity(n);
-    let mut mats = Vec::with_capacity(n);
-    let mut prefix = Vec::with_capacity(n + 1);
-    let mut t = Matrix4::identity();
-    for link in &machine.links {
-        let (v, _) = link_values(&link.kind, params, q);
-        let a = link_matrix(&link.kind, &v);
-        prefix.push(t);
-        t *= a;
-        vals.push(v);
-        mats.push(a);
-    }
-    let pose = pose_of(&t);
+impl Chain<'_> {
+    /// Pose and Jacobian at `q`; see [`pose_and_jacobian`].
+    pub fn pose_and_jacobian(&self, q: &[f64], cols: &Columns, jac: &mut [f64]) -> Pose {
+        let machine = self.machine;
+        let m = cols.count;
+        debug_assert_eq!(jac.len(), 6 * m);
+        jac.iter_mut().for_each(|x| *x = 0.0);
 
-    // Backward pass: the position column (s3) and z column (s2) of the suffix
-    // product S_k = A_{k+1} .. A_n.
-    let mut s3 = Vector4::new(0.0, 0.0, 0.0, 1.0);
-    let mut s2 = Vector4::new(0.0, 0.0, 1.0, 0.0);
-    for k in (0..n).rev() {
-        let link = &machine.links[k];
-        let fields = link.fields();
-        let derivs: Vec<Matrix4<f64>> = match &link.kind {
-            LinkKind::Dh { .. } => dh_derivatives(vals[k][0], vals[k][1], vals[k][2], vals[k][3]).to_vec(),
-            LinkKind::Hm { .. } => hm_derivatives(vals[k][0], vals[k][1], vals[k][2]).to_vec(),
-        };
-        for ((fname, field), dmat) in fields.iter().zip(derivs.iter()) {
-            let free: Vec<(usize, f64)> =
-                field.params.iter().filter_map(|&(p, c)| cols.of_param[p].map(|col| (col, c))).collect();
-            if free.is_empty() {
-                continue;
+        // Forward pass; at each link, the motions of its fields that carry free
+        // parameters, applied to the TCP once it is known.
+        let mut f = Frame::identity();
+        let mut motions: Vec<(&[(usize, f64)], Motion)> = Vec::with_capacity(16);
+        for (k, link) in machine.links.iter().enumerate() {
+            let before = f;
+            self.advance(&mut f, &self.links[k], q);
+            for (fi, cols) in &cols.active[k] {
+                let motion = match (&link.kind, fi) {
+                    (LinkKind::Dh { .. }, 0) => Motion::Rotate(before.z, before.o),
+                    (LinkKind::Dh { .. }, 1) => Motion::Translate(before.z),
+                    (LinkKind::Dh { .. }, 2) => Motion::Translate(f.x),
+                    (LinkKind::Dh { .. }, _) => Motion::Rotate(f.x, f.o),
+                    (LinkKind::Hm { .. }, 0) => Motion::Translate(before.z),
+                    (LinkKind::Hm { .. }, 1) => Motion::Rotate(before.x, f.o),
+                    (LinkKind::Hm { .. }, _) => Motion::Rotate(f.y, f.o),
+                };
+                motions.push((cols.as_slice(), motion));
             }
-            let dpos = prefix[k] * (dmat * s3);
-            let dax = prefix[k] * (dmat * s2);
-            let g = [dpos[0], dpos[1], dpos[2], dax[0], dax[1], dax[2]];
-            // angle fields are in degrees in the file, radians in the matrices
-            let unit_scale = if field_unit(fname) == Unit::Deg { DEG } else { 1.0 };
-            for (col, c) in free {
-                let s = c * unit_scale;
+        }
+        let pose = f.pose();
+        let (p, z) = (f.o, f.z);
+        for (cols, motion) in &motions {
+            let g = match motion {
+                Motion::Translate(u) => [u.x, u.y, u.z, 0.0, 0.0, 0.0],
+                Motion::Rotate(u, c) => {
+                    let dp = u.cross(&(p - c));
+                    let dz = u.cross(&z);
+                    [dp.x, dp.y, dp.z, dz.x, dz.y, dz.z]
+                }
+            };
+            for &(col, s) in cols.iter() {
                 for r in 0..6 {
                     jac[r * m + col] += s * g[r];
                 }
             }
         }
-        s3 = mats[k] * s3;
-        s2 = mats[k] * s2;
-    }
-    pose
-}
-
-/// Unit of a link field by its name.
-pub fn field_unit(name: &str) -> Unit {
-    match name {
-        "theta" | "alpha" | "beta" => Unit::Deg,
-        _ => Unit::Mm,
+        pose
     }
 }
 

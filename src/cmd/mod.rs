@@ -33,3 +33,17 @@ pub fn parse_stroke(s: &str) -> Result<(String, f64, f64), String> {
     }
     Ok((name.trim().to_string(), lo, hi))
 }
+
+/// The parameters to identify: the machine's `identify = true` set, with `free` added
+/// and `fix` taken away (names from the command line).
+pub fn free_parameters(
+    machine: &crate::machine::Machine,
+    fix: &[String],
+    free: &[String],
+) -> Result<Vec<usize>, crate::cli::DataError> {
+    let fix = machine.param_indices(fix).map_err(|e| crate::cli::DataError(format!("--fix: {e}")))?;
+    let add = machine.param_indices(free).map_err(|e| crate::cli::DataError(format!("--free: {e}")))?;
+    Ok((0..machine.params.len())
+        .filter(|i| (machine.params[*i].identify || add.contains(i)) && !fix.contains(i))
+        .collect())
+}

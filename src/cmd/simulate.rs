@@ -83,6 +83,12 @@ pub struct Args {
     /// print the result.
     #[arg(long)]
     pub fit: bool,
+    /// With --fit: hold these parameters at nominal (comma-separated names).
+    #[arg(long, value_delimiter = ',')]
+    pub fix: Vec<String>,
+    /// With --fit: identify these as well (comma-separated names).
+    #[arg(long, value_delimiter = ',')]
+    pub free: Vec<String>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<u8> {
@@ -165,7 +171,8 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     );
 
     if args.fit {
-        print_fit(&machine, &session, &spec)?;
+        let free = super::free_parameters(&machine, &args.fix, &args.free)?;
+        print_fit(&machine, &session, &spec, free)?;
     }
     Ok(EXIT_OK)
 }
@@ -198,10 +205,10 @@ fn truth_toml(machine: &Machine, spec: &SimSpec, d: &Dialect) -> anyhow::Result<
     ))
 }
 
-fn print_fit(machine: &Machine, session: &simulate::Session, spec: &SimSpec) -> anyhow::Result<()> {
+fn print_fit(machine: &Machine, session: &simulate::Session, spec: &SimSpec, free: Vec<usize>) -> anyhow::Result<()> {
     let ident = simulate::observations_known_frame(session, &spec.placement, "identify");
     let verify = simulate::observations_known_frame(session, &spec.placement, "verify");
-    let problem = Problem::new(machine, &ident, machine.identified(), machine.sigma)?;
+    let problem = Problem::new(machine, &ident, free, machine.sigma)?;
     let fit = identify::identify(&problem, &machine.nominal(), &FitOptions::default())?;
     println!(
         "\nidentified from {} poses (tracker frame known): {}, {} iterations, reduced chi2 {:.3}",

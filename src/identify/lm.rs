@@ -154,11 +154,9 @@ pub fn solve(problem: &Problem, start: &[f64], opts: &FitOptions) -> FitOutcome 
     let mut x: Vec<f64> = problem.free.iter().map(|&i| start[i]).collect();
     let mut params = start.to_vec();
 
-    let mut lin = problem.linearise(&params);
+    let lin = problem.linearise(&params);
     let mut evaluations = 1;
-    let mut h_mat = lin.jw.tr_mul(&lin.jw);
-    let mut g = lin.jw.tr_mul(&lin.rw);
-    let mut chi2 = lin.rw.norm_squared();
+    let (mut h_mat, mut g, mut chi2) = lin.normal_equations();
     let mut lambda = opts.lambda0;
     let mut iterations = 0;
     let dof = (n as f64 - m as f64 + 1.0).max(1.0);
@@ -196,9 +194,11 @@ pub fn solve(problem: &Problem, start: &[f64], opts: &FitOptions) -> FitOutcome 
         };
         let x_try: Vec<f64> = x.iter().zip(step.iter()).map(|(a, b)| a + b).collect();
         let p_try = problem.full(&params, &x_try);
-        let r_try = problem.residuals(&p_try);
+        // The trial point is linearised at once: most LM steps are accepted, and the
+        // Jacobian costs little more than the residuals it comes with.
+        let lin_try = problem.linearise(&p_try);
         evaluations += 1;
-        let chi2_try = if all_finite(&r_try) { r_try.norm_squared() } else { f64::INFINITY };
+        let chi2_try = if all_finite(&lin_try.rw) { lin_try.rw.norm_squared() } else { f64::INFINITY };
         let scaled: DVector<f64> = step.component_mul(&diag) * lambda;
         let predicted = step.dot(&(scaled + &g));
         let rho = if predicted > 0.0 { (chi2 - chi2_try) / predicted } else { -1.0 };
@@ -206,15 +206,12 @@ pub fn solve(problem: &Problem, start: &[f64], opts: &FitOptions) -> FitOutcome 
         if rho > opts.eps4 {
             x = x_try;
             params = p_try;
-            lin = problem.linearise(&params);
-            evaluations += 1;
+            let lin = lin_try;
             if !all_finite(&lin.rw) || lin.jw.iter().any(|v| !v.is_finite()) {
                 termination = Some(Termination::NonFinite);
                 break;
             }
-            h_mat = lin.jw.tr_mul(&lin.jw);
-            g = lin.jw.tr_mul(&lin.rw);
-            chi2 = lin.rw.norm_squared();
+            (h_mat, g, chi2) = lin.normal_equations();
             lambda = (lambda / opts.lambda_down).max(1e-12);
 
             let hinv = spd_inverse(&h_mat);

@@ -7,7 +7,7 @@ pub mod lm;
 pub use identifiability::{Direction, DirectionKind, Identifiability};
 pub use lm::{FitOptions, FitOutcome, Termination};
 
-use crate::kinematics::{self, Columns, Pose};
+use crate::kinematics::{Chain, Columns, Pose};
 use crate::machine::{Machine, Sigma};
 use nalgebra::{DMatrix, DVector};
 
@@ -36,6 +36,16 @@ pub struct Linearised {
     pub rw: DVector<f64>,
     /// `W^(1/2) dF/dp` for the free parameters (mm, deg).
     pub jw: DMatrix<f64>,
+}
+
+impl Linearised {
+    /// The normal equations: H = J'WJ, g = J'W dy, and chi2. The product goes through
+    /// a transposed copy so that it runs as one matrix-matrix product (blocked, SIMD)
+    /// rather than as m^2 separate dot products.
+    pub fn normal_equations(&self) -> (DMatrix<f64>, DVector<f64>, f64) {
+        let jt = self.jw.transpose();
+        (&jt * &self.jw, &jt * &self.rw, self.rw.norm_squared())
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -91,7 +101,7 @@ impl<'a> Problem<'a> {
                 params: free.len(),
             });
         }
-        let cols = Columns::new(machine.params.len(), &free);
+        let cols = Columns::new(machine, &free);
         Ok(Problem { machine, obs, free, sigma, cols })
     }
 
@@ -119,8 +129,9 @@ impl<'a> Problem<'a> {
     /// Weighted residuals only (for trial steps).
     pub fn residuals(&self, params: &[f64]) -> DVector<f64> {
         let mut rw = DVector::zeros(self.n_residuals());
+        let chain = Chain::new(self.machine, params);
         for (i, o) in self.obs.iter().enumerate() {
-            let f = kinematics::pose(self.machine, params, &o.q);
+            let f = chain.pose(&o.q);
             for r in 0..6 {
                 rw[6 * i + r] = (o.y[r] - f[r]) / self.sigma[r];
             }
@@ -135,8 +146,9 @@ impl<'a> Problem<'a> {
         let mut rw = DVector::zeros(n);
         let mut jw = DMatrix::zeros(n, m);
         let mut jac = vec![0.0; 6 * m];
+        let chain = Chain::new(self.machine, params);
         for (i, o) in self.obs.iter().enumerate() {
-            let f = kinematics::pose_and_jacobian(self.machine, params, &o.q, &self.cols, &mut jac);
+            let f = chain.pose_and_jacobian(&o.q, &self.cols, &mut jac);
             for r in 0..6 {
                 let w = 1.0 / self.sigma[r];
                 rw[6 * i + r] = (o.y[r] - f[r]) * w;
@@ -164,9 +176,10 @@ mod tests;
 
 /// Unweighted residuals `y - F(params)` per pose (mm, and unit-vector components).
 pub fn residuals(machine: &Machine, params: &[f64], obs: &[Observation]) -> Vec<Pose> {
+    let chain = Chain::new(machine, params);
     obs.iter()
         .map(|o| {
-            let f = kinematics::pose(machine, params, &o.q);
+            let f = chain.pose(&o.q);
             std::array::from_fn(|r| o.y[r] - f[r])
         })
         .collect()

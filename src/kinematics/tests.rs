@@ -1,5 +1,5 @@
 use super::*;
-use crate::machine::Machine;
+use crate::machine::{Machine, Unit};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
@@ -107,7 +107,7 @@ fn numeric_jacobian(m: &Machine, p: &[f64], q: &[f64], free: &[usize]) -> Vec<f6
 fn jacobian_matches_central_differences() {
     let m = compound5();
     let all: Vec<usize> = (0..m.params.len()).collect(); // including a1, a2, a3, d4
-    let cols = Columns::new(m.params.len(), &all);
+    let cols = Columns::new(&m, &all);
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let mut jac = vec![0.0; 6 * all.len()];
     for _ in 0..200 {
@@ -137,8 +137,8 @@ fn jacobian_of_a_subset_is_the_matching_columns() {
     let p = m.nominal();
     let mut full = vec![0.0; 6 * all.len()];
     let mut sub = vec![0.0; 6 * free.len()];
-    pose_and_jacobian(&m, &p, &q, &Columns::new(p.len(), &all), &mut full);
-    pose_and_jacobian(&m, &p, &q, &Columns::new(p.len(), &free), &mut sub);
+    pose_and_jacobian(&m, &p, &q, &Columns::new(&m, &all), &mut full);
+    pose_and_jacobian(&m, &p, &q, &Columns::new(&m, &free), &mut sub);
     for r in 0..6 {
         for (c, &pi) in free.iter().enumerate() {
             assert_eq!(sub[r * free.len() + c], full[r * all.len() + pi]);

@@ -424,14 +424,13 @@ impl Machine {
 }
 
 impl Link {
-    /// The fields of this link with their names.
-    pub fn fields(&self) -> Vec<(&'static str, &Field)> {
-        match &self.kind {
-            LinkKind::Dh { theta, d, a, alpha } => {
-                vec![("theta", theta), ("d", d), ("a", a), ("alpha", alpha)]
-            }
-            LinkKind::Hm { d, alpha, beta } => vec![("d", d), ("alpha", alpha), ("beta", beta)],
-        }
+    /// The fields of this link with their names, in the order of the transform.
+    pub fn fields(&self) -> impl Iterator<Item = (&'static str, &Field)> {
+        let (all, n): ([(&'static str, &Field); 4], usize) = match &self.kind {
+            LinkKind::Dh { theta, d, a, alpha } => ([("theta", theta), ("d", d), ("a", a), ("alpha", alpha)], 4),
+            LinkKind::Hm { d, alpha, beta } => ([("d", d), ("alpha", alpha), ("beta", beta), ("beta", beta)], 3),
+        };
+        all.into_iter().take(n)
     }
 }
 

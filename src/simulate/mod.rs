@@ -149,8 +149,9 @@ pub fn simulate(machine: &Machine, spec: &SimSpec) -> Session {
             p + Vector3::new(gauss(rng, spec.noise_mm[0]), gauss(rng, spec.noise_mm[1]), gauss(rng, spec.noise_mm[2]));
         spec.placement.apply(&noisy)
     };
+    let chain = kinematics::Chain::new(machine, &spec.truth);
     let tcp = |q: &[f64]| -> (Vector3<f64>, Vector3<f64>) {
-        let f = kinematics::pose(machine, &spec.truth, q);
+        let f = chain.pose(q);
         (Vector3::new(f[0], f[1], f[2]), Vector3::new(f[3], f[4], f[5]))
     };
 
@@ -210,9 +211,10 @@ pub fn model_frame_observations(
     sigma: Option<&Sigma>,
     rng: &mut ChaCha8Rng,
 ) -> Vec<Observation> {
+    let chain = kinematics::Chain::new(machine, truth);
     qs.iter()
         .map(|q| {
-            let mut y = kinematics::pose(machine, truth, q);
+            let mut y = chain.pose(q);
             if let Some(s) = sigma {
                 for r in 0..6 {
                     y[r] += gauss(rng, s[r]);
