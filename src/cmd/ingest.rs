@@ -130,7 +130,7 @@ pub fn ingest_folder(raw: &Path, out: &Path, machine: &Machine, opts: &IngestOpt
     }
     let n_verify = ing.poses.iter().filter(|p| p.set == crate::ingest::axes::Set::Verify).count();
     Ok(format!(
-        "ingested {}: {} poses ({} identify, {} verify), {} rejected; frame {} (squareness {:+.4} deg, straightness {} ) -> {}",
+        "ingested {}: {} poses ({} identify, {} verify), {} rejected; frame {} (squareness {:+.4} deg, straightness {}) -> {}",
         raw.display(),
         ing.poses.len(),
         ing.poses.len() - n_verify,

@@ -47,11 +47,11 @@ pub fn poses_frame(machine: &Machine, ing: &Ingested) -> PolarsResult<DataFrame>
 pub fn points_frame(ing: &Ingested) -> PolarsResult<DataFrame> {
     let p = &ing.points;
     let mut cols = vec![
-        Column::new("source".into(), p.iter().map(|r| r.source.clone()).collect::<Vec<_>>()),
+        Column::new("source".into(), p.iter().map(|r| r.source.as_ref()).collect::<Vec<&str>>()),
         Column::new("line".into(), p.iter().map(|r| r.line as u64).collect::<Vec<_>>()),
-        Column::new("collection".into(), p.iter().map(|r| r.collection.clone()).collect::<Vec<_>>()),
-        Column::new("group".into(), p.iter().map(|r| r.group.clone()).collect::<Vec<_>>()),
-        Column::new("name".into(), p.iter().map(|r| r.name.clone()).collect::<Vec<_>>()),
+        Column::new("collection".into(), p.iter().map(|r| r.collection.as_deref()).collect::<Vec<_>>()),
+        Column::new("group".into(), p.iter().map(|r| r.group.as_deref()).collect::<Vec<_>>()),
+        Column::new("name".into(), p.iter().map(|r| r.name.as_str()).collect::<Vec<_>>()),
         Column::new("role".into(), p.iter().map(|r| r.role.map(|x| x.as_str())).collect::<Vec<_>>()),
     ];
     for (k, n) in ["tracker_x", "tracker_y", "tracker_z"].iter().enumerate() {

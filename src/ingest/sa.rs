@@ -207,7 +207,7 @@ pub fn parse_bytes(bytes: &[u8], source_name: &str) -> Result<SaFile, SaError> {
     let mut points = Vec::new();
     let mut bad_lines = Vec::new();
     let mut row = 0usize;
-    let mut prev_decimals: Option<Vec<usize>> = None;
+    let mut prev_line: Option<&str> = None;
 
     let numbered = super::numbered_lines(&text);
     let ends_with_newline = text.ends_with(['\n', '\r']);
@@ -255,10 +255,12 @@ pub fn parse_bytes(bytes: &[u8], source_name: &str) -> Result<SaFile, SaError> {
         row += 1;
         let fields = split_fields(content);
         let truncated = line == last_line && !ends_with_newline;
-        let decimals: Vec<usize> = fields.iter().map(|f| decimals_of(f)).collect();
+        // A last line without a line end may have been cut inside a number: it is
+        // suspect when it has fewer decimals than the line before.
         let shortened = truncated
-            && prev_decimals.as_ref().is_some_and(|prev: &Vec<usize>| {
-                prev.len() == decimals.len() && decimals.iter().zip(prev).any(|(d, p)| d < p)
+            && prev_line.is_some_and(|prev: &str| {
+                let before = split_fields(prev);
+                before.len() == fields.len() && fields.iter().zip(&before).any(|(f, b)| decimals_of(f) < decimals_of(b))
             });
         match read_point(&fields, columns.as_deref(), unit, line, row) {
             Ok(p) if shortened => bad_lines.push(BadLine {
@@ -267,7 +269,7 @@ pub fn parse_bytes(bytes: &[u8], source_name: &str) -> Result<SaFile, SaError> {
                 reason: "the last line has no line end and fewer decimals than the line before: the file looks truncated; export it again".into(),
             }),
             Ok(p) => {
-                prev_decimals = Some(decimals);
+                prev_line = Some(content);
                 points.push(p)
             }
             Err((name, mut reason)) => {

@@ -9,6 +9,7 @@ use crate::machine::Machine;
 use nalgebra::Vector3;
 use rand::seq::SliceRandom;
 use std::collections::{BTreeMap, HashMap};
+use std::sync::Arc;
 
 /// Point names that give each point its role (formats.md defaults; a pipeline or a
 /// `dataset.toml` may override them).
@@ -85,7 +86,7 @@ impl Role {
 /// Every raw point, as `points.parquet` holds it.
 #[derive(Debug, Clone)]
 pub struct PointRow {
-    pub source: String,
+    pub source: Arc<str>,
     pub line: usize,
     pub collection: Option<String>,
     pub group: Option<String>,
@@ -141,11 +142,18 @@ fn fatal(msg: String) -> IngestError {
 }
 
 struct Located {
-    source: String,
+    source: Arc<str>,
     point: RawPoint,
     role: Option<Role>,
-    /// Pose id or point name used to find the axis-log row.
-    key: String,
+    /// Length of the pose id or point name (a prefix of the point name) that finds
+    /// the axis-log row.
+    key_len: usize,
+}
+
+impl Located {
+    fn key(&self) -> &str {
+        &self.point.name[..self.key_len]
+    }
 }
 
 /// SA's renames of clashing points: `017*`, `017-2`.
@@ -157,17 +165,18 @@ fn renamed_base(name: &str) -> Option<&str> {
     (!n.is_empty() && n.chars().all(|c| c.is_ascii_digit()) && !b.is_empty()).then_some(b)
 }
 
-fn classify(p: &RawPoint, roles: &Roles, line_groups: &[(usize, String)]) -> Result<(Role, String), String> {
+/// The role of a point and the length of its key (pose id or point name).
+fn classify(p: &RawPoint, roles: &Roles, line_groups: &[(usize, String)]) -> Result<(Role, usize), String> {
     match p.group.as_deref() {
         Some(g) => {
             if g == roles.tip {
-                Ok((Role::Tip, p.name.clone()))
+                Ok((Role::Tip, p.name.len()))
             } else if g == roles.retracted {
-                Ok((Role::Retracted, p.name.clone()))
+                Ok((Role::Retracted, p.name.len()))
             } else if let Some((j, _)) = line_groups.iter().find(|(_, lg)| lg == g) {
-                Ok((Role::Line(*j), p.name.clone()))
+                Ok((Role::Line(*j), p.name.len()))
             } else if g == roles.origin || p.name == roles.origin {
-                Ok((Role::Origin, p.name.clone()))
+                Ok((Role::Origin, p.name.len()))
             } else {
                 let lines: Vec<&str> = line_groups.iter().map(|(_, g)| g.as_str()).collect();
                 Err(format!(
@@ -182,13 +191,13 @@ fn classify(p: &RawPoint, roles: &Roles, line_groups: &[(usize, String)]) -> Res
         None => {
             let n = p.name.as_str();
             if n == roles.origin {
-                Ok((Role::Origin, n.to_string()))
+                Ok((Role::Origin, n.len()))
             } else if let Some((j, _)) = line_groups.iter().find(|(_, lg)| n.starts_with(lg.as_str())) {
-                Ok((Role::Line(*j), n.to_string()))
+                Ok((Role::Line(*j), n.len()))
             } else if let Some(id) = n.strip_suffix('\'') {
-                Ok((Role::Retracted, id.to_string()))
+                Ok((Role::Retracted, id.len()))
             } else {
-                Ok((Role::Tip, n.to_string()))
+                Ok((Role::Tip, n.len()))
             }
         }
     }
@@ -236,9 +245,10 @@ pub fn ingest(
     // 2. every point with its role
     let mut located = Vec::new();
     for (source, f) in parsed {
+        let source: Arc<str> = source.into();
         for b in f.bad_lines {
             rejects.push(Reject {
-                source: source.clone(),
+                source: source.to_string(),
                 line: Some(b.line),
                 name: b.name.unwrap_or_default(),
                 reason: b.reason,
@@ -246,53 +256,68 @@ pub fn ingest(
         }
         for p in f.points {
             match classify(&p, &opts.roles, &line_groups) {
-                Ok((role, key)) => located.push(Located { source: source.clone(), point: p, role: Some(role), key }),
+                Ok((role, key_len)) => {
+                    located.push(Located { source: source.clone(), point: p, role: Some(role), key_len })
+                }
                 Err(reason) => {
-                    rejects.push(Reject { source: source.clone(), line: Some(p.line), name: p.name.clone(), reason });
-                    let key = p.name.clone();
-                    located.push(Located { source: source.clone(), point: p, role: None, key });
+                    rejects.push(Reject {
+                        source: source.to_string(),
+                        line: Some(p.line),
+                        name: p.name.clone(),
+                        reason,
+                    });
+                    let key_len = p.name.len();
+                    located.push(Located { source: source.clone(), point: p, role: None, key_len });
                 }
             }
         }
     }
 
     // 3. duplicates, SA's renames included: never a silent overwrite
-    let mut by_key: BTreeMap<(u8, usize, String), Vec<usize>> = BTreeMap::new();
     let role_code = |r: Role| match r {
         Role::Origin => (0u8, 0usize),
         Role::Line(j) => (1, j),
         Role::Tip => (2, 0),
         Role::Retracted => (3, 0),
     };
+    let mut first_of: HashMap<(u8, usize, &str), usize> = HashMap::with_capacity(located.len());
+    let mut clashes: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+    let mut renamed = Vec::new();
     for (i, l) in located.iter().enumerate() {
-        if let Some(r) = l.role {
-            let (c, j) = role_code(r);
-            by_key.entry((c, j, l.key.clone())).or_default().push(i);
+        let Some(r) = l.role else { continue };
+        let (c, j) = role_code(r);
+        match first_of.entry((c, j, l.key())) {
+            std::collections::hash_map::Entry::Vacant(e) => {
+                e.insert(i);
+            }
+            std::collections::hash_map::Entry::Occupied(e) => {
+                clashes.entry(*e.get()).or_insert_with(|| vec![*e.get()]).push(i)
+            }
+        }
+        if renamed_base(l.key()).is_some() {
+            renamed.push(i);
         }
     }
-    let keys: Vec<(u8, usize, String)> = by_key.keys().cloned().collect();
-    for k in keys {
-        if let Some(base) = renamed_base(&k.2) {
-            let base_key = (k.0, k.1, base.to_string());
-            if by_key.contains_key(&base_key) {
-                let moved = by_key.remove(&k).unwrap_or_default();
-                if let Some(v) = by_key.get_mut(&base_key) {
-                    v.extend(moved);
-                }
+    for i in renamed {
+        let l = &located[i];
+        let (c, j) = role_code(l.role.unwrap_or(Role::Tip));
+        if let Some(&base) = renamed_base(l.key()).and_then(|b| first_of.get(&(c, j, b))) {
+            let group = clashes.entry(base).or_insert_with(|| vec![base]);
+            if !group.contains(&i) {
+                group.push(i);
             }
         }
     }
-    let mut bad_key: HashMap<(u8, usize, String), String> = HashMap::new();
-    for (k, idx) in &by_key {
-        if idx.len() > 1 {
-            let wh: Vec<String> = idx
-                .iter()
-                .map(|&i| format!("{} line {} (`{}`)", located[i].source, located[i].point.line, located[i].point.name))
-                .collect();
-            bad_key.insert(
-                k.clone(),
-                format!("measured more than once: {}: keep one and delete or rename the others", wh.join(", ")),
-            );
+    // located index -> why it cannot be used
+    let mut duplicate: HashMap<usize, String> = HashMap::new();
+    for idx in clashes.values() {
+        let wh: Vec<String> = idx
+            .iter()
+            .map(|&i| format!("{} line {} (`{}`)", located[i].source, located[i].point.line, located[i].point.name))
+            .collect();
+        let reason = format!("measured more than once: {}: keep one and delete or rename the others", wh.join(", "));
+        for &i in idx {
+            duplicate.insert(i, reason.clone());
         }
     }
 
@@ -307,19 +332,26 @@ pub fn ingest(
             reason: b.reason.clone(),
         });
     }
-    let mut rows: HashMap<&str, Vec<&AxisRow>> = HashMap::new();
-    for r in &log.rows {
-        rows.entry(r.id.as_str()).or_default().push(r);
+    let mut rows: HashMap<&str, usize> = HashMap::with_capacity(log.rows.len());
+    let mut repeated: HashMap<&str, Vec<usize>> = HashMap::new();
+    for (i, r) in log.rows.iter().enumerate() {
+        if let Some(&first) = rows.get(r.id.as_str()) {
+            repeated.entry(r.id.as_str()).or_insert_with(|| vec![first]).push(i);
+        } else {
+            rows.insert(r.id.as_str(), i);
+        }
     }
     let row_of = |id: &str| -> Result<&AxisRow, String> {
-        match rows.get(id).map(|v| v.as_slice()) {
-            None | Some([]) => Err(format!("no row `{id}` in the axis log: add it or remove the point")),
-            Some([r]) => Ok(r),
-            Some(many) => Err(format!(
+        if let Some(many) = repeated.get(id) {
+            return Err(format!(
                 "the axis log has {} rows `{id}` (lines {}): keep one",
                 many.len(),
-                many.iter().map(|r| r.line.to_string()).collect::<Vec<_>>().join(", ")
-            )),
+                many.iter().map(|&i| log.rows[i].line.to_string()).collect::<Vec<_>>().join(", ")
+            ));
+        }
+        match rows.get(id) {
+            None => Err(format!("no row `{id}` in the axis log: add it or remove the point")),
+            Some(&i) => Ok(&log.rows[i]),
         }
     };
 
@@ -345,7 +377,7 @@ pub fn ingest(
             )));
         }
     };
-    match row_of(&located[origin_idx].key) {
+    match row_of(located[origin_idx].key()) {
         Ok(r) if r.q.iter().any(|v| v.abs() > 1e-9) => {
             return Err(fatal(format!(
                 "{}, line {}: the origin `{}` must be measured with all axes at zero, the log has {:?}",
@@ -365,19 +397,18 @@ pub fn ingest(
         let jname = &machine.joints[j].name;
         let mut pts = Vec::new();
         let mut vals = Vec::new();
-        for l in located.iter().filter(|l| l.role == Some(Role::Line(j))) {
+        for (i, l) in located.iter().enumerate().filter(|(_, l)| l.role == Some(Role::Line(j))) {
             let reject = |reason: String| Reject {
-                source: l.source.clone(),
+                source: l.source.to_string(),
                 line: Some(l.point.line),
                 name: l.point.name.clone(),
                 reason,
             };
-            let (c, jj) = role_code(Role::Line(j));
-            if let Some(reason) = bad_key.get(&(c, jj, l.key.clone())) {
+            if let Some(reason) = duplicate.get(&i) {
                 rejects.push(reject(reason.clone()));
                 continue;
             }
-            match row_of(&l.key) {
+            match row_of(l.key()) {
                 Err(reason) => rejects.push(reject(reason)),
                 Ok(r) => {
                     let others: Vec<&str> = (0..machine.joints.len())
@@ -415,34 +446,32 @@ pub fn ingest(
     .map_err(fatal)?;
 
     // 7. poses: a tip and its retracted tip, and one axis-log row
-    let mut tips: BTreeMap<&str, usize> = BTreeMap::new();
-    let mut rets: BTreeMap<&str, usize> = BTreeMap::new();
+    let mut tips: HashMap<&str, usize> = HashMap::with_capacity(located.len() / 2);
+    let mut rets: HashMap<&str, usize> = HashMap::with_capacity(located.len() / 2);
     for (i, l) in located.iter().enumerate() {
         match l.role {
             Some(Role::Tip) => {
-                tips.insert(l.key.as_str(), i);
+                tips.entry(l.key()).or_insert(i);
             }
             Some(Role::Retracted) => {
-                rets.insert(l.key.as_str(), i);
+                rets.entry(l.key()).or_insert(i);
             }
             _ => {}
         }
     }
-    let mut ids: Vec<&str> = tips.keys().chain(rets.keys()).copied().collect();
-    ids.sort();
+    // pose order: the axis log's, then anything not in it by name
+    let mut ids: Vec<(usize, &str)> =
+        tips.keys().chain(rets.keys()).map(|&id| (rows.get(id).copied().unwrap_or(usize::MAX), id)).collect();
+    ids.sort_unstable();
     ids.dedup();
-    // pose order: the axis log's, then anything not in it
-    let log_pos: HashMap<&str, usize> = log.rows.iter().enumerate().map(|(i, r)| (r.id.as_str(), i)).collect();
-    ids.sort_by_key(|id| (log_pos.get(id).copied().unwrap_or(usize::MAX), id.to_string()));
     let mut poses = Vec::new();
-    for id in ids {
-        let t = tips.get(id).map(|&i| &located[i]);
-        let r = rets.get(id).map(|&i| &located[i]);
-        let any = t.or(r).map(|l| (l.source.clone(), Some(l.point.line))).unwrap_or_default();
+    for (_, id) in ids {
+        let (ti, ri) = (tips.get(id).copied(), rets.get(id).copied());
+        let t = ti.map(|i| &located[i]);
+        let r = ri.map(|i| &located[i]);
+        let any = t.or(r).map(|l| (l.source.to_string(), Some(l.point.line))).unwrap_or_default();
         let reject = |reason: String| Reject { source: any.0.clone(), line: any.1, name: id.to_string(), reason };
-        let dup = [(2u8, t), (3u8, r)]
-            .iter()
-            .find_map(|(c, l)| l.and_then(|l| bad_key.get(&(*c, 0, l.key.clone()))).cloned());
+        let dup = [ti, ri].iter().flatten().find_map(|i| duplicate.get(i)).cloned();
         if let Some(reason) = dup {
             rejects.push(reject(reason));
             continue;
@@ -515,7 +544,7 @@ pub fn ingest(
         ));
     }
     // axis-log rows that no point measured
-    let measured: std::collections::HashSet<&str> = located.iter().map(|l| l.key.as_str()).collect();
+    let measured: std::collections::HashSet<&str> = located.iter().map(|l| l.key()).collect();
     for r in &log.rows {
         if !measured.contains(r.id.as_str()) && r.id != opts.roles.origin {
             rejects.push(Reject {
@@ -546,16 +575,16 @@ pub fn ingest(
     }
 
     let points = located
-        .iter()
+        .into_iter()
         .map(|l| PointRow {
-            source: l.source.clone(),
+            base: base.to_base(&Vector3::from(l.point.xyz)).into(),
+            source: l.source,
             line: l.point.line,
-            collection: l.point.collection.clone(),
-            group: l.point.group.clone(),
-            name: l.point.name.clone(),
+            collection: l.point.collection,
+            group: l.point.group,
+            name: l.point.name,
             role: l.role,
             tracker: l.point.xyz,
-            base: base.to_base(&Vector3::from(l.point.xyz)).into(),
         })
         .collect();
     Ok(Ingested { poses, points, rejects, frame: base, unit, warnings })
