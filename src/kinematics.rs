@@ -312,10 +312,12 @@ impl Chain<'_> {
         debug_assert_eq!(jac.len(), 6 * m);
         jac.iter_mut().for_each(|x| *x = 0.0);
 
-        // Forward pass; at each link, the motions of its fields that carry free
-        // parameters, applied to the TCP once it is known.
+        // A rotation about u through c moves the TCP by u x (p - c) = u x p - u x c,
+        // and p is known only at the end of the chain; so the forward pass sums, per
+        // column, a = sum(s u) over rotations and b = sum(s t) - sum(s u x c) over
+        // translations t and rotations, and the end gives dp = a x p + b, dz = a x z.
+        // a lives in the axis rows of `jac` and b in the position rows meanwhile.
         let mut f = Frame::identity();
-        let mut motions: Vec<(&[(usize, f64)], Motion)> = Vec::with_capacity(16);
         for (k, link) in machine.links.iter().enumerate() {
             let before = f;
             self.advance(&mut f, &self.links[k], q);
@@ -329,24 +331,27 @@ impl Chain<'_> {
                     (LinkKind::Hm { .. }, 1) => Motion::Rotate(before.x, f.o),
                     (LinkKind::Hm { .. }, _) => Motion::Rotate(f.y, f.o),
                 };
-                motions.push((cols.as_slice(), motion));
+                let (a, b) = match motion {
+                    Motion::Translate(t) => (Vector3::zeros(), t),
+                    Motion::Rotate(u, c) => (u, -u.cross(&c)),
+                };
+                for &(col, s) in cols {
+                    for r in 0..3 {
+                        jac[r * m + col] += s * b[r];
+                        jac[(3 + r) * m + col] += s * a[r];
+                    }
+                }
             }
         }
         let pose = f.pose();
         let (p, z) = (f.o, f.z);
-        for (cols, motion) in &motions {
-            let g = match motion {
-                Motion::Translate(u) => [u.x, u.y, u.z, 0.0, 0.0, 0.0],
-                Motion::Rotate(u, c) => {
-                    let dp = u.cross(&(p - c));
-                    let dz = u.cross(&z);
-                    [dp.x, dp.y, dp.z, dz.x, dz.y, dz.z]
-                }
-            };
-            for &(col, s) in cols.iter() {
-                for r in 0..6 {
-                    jac[r * m + col] += s * g[r];
-                }
+        for col in 0..m {
+            let a = Vector3::new(jac[3 * m + col], jac[4 * m + col], jac[5 * m + col]);
+            let dp = a.cross(&p);
+            let dz = a.cross(&z);
+            for r in 0..3 {
+                jac[r * m + col] += dp[r];
+                jac[(3 + r) * m + col] = dz[r];
             }
         }
         pose
