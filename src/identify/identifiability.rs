@@ -187,7 +187,7 @@ fn select_columns(jw: &DMatrix<f64>, keep: &[usize]) -> DMatrix<f64> {
 /// Analyse the problem's free parameters at `params`.
 pub fn analyse(problem: &Problem, params: &[f64], opts: &IdentifiabilityOptions) -> Identifiability {
     let lin = problem.linearise(params);
-    analyse_matrix(&lin.jw, &problem.names(), problem.obs.len(), opts)
+    analyse_matrix(&lin.jw(), &problem.names(), problem.obs.len(), opts)
 }
 
 /// Analyse a weighted Jacobian directly (columns named by `names`).

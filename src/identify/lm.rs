@@ -156,12 +156,12 @@ pub fn solve(problem: &Problem, start: &[f64], opts: &FitOptions) -> FitOutcome 
 
     let lin = problem.linearise(&params);
     let mut evaluations = 1;
-    let (mut h_mat, mut g, mut chi2) = lin.normal_equations();
     let mut lambda = opts.lambda0;
     let mut iterations = 0;
     let dof = (n as f64 - m as f64 + 1.0).max(1.0);
 
-    let mut termination = if !all_finite(&lin.rw) || lin.jw.iter().any(|v| !v.is_finite()) {
+    let (mut h_mat, mut g, mut chi2) = lin.normal_equations();
+    let mut termination = if !all_finite(&lin.rw) || h_mat.iter().any(|v| !v.is_finite()) {
         Some(Termination::NonFinite)
     } else if chi2 / dof < opts.tol_chi2 {
         Some(Termination::Chi2)
@@ -207,11 +207,11 @@ pub fn solve(problem: &Problem, start: &[f64], opts: &FitOptions) -> FitOutcome 
             x = x_try;
             params = p_try;
             let lin = lin_try;
-            if !all_finite(&lin.rw) || lin.jw.iter().any(|v| !v.is_finite()) {
+            (h_mat, g, chi2) = lin.normal_equations();
+            if h_mat.iter().any(|v| !v.is_finite()) {
                 termination = Some(Termination::NonFinite);
                 break;
             }
-            (h_mat, g, chi2) = lin.normal_equations();
             lambda = (lambda / opts.lambda_down).max(1e-12);
 
             let hinv = spd_inverse(&h_mat);

@@ -34,17 +34,21 @@ pub struct Problem<'a> {
 pub struct Linearised {
     /// `W^(1/2) (y - F(p))`, stacked `[x y z i j k]` per pose.
     pub rw: DVector<f64>,
-    /// `W^(1/2) dF/dp` for the free parameters (mm, deg).
-    pub jw: DMatrix<f64>,
+    /// `(W^(1/2) dF/dp)'` for the free parameters (mm, deg), m x n: stored transposed,
+    /// so that each pose's 6 x m Jacobian is one contiguous block of it.
+    pub jt: DMatrix<f64>,
 }
 
 impl Linearised {
-    /// The normal equations: H = J'WJ, g = J'W dy, and chi2. The product goes through
-    /// a transposed copy so that it runs as one matrix-matrix product (blocked, SIMD)
-    /// rather than as m^2 separate dot products.
+    /// The weighted Jacobian `W^(1/2) dF/dp`, n x m.
+    pub fn jw(&self) -> DMatrix<f64> {
+        self.jt.transpose()
+    }
+
+    /// The normal equations: H = J'WJ, g = J'W dy, and chi2. H goes through one
+    /// matrix-matrix product (blocked, SIMD) rather than m^2 separate dot products.
     pub fn normal_equations(&self) -> (DMatrix<f64>, DVector<f64>, f64) {
-        let jt = self.jw.transpose();
-        (&jt * &self.jw, &jt * &self.rw, self.rw.norm_squared())
+        (&self.jt * self.jw(), &self.jt * &self.rw, self.rw.norm_squared())
     }
 }
 
@@ -144,20 +148,18 @@ impl<'a> Problem<'a> {
         let n = self.n_residuals();
         let m = self.n_free();
         let mut rw = DVector::zeros(n);
-        let mut jw = DMatrix::zeros(n, m);
-        let mut jac = vec![0.0; 6 * m];
+        let mut jt = DMatrix::zeros(m, n);
         let chain = Chain::new(self.machine, params);
-        for (i, o) in self.obs.iter().enumerate() {
-            let f = chain.pose_and_jacobian(&o.q, &self.cols, &mut jac);
-            for r in 0..6 {
-                let w = 1.0 / self.sigma[r];
-                rw[6 * i + r] = (o.y[r] - f[r]) * w;
-                for c in 0..m {
-                    jw[(6 * i + r, c)] = jac[r * m + c] * w;
-                }
+        let w = self.sigma.map(|s| 1.0 / s);
+        for (i, (o, block)) in self.obs.iter().zip(jt.as_mut_slice().chunks_exact_mut(6 * m)).enumerate() {
+            // columns 6i..6i+6 of J' are the rows of this pose's Jacobian, row-major
+            let f = chain.pose_and_jacobian(&o.q, &self.cols, block);
+            for (r, row) in block.chunks_exact_mut(m).enumerate() {
+                rw[6 * i + r] = (o.y[r] - f[r]) * w[r];
+                row.iter_mut().for_each(|v| *v *= w[r]);
             }
         }
-        Linearised { rw, jw }
+        Linearised { rw, jt }
     }
 }
 
