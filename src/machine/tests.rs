@@ -127,8 +127,13 @@ fn other_definition_errors() {
     expect_err(&SMALL.replace("d = \"X\"", "d = \"0\""), &["joint \"X\"", "no link uses it"]);
     expect_err(&SMALL.replace("type = \"dh\"\ntheta = \"A\"", "type = \"xyz\"\ntheta = \"A\""), &["`xyz` is unknown"]);
     expect_err("this is = not toml [", &["bad.toml", "not a valid machine definition"]);
-    // joints listed out of chain order
-    let swapped = SMALL.replace("name = \"X\"", "name = \"TMP\"").replace("name = \"A\"", "name = \"X\"");
-    let swapped = swapped.replace("name = \"TMP\"", "name = \"A\"");
-    assert!(load(&swapped).is_err());
+}
+
+#[test]
+fn joints_out_of_chain_order_are_refused() {
+    let x = "[[joint]]\nname = \"X\"\nkind = \"prismatic\"\nrange = [-100.0, 100.0]\n";
+    let a = "[[joint]]\nname = \"A\"\nkind = \"revolute\"\nrange = [-30.0, 30.0]\n";
+    let swapped = SMALL.replace(x, "XBLOCK").replace(a, x).replace("XBLOCK", a);
+    assert_ne!(swapped, SMALL);
+    expect_err(&swapped, &["chain order", "X, A"]);
 }
