@@ -239,10 +239,6 @@ pub fn pose(machine: &Machine, params: &[f64], q: &[f64]) -> Pose {
     Chain::new(machine, params).pose(q)
 }
 
-pub fn pose_of(t: &Matrix4<f64>) -> Pose {
-    [t[(0, 3)], t[(1, 3)], t[(2, 3)], t[(0, 2)], t[(1, 2)], t[(2, 2)]]
-}
-
 /// Maps the machine's parameters to the columns of a Jacobian: `columns[p]` is the
 /// column of parameter `p`, or `None` when it is held fixed.
 #[derive(Debug, Clone)]

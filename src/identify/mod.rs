@@ -130,19 +130,6 @@ impl<'a> Problem<'a> {
         p
     }
 
-    /// Weighted residuals only (for trial steps).
-    pub fn residuals(&self, params: &[f64]) -> DVector<f64> {
-        let mut rw = DVector::zeros(self.n_residuals());
-        let chain = Chain::new(self.machine, params);
-        for (i, o) in self.obs.iter().enumerate() {
-            let f = chain.pose(&o.q);
-            for r in 0..6 {
-                rw[6 * i + r] = (o.y[r] - f[r]) / self.sigma[r];
-            }
-        }
-        rw
-    }
-
     /// Weighted residuals and Jacobian.
     pub fn linearise(&self, params: &[f64]) -> Linearised {
         let n = self.n_residuals();

@@ -158,3 +158,21 @@ fn hm_link_matches_its_definition() {
     tz[(2, 3)] = d;
     assert!((hm(d, a, b) - tz * rx * ry).abs().max() < 1e-15);
 }
+
+#[test]
+fn in_place_link_frames_match_the_link_matrices() {
+    // the chain applies links to a frame in place; dh() and hm() are the textbook forms
+    let start = Frame {
+        x: Vector3::new(0.0, 1.0, 0.0),
+        y: Vector3::new(0.0, 0.0, 1.0),
+        z: Vector3::new(1.0, 0.0, 0.0),
+        o: Vector3::new(1.0, -2.0, 3.0),
+    };
+    let (t, d, a, al): (f64, f64, f64, f64) = (0.4, 12.0, -7.5, -1.1);
+    let mut f = start;
+    f.apply_dh(t.sin_cos(), d, a, al.sin_cos());
+    assert!((f.matrix() - start.matrix() * dh(t, d, a, al)).abs().max() < 1e-12);
+    let mut f = start;
+    f.apply_hm(d, t.sin_cos(), al.sin_cos());
+    assert!((f.matrix() - start.matrix() * hm(d, t, al)).abs().max() < 1e-12);
+}
