@@ -6,10 +6,14 @@ use crate::atomic;
 use polars::prelude::*;
 use std::path::Path;
 
-/// Write `df` as parquet to `path` atomically.
+/// Write `df` as parquet to `path` atomically. Snappy: a fifth of zstd's time for
+/// tables of floats, which compress little either way.
 pub fn write_parquet(path: &Path, df: &mut DataFrame) -> anyhow::Result<()> {
     let mut buf = Vec::new();
-    ParquetWriter::new(&mut buf).finish(df).map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
+    ParquetWriter::new(&mut buf)
+        .with_compression(ParquetCompression::Snappy)
+        .finish(df)
+        .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
     atomic::write(path, &buf).map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
     Ok(())
 }

@@ -26,7 +26,7 @@ impl Set {
 pub struct AxisRow {
     /// 1-based line number.
     pub line: usize,
-    pub id: String,
+    pub id: compact_str::CompactString,
     /// Joint values in the machine's chain order (mm, deg).
     pub q: Vec<f64>,
     /// Commanded retraction (mm).
@@ -93,6 +93,7 @@ fn clean(v: f64) -> f64 {
     if r.is_finite() { r } else { v }
 }
 
+#[derive(Debug, Clone, Copy)]
 enum Column {
     Joint(usize, f64),
     Retract(f64),
@@ -167,60 +168,85 @@ pub fn parse(mut reader: impl Read, source_name: &str, machine: &Machine) -> Res
         )));
     }
 
-    let mut rows = Vec::new();
+    // Rows are independent: read in parallel chunks, merged in file order.
+    use rayon::prelude::*;
+    let lines: Vec<(usize, &str)> = lines.collect();
+    let read: Vec<Result<AxisRow, BadLine>> = lines
+        .par_iter()
+        .with_min_len(4096)
+        .map_init(Vec::new, |fields, &(line, content)| read_row(line, content, &columns, machine, fields))
+        .collect();
+    let mut rows = Vec::with_capacity(read.len());
     let mut bad_lines = Vec::new();
-    for (line, content) in lines {
-        let fields: Vec<&str> = content.split(',').map(str::trim).collect();
-        let mut id = None;
-        let mut q = vec![f64::NAN; machine.joints.len()];
-        let mut retract = None;
-        let mut set = None;
-        let mut problem = None;
-        if fields.len() < columns.len() {
-            problem = Some(format!("{} fields where the header has {}", fields.len(), columns.len()));
-        }
-        for (col, text) in columns.iter().zip(fields.iter()) {
-            let num = |what: &str| -> Result<f64, String> {
-                match text.parse::<f64>() {
-                    Ok(v) if v.is_finite() => Ok(v),
-                    Ok(_) => Err(format!("{what} = `{text}` is not a finite number")),
-                    Err(_) if text.is_empty() => Err(format!("{what} is missing")),
-                    Err(_) => Err(format!("{what} = `{text}` is not a number")),
-                }
-            };
-            match col {
-                Column::Pose => id = Some(text.to_string()).filter(|s| !s.is_empty()),
-                Column::Joint(j, f) => match num(&machine.joints[*j].name) {
-                    Ok(v) => q[*j] = clean(v * f),
-                    Err(e) => {
-                        problem.get_or_insert(e);
-                    }
-                },
-                Column::Retract(f) if !text.is_empty() => match num("retract") {
-                    Ok(v) => retract = Some(clean(v * f)),
-                    Err(e) => {
-                        problem.get_or_insert(e);
-                    }
-                },
-                Column::Set => {
-                    set = match text.to_ascii_lowercase().as_str() {
-                        "" => None,
-                        "identify" | "identification" | "id" => Some(Set::Identify),
-                        "verify" | "verification" => Some(Set::Verify),
-                        other => {
-                            problem.get_or_insert(format!("set `{other}` is neither identify nor verify"));
-                            None
-                        }
-                    }
-                }
-                _ => {}
-            }
-        }
-        match (id, problem) {
-            (None, _) => bad_lines.push(BadLine { line, name: None, reason: "the pose name is empty".into() }),
-            (Some(name), Some(reason)) => bad_lines.push(BadLine { line, name: Some(name), reason }),
-            (Some(id), None) => rows.push(AxisRow { line, id, q, retract, set }),
+    for r in read {
+        match r {
+            Ok(row) => rows.push(row),
+            Err(b) => bad_lines.push(b),
         }
     }
     Ok(AxisLog { rows, bad_lines, warnings, has_set_column })
+}
+
+fn read_row<'a>(
+    line: usize,
+    content: &'a str,
+    columns: &[Column],
+    machine: &Machine,
+    fields: &mut Vec<&'a str>,
+) -> Result<AxisRow, BadLine> {
+    fields.clear();
+    super::sa::split_on(content, b',', fields);
+    let mut id = None;
+    let mut q = vec![f64::NAN; machine.joints.len()];
+    let mut retract = None;
+    let mut set = None;
+    let mut problem = None;
+    if fields.len() < columns.len() {
+        problem = Some(format!("{} fields where the header has {}", fields.len(), columns.len()));
+    }
+    for (col, text) in columns.iter().zip(fields.iter()) {
+        let num = |what: &str| -> Result<f64, String> {
+            match super::sa::parse_f64(text).ok_or(()) {
+                Ok(v) if v.is_finite() => Ok(v),
+                Ok(_) => Err(format!("{what} = `{text}` is not a finite number")),
+                Err(_) if text.is_empty() => Err(format!("{what} is missing")),
+                Err(_) => Err(format!("{what} = `{text}` is not a number")),
+            }
+        };
+        match col {
+            Column::Pose => id = Some(compact_str::CompactString::from(*text)).filter(|s| !s.is_empty()),
+            Column::Joint(j, f) => match num(&machine.joints[*j].name) {
+                Ok(v) => q[*j] = clean(v * f),
+                Err(e) => {
+                    problem.get_or_insert(e);
+                }
+            },
+            Column::Retract(f) if !text.is_empty() => match num("retract") {
+                Ok(v) => retract = Some(clean(v * f)),
+                Err(e) => {
+                    problem.get_or_insert(e);
+                }
+            },
+            Column::Set => {
+                let is = |names: &[&str]| names.iter().any(|n| text.eq_ignore_ascii_case(n));
+                set = if text.is_empty() {
+                    None
+                } else if is(&["identify", "identification", "id"]) {
+                    Some(Set::Identify)
+                } else if is(&["verify", "verification"]) {
+                    Some(Set::Verify)
+                } else {
+                    problem
+                        .get_or_insert(format!("set `{}` is neither identify nor verify", text.to_ascii_lowercase()));
+                    None
+                }
+            }
+            _ => {}
+        }
+    }
+    match (id, problem) {
+        (None, _) => Err(BadLine { line, name: None, reason: "the pose name is empty".into() }),
+        (Some(name), Some(reason)) => Err(BadLine { line, name: Some(name.to_string()), reason }),
+        (Some(id), None) => Ok(AxisRow { line, id, q, retract, set }),
+    }
 }

@@ -12,19 +12,27 @@ use crate::identify::Observation;
 /// Split text into (1-based line number, content) for LF, CRLF and CR line ends
 /// (a CR directly followed by LF is one line end).
 pub fn numbered_lines(text: &str) -> Vec<(usize, &str)> {
-    let mut out = Vec::new();
-    let mut last_was_cr = false;
-    for piece in text.split_inclusive(['\n', '\r']) {
-        let content = piece.trim_end_matches(['\n', '\r']);
-        if piece == "\n" && last_was_cr {
-            last_was_cr = false;
-            continue;
+    let bytes = text.as_bytes();
+    let mut out = Vec::with_capacity(bytes.len() / 48 + 1);
+    let mut start = 0;
+    for end in memchr::memchr2_iter(b'\n', b'\r', bytes) {
+        if end < start {
+            continue; // the LF of a CRLF, already consumed
         }
-        last_was_cr = piece.ends_with('\r');
-        out.push((out.len() + 1, content));
+        // Line ends are ASCII, so these are char boundaries.
+        out.push((out.len() + 1, &text[start..end]));
+        start = if bytes[end] == b'\r' && bytes.get(end + 1) == Some(&b'\n') { end + 2 } else { end + 1 };
+    }
+    if start < bytes.len() {
+        out.push((out.len() + 1, &text[start..]));
     }
     out
 }
+
+/// A map keyed by text read from the inputs. A fixed hasher: the inputs are the
+/// user's own files, not adversarial, and a fixed one keeps runs reproducible.
+pub type FastMap<K, V> = std::collections::HashMap<K, V, foldhash::fast::FixedState>;
+pub type FastSet<K> = std::collections::HashSet<K, foldhash::fast::FixedState>;
 
 /// The poses of one set as observations for the identification.
 pub fn observations(poses: &[session::PoseRow], set: axes::Set) -> Vec<Observation> {

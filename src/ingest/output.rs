@@ -24,43 +24,76 @@ fn col_f64(name: &str, v: Vec<f64>) -> Column {
     Column::new(name.into(), v)
 }
 
+// The frames are built column by column in one pass over the rows: a million rows
+// read once, not once per column.
+
 pub fn poses_frame(machine: &Machine, ing: &Ingested) -> PolarsResult<DataFrame> {
     let p = &ing.poses;
-    let mut cols = vec![
-        Column::new("pose".into(), p.iter().map(|r| r.pose.clone()).collect::<Vec<_>>()),
-        Column::new("set".into(), p.iter().map(|r| r.set.as_str()).collect::<Vec<_>>()),
-    ];
-    for j in axis_column_order(machine) {
-        cols.push(col_f64(&machine.joints[j].name, p.iter().map(|r| r.q[j]).collect()));
+    let order = axis_column_order(machine);
+    let n = p.len();
+    let mut pose = Vec::with_capacity(n);
+    let mut set = Vec::with_capacity(n);
+    let mut q: Vec<Vec<f64>> = vec![Vec::with_capacity(n); order.len()];
+    let mut v: [Vec<f64>; 7] = std::array::from_fn(|_| Vec::with_capacity(n));
+    let mut commanded = Vec::with_capacity(n);
+    for r in p {
+        pose.push(r.pose.as_str());
+        set.push(r.set.as_str());
+        for (c, &j) in q.iter_mut().zip(&order) {
+            c.push(r.q[j]);
+        }
+        for k in 0..3 {
+            v[k].push(r.xyz[k]);
+            v[3 + k].push(r.ijk[k]);
+        }
+        v[6].push(r.retract_measured);
+        commanded.push(r.retract_commanded);
     }
-    for (k, n) in ["x", "y", "z"].iter().enumerate() {
-        cols.push(col_f64(n, p.iter().map(|r| r.xyz[k]).collect()));
+    let mut cols = vec![Column::new("pose".into(), pose), Column::new("set".into(), set)];
+    for (c, &j) in q.into_iter().zip(&order) {
+        cols.push(col_f64(&machine.joints[j].name, c));
     }
-    for (k, n) in ["i", "j", "k"].iter().enumerate() {
-        cols.push(col_f64(n, p.iter().map(|r| r.ijk[k]).collect()));
+    for (c, name) in v.into_iter().zip(["x", "y", "z", "i", "j", "k", "retract_measured"]) {
+        cols.push(col_f64(name, c));
     }
-    cols.push(col_f64("retract_measured", p.iter().map(|r| r.retract_measured).collect()));
-    cols.push(Column::new("retract_commanded".into(), p.iter().map(|r| r.retract_commanded).collect::<Vec<_>>()));
-    DataFrame::new(p.len(), cols)
+    cols.push(Column::new("retract_commanded".into(), commanded));
+    DataFrame::new(n, cols)
 }
 
 pub fn points_frame(ing: &Ingested) -> PolarsResult<DataFrame> {
     let p = &ing.points;
+    let n = p.len();
+    let mut source = Vec::with_capacity(n);
+    let mut line = Vec::with_capacity(n);
+    let mut collection = Vec::with_capacity(n);
+    let mut group = Vec::with_capacity(n);
+    let mut name = Vec::with_capacity(n);
+    let mut role = Vec::with_capacity(n);
+    let mut v: [Vec<f64>; 6] = std::array::from_fn(|_| Vec::with_capacity(n));
+    for r in p {
+        source.push(r.source.as_ref());
+        line.push(r.line as u64);
+        collection.push(r.collection.as_deref());
+        group.push(r.group.as_deref());
+        name.push(r.name.as_str());
+        role.push(r.role.map(|x| x.as_str()));
+        for k in 0..3 {
+            v[k].push(r.tracker[k]);
+            v[3 + k].push(r.base[k]);
+        }
+    }
     let mut cols = vec![
-        Column::new("source".into(), p.iter().map(|r| r.source.as_ref()).collect::<Vec<&str>>()),
-        Column::new("line".into(), p.iter().map(|r| r.line as u64).collect::<Vec<_>>()),
-        Column::new("collection".into(), p.iter().map(|r| r.collection.as_deref()).collect::<Vec<_>>()),
-        Column::new("group".into(), p.iter().map(|r| r.group.as_deref()).collect::<Vec<_>>()),
-        Column::new("name".into(), p.iter().map(|r| r.name.as_str()).collect::<Vec<_>>()),
-        Column::new("role".into(), p.iter().map(|r| r.role.map(|x| x.as_str())).collect::<Vec<_>>()),
+        Column::new("source".into(), source),
+        Column::new("line".into(), line),
+        Column::new("collection".into(), collection),
+        Column::new("group".into(), group),
+        Column::new("name".into(), name),
+        Column::new("role".into(), role),
     ];
-    for (k, n) in ["tracker_x", "tracker_y", "tracker_z"].iter().enumerate() {
-        cols.push(col_f64(n, p.iter().map(|r| r.tracker[k]).collect()));
+    for (c, n) in v.into_iter().zip(["tracker_x", "tracker_y", "tracker_z", "base_x", "base_y", "base_z"]) {
+        cols.push(col_f64(n, c));
     }
-    for (k, n) in ["base_x", "base_y", "base_z"].iter().enumerate() {
-        cols.push(col_f64(n, p.iter().map(|r| r.base[k]).collect()));
-    }
-    DataFrame::new(p.len(), cols)
+    DataFrame::new(n, cols)
 }
 
 pub fn rejects_frame(ing: &Ingested) -> PolarsResult<DataFrame> {
@@ -164,8 +197,12 @@ pub fn write_all(
     opts: &IngestOptions,
     inputs: &[InputHash],
 ) -> anyhow::Result<()> {
-    table::write_parquet(&dir.join("poses.parquet"), &mut poses_frame(machine, ing)?)?;
-    table::write_parquet(&dir.join("points.parquet"), &mut points_frame(ing)?)?;
+    let (poses, points) = rayon::join(
+        || table::write_parquet(&dir.join("poses.parquet"), &mut poses_frame(machine, ing)?),
+        || table::write_parquet(&dir.join("points.parquet"), &mut points_frame(ing)?),
+    );
+    poses?;
+    points?;
     table::write_parquet(&dir.join("rejects.parquet"), &mut rejects_frame(ing)?)?;
     crate::atomic::write(&dir.join("frame.json"), frame_json(machine, ing, opts, inputs)?.as_bytes())?;
     Ok(())

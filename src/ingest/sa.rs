@@ -8,7 +8,9 @@
 //! an export at all (binary, empty, unknown unit) is an error; a line that cannot be
 //! read is a rejected line with its reason, and the rest goes on.
 
+use compact_str::{CompactString, ToCompactString};
 use std::io::Read;
+use std::sync::Arc;
 
 /// Length unit of an export, as mm per unit.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -46,14 +48,27 @@ pub fn unit_named(name: &str) -> Option<LengthUnit> {
 pub struct RawPoint {
     /// 1-based line number in the file.
     pub line: usize,
-    pub collection: Option<String>,
-    pub group: Option<String>,
+    pub collection: Option<Arc<str>>,
+    pub group: Option<Arc<str>>,
     /// Point name (the row number when the export has no names).
-    pub name: String,
+    pub name: compact_str::CompactString,
     pub xyz: [f64; 3],
-    /// 1-sigma uncertainties (mm) when the export has them.
+    /// Uncertainties and time stamp, when the export has them (boxed: most exports
+    /// have neither, and a million points are moved several times).
+    pub extra: Option<Box<PointExtra>>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct PointExtra {
+    /// 1-sigma uncertainties (mm).
     pub sigma: Option<[f64; 3]>,
     pub time: Option<String>,
+}
+
+impl RawPoint {
+    pub fn sigma(&self) -> Option<[f64; 3]> {
+        self.extra.as_ref().and_then(|e| e.sigma)
+    }
 }
 
 /// A line that could not be read as a point.
@@ -123,31 +138,64 @@ fn column_of(name: &str) -> Col {
 
 /// Split a data line: a tab, or a comma followed by any spaces. Fields are trimmed.
 fn split_fields(line: &str) -> Vec<&str> {
-    if line.contains('\t') {
-        line.split('\t').map(str::trim).collect()
-    } else {
-        line.split(',').map(str::trim).collect()
+    let mut v = Vec::new();
+    split_fields_into(line, &mut v);
+    v
+}
+
+/// [`split_fields`] into a buffer reused from line to line.
+fn split_fields_into<'a>(line: &'a str, out: &mut Vec<&'a str>) {
+    out.clear();
+    let sep = if memchr::memchr(b'\t', line.as_bytes()).is_some() { b'\t' } else { b',' };
+    split_on(line, sep, out)
+}
+
+/// Split at an ASCII separator, trimming each field. A byte loop: the fields are
+/// short, and `str::split` costs a search set-up per field.
+pub(crate) fn split_on<'a>(line: &'a str, sep: u8, out: &mut Vec<&'a str>) {
+    let mut start = 0;
+    for (i, &c) in line.as_bytes().iter().enumerate() {
+        if c == sep {
+            // `sep` is ASCII, so `i` is a char boundary.
+            out.push(trim_field(&line[start..i]));
+            start = i + 1;
+        }
     }
+    out.push(trim_field(&line[start..]));
+}
+
+/// `str::trim`, fast for ASCII: Unicode whitespace (a no-break space from a Latin-1
+/// export) is still trimmed.
+pub(crate) fn trim_field(s: &str) -> &str {
+    let t = s.trim_ascii();
+    let b = t.as_bytes();
+    if b.first().is_some_and(|c| *c >= 0x80) || b.last().is_some_and(|c| *c >= 0x80) { t.trim() } else { t }
+}
+
+/// A decimal number: the fast parser, with the standard library's for anything it
+/// does not take. Both round correctly, so the values are the same.
+pub(crate) fn parse_f64(t: &str) -> Option<f64> {
+    fast_float2::parse::<f64, _>(t).ok().or_else(|| t.parse().ok())
 }
 
 /// Parse a decimal number into mm. For power-of-ten units the decimal point is
 /// shifted in the text before the conversion to binary, so that the same point
 /// exported in mm, cm or m gives the very same f64.
 pub fn parse_length(text: &str, unit: LengthUnit) -> Option<f64> {
-    let t = text.trim();
+    let t = trim_field(text);
     if t.is_empty() {
         return None;
     }
     let v: f64 = match unit.pow10 {
-        Some(0) => t.parse().ok()?,
+        Some(0) => parse_f64(t)?,
         Some(p) => {
-            let base: f64 = t.parse().ok()?;
+            let base = parse_f64(t)?;
             if !base.is_finite() {
                 return Some(base);
             }
-            shift_decimal(t, p).and_then(|s| s.parse().ok()).unwrap_or(base * unit.mm)
+            shift_decimal(t, p).and_then(|s| parse_f64(&s)).unwrap_or(base * unit.mm)
         }
-        None => t.parse::<f64>().ok()? * unit.mm,
+        None => parse_f64(t)? * unit.mm,
     };
     Some(v)
 }
@@ -184,7 +232,7 @@ pub fn parse_bytes(bytes: &[u8], source_name: &str) -> Result<SaFile, SaError> {
     if bytes.iter().all(|b| b.is_ascii_whitespace()) {
         return Err(SaError::Empty { source_name: src });
     }
-    if let Some(offset) = bytes.iter().position(|&b| b == 0 || (b < 0x20 && !matches!(b, b'\t' | b'\n' | b'\r'))) {
+    if let Some(offset) = first_control_byte(bytes) {
         return Err(SaError::Binary { source_name: src, offset });
     }
     let text = match std::str::from_utf8(bytes) {
@@ -200,14 +248,13 @@ pub fn parse_bytes(bytes: &[u8], source_name: &str) -> Result<SaFile, SaError> {
         }
     };
 
-    let mut unit = UNITS[0];
+    // A serial pass reads the comment lines, whose unit and format line hold for the
+    // data lines after them; the data lines are then read in parallel chunks and
+    // merged in file order, so the result does not depend on the thread count.
+    let mut layouts: Vec<Layout> = vec![Layout { columns: None, unit: UNITS[0] }];
     let mut unit_declared = false;
-    let mut columns: Option<Vec<Col>> = None;
     let mut warnings = Vec::new();
-    let mut points = Vec::new();
-    let mut bad_lines = Vec::new();
-    let mut row = 0usize;
-    let mut prev_line: Option<&str> = None;
+    let mut data: Vec<DataLine> = Vec::new();
 
     let numbered = super::numbered_lines(&text);
     let ends_with_newline = text.ends_with(['\n', '\r']);
@@ -218,66 +265,90 @@ pub fn parse_bytes(bytes: &[u8], source_name: &str) -> Result<SaFile, SaError> {
         if trimmed.is_empty() {
             continue;
         }
-        if let Some(comment) = trimmed.strip_prefix("//") {
-            let c = comment.trim();
-            if c.to_ascii_uppercase().starts_with("AXES") {
-                if let (Some(open), Some(close)) = (c.rfind('('), c.rfind(')')) {
-                    if open < close {
-                        let u = &c[open + 1..close];
-                        unit = unit_named(u).ok_or_else(|| SaError::UnknownUnit {
-                            source_name: src.clone(),
-                            line,
-                            unit: u.trim().to_string(),
-                        })?;
-                        unit_declared = true;
-                    }
-                }
-            } else {
-                let cols: Vec<Col> = split_fields(c).iter().map(|f| column_of(f)).collect();
-                if cols.contains(&Col::X) && cols.contains(&Col::Y) && cols.contains(&Col::Z) {
-                    let others = split_fields(c)
-                        .iter()
-                        .zip(&cols)
-                        .filter(|(_, k)| **k == Col::Other)
-                        .map(|(n, _)| n.to_string())
-                        .collect::<Vec<_>>();
-                    if !others.is_empty() {
-                        warnings.push(format!(
-                            "{src}, line {line}: unknown columns {} are kept aside and not used",
-                            others.join(", ")
-                        ));
-                    }
-                    columns = Some(cols);
-                }
-            }
+        let Some(comment) = trimmed.strip_prefix("//") else {
+            data.push(DataLine { line, row: data.len() + 1, content, layout: layouts.len() - 1 });
             continue;
-        }
-        row += 1;
-        let fields = split_fields(content);
-        let truncated = line == last_line && !ends_with_newline;
-        // A last line without a line end may have been cut inside a number: it is
-        // suspect when it has fewer decimals than the line before.
-        let shortened = truncated
-            && prev_line.is_some_and(|prev: &str| {
-                let before = split_fields(prev);
-                before.len() == fields.len() && fields.iter().zip(&before).any(|(f, b)| decimals_of(f) < decimals_of(b))
-            });
-        match read_point(&fields, columns.as_deref(), unit, line, row) {
-            Ok(p) if shortened => bad_lines.push(BadLine {
-                line,
-                name: Some(p.name),
-                reason: "the last line has no line end and fewer decimals than the line before: the file looks truncated; export it again".into(),
-            }),
-            Ok(p) => {
-                prev_line = Some(content);
-                points.push(p)
-            }
-            Err((name, mut reason)) => {
-                if truncated {
-                    reason = format!("{reason} (the last line has no line end: the file looks truncated)");
+        };
+        let c = comment.trim();
+        let current = layouts[layouts.len() - 1].clone();
+        if c.to_ascii_uppercase().starts_with("AXES") {
+            if let (Some(open), Some(close)) = (c.rfind('('), c.rfind(')')) {
+                if open < close {
+                    let u = &c[open + 1..close];
+                    let unit = unit_named(u).ok_or_else(|| SaError::UnknownUnit {
+                        source_name: src.clone(),
+                        line,
+                        unit: u.trim().to_string(),
+                    })?;
+                    unit_declared = true;
+                    layouts.push(Layout { unit, ..current });
                 }
-                bad_lines.push(BadLine { line, name, reason });
             }
+        } else {
+            let names = split_fields(c);
+            let cols: Vec<Col> = names.iter().map(|f| column_of(f)).collect();
+            if cols.contains(&Col::X) && cols.contains(&Col::Y) && cols.contains(&Col::Z) {
+                let others: Vec<&str> =
+                    names.iter().zip(&cols).filter(|(_, k)| **k == Col::Other).map(|(n, _)| *n).collect();
+                if !others.is_empty() {
+                    warnings.push(format!(
+                        "{src}, line {line}: unknown columns {} are kept aside and not used",
+                        others.join(", ")
+                    ));
+                }
+                layouts.push(Layout { columns: Some(cols), ..current });
+            }
+        }
+    }
+    let unit = layouts[layouts.len() - 1].unit;
+
+    use rayon::prelude::*;
+    // An indexed collect writes each result in its place: no regrowing of a vector
+    // of a million points.
+    let mut read: Vec<Result<RawPoint, BadLine>> = data
+        .par_iter()
+        .with_min_len(4096)
+        .map_init(
+            || (Interner::default(), Vec::new()),
+            |(names, fields), d| {
+                split_fields_into(d.content, fields);
+                let l = &layouts[d.layout];
+                read_point(fields, l.columns.as_deref(), l.unit, d.line, d.row, names)
+                    .map_err(|(name, reason)| BadLine { line: d.line, name, reason })
+            },
+        )
+        .collect();
+
+    // A last line without a line end may have been cut inside a number: it is
+    // suspect when it has fewer decimals than the point line before.
+    if let Some(last) = data.last().filter(|d| d.line == last_line && !ends_with_newline) {
+        let prev = data.iter().zip(&read).rev().skip(1).find(|(_, r)| r.is_ok()).map(|(d, _)| d.content);
+        let n = read.len() - 1;
+        match &mut read[n] {
+            Ok(p) => {
+                let fields = split_fields(last.content);
+                let shortened = prev.is_some_and(|prev| {
+                    let before = split_fields(prev);
+                    before.len() == fields.len()
+                        && fields.iter().zip(&before).any(|(f, b)| decimals_of(f) < decimals_of(b))
+                });
+                if shortened {
+                    read[n] = Err(BadLine {
+                        line: last.line,
+                        name: Some(p.name.to_string()),
+                        reason: "the last line has no line end and fewer decimals than the line before: the file looks truncated; export it again".into(),
+                    });
+                }
+            }
+            Err(b) => b.reason = format!("{} (the last line has no line end: the file looks truncated)", b.reason),
+        }
+    }
+    let mut points = Vec::with_capacity(read.len());
+    let mut bad_lines = Vec::new();
+    for r in read {
+        match r {
+            Ok(p) => points.push(p),
+            Err(b) => bad_lines.push(b),
         }
     }
     if !unit_declared {
@@ -291,6 +362,58 @@ pub fn parse_bytes(bytes: &[u8], source_name: &str) -> Result<SaFile, SaError> {
     Ok(SaFile { unit, unit_declared, points, bad_lines, warnings })
 }
 
+/// The unit and format line in effect from some line on.
+#[derive(Debug, Clone)]
+struct Layout {
+    columns: Option<Vec<Col>>,
+    unit: LengthUnit,
+}
+
+struct DataLine<'a> {
+    line: usize,
+    /// 1-based count of data lines: a point's name when the export has none.
+    row: usize,
+    content: &'a str,
+    layout: usize,
+}
+
+/// Collection and group names repeat on every line: each distinct one is stored once.
+#[derive(Default)]
+struct Interner {
+    recent: Vec<Arc<str>>,
+}
+
+impl Interner {
+    fn get(&mut self, s: &str) -> Option<Arc<str>> {
+        if s.is_empty() {
+            return None;
+        }
+        if let Some(a) = self.recent.iter().find(|a| a.as_ref() == s) {
+            return Some(a.clone());
+        }
+        let a: Arc<str> = s.into();
+        if self.recent.len() == 16 {
+            self.recent.remove(0);
+        }
+        self.recent.push(a.clone());
+        Some(a)
+    }
+}
+
+/// The offset of the first control byte other than tab, LF and CR. Checked a block
+/// at a time with a branch-free fold the compiler vectorises, then searched exactly.
+fn first_control_byte(bytes: &[u8]) -> Option<usize> {
+    let bad = |b: u8| b < 0x20 && b != b'\t' && b != b'\n' && b != b'\r';
+    let mut offset = 0;
+    for block in bytes.chunks(4096) {
+        if block.iter().fold(false, |acc, &b| acc | bad(b)) {
+            return block.iter().position(|&b| bad(b)).map(|i| offset + i);
+        }
+        offset += block.len();
+    }
+    None
+}
+
 /// Digits after the decimal point of a numeric field (0 for text).
 fn decimals_of(field: &str) -> usize {
     match field.split_once('.') {
@@ -301,86 +424,94 @@ fn decimals_of(field: &str) -> usize {
 
 type LineError = (Option<String>, String);
 
+fn coord(text: &str, axis: &str, unit: LengthUnit) -> Result<f64, String> {
+    match parse_length(text, unit) {
+        Some(v) if v.is_finite() => Ok(v),
+        Some(_) => Err(format!("{axis} = `{text}` is not a finite number")),
+        None if text.is_empty() => Err(format!("{axis} is missing")),
+        None => Err(format!("{axis} = `{text}` is not a number")),
+    }
+}
+
 fn read_point(
     fields: &[&str],
     columns: Option<&[Col]>,
     unit: LengthUnit,
     line: usize,
     row: usize,
+    names: &mut Interner,
 ) -> Result<RawPoint, LineError> {
-    let coord = |text: &str, axis: &str, name: &Option<String>| -> Result<f64, LineError> {
-        match parse_length(text, unit) {
-            Some(v) if v.is_finite() => Ok(v),
-            Some(_) => Err((name.clone(), format!("{axis} = `{text}` is not a finite number"))),
-            None if text.is_empty() => Err((name.clone(), format!("{axis} is missing"))),
-            None => Err((name.clone(), format!("{axis} = `{text}` is not a number"))),
-        }
-    };
-    let non_empty = |s: &str| if s.is_empty() { None } else { Some(s.to_string()) };
+    let owned = |s: &str| if s.is_empty() { None } else { Some(s.to_string()) };
     match columns {
         Some(cols) => {
             let get = |c: Col| cols.iter().position(|k| *k == c).and_then(|i| fields.get(i).copied());
-            let collection = get(Col::Collection).and_then(non_empty);
-            let group = get(Col::Group).and_then(non_empty);
-            let name = match get(Col::Point).and_then(non_empty) {
-                Some(n) => n,
+            let name = match get(Col::Point).filter(|s| !s.is_empty()) {
+                Some(n) => CompactString::from(n),
                 None if cols.contains(&Col::Point) => {
                     return Err((None, "the point name is empty".into()));
                 }
-                None => row.to_string(),
+                None => row.to_compact_string(),
             };
-            let named = Some(name.clone());
+            let fail = |reason: String| (Some(name.to_string()), reason);
             if fields.len() < cols.len() {
                 let needed = cols.iter().rposition(|c| matches!(c, Col::X | Col::Y | Col::Z)).unwrap_or(0) + 1;
                 if fields.len() < needed {
-                    return Err((named, format!("{} fields where the format line names {}", fields.len(), cols.len())));
+                    return Err(fail(format!("{} fields where the format line names {}", fields.len(), cols.len())));
                 }
             }
-            let x = coord(get(Col::X).unwrap_or(""), "X", &named)?;
-            let y = coord(get(Col::Y).unwrap_or(""), "Y", &named)?;
-            let z = coord(get(Col::Z).unwrap_or(""), "Z", &named)?;
+            let xyz = [
+                coord(get(Col::X).unwrap_or(""), "X", unit).map_err(fail)?,
+                coord(get(Col::Y).unwrap_or(""), "Y", unit).map_err(fail)?,
+                coord(get(Col::Z).unwrap_or(""), "Z", unit).map_err(fail)?,
+            ];
             let sigma = match (get(Col::Ux), get(Col::Uy), get(Col::Uz)) {
-                (Some(a), Some(b), Some(c)) => {
-                    Some([coord(a, "Ux", &named)?, coord(b, "Uy", &named)?, coord(c, "Uz", &named)?])
-                }
+                (Some(a), Some(b), Some(c)) => Some([
+                    coord(a, "Ux", unit).map_err(fail)?,
+                    coord(b, "Uy", unit).map_err(fail)?,
+                    coord(c, "Uz", unit).map_err(fail)?,
+                ]),
                 _ => None,
             };
             Ok(RawPoint {
                 line,
-                collection,
-                group,
+                collection: get(Col::Collection).and_then(|s| names.get(s)),
+                group: get(Col::Group).and_then(|s| names.get(s)),
                 name,
-                xyz: [x, y, z],
-                sigma,
-                time: get(Col::Time).and_then(non_empty),
+                xyz,
+                extra: match (sigma, get(Col::Time).and_then(owned)) {
+                    (None, None) => None,
+                    (sigma, time) => Some(Box::new(PointExtra { sigma, time })),
+                },
             })
         }
         None => {
             // No format line: the text fields before the last three numbers are names.
             if fields.len() < 3 {
-                let name = if fields.len() > 1 { non_empty(fields[0]) } else { None };
+                let name = if fields.len() > 1 { owned(fields[0]) } else { None };
                 return Err((name, format!("{} fields: a point needs a name and X, Y, Z", fields.len())));
             }
             let k = fields.len() - 3;
             if k > 3 {
                 return Err((
-                    non_empty(fields[k - 1]),
+                    owned(fields[k - 1]),
                     format!("{} fields: at most Collection, Group, Point before X, Y, Z", fields.len()),
                 ));
             }
-            let names: Vec<Option<String>> = fields[..k].iter().map(|s| non_empty(s)).collect();
             let (collection, group, name) = match k {
-                3 => (names[0].clone(), names[1].clone(), names[2].clone()),
-                2 => (None, names[0].clone(), names[1].clone()),
-                1 => (None, None, names[0].clone()),
+                3 => (names.get(fields[0]), names.get(fields[1]), owned(fields[2])),
+                2 => (None, names.get(fields[0]), owned(fields[1])),
+                1 => (None, None, owned(fields[0])),
                 _ => (None, None, Some(row.to_string())),
             };
             let name = name.ok_or((None, "the point name is empty".to_string()))?;
-            let named = Some(name.clone());
-            let x = coord(fields[k], "X", &named)?;
-            let y = coord(fields[k + 1], "Y", &named)?;
-            let z = coord(fields[k + 2], "Z", &named)?;
-            Ok(RawPoint { line, collection, group, name, xyz: [x, y, z], sigma: None, time: None })
+            let fail = |reason: String| (Some(name.clone()), reason);
+            let name = CompactString::from(name.as_str());
+            let xyz = [
+                coord(fields[k], "X", unit).map_err(fail)?,
+                coord(fields[k + 1], "Y", unit).map_err(fail)?,
+                coord(fields[k + 2], "Z", unit).map_err(fail)?,
+            ];
+            Ok(RawPoint { line, collection, group, name, xyz, extra: None })
         }
     }
 }

@@ -5,10 +5,12 @@
 use super::axes::{self, AxisLog, AxisRow, Set};
 use super::frame::{self, BaseFrame, Construction};
 use super::sa::{self, RawPoint};
+use super::{FastMap, FastSet};
 use crate::machine::Machine;
 use nalgebra::Vector3;
 use rand::seq::SliceRandom;
-use std::collections::{BTreeMap, HashMap};
+use rayon::prelude::*;
+use std::collections::BTreeMap;
 use std::sync::Arc;
 
 /// Point names that give each point its role (formats.md defaults; a pipeline or a
@@ -88,9 +90,9 @@ impl Role {
 pub struct PointRow {
     pub source: Arc<str>,
     pub line: usize,
-    pub collection: Option<String>,
-    pub group: Option<String>,
-    pub name: String,
+    pub collection: Option<Arc<str>>,
+    pub group: Option<Arc<str>>,
+    pub name: compact_str::CompactString,
     pub role: Option<Role>,
     pub tracker: [f64; 3],
     pub base: [f64; 3],
@@ -99,7 +101,7 @@ pub struct PointRow {
 /// One accepted pose, as `poses.parquet` holds it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PoseRow {
-    pub pose: String,
+    pub pose: compact_str::CompactString,
     pub set: Set,
     /// Joint values in chain order (mm, deg).
     pub q: Vec<f64>,
@@ -217,12 +219,18 @@ pub fn ingest(
     }
 
     // 1. the exports, in one length unit
-    let mut parsed = Vec::new();
-    for (name, bytes) in sa_files {
-        let f = sa::parse_bytes(bytes, name)?;
+    // (the axis log is read at the same time; its errors are reported in step 4)
+    let (parsed, log) = rayon::join(
+        || sa_files.par_iter().map(|(name, bytes)| sa::parse_bytes(bytes, name)).collect::<Vec<_>>(),
+        || axes::parse(axes_file.1, axes_file.0, machine),
+    );
+    let mut files = Vec::new();
+    for ((name, _), f) in sa_files.iter().zip(parsed) {
+        let f = f?;
         warnings.extend(f.warnings.iter().cloned());
-        parsed.push((name.clone(), f));
+        files.push((name.clone(), f));
     }
+    let parsed = files;
     let units: Vec<(&str, &str)> = parsed.iter().map(|(n, f)| (n.as_str(), f.unit.name)).collect();
     if let Some((other, u)) = units.iter().find(|(_, u)| *u != units[0].1) {
         return Err(fatal(format!(
@@ -263,7 +271,7 @@ pub fn ingest(
                     rejects.push(Reject {
                         source: source.to_string(),
                         line: Some(p.line),
-                        name: p.name.clone(),
+                        name: p.name.to_string(),
                         reason,
                     });
                     let key_len = p.name.len();
@@ -280,7 +288,8 @@ pub fn ingest(
         Role::Tip => (2, 0),
         Role::Retracted => (3, 0),
     };
-    let mut first_of: HashMap<(u8, usize, &str), usize> = HashMap::with_capacity(located.len());
+    let mut first_of: FastMap<(u8, usize, &str), usize> =
+        FastMap::with_capacity_and_hasher(located.len(), Default::default());
     let mut clashes: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
     let mut renamed = Vec::new();
     for (i, l) in located.iter().enumerate() {
@@ -309,7 +318,7 @@ pub fn ingest(
         }
     }
     // located index -> why it cannot be used
-    let mut duplicate: HashMap<usize, String> = HashMap::new();
+    let mut duplicate: FastMap<usize, String> = FastMap::default();
     for idx in clashes.values() {
         let wh: Vec<String> = idx
             .iter()
@@ -322,7 +331,7 @@ pub fn ingest(
     }
 
     // 4. the axis log
-    let log: AxisLog = axes::parse(axes_file.1, axes_file.0, machine)?;
+    let log: AxisLog = log?;
     warnings.extend(log.warnings.iter().cloned());
     for b in &log.bad_lines {
         rejects.push(Reject {
@@ -332,8 +341,8 @@ pub fn ingest(
             reason: b.reason.clone(),
         });
     }
-    let mut rows: HashMap<&str, usize> = HashMap::with_capacity(log.rows.len());
-    let mut repeated: HashMap<&str, Vec<usize>> = HashMap::new();
+    let mut rows: FastMap<&str, usize> = FastMap::with_capacity_and_hasher(log.rows.len(), Default::default());
+    let mut repeated: FastMap<&str, Vec<usize>> = FastMap::default();
     for (i, r) in log.rows.iter().enumerate() {
         if let Some(&first) = rows.get(r.id.as_str()) {
             repeated.entry(r.id.as_str()).or_insert_with(|| vec![first]).push(i);
@@ -401,7 +410,7 @@ pub fn ingest(
             let reject = |reason: String| Reject {
                 source: l.source.to_string(),
                 line: Some(l.point.line),
-                name: l.point.name.clone(),
+                name: l.point.name.to_string(),
                 reason,
             };
             if let Some(reason) = duplicate.get(&i) {
@@ -446,58 +455,67 @@ pub fn ingest(
     .map_err(fatal)?;
 
     // 7. poses: a tip and its retracted tip, and one axis-log row
-    let mut tips: HashMap<&str, usize> = HashMap::with_capacity(located.len() / 2);
-    let mut rets: HashMap<&str, usize> = HashMap::with_capacity(located.len() / 2);
+    // Each tip and retracted tip finds its axis-log row by name (one lookup per
+    // point); poses come in the axis log's order, then those not in it by name.
+    let mut tip_of_row: Vec<Option<usize>> = vec![None; log.rows.len()];
+    let mut ret_of_row: Vec<Option<usize>> = vec![None; log.rows.len()];
+    let mut row_measured = vec![false; log.rows.len()];
+    let mut unlogged: BTreeMap<&str, (Option<usize>, Option<usize>)> = BTreeMap::new();
     for (i, l) in located.iter().enumerate() {
-        match l.role {
-            Some(Role::Tip) => {
-                tips.entry(l.key()).or_insert(i);
-            }
-            Some(Role::Retracted) => {
-                rets.entry(l.key()).or_insert(i);
-            }
-            _ => {}
+        let row = rows.get(l.key()).copied();
+        if let Some(r) = row {
+            row_measured[r] = true;
         }
+        let slot = match (l.role, row) {
+            (Some(Role::Tip), Some(r)) => &mut tip_of_row[r],
+            (Some(Role::Retracted), Some(r)) => &mut ret_of_row[r],
+            (Some(Role::Tip), None) => &mut unlogged.entry(l.key()).or_default().0,
+            (Some(Role::Retracted), None) => &mut unlogged.entry(l.key()).or_default().1,
+            _ => continue,
+        };
+        slot.get_or_insert(i);
     }
-    // pose order: the axis log's, then anything not in it by name
-    let mut ids: Vec<(usize, &str)> =
-        tips.keys().chain(rets.keys()).map(|&id| (rows.get(id).copied().unwrap_or(usize::MAX), id)).collect();
-    ids.sort_unstable();
-    ids.dedup();
-    let mut poses = Vec::new();
-    for (_, id) in ids {
-        let (ti, ri) = (tips.get(id).copied(), rets.get(id).copied());
+    let in_log = (0..log.rows.len())
+        .filter(|&r| tip_of_row[r].is_some() || ret_of_row[r].is_some())
+        .map(|r| (log.rows[r].id.as_str(), tip_of_row[r], ret_of_row[r]));
+    let not_in_log = unlogged.iter().map(|(id, (t, r))| (*id, *t, *r));
+    let entries: Vec<(&str, Option<usize>, Option<usize>)> = in_log.chain(not_in_log).collect();
+    let one_pose = |&(id, ti, ri): &(&str, Option<usize>, Option<usize>)| -> Result<(Option<Set>, PoseRow), Reject> {
         let t = ti.map(|i| &located[i]);
         let r = ri.map(|i| &located[i]);
-        let any = t.or(r).map(|l| (l.source.to_string(), Some(l.point.line))).unwrap_or_default();
-        let reject = |reason: String| Reject { source: any.0.clone(), line: any.1, name: id.to_string(), reason };
-        let dup = [ti, ri].iter().flatten().find_map(|i| duplicate.get(i)).cloned();
+        let reject = |reason: String| {
+            let any = t.or(r);
+            Reject {
+                source: any.map(|l| l.source.to_string()).unwrap_or_default(),
+                line: any.map(|l| l.point.line),
+                name: id.to_string(),
+                reason,
+            }
+        };
+        let dup =
+            if duplicate.is_empty() { None } else { [ti, ri].iter().flatten().find_map(|i| duplicate.get(i)).cloned() };
         if let Some(reason) = dup {
-            rejects.push(reject(reason));
-            continue;
+            return Err(reject(reason));
         }
         let (t, r) = match (t, r) {
             (Some(t), Some(r)) => (t, r),
             (Some(_), None) => {
-                rejects.push(reject(format!(
+                return Err(reject(format!(
                     "tip without retracted tip: measure `{id}` again after retracting the spindle ({} group)",
                     opts.roles.retracted
                 )));
-                continue;
             }
             (None, _) => {
-                rejects.push(reject(format!(
+                return Err(reject(format!(
                     "retracted tip without tip: the tip of `{id}` ({} group) is missing",
                     opts.roles.tip
                 )));
-                continue;
             }
         };
         let row = match row_of(id) {
             Ok(row) => row,
             Err(reason) => {
-                rejects.push(reject(reason));
-                continue;
+                return Err(reject(reason));
             }
         };
         if let Some(k) = (0..machine.joints.len()).find(|&k| {
@@ -505,11 +523,10 @@ pub fn ingest(
             row.q[k] < lo - 1e-9 || row.q[k] > hi + 1e-9
         }) {
             let jt = &machine.joints[k];
-            rejects.push(reject(format!(
+            return Err(reject(format!(
                 "axis-log line {}: {} = {} is outside the axis range {}..{}",
                 row.line, jt.name, row.q[k], jt.range.0, jt.range.1
             )));
-            continue;
         }
         let p = Vector3::from(t.point.xyz);
         let pr = Vector3::from(r.point.xyz);
@@ -517,23 +534,21 @@ pub fn ingest(
         let measured = d.norm();
         if let Some(c) = row.retract {
             if (measured - c).abs() > opts.retract_tolerance_mm {
-                rejects.push(reject(format!(
+                return Err(reject(format!(
                     "measured retraction {measured:.3} mm differs from the commanded {c:.3} mm by more than {} mm: the spindle or the SMR moved",
                     opts.retract_tolerance_mm
                 )));
-                continue;
             }
         }
         if measured < 1e-6 {
-            rejects.push(reject("tip and retracted tip coincide: no tool axis".into()));
-            continue;
+            return Err(reject("tip and retracted tip coincide: no tool axis".into()));
         }
         let xyz = base.to_base(&p);
         let ijk = base.dir_to_base(&d).normalize();
-        poses.push((
+        Ok((
             row.set,
             PoseRow {
-                pose: id.to_string(),
+                pose: id.into(),
                 set: Set::Identify,
                 q: row.q.clone(),
                 xyz: xyz.into(),
@@ -541,16 +556,22 @@ pub fn ingest(
                 retract_measured: measured,
                 retract_commanded: row.retract,
             },
-        ));
+        ))
+    };
+    let mut poses = Vec::with_capacity(entries.len());
+    for r in entries.par_iter().map(one_pose).collect::<Vec<_>>() {
+        match r {
+            Ok(p) => poses.push(p),
+            Err(r) => rejects.push(r),
+        }
     }
     // axis-log rows that no point measured
-    let measured: std::collections::HashSet<&str> = located.iter().map(|l| l.key()).collect();
-    for r in &log.rows {
-        if !measured.contains(r.id.as_str()) && r.id != opts.roles.origin {
+    for (r, _) in log.rows.iter().zip(&row_measured).filter(|(_, m)| !**m) {
+        if r.id != opts.roles.origin {
             rejects.push(Reject {
                 source: axes_file.0.into(),
                 line: Some(r.line),
-                name: r.id.clone(),
+                name: r.id.to_string(),
                 reason: "axis-log row with no measured point: measure it or remove the row".into(),
             });
         }
@@ -561,7 +582,7 @@ pub fn ingest(
     let n_verify = (unassigned.len() as f64 * opts.verify_fraction).round() as usize;
     let mut shuffled = unassigned.clone();
     shuffled.shuffle(&mut crate::rng::stream(opts.seed, crate::rng::streams::SPLIT));
-    let verify: std::collections::HashSet<usize> = shuffled.into_iter().take(n_verify).collect();
+    let verify: FastSet<usize> = shuffled.into_iter().take(n_verify).collect();
     let poses: Vec<PoseRow> = poses
         .into_iter()
         .enumerate()

@@ -83,7 +83,7 @@ fn name_formats_without_format_line() {
 fn uncertainty_and_extra_columns() {
     let t = "// AXES = CARTESIAN: X,  Y,  Z (mm)\n// Point,  X,  Y,  Z,  Ux,  Uy,  Uz,  Temp\nO,  1,  2,  3,  0.01,  0.02,  0.03,  20.1\n";
     let f = parse(t.as_bytes(), "u").unwrap();
-    assert_eq!(f.points[0].sigma, Some([0.01, 0.02, 0.03]));
+    assert_eq!(f.points[0].sigma(), Some([0.01, 0.02, 0.03]));
     assert!(f.warnings.iter().any(|w| w.contains("Temp")));
 }
 
