@@ -32,6 +32,8 @@ pub struct Cli {
 pub enum Command {
     /// Read a raw session folder (SA exports + axis log) into poses in the base frame.
     Ingest(cmd::ingest::Args),
+    /// Identify the parameters of an ingested dataset; verify, cross-validate, bootstrap.
+    Fit(cmd::fit::Args),
     /// Write a simulated calibration session (SA export(s), axes.csv, truth.toml).
     Simulate(cmd::simulate::Args),
 }
@@ -63,6 +65,7 @@ pub fn main() -> ExitCode {
     };
     let result = match cli.command {
         Command::Ingest(args) => cmd::ingest::run(args),
+        Command::Fit(args) => cmd::fit::run(args),
         Command::Simulate(args) => cmd::simulate::run(args),
     };
     match result {

@@ -17,6 +17,7 @@ pub mod streams {
     pub const POSES: u64 = 0;
     pub const NOISE: u64 = 1;
     pub const SPLIT: u64 = 2;
+    pub const FOLDS: u64 = 3;
     /// Replicate r of a resampling scheme uses stream `REPLICATES + r`.
     pub const REPLICATES: u64 = 1 << 32;
 }

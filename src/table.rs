@@ -3,6 +3,7 @@
 //! what meta wrote.
 
 use crate::atomic;
+use crate::cli::DataError;
 use polars::prelude::*;
 use std::path::Path;
 
@@ -18,28 +19,30 @@ pub fn write_parquet(path: &Path, df: &mut DataFrame) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Read a parquet file; a missing or unreadable file is a data error (exit 3).
 pub fn read_parquet(path: &Path) -> anyhow::Result<DataFrame> {
     let file = std::fs::File::open(path)
-        .map_err(|e| anyhow::anyhow!("cannot open {}: {e} (run the stage that writes it first)", path.display()))?;
-    ParquetReader::new(file)
-        .finish()
-        .map_err(|e| anyhow::anyhow!("{}: not a readable parquet file: {e}", path.display()))
+        .map_err(|e| DataError(format!("cannot open {}: {e} (run the stage that writes it first)", path.display())))?;
+    ParquetReader::new(file).finish().map_err(|e| {
+        DataError(format!("{}: not a readable parquet file: {e} (run the stage that writes it again)", path.display()))
+            .into()
+    })
 }
 
 /// A float column as a vector (nulls as NaN).
 pub fn f64_column(df: &DataFrame, name: &str, path: &Path) -> anyhow::Result<Vec<f64>> {
     let c = df
         .column(name)
-        .map_err(|_| anyhow::anyhow!("{}: no column `{name}`", path.display()))?
+        .map_err(|_| DataError(format!("{}: no column `{name}`", path.display())))?
         .cast(&DataType::Float64)
-        .map_err(|e| anyhow::anyhow!("{}: column `{name}` is not numeric: {e}", path.display()))?;
-    let ca = c.f64().map_err(|e| anyhow::anyhow!("{}: column `{name}`: {e}", path.display()))?;
+        .map_err(|e| DataError(format!("{}: column `{name}` is not numeric: {e}", path.display())))?;
+    let ca = c.f64().map_err(|e| DataError(format!("{}: column `{name}`: {e}", path.display())))?;
     Ok(ca.iter().map(|v| v.unwrap_or(f64::NAN)).collect())
 }
 
 /// A string column as a vector (nulls as empty strings).
 pub fn str_column(df: &DataFrame, name: &str, path: &Path) -> anyhow::Result<Vec<String>> {
-    let c = df.column(name).map_err(|_| anyhow::anyhow!("{}: no column `{name}`", path.display()))?;
-    let ca = c.str().map_err(|e| anyhow::anyhow!("{}: column `{name}` is not text: {e}", path.display()))?;
+    let c = df.column(name).map_err(|_| DataError(format!("{}: no column `{name}`", path.display())))?;
+    let ca = c.str().map_err(|e| DataError(format!("{}: column `{name}` is not text: {e}", path.display())))?;
     Ok(ca.iter().map(|v| v.unwrap_or("").to_string()).collect())
 }

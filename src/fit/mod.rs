@@ -1,0 +1,109 @@
+//! `meta fit`: identification on the identify poses, verification on the verify
+//! poses (the paper's Table 4), k-fold cross-validation and a bootstrap of the
+//! identification, the last two in parallel.
+//!
+//! Determinism: every fold and replicate draws from its own stream (seed, index) and
+//! the results are collected in index order, so that they do not depend on the number
+//! of threads. A fold or replicate that does not converge is kept with its reason.
+
+pub mod output;
+pub mod resample;
+pub mod verify;
+
+use crate::identify::{self, FitOptions, FitOutcome, Identifiability, IdentifyError, Observation, Problem};
+use crate::machine::{Machine, Sigma};
+pub use resample::{BootstrapSummary, CvAggregate, FoldResult, ParamBootstrap, Replicate};
+pub use verify::Table4;
+
+/// One pose as `poses.parquet` holds it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PoseIn {
+    pub pose: String,
+    pub verify: bool,
+    pub obs: Observation,
+}
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Settings {
+    pub folds: usize,
+    pub bootstrap: usize,
+    pub seed: u64,
+    pub sigma: Sigma,
+    /// Parameters to identify (indices into the machine's).
+    #[serde(skip)]
+    pub free: Vec<usize>,
+    #[serde(skip)]
+    pub lm: FitOptions,
+}
+
+/// Everything `meta fit` found.
+#[derive(Debug, Clone)]
+pub struct FitReport {
+    pub fit: FitOutcome,
+    pub identifiability: Identifiability,
+    pub n_identify: usize,
+    pub n_verify: usize,
+    /// Table 4 on the verify poses (None when there are none).
+    pub verification: Option<Table4>,
+    /// The same figures on the identify poses (the in-sample residual).
+    pub in_sample: Table4,
+    pub residuals_before: Vec<[f64; 6]>,
+    pub residuals_after: Vec<[f64; 6]>,
+    pub folds: Vec<FoldResult>,
+    pub cv: Option<CvAggregate>,
+    pub replicates: Vec<Replicate>,
+    pub bootstrap: Option<BootstrapSummary>,
+}
+
+/// Observations of one set.
+pub fn observations(poses: &[PoseIn], verify: bool) -> Vec<Observation> {
+    poses.iter().filter(|p| p.verify == verify).map(|p| p.obs.clone()).collect()
+}
+
+/// Identify, verify, cross-validate and bootstrap. `tick` is called once per finished
+/// fold or replicate (from worker threads), for a progress bar.
+pub fn run(
+    machine: &Machine,
+    poses: &[PoseIn],
+    settings: &Settings,
+    tick: &(dyn Fn() + Sync),
+) -> Result<FitReport, IdentifyError> {
+    let ident = observations(poses, false);
+    let verify = observations(poses, true);
+    let nominal = machine.nominal();
+    let problem = Problem::new(machine, &ident, settings.free.clone(), settings.sigma)?;
+    let identifiability = identify::identifiability::analyse(&problem, &nominal, &settings.lm.identifiability);
+    let fit = identify::identify(&problem, &nominal, &settings.lm)?;
+
+    let all: Vec<Observation> = poses.iter().map(|p| p.obs.clone()).collect();
+    let residuals_before = identify::residuals(machine, &nominal, &all);
+    let residuals_after = identify::residuals(machine, &fit.params, &all);
+    let of_set = |r: &[[f64; 6]], v: bool| -> Vec<[f64; 6]> {
+        poses.iter().zip(r).filter(|(p, _)| p.verify == v).map(|(_, r)| *r).collect()
+    };
+    let verification =
+        (!verify.is_empty()).then(|| Table4::new(&of_set(&residuals_before, true), &of_set(&residuals_after, true)));
+    let in_sample = Table4::new(&of_set(&residuals_before, false), &of_set(&residuals_after, false));
+
+    let folds = resample::cross_validate(machine, &ident, settings, tick);
+    let cv = resample::aggregate(&folds, &in_sample);
+    let replicates = resample::bootstrap(machine, &ident, &fit, settings, tick);
+    let bootstrap = resample::summarise(&replicates, &fit);
+    Ok(FitReport {
+        fit,
+        identifiability,
+        n_identify: ident.len(),
+        n_verify: verify.len(),
+        verification,
+        in_sample,
+        residuals_before,
+        residuals_after,
+        folds,
+        cv,
+        replicates,
+        bootstrap,
+    })
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,281 @@
+//! K-fold cross-validation and the bootstrap of the identification, in parallel.
+//! Fold assignment and each replicate's resample come from seeded streams, and the
+//! results are collected in index order: the same for any number of threads.
+
+use super::Settings;
+use super::verify::{self, ErrorStats, Table4};
+use crate::identify::{self, FitOutcome, Observation, Problem, lm};
+use crate::machine::Machine;
+use crate::rng::{self, streams};
+use rand::Rng;
+use rand::seq::SliceRandom;
+use rayon::prelude::*;
+
+/// One fold: fitted on the other K-1 folds from nominal, evaluated on itself.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct FoldResult {
+    pub fold: usize,
+    pub n_train: usize,
+    pub n_test: usize,
+    /// The solver's termination, or `error: ...` when the fold could not be fitted.
+    pub termination: String,
+    pub converged: bool,
+    pub iterations: usize,
+    /// Reduced chi2 of the fit on the training poses.
+    pub reduced_chi2: f64,
+    /// chi2 per residual on the held-out poses (about 1 when the sigmas are right and
+    /// the model does not overfit).
+    pub test_chi2_per_residual: f64,
+    pub test_position_mean: f64,
+    pub test_position_max: f64,
+    pub test_orientation_mean: f64,
+    pub test_orientation_max: f64,
+}
+
+/// Cross-validation over all folds, set against the in-sample residual.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct CvAggregate {
+    pub folds: usize,
+    pub converged: usize,
+    pub position_mean: f64,
+    /// Standard deviation over the folds of each fold's mean.
+    pub position_spread: f64,
+    pub orientation_mean: f64,
+    pub orientation_spread: f64,
+    pub in_sample_position_mean: f64,
+    pub in_sample_orientation_mean: f64,
+    /// CV position error / in-sample position error.
+    pub position_ratio: f64,
+    pub orientation_ratio: f64,
+    /// Either ratio above [`OVERFIT_RATIO`].
+    pub overfitting: bool,
+}
+
+/// Held-out error this much above the in-sample one is flagged as overfitting. With
+/// 16 parameters and 100 poses the expected ratio is about 1.03.
+pub const OVERFIT_RATIO: f64 = 1.25;
+
+/// One bootstrap replicate: the identify poses resampled with replacement, refitted
+/// from the full fit's solution.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Replicate {
+    pub replicate: usize,
+    pub termination: String,
+    pub converged: bool,
+    pub iterations: usize,
+    pub reduced_chi2: f64,
+    /// Values of the free parameters (NaN when the replicate could not be fitted).
+    pub values: Vec<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ParamBootstrap {
+    pub name: String,
+    pub mean: f64,
+    pub std: f64,
+    pub ci_low: f64,
+    pub ci_high: f64,
+    /// The linearised (covariance) standard deviation of the full fit.
+    pub covariance_std: f64,
+    /// std / covariance_std.
+    pub ratio: f64,
+    /// The ratio is outside [`RATIO_RANGE`].
+    pub flagged: bool,
+}
+
+pub const RATIO_RANGE: (f64, f64) = (0.67, 1.5);
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct BootstrapSummary {
+    pub replicates: usize,
+    pub converged: usize,
+    /// Replicates left out of the statistics, with their reason.
+    pub failed: Vec<(usize, String)>,
+    pub params: Vec<ParamBootstrap>,
+}
+
+/// Fold of each identify pose: a seeded shuffle dealt round-robin into `k` folds.
+pub fn fold_assignment(n: usize, k: usize, seed: u64) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..n).collect();
+    order.shuffle(&mut rng::stream(seed, streams::FOLDS));
+    let mut fold = vec![0; n];
+    for (rank, &i) in order.iter().enumerate() {
+        fold[i] = rank % k.max(1);
+    }
+    fold
+}
+
+fn weighted_chi2(r: &[[f64; 6]], sigma: &[f64; 6]) -> f64 {
+    r.iter().flat_map(|e| e.iter().zip(sigma).map(|(v, s)| (v / s).powi(2))).sum()
+}
+
+pub fn cross_validate(
+    machine: &Machine,
+    ident: &[Observation],
+    settings: &Settings,
+    tick: &(dyn Fn() + Sync),
+) -> Vec<FoldResult> {
+    let k = settings.folds;
+    if k < 2 {
+        return Vec::new();
+    }
+    let fold = fold_assignment(ident.len(), k, settings.seed);
+    let nominal = machine.nominal();
+    (0..k)
+        .into_par_iter()
+        .map(|f| {
+            let train: Vec<Observation> =
+                ident.iter().zip(&fold).filter(|(_, g)| **g != f).map(|(o, _)| o.clone()).collect();
+            let test: Vec<Observation> =
+                ident.iter().zip(&fold).filter(|(_, g)| **g == f).map(|(o, _)| o.clone()).collect();
+            let mut out = FoldResult {
+                fold: f,
+                n_train: train.len(),
+                n_test: test.len(),
+                termination: String::new(),
+                converged: false,
+                iterations: 0,
+                reduced_chi2: f64::NAN,
+                test_chi2_per_residual: f64::NAN,
+                test_position_mean: f64::NAN,
+                test_position_max: f64::NAN,
+                test_orientation_mean: f64::NAN,
+                test_orientation_max: f64::NAN,
+            };
+            let fit = Problem::new(machine, &train, settings.free.clone(), settings.sigma)
+                .and_then(|p| identify::identify(&p, &nominal, &settings.lm));
+            match fit {
+                Err(e) => out.termination = format!("error: {e}"),
+                Ok(fit) => {
+                    let r = identify::residuals(machine, &fit.params, &test);
+                    let s = ErrorStats::new(&r);
+                    out.termination = fit.termination.as_str().into();
+                    out.converged = fit.converged();
+                    out.iterations = fit.iterations;
+                    out.reduced_chi2 = fit.reduced_chi2;
+                    out.test_chi2_per_residual = weighted_chi2(&r, &settings.sigma) / (6 * r.len().max(1)) as f64;
+                    out.test_position_mean = s.position_mean;
+                    out.test_position_max = s.position_max;
+                    out.test_orientation_mean = s.orientation_mean;
+                    out.test_orientation_max = s.orientation_max;
+                }
+            }
+            tick();
+            out
+        })
+        .collect()
+}
+
+pub fn aggregate(folds: &[FoldResult], in_sample: &Table4) -> Option<CvAggregate> {
+    if folds.is_empty() {
+        return None;
+    }
+    let ok: Vec<&FoldResult> = folds.iter().filter(|f| f.test_position_mean.is_finite()).collect();
+    let pos: Vec<f64> = ok.iter().map(|f| f.test_position_mean).collect();
+    let ori: Vec<f64> = ok.iter().map(|f| f.test_orientation_mean).collect();
+    let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
+    let (pm, om) = (mean(&pos), mean(&ori));
+    let position_ratio = pm / in_sample.after.position_mean;
+    let orientation_ratio = om / in_sample.after.orientation_mean;
+    Some(CvAggregate {
+        folds: folds.len(),
+        converged: folds.iter().filter(|f| f.converged).count(),
+        position_mean: pm,
+        position_spread: verify::std(&pos),
+        orientation_mean: om,
+        orientation_spread: verify::std(&ori),
+        in_sample_position_mean: in_sample.after.position_mean,
+        in_sample_orientation_mean: in_sample.after.orientation_mean,
+        position_ratio,
+        orientation_ratio,
+        overfitting: position_ratio > OVERFIT_RATIO || orientation_ratio > OVERFIT_RATIO,
+    })
+}
+
+pub fn bootstrap(
+    machine: &Machine,
+    ident: &[Observation],
+    full: &FitOutcome,
+    settings: &Settings,
+    tick: &(dyn Fn() + Sync),
+) -> Vec<Replicate> {
+    let n = ident.len();
+    (0..settings.bootstrap)
+        .into_par_iter()
+        .map(|r| {
+            let mut rng = rng::stream(settings.seed, streams::REPLICATES + r as u64);
+            let sample: Vec<Observation> = (0..n).map(|_| ident[rng.random_range(0..n)].clone()).collect();
+            // From the full fit's solution, which is already checked identifiable:
+            // the resample is the same design with repeats, so the check is skipped.
+            let out = match Problem::new(machine, &sample, full.free.clone(), settings.sigma) {
+                Err(e) => Replicate {
+                    replicate: r,
+                    termination: format!("error: {e}"),
+                    converged: false,
+                    iterations: 0,
+                    reduced_chi2: f64::NAN,
+                    values: vec![f64::NAN; full.free.len()],
+                },
+                Ok(p) => {
+                    let fit = lm::solve(&p, &full.params, &settings.lm);
+                    Replicate {
+                        replicate: r,
+                        termination: fit.termination.as_str().into(),
+                        converged: fit.converged(),
+                        iterations: fit.iterations,
+                        reduced_chi2: fit.reduced_chi2,
+                        values: fit.identified,
+                    }
+                }
+            };
+            tick();
+            out
+        })
+        .collect()
+}
+
+/// Percentile by linear interpolation between order statistics (numpy's default).
+pub fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let h = p * (sorted.len() - 1) as f64;
+    let (lo, hi) = (h.floor() as usize, h.ceil() as usize);
+    sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo])
+}
+
+pub fn summarise(replicates: &[Replicate], full: &FitOutcome) -> Option<BootstrapSummary> {
+    if replicates.is_empty() {
+        return None;
+    }
+    let good: Vec<&Replicate> =
+        replicates.iter().filter(|r| r.converged && r.values.iter().all(|v| v.is_finite())).collect();
+    let failed = replicates
+        .iter()
+        .filter(|r| !(r.converged && r.values.iter().all(|v| v.is_finite())))
+        .map(|r| (r.replicate, r.termination.clone()))
+        .collect();
+    let params = full
+        .names
+        .iter()
+        .enumerate()
+        .map(|(c, name)| {
+            let mut v: Vec<f64> = good.iter().map(|r| r.values[c]).collect();
+            v.sort_by(f64::total_cmp);
+            let mean = if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
+            let std = verify::std(&v);
+            let ratio = std / full.std[c];
+            ParamBootstrap {
+                name: name.clone(),
+                mean,
+                std,
+                ci_low: percentile(&v, 0.025),
+                ci_high: percentile(&v, 0.975),
+                covariance_std: full.std[c],
+                ratio,
+                flagged: !(ratio >= RATIO_RANGE.0 && ratio <= RATIO_RANGE.1),
+            }
+        })
+        .collect();
+    Some(BootstrapSummary { replicates: replicates.len(), converged: good.len(), failed, params })
+}

@@ -1,0 +1,112 @@
+use super::*;
+use crate::simulate::{TruthFile, model_frame_observations, random_joints};
+use std::path::Path;
+
+fn compound5() -> Machine {
+    Machine::from_toml(include_str!("../../pipelines/compound5.toml"), Path::new("compound5.toml")).unwrap()
+}
+
+fn table3(m: &Machine) -> Vec<f64> {
+    let t = TruthFile::parse(include_str!("../../pipelines/table3-truth.toml"), Path::new("t.toml")).unwrap();
+    m.values_from(&t.parameters).unwrap()
+}
+
+/// `n_id` + `n_ver` noisy poses of the Table 3 machine in the half strokes.
+fn dataset(m: &Machine, n_id: usize, n_ver: usize, seed: u64) -> Vec<PoseIn> {
+    let strokes: Vec<(f64, f64)> = m.joints.iter().map(|j| j.measure).collect();
+    let qs = random_joints(&strokes, n_id + n_ver, &mut crate::rng::stream(seed, 0));
+    let obs = model_frame_observations(m, &table3(m), &qs, Some(&m.sigma), &mut crate::rng::stream(seed, 1));
+    obs.into_iter().enumerate().map(|(i, obs)| PoseIn { pose: format!("{i:03}"), verify: i >= n_id, obs }).collect()
+}
+
+fn settings(m: &Machine, folds: usize, bootstrap: usize, seed: u64) -> Settings {
+    Settings { folds, bootstrap, seed, sigma: m.sigma, free: m.identified(), lm: Default::default() }
+}
+
+#[test]
+fn bootstrap_std_agrees_with_the_covariance_and_cv_with_verification() {
+    let m = compound5();
+    let poses = dataset(&m, 100, 100, 7);
+    let rep = run(&m, &poses, &settings(&m, 5, 1000, 3), &|| ()).unwrap();
+    let b = rep.bootstrap.as_ref().unwrap();
+    assert_eq!(b.replicates, 1000);
+    assert_eq!(b.converged, 1000, "failed: {:?}", b.failed);
+    for p in &b.params {
+        assert!((p.ratio - 1.0).abs() < 0.25, "{}: bootstrap std / covariance std = {:.3}", p.name, p.ratio);
+        assert!(p.ci_low < p.mean && p.mean < p.ci_high, "{}: interval {} {} {}", p.name, p.ci_low, p.mean, p.ci_high);
+    }
+    let cv = rep.cv.as_ref().unwrap();
+    assert_eq!((cv.folds, cv.converged), (5, 5));
+    let ver = rep.verification.as_ref().unwrap().after.position_mean;
+    assert!((cv.position_mean / ver - 1.0).abs() < 0.2, "CV {} vs verification {ver}", cv.position_mean);
+    assert!(!cv.overfitting, "ratio {}", cv.position_ratio);
+    // held-out chi2 per residual near 1: the sigmas are the simulation's
+    for f in &rep.folds {
+        assert!((0.6..1.6).contains(&f.test_chi2_per_residual), "fold {}: {}", f.fold, f.test_chi2_per_residual);
+        assert_eq!(f.n_train + f.n_test, 100);
+    }
+    // the calibration works: verification error falls to the noise
+    let t = rep.verification.as_ref().unwrap();
+    assert!(t.before.position_mean > 0.15 && t.after.position_mean < 0.1, "{t:?}");
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count_and_repeat_for_a_seed() {
+    let m = compound5();
+    let poses = dataset(&m, 60, 10, 11);
+    let s = settings(&m, 4, 40, 5);
+    let in_pool = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| run(&m, &poses, &s, &|| ()).unwrap())
+    };
+    let one = in_pool(1);
+    let two = in_pool(2);
+    assert_eq!(one.replicates, two.replicates);
+    assert_eq!(one.folds, two.folds);
+    assert_eq!(one.bootstrap, two.bootstrap);
+    assert_eq!(in_pool(2).replicates, two.replicates);
+    let other = run(&m, &poses, &settings(&m, 4, 40, 6), &|| ()).unwrap();
+    assert_ne!(other.replicates, two.replicates, "another seed must resample differently");
+    assert_eq!(other.fit.identified, two.fit.identified, "the main fit takes no random draws");
+}
+
+#[test]
+fn failed_replicates_are_recorded_with_their_reason() {
+    let m = compound5();
+    let poses = dataset(&m, 60, 0, 13);
+    let mut s = settings(&m, 3, 20, 1);
+    let rep = run(&m, &poses, &s, &|| ()).unwrap();
+    assert!(rep.verification.is_none(), "no verify poses, no verification");
+    // One iteration from nominal cannot converge: every fold says so and is kept.
+    s.lm.max_iterations = 1;
+    let folds = resample::cross_validate(&m, &observations(&poses, false), &s, &|| ());
+    assert_eq!(folds.len(), 3);
+    assert!(folds.iter().all(|f| !f.converged && f.termination == "max_iterations"), "{folds:?}");
+    // A replicate that cannot be set up at all (too few poses) is an error row.
+    let tiny: Vec<_> = observations(&poses, false).into_iter().take(2).collect();
+    let reps = resample::bootstrap(&m, &tiny, &rep.fit, &s, &|| ());
+    assert_eq!(reps.len(), 20);
+    assert!(reps.iter().all(|r| r.termination.starts_with("error: ") && r.values.iter().all(|v| v.is_nan())));
+    let summary = resample::summarise(&reps, &rep.fit).unwrap();
+    assert_eq!((summary.converged, summary.failed.len()), (0, 20));
+}
+
+#[test]
+fn folds_partition_the_poses_evenly() {
+    let f = resample::fold_assignment(103, 5, 9);
+    for k in 0..5 {
+        let n = f.iter().filter(|&&g| g == k).count();
+        assert!(n == 20 || n == 21, "fold {k} has {n}");
+    }
+    assert_ne!(f, resample::fold_assignment(103, 5, 10));
+    assert_eq!(f, resample::fold_assignment(103, 5, 9));
+}
+
+#[test]
+fn percentiles_interpolate_like_numpy() {
+    let v = [1.0, 2.0, 3.0, 4.0];
+    assert_eq!(resample::percentile(&v, 0.0), 1.0);
+    assert_eq!(resample::percentile(&v, 1.0), 4.0);
+    assert!((resample::percentile(&v, 0.025) - 1.075).abs() < 1e-12);
+    assert!(resample::percentile(&[], 0.5).is_nan());
+}

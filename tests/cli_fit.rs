@@ -1,0 +1,115 @@
+//! `meta fit` as users meet it, on the committed demo session.
+
+use assert_cmd::Command;
+use predicates::prelude::*;
+use std::path::Path;
+
+fn meta() -> Command {
+    let mut c = Command::cargo_bin("meta").unwrap();
+    c.current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+fn ingest_demo(out: &Path) {
+    meta().args(["ingest", "data/raw/demo", "--out"]).arg(out).assert().success();
+}
+
+const OUTPUTS: [&str; 6] =
+    ["params.parquet", "correlation.parquet", "residuals.parquet", "cv.parquet", "bootstrap.parquet", "fit.json"];
+
+#[test]
+fn demo_fit_reaches_the_simulations_figures() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    ingest_demo(&out);
+    meta()
+        .arg("fit")
+        .arg(&out)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("identified 16 parameters from 100 poses: converged"))
+        .stdout(predicate::str::contains("verification on 20 poses: position error"))
+        .stdout(predicate::str::contains("cross-validation (5 folds, 5 converged)"))
+        .stdout(predicate::str::contains("bootstrap: 1000 of 1000 replicates converged"));
+    for f in OUTPUTS {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let fit: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("fit.json")).unwrap()).unwrap();
+    let v = &fit["verification"];
+    let (before, after) =
+        (v["before"]["position_mean"].as_f64().unwrap(), v["after"]["position_mean"].as_f64().unwrap());
+    // model.md: about 0.22 mm before and 0.08 mm after (the noise of the sigmas), 20 poses
+    assert!((0.18..0.26).contains(&before), "before {before}");
+    assert!((0.06..0.11).contains(&after), "after {after}");
+    let red = fit["reduced_chi2"].as_f64().unwrap();
+    assert!((0.8..1.25).contains(&red), "reduced chi2 {red}");
+    assert_eq!(fit["table4"], serde_json::Value::Null);
+    assert_eq!(v["table4"].as_array().unwrap().len(), 16);
+    assert_eq!(fit["settings"]["folds"], 5);
+    assert_eq!(fit["inputs"].as_array().unwrap().len(), 4, "points.txt, axes.csv, poses.parquet, machine");
+}
+
+#[test]
+fn outputs_are_the_same_for_one_or_two_threads_and_on_a_rerun() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    ingest_demo(&out);
+    let run = |threads: &str| -> Vec<Vec<u8>> {
+        meta()
+            .env("RAYON_NUM_THREADS", threads)
+            .args(["fit", "--bootstrap", "100", "--folds", "4", "--seed", "9"])
+            .arg(&out)
+            .assert()
+            .success();
+        OUTPUTS.iter().map(|f| std::fs::read(out.join(f)).unwrap()).collect()
+    };
+    let one = run("1");
+    let two = run("2");
+    let again = run("2");
+    for ((f, a), (b, c)) in OUTPUTS.iter().zip(&one).zip(two.iter().zip(&again)) {
+        assert!(a == b, "{f} differs between 1 and 2 threads");
+        assert!(b == c, "{f} differs between two runs");
+    }
+}
+
+#[test]
+fn folds_and_bootstrap_can_be_switched_off() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    ingest_demo(&out);
+    meta()
+        .args(["fit", "--folds", "0", "--bootstrap", "0"])
+        .arg(&out)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("cross-validation").not())
+        .stdout(predicate::str::contains("bootstrap:").not());
+    let fit: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("fit.json")).unwrap()).unwrap();
+    assert!(fit["cv"].is_null() && fit["bootstrap"].is_null());
+}
+
+#[test]
+fn bad_datasets_and_settings_are_data_errors_with_a_remedy() {
+    let dir = tempfile::tempdir().unwrap();
+    meta().arg("fit").arg(dir.path().join("nothing")).assert().code(3).stderr(
+        predicate::str::contains("poses.parquet").and(predicate::str::contains("run the stage that writes it")),
+    );
+    let out = dir.path().join("demo");
+    ingest_demo(&out);
+    meta()
+        .args(["fit", "--folds", "1"])
+        .arg(&out)
+        .assert()
+        .code(3)
+        .stderr(predicate::str::contains("--folds 1 leaves nothing to train on"));
+    meta()
+        .args(["fit", "--sigma", "0.03,0.07,0,0.0003,0.0005,0.0001"])
+        .arg(&out)
+        .assert()
+        .code(3)
+        .stderr(predicate::str::contains("every sigma must be a positive number"));
+    meta().args(["fit", "--sigma", "1,2"]).arg(&out).assert().code(2);
+    meta().args(["fit", "--fix", "nope"]).arg(&out).assert().code(3).stderr(predicate::str::contains("--fix"));
+    std::fs::write(out.join("poses.parquet"), b"not parquet").unwrap();
+    meta().arg("fit").arg(&out).assert().code(3).stderr(predicate::str::contains("not a readable parquet file"));
+}
