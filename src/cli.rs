@@ -34,6 +34,8 @@ pub enum Command {
     Ingest(cmd::ingest::Args),
     /// Identify the parameters of an ingested dataset; verify, cross-validate, bootstrap.
     Fit(cmd::fit::Args),
+    /// Figures (PNG, SVG) and one page (report.md, report.html) of a fitted dataset.
+    Report(cmd::report::Args),
     /// Write a simulated calibration session (SA export(s), axes.csv, truth.toml).
     Simulate(cmd::simulate::Args),
 }
@@ -66,6 +68,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Ingest(args) => cmd::ingest::run(args),
         Command::Fit(args) => cmd::fit::run(args),
+        Command::Report(args) => cmd::report::run(args),
         Command::Simulate(args) => cmd::simulate::run(args),
     };
     match result {

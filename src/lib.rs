@@ -11,6 +11,7 @@ pub mod identify;
 pub mod ingest;
 pub mod kinematics;
 pub mod machine;
+pub mod report;
 pub mod rng;
 pub mod simulate;
 pub mod table;

@@ -3,6 +3,7 @@
 
 pub mod fit;
 pub mod ingest;
+pub mod report;
 pub mod simulate;
 
 use std::str::FromStr;

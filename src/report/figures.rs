@@ -1,0 +1,589 @@
+//! The report's figures, each drawn once for any plotters backend and written as PNG
+//! and SVG. Text uses the DejaVu Sans font embedded in the binary.
+
+use super::data::Dataset;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::ops::Range;
+
+pub type DrawResult = Result<(), Box<dyn std::error::Error>>;
+
+const FONT: &str = "sans-serif";
+const IDENTIFY: RGBColor = RGBColor(31, 119, 180);
+const VERIFY: RGBColor = RGBColor(214, 39, 40);
+const BEFORE: RGBColor = RGBColor(150, 150, 150);
+const AFTER: RGBColor = RGBColor(31, 119, 180);
+const BOOT: RGBColor = RGBColor(255, 127, 14);
+const COMPONENTS: [&str; 6] = ["x", "y", "z", "i", "j", "k"];
+
+/// A figure: its file stem, title, pixel size and which drawing.
+pub struct Figure {
+    pub stem: &'static str,
+    pub title: &'static str,
+    pub size: (u32, u32),
+    pub kind: Kind,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    Poses,
+    IdentResiduals,
+    VerifyComponents,
+    VerifyNorms,
+    Parameters,
+    Correlation,
+    Bootstrap,
+    CrossValidation,
+    BaseFrame,
+}
+
+pub fn all() -> Vec<Figure> {
+    use Kind::*;
+    let f = |stem, title, size, kind| Figure { stem, title, size, kind };
+    vec![
+        f("poses", "Pose distribution (identify and verify) with tool axes", (1500, 520), Poses),
+        f("identification_residuals", "Identification residuals, identified model", (1200, 700), IdentResiduals),
+        f(
+            "verification_components",
+            "Verification errors per component, before and after",
+            (1500, 800),
+            VerifyComponents,
+        ),
+        f(
+            "verification_norms",
+            "Verification position and orientation errors, before and after",
+            (1200, 520),
+            VerifyNorms,
+        ),
+        f(
+            "parameters",
+            "Parameter deviations from nominal, 2 sigma and bootstrap 95 % interval",
+            (1300, 620),
+            Parameters,
+        ),
+        f("correlation", "Parameter correlation (|rho| > 0.9 marked)", (900, 820), Correlation),
+        f("bootstrap", "Bootstrap distributions with the covariance normal", (1500, 1100), Bootstrap),
+        f(
+            "cross_validation",
+            "Cross-validation: held-out error per fold against the in-sample residual",
+            (1200, 520),
+            CrossValidation,
+        ),
+        f(
+            "base_frame",
+            "Base frame: deviation of each axis line's points from its fitted line",
+            (1200, 520),
+            BaseFrame,
+        ),
+    ]
+}
+
+/// Draw figure `kind` on any backend.
+pub fn draw<DB: DrawingBackend>(kind: Kind, area: &DrawingArea<DB, Shift>, d: &Dataset) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    match kind {
+        Kind::Poses => poses(area, d),
+        Kind::IdentResiduals => ident_residuals(area, d),
+        Kind::VerifyComponents => verify_components(area, d),
+        Kind::VerifyNorms => verify_norms(area, d),
+        Kind::Parameters => parameters(area, d),
+        Kind::Correlation => correlation(area, d),
+        Kind::Bootstrap => bootstrap(area, d),
+        Kind::CrossValidation => cross_validation(area, d),
+        Kind::BaseFrame => base_frame(area, d),
+    }
+}
+
+/// A padded range covering the finite values (a unit range around them when flat).
+pub fn span(values: impl IntoIterator<Item = f64>) -> Range<f64> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.into_iter().filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return -1.0..1.0;
+    }
+    let pad = if hi > lo { 0.06 * (hi - lo) } else { lo.abs().max(1e-9) * 0.1 };
+    (lo - pad)..(hi + pad)
+}
+
+/// Room above the data for the legend in the upper right corner.
+fn headroom(r: Range<f64>) -> Range<f64> {
+    r.start..r.end + 0.3 * (r.end - r.start)
+}
+
+fn with_zero(r: Range<f64>) -> Range<f64> {
+    r.start.min(0.0)..r.end.max(0.0)
+}
+
+fn legend<'a, DB: DrawingBackend + 'a, X: plotters::coord::ranged1d::Ranged, Y: plotters::coord::ranged1d::Ranged>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FONT, 15))
+        .draw()?;
+    Ok(())
+}
+
+fn dot(c: RGBColor) -> impl Fn((i32, i32)) -> Circle<(i32, i32), i32> {
+    move |(x, y)| Circle::new((x, y), 4, c.filled())
+}
+
+fn poses<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &Dataset) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let panels = root.split_evenly((1, 3));
+    let axes = [(0, 1, "XY"), (0, 2, "XZ"), (1, 2, "YZ")];
+    let names = ["x", "y", "z"];
+    let p = &d.poses;
+    // arrows a tenth of the largest extent long
+    let ext = (0..3).map(|k| {
+        let r = span(p.y.iter().map(|y| y[k]));
+        r.end - r.start
+    });
+    let len = 0.1 * ext.fold(0.0, f64::max);
+    for (area, &(a, b, title)) in panels.iter().zip(&axes) {
+        let xs = span(p.y.iter().flat_map(|y| [y[a], y[a] + len * y[3 + a]]));
+        let ys = headroom(span(p.y.iter().flat_map(|y| [y[b], y[b] + len * y[3 + b]])));
+        let mut chart = ChartBuilder::on(area)
+            .caption(format!("{title} projection"), (FONT, 20))
+            .margin(10)
+            .x_label_area_size(45)
+            .y_label_area_size(65)
+            .build_cartesian_2d(xs, ys)?;
+        chart
+            .configure_mesh()
+            .x_desc(format!("{} (mm, base frame)", names[a]))
+            .y_desc(format!("{} (mm)", names[b]))
+            .label_style((FONT, 13))
+            .draw()?;
+        for (set, color, label) in [(false, IDENTIFY, "identify"), (true, VERIFY, "verify")] {
+            let sel: Vec<&[f64; 6]> = p.y.iter().zip(&p.verify).filter(|(_, v)| **v == set).map(|(y, _)| y).collect();
+            chart.draw_series(sel.iter().map(|y| {
+                PathElement::new(vec![(y[a], y[b]), (y[a] + len * y[3 + a], y[b] + len * y[3 + b])], color.mix(0.6))
+            }))?;
+            chart
+                .draw_series(sel.iter().map(|y| Circle::new((y[a], y[b]), 3, color.filled())))?
+                .label(format!("{label} ({})", sel.len()))
+                .legend(dot(color));
+        }
+        legend(&mut chart)?;
+    }
+    Ok(())
+}
+
+/// Per-pose values of several series on one chart, pose index on x.
+fn index_chart<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    caption: &str,
+    y_desc: &str,
+    series: &[(&str, RGBColor, Vec<f64>)],
+    lines: bool,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let n = series.iter().map(|s| s.2.len()).max().unwrap_or(0);
+    let ys = headroom(with_zero(span(series.iter().flat_map(|s| s.2.iter().copied()))));
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FONT, 18))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(80)
+        .build_cartesian_2d(-0.5..(n as f64 - 0.5).max(0.5), ys)?;
+    chart
+        .configure_mesh()
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .x_desc("pose (index in the set)")
+        .y_desc(y_desc)
+        .label_style((FONT, 13))
+        .draw()?;
+    chart.draw_series(std::iter::once(PathElement::new(vec![(-0.5, 0.0), (n as f64 - 0.5, 0.0)], BLACK.mix(0.4))))?;
+    for (label, color, v) in series {
+        if lines {
+            chart.draw_series(LineSeries::new(v.iter().enumerate().map(|(i, y)| (i as f64, *y)), color.mix(0.5)))?;
+        }
+        chart
+            .draw_series(v.iter().enumerate().map(|(i, y)| Circle::new((i as f64, *y), 3, color.filled())))?
+            .label(*label)
+            .legend(dot(*color));
+    }
+    legend(&mut chart)?;
+    Ok(())
+}
+
+const TAB3: [RGBColor; 3] = [RGBColor(31, 119, 180), RGBColor(44, 160, 44), RGBColor(214, 39, 40)];
+
+fn ident_residuals<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &Dataset) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let r = &d.residuals;
+    let ident: Vec<&[f64; 6]> = r.after.iter().zip(&r.verify).filter(|(_, v)| !**v).map(|(a, _)| a).collect();
+    let panels = root.split_evenly((2, 1));
+    for (p, (k0, unit)) in panels.iter().zip([(0, "mm"), (3, "rad")]) {
+        let series: Vec<(&str, RGBColor, Vec<f64>)> =
+            (0..3).map(|k| (COMPONENTS[k0 + k], TAB3[k], ident.iter().map(|a| a[k0 + k]).collect())).collect();
+        let caption =
+            if k0 == 0 { "position residual, measured - model" } else { "tool-axis residual, measured - model" };
+        index_chart(p, caption, &format!("residual ({unit})"), &series, false)?;
+    }
+    Ok(())
+}
+
+fn verify_components<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &Dataset) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let r = &d.residuals;
+    let sel = |v: &Vec<[f64; 6]>, k: usize| -> Vec<f64> {
+        v.iter().zip(&r.verify).filter(|(_, s)| **s).map(|(e, _)| e[k]).collect()
+    };
+    for (k, p) in root.split_evenly((2, 3)).iter().enumerate() {
+        let unit = if k < 3 { "mm" } else { "rad" };
+        index_chart(
+            p,
+            &format!("d{} (verify poses)", COMPONENTS[k]),
+            &format!("error ({unit})"),
+            &[("before (nominal)", BEFORE, sel(&r.before, k)), ("after (identified)", AFTER, sel(&r.after, k))],
+            true,
+        )?;
+    }
+    Ok(())
+}
+
+fn verify_norms<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &Dataset) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let r = &d.residuals;
+    let norm = |v: &Vec<[f64; 6]>, k0: usize| -> Vec<f64> {
+        v.iter()
+            .zip(&r.verify)
+            .filter(|(_, s)| **s)
+            .map(|(e, _)| (e[k0].powi(2) + e[k0 + 1].powi(2) + e[k0 + 2].powi(2)).sqrt())
+            .collect()
+    };
+    let panels = root.split_evenly((1, 2));
+    for (p, (k0, what, unit)) in panels.iter().zip([(0, "position error", "mm"), (3, "orientation error", "rad")]) {
+        index_chart(
+            p,
+            what,
+            &format!("{what} ({unit})"),
+            &[("before (nominal)", BEFORE, norm(&r.before, k0)), ("after (identified)", AFTER, norm(&r.after, k0))],
+            true,
+        )?;
+    }
+    Ok(())
+}
+
+fn parameters<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &Dataset) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let panels = root.split_evenly((1, 2));
+    for (area, unit) in panels.iter().zip(["deg", "mm"]) {
+        let ps: Vec<&super::data::Param> = d.params.iter().filter(|p| p.unit == unit).collect();
+        let dev = |p: &super::data::Param| p.identified - p.nominal;
+        let ys =
+            headroom(with_zero(span(ps.iter().flat_map(|p| {
+                [dev(p) - 2.0 * p.std, dev(p) + 2.0 * p.std, p.ci_low - p.nominal, p.ci_high - p.nominal]
+            }))));
+        let names: Vec<String> = ps.iter().map(|p| p.name.clone()).collect();
+        let mut chart = ChartBuilder::on(area)
+            .caption(format!("parameters in {unit}"), (FONT, 18))
+            .margin(10)
+            .x_label_area_size(45)
+            .y_label_area_size(80)
+            .build_cartesian_2d(-0.5..(ps.len() as f64 - 0.5).max(0.5), ys)?;
+        chart
+            .configure_mesh()
+            .x_labels(ps.len().max(1))
+            .x_label_formatter(&|x| {
+                let i = x.round();
+                if (x - i).abs() < 0.01 && i >= 0.0 {
+                    names.get(i as usize).cloned().unwrap_or_default()
+                } else {
+                    String::new()
+                }
+            })
+            .x_desc("parameter")
+            .y_desc(format!("identified - nominal ({unit})"))
+            .label_style((FONT, 13))
+            .draw()?;
+        chart.draw_series(std::iter::once(PathElement::new(
+            vec![(-0.5, 0.0), (ps.len() as f64 - 0.5, 0.0)],
+            BLACK.mix(0.4),
+        )))?;
+        chart
+            .draw_series(ps.iter().enumerate().map(|(i, p)| {
+                ErrorBar::new_vertical(
+                    i as f64 - 0.12,
+                    dev(p) - 2.0 * p.std,
+                    dev(p),
+                    dev(p) + 2.0 * p.std,
+                    AFTER.stroke_width(2),
+                    8,
+                )
+            }))?
+            .label("identified, +-2 sigma (covariance)")
+            .legend(dot(AFTER));
+        let boot: Vec<(usize, &&super::data::Param)> =
+            ps.iter().enumerate().filter(|(_, p)| p.ci_low.is_finite()).collect();
+        chart
+            .draw_series(boot.iter().map(|(i, p)| {
+                ErrorBar::new_vertical(
+                    *i as f64 + 0.12,
+                    p.ci_low - p.nominal,
+                    p.boot_mean - p.nominal,
+                    p.ci_high - p.nominal,
+                    BOOT.stroke_width(2),
+                    8,
+                )
+            }))?
+            .label("bootstrap mean, 2.5..97.5 %")
+            .legend(dot(BOOT));
+        legend(&mut chart)?;
+    }
+    Ok(())
+}
+
+/// Blue (-1) through white (0) to red (+1).
+fn diverging(v: f64) -> RGBColor {
+    let t = v.clamp(-1.0, 1.0);
+    let mix = |a: f64, b: f64, s: f64| (a + (b - a) * s).round() as u8;
+    if t < 0.0 {
+        RGBColor(mix(255.0, 33.0, -t), mix(255.0, 102.0, -t), mix(255.0, 172.0, -t))
+    } else {
+        RGBColor(mix(255.0, 178.0, t), mix(255.0, 24.0, t), mix(255.0, 43.0, t))
+    }
+}
+
+fn correlation<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &Dataset) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let m = d.params.len();
+    let names: Vec<String> = d.params.iter().map(|p| p.name.clone()).collect();
+    let (main, key) = root.split_horizontally(root.dim_in_pixel().0 - 110);
+    let fmt = |x: &f64| {
+        let i = (x - 0.5).round();
+        if (x - 0.5 - i).abs() < 0.01 && i >= 0.0 {
+            names.get(i as usize).cloned().unwrap_or_default()
+        } else {
+            String::new()
+        }
+    };
+    let mut chart = ChartBuilder::on(&main)
+        .caption("correlation of the identified parameters", (FONT, 18))
+        .margin(10)
+        .x_label_area_size(60)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..m as f64, m as f64..0.0)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_labels(2 * m + 1)
+        .y_labels(2 * m + 1)
+        .x_label_formatter(&fmt)
+        .y_label_formatter(&fmt)
+        .label_style((FONT, 12))
+        .draw()?;
+    for (r, row) in d.correlation.iter().enumerate().take(m) {
+        for c in 0..m {
+            let v = row.get(c).copied().unwrap_or(f64::NAN);
+            let (x, y) = (c as f64, r as f64);
+            chart.draw_series(std::iter::once(Rectangle::new([(x, y), (x + 1.0, y + 1.0)], diverging(v).filled())))?;
+            if r != c && v.abs() > 0.9 {
+                chart.draw_series(std::iter::once(Rectangle::new(
+                    [(x + 0.06, y + 0.06), (x + 0.94, y + 0.94)],
+                    BLACK.stroke_width(2),
+                )))?;
+                chart.draw_series(std::iter::once(Text::new(format!("{v:.2}"), (x + 0.12, y + 0.35), (FONT, 11))))?;
+            }
+        }
+    }
+    // colour key
+    let mut k = ChartBuilder::on(&key)
+        .margin(10)
+        .margin_top(40)
+        .y_label_area_size(40)
+        .caption("rho", (FONT, 16))
+        .build_cartesian_2d(0.0..1.0, -1.0..1.0)?;
+    k.configure_mesh().disable_mesh().disable_x_axis().y_labels(5).label_style((FONT, 12)).draw()?;
+    k.draw_series((0..100).map(|i| {
+        let v = -1.0 + i as f64 * 0.02;
+        Rectangle::new([(0.0, v), (1.0, v + 0.02)], diverging(v + 0.01).filled())
+    }))?;
+    Ok(())
+}
+
+fn bootstrap<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &Dataset) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let m = d.params.len();
+    let cols = 4;
+    let rows = m.div_ceil(cols).max(1);
+    for (p, (area, vals)) in d.params.iter().zip(root.split_evenly((rows, cols)).iter().zip(&d.bootstrap)) {
+        let xs = span(vals.iter().copied().chain([p.identified - 4.0 * p.std, p.identified + 4.0 * p.std]));
+        let bins = 30;
+        let w = (xs.end - xs.start) / bins as f64;
+        let mut counts = vec![0usize; bins];
+        for v in vals {
+            let b = (((v - xs.start) / w).floor() as isize).clamp(0, bins as isize - 1) as usize;
+            counts[b] += 1;
+        }
+        // the covariance normal, scaled to counts per bin
+        let normal = |x: f64| {
+            vals.len() as f64 * w * (-0.5 * ((x - p.identified) / p.std).powi(2)).exp()
+                / (p.std * (2.0 * std::f64::consts::PI).sqrt())
+        };
+        let peak = counts.iter().copied().max().unwrap_or(0) as f64;
+        let top = peak.max(normal(p.identified)).max(1.0) * 1.1;
+        let mut chart = ChartBuilder::on(area)
+            .caption(format!("{} ({}), ratio {:.2}", p.name, p.unit, p.ratio), (FONT, 14))
+            .margin(6)
+            .x_label_area_size(30)
+            .y_label_area_size(40)
+            .build_cartesian_2d(xs.clone(), 0.0..top)?;
+        chart.configure_mesh().x_labels(4).y_labels(4).y_desc("replicates").label_style((FONT, 10)).draw()?;
+        chart
+            .draw_series(counts.iter().enumerate().map(|(b, &c)| {
+                let x0 = xs.start + b as f64 * w;
+                Rectangle::new([(x0, 0.0), (x0 + w, c as f64)], BOOT.mix(0.6).filled())
+            }))?
+            .label("bootstrap")
+            .legend(|(x, y)| Rectangle::new([(x, y - 4), (x + 12, y + 4)], BOOT.mix(0.6).filled()));
+        chart
+            .draw_series(LineSeries::new(
+                (0..=200).map(|i| xs.start + i as f64 * (xs.end - xs.start) / 200.0).map(|x| (x, normal(x))),
+                AFTER.stroke_width(2),
+            ))?
+            .label("covariance normal")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 12, y)], AFTER.stroke_width(2)));
+        if p.name == d.params[0].name {
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperLeft)
+                .background_style(WHITE.mix(0.85))
+                .label_font((FONT, 11))
+                .draw()?;
+        }
+    }
+    Ok(())
+}
+
+fn cross_validation<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &Dataset) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let in_sample = &d.fit["in_sample"];
+    let panels = root.split_evenly((1, 2));
+    for (area, (what, unit, key)) in
+        panels.iter().zip([("position error", "mm", "position_mean"), ("orientation error", "rad", "orientation_mean")])
+    {
+        let v: Vec<f64> =
+            d.folds.iter().map(|f| if key == "position_mean" { f.position_mean } else { f.orientation_mean }).collect();
+        let base = in_sample[key].as_f64().unwrap_or(f64::NAN);
+        let n = v.len();
+        let ys = headroom(with_zero(span(v.iter().copied().chain([base]))));
+        let mut chart = ChartBuilder::on(area)
+            .caption(format!("mean {what}"), (FONT, 18))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(80)
+            .build_cartesian_2d(-0.5..(n as f64 - 0.5).max(0.5), ys)?;
+        chart
+            .configure_mesh()
+            .x_labels(n.max(1))
+            .x_label_formatter(&|x| {
+                if (x - x.round()).abs() < 0.01 { format!("{}", x.round() as i64 + 1) } else { String::new() }
+            })
+            .x_desc("fold")
+            .y_desc(format!("mean {what} ({unit})"))
+            .label_style((FONT, 13))
+            .draw()?;
+        chart
+            .draw_series(v.iter().enumerate().map(|(i, y)| {
+                Rectangle::new([(i as f64 - 0.3, 0.0), (i as f64 + 0.3, *y)], IDENTIFY.mix(0.7).filled())
+            }))?
+            .label("held out (fold fitted on the others)")
+            .legend(|(x, y)| Rectangle::new([(x, y - 4), (x + 12, y + 4)], IDENTIFY.mix(0.7).filled()));
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(-0.5, base), (n as f64 - 0.5, base)],
+                VERIFY.stroke_width(2),
+            )))?
+            .label("in sample (full fit, identify poses)")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 12, y)], VERIFY.stroke_width(2)));
+        for (i, f) in d.folds.iter().enumerate().filter(|(_, f)| !f.converged) {
+            chart.draw_series(std::iter::once(Text::new(
+                format!("not converged: {}", f.termination),
+                (i as f64 - 0.3, ys_mid(&v)),
+                (FONT, 12),
+            )))?;
+        }
+        legend(&mut chart)?;
+    }
+    Ok(())
+}
+
+fn ys_mid(v: &[f64]) -> f64 {
+    let r = span(v.iter().copied());
+    0.5 * (r.start + r.end)
+}
+
+fn base_frame<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &Dataset) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let lines = d.frame["lines"].as_array().cloned().unwrap_or_default();
+    let n = lines.len().max(1);
+    for (area, line) in root.split_evenly((1, n)).iter().zip(&lines) {
+        let axis = line["axis"].as_str().unwrap_or("?");
+        let dev: Vec<(f64, f64)> = line["deviations"]
+            .as_array()
+            .map(|a| a.iter().filter_map(|p| Some((p[0].as_f64()?, p[1].as_f64()?))).collect())
+            .unwrap_or_default();
+        let xs = span(dev.iter().map(|p| p.0));
+        let ys = headroom(with_zero(span(dev.iter().map(|p| p.1))));
+        let mut chart = ChartBuilder::on(area)
+            .caption(
+                format!(
+                    "line {axis}: rms {:.4} mm, max {:.4} mm",
+                    line["straightness_rms_mm"].as_f64().unwrap_or(f64::NAN),
+                    line["straightness_max_mm"].as_f64().unwrap_or(f64::NAN)
+                ),
+                (FONT, 18),
+            )
+            .margin(10)
+            .x_label_area_size(45)
+            .y_label_area_size(80)
+            .build_cartesian_2d(xs, ys)?;
+        chart
+            .configure_mesh()
+            .x_desc(format!("{axis} axis position (mm)"))
+            .y_desc("distance from the fitted line (mm)")
+            .label_style((FONT, 13))
+            .draw()?;
+        chart.draw_series(LineSeries::new(dev.iter().copied(), IDENTIFY.mix(0.5)))?;
+        chart
+            .draw_series(dev.iter().map(|p| Circle::new(*p, 4, IDENTIFY.filled())))?
+            .label(format!("{} points of {axis}", dev.len()))
+            .legend(dot(IDENTIFY));
+        legend(&mut chart)?;
+    }
+    Ok(())
+}
