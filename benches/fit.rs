@@ -18,7 +18,15 @@ fn dataset(m: &Machine, n: usize) -> Vec<PoseIn> {
 }
 
 fn settings(m: &Machine, bootstrap: usize) -> Settings {
-    Settings { folds: 5, bootstrap, seed: 0, sigma: m.sigma, free: m.identified(), lm: Default::default() }
+    Settings {
+        folds: 5,
+        bootstrap,
+        seed: 0,
+        sigma: m.sigma,
+        free: m.identified(),
+        frame_uncertainty: None,
+        lm: Default::default(),
+    }
 }
 
 fn bench(c: &mut Criterion) {

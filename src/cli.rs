@@ -6,6 +6,8 @@
 //! - 2: wrong usage (bad flags)
 //! - 3: data error: an input file or definition cannot be used (the message names
 //!   the file, the line and what to do)
+//! - 4: drift alarm: a nightly run flagged a parameter outside its control limits
+//! - 5: another `meta run` holds the lock of the processed root
 
 use crate::cmd;
 use clap::{Parser, Subcommand};
@@ -15,13 +17,15 @@ pub const EXIT_OK: u8 = 0;
 pub const EXIT_FAILURE: u8 = 1;
 pub const EXIT_USAGE: u8 = 2;
 pub const EXIT_DATA: u8 = 3;
+pub const EXIT_DRIFT: u8 = 4;
+pub const EXIT_LOCKED: u8 = 5;
 
 #[derive(Parser, Debug)]
 #[command(
     name = "meta",
     version,
     about = "Calibrate multi-axis machine tools from laser-tracker measurements (Wu & Shen 2021)",
-    after_help = "Exit codes: 0 success, 1 failure (I/O, internal), 2 wrong usage, 3 data error (bad input)."
+    after_help = "Exit codes: 0 success, 1 failure (I/O, internal), 2 wrong usage, 3 data error (bad input), 4 drift alarm (meta run, nightly), 5 another run holds the lock."
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -36,6 +40,9 @@ pub enum Command {
     Fit(cmd::fit::Args),
     /// Figures (PNG, SVG) and one page (report.md, report.html) of a fitted dataset.
     Report(cmd::report::Args),
+    /// Run a pipeline: ingest, fit and report (default pipelines/demo.toml); nightly
+    /// pipelines process every new session and track drift.
+    Run(cmd::run::Args),
     /// Write a simulated calibration session (SA export(s), axes.csv, truth.toml).
     Simulate(cmd::simulate::Args),
 }
@@ -48,6 +55,9 @@ pub struct DataError(pub String);
 /// Exit code for an error: data errors (bad files, bad definitions, a refused fit)
 /// are 3, everything else 1.
 pub fn exit_code(err: &anyhow::Error) -> u8 {
+    if err.chain().any(|c| c.is::<crate::nightly::Locked>()) {
+        return EXIT_LOCKED;
+    }
     let data = err.chain().any(|c| {
         c.is::<DataError>()
             || c.is::<crate::machine::MachineError>()
@@ -69,6 +79,7 @@ pub fn main() -> ExitCode {
         Command::Ingest(args) => cmd::ingest::run(args),
         Command::Fit(args) => cmd::fit::run(args),
         Command::Report(args) => cmd::report::run(args),
+        Command::Run(args) => cmd::run::run(args),
         Command::Simulate(args) => cmd::simulate::run(args),
     };
     match result {

@@ -11,6 +11,8 @@ pub mod identify;
 pub mod ingest;
 pub mod kinematics;
 pub mod machine;
+pub mod nightly;
+pub mod pipeline;
 pub mod report;
 pub mod rng;
 pub mod simulate;

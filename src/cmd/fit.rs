@@ -62,13 +62,18 @@ pub fn settings(
         seed,
         sigma,
         free: super::free_parameters(machine, fix, free)?,
+        frame_uncertainty: None,
         lm: FitOptions::default(),
     })
 }
 
 /// Input hashes of a fit: the raw files (from `frame.json`), `poses.parquet` and the
 /// machine file.
-fn inputs(dataset: &Path, machine_file: &Path, machine: &Machine) -> anyhow::Result<Vec<InputHash>> {
+fn inputs(
+    dataset: &Path,
+    machine_file: &Path,
+    machine: &Machine,
+) -> anyhow::Result<(Vec<InputHash>, serde_json::Value)> {
     let frame_path = dataset.join("frame.json");
     let frame: serde_json::Value = serde_json::from_slice(
         &std::fs::read(&frame_path)
@@ -91,7 +96,7 @@ fn inputs(dataset: &Path, machine_file: &Path, machine: &Machine) -> anyhow::Res
         let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
         out.push(ingest_output::hash(name, &bytes));
     }
-    Ok(out)
+    Ok((out, frame))
 }
 
 /// Fit the dataset in `dir` and write the outputs beside it; returns the report.
@@ -102,7 +107,10 @@ pub fn fit_dataset(
     settings: &Settings,
 ) -> anyhow::Result<(Vec<fit::PoseIn>, FitReport)> {
     let poses = fit::output::load_poses(&dir.join("poses.parquet"), machine)?;
-    let inputs = inputs(dir, machine_file, machine)?;
+    let (inputs, frame) = inputs(dir, machine_file, machine)?;
+    let mut settings = settings.clone();
+    settings.frame_uncertainty = fit::frame_uncertainty::from_frame_json(&frame, machine);
+    let settings = &settings;
     let total = (settings.folds + settings.bootstrap) as u64;
     let bar = if std::io::stdout().is_terminal() && total > 0 {
         let b = indicatif::ProgressBar::new(total);

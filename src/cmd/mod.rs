@@ -4,6 +4,7 @@
 pub mod fit;
 pub mod ingest;
 pub mod report;
+pub mod run;
 pub mod simulate;
 
 use std::str::FromStr;

@@ -31,6 +31,22 @@ pub fn report_dataset(dataset: &Path, out: &Path, machine: &Machine) -> anyhow::
 pub fn run(args: Args) -> anyhow::Result<u8> {
     let machine = Machine::load(&args.machine)?;
     let out = args.out.clone().unwrap_or_else(|| default_out(&args.dataset));
+    let history = args.dataset.join(crate::nightly::history::HISTORY_NAME);
+    if history.exists() {
+        // a nightly root: the machine's drift report, with the settings it was run with
+        let rows = crate::nightly::history::read(&history)?;
+        let run = args.dataset.join("run.toml");
+        let p = crate::pipeline::Pipeline::load(&run)?;
+        crate::report::drift::write(&out.join("drift"), &rows, &p)
+            .with_context(|| format!("writing the drift report to {}", out.display()))?;
+        println!(
+            "wrote {} ({} sessions, {} flags)",
+            out.join("drift/drift.md").display(),
+            crate::nightly::history::sessions(&rows).len(),
+            rows.iter().filter(|r| r.flagged).count()
+        );
+        return Ok(EXIT_OK);
+    }
     let warnings = report_dataset(&args.dataset, &out, &machine)?;
     for w in &warnings {
         println!("warning: {w}");

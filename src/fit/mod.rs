@@ -6,6 +6,7 @@
 //! the results are collected in index order, so that they do not depend on the number
 //! of threads. A fold or replicate that does not converge is kept with its reason.
 
+pub mod frame_uncertainty;
 pub mod output;
 pub mod resample;
 pub mod verify;
@@ -32,6 +33,8 @@ pub struct Settings {
     /// Parameters to identify (indices into the machine's).
     #[serde(skip)]
     pub free: Vec<usize>,
+    /// The base frame's uncertainty (from the ingest's line fits), when known.
+    pub frame_uncertainty: Option<frame_uncertainty::FrameUncertainty>,
     #[serde(skip)]
     pub lm: FitOptions,
 }
@@ -40,6 +43,9 @@ pub struct Settings {
 #[derive(Debug, Clone)]
 pub struct FitReport {
     pub fit: FitOutcome,
+    /// Std of each free parameter due to the base frame's uncertainty (None when the
+    /// frame's uncertainty is not known).
+    pub std_frame: Option<Vec<f64>>,
     pub identifiability: Identifiability,
     pub n_identify: usize,
     pub n_verify: usize,
@@ -53,6 +59,18 @@ pub struct FitReport {
     pub cv: Option<CvAggregate>,
     pub replicates: Vec<Replicate>,
     pub bootstrap: Option<BootstrapSummary>,
+}
+
+impl FitReport {
+    /// The covariance std and the frame's, combined (the covariance std alone when the
+    /// frame's uncertainty is not known).
+    pub fn total_std(&self, c: usize) -> f64 {
+        let s = self.fit.std[c];
+        match &self.std_frame {
+            Some(f) => (s * s + f[c] * f[c]).sqrt(),
+            None => s,
+        }
+    }
 }
 
 /// Observations of one set.
@@ -74,6 +92,10 @@ pub fn run(
     let problem = Problem::new(machine, &ident, settings.free.clone(), settings.sigma)?;
     let identifiability = identify::identifiability::analyse(&problem, &nominal, &settings.lm.identifiability);
     let fit = identify::identify(&problem, &nominal, &settings.lm)?;
+    let std_frame = settings
+        .frame_uncertainty
+        .as_ref()
+        .and_then(|fu| frame_uncertainty::propagate(machine, &ident, &fit, settings.sigma, fu));
 
     let all: Vec<Observation> = poses.iter().map(|p| p.obs.clone()).collect();
     let residuals_before = identify::residuals(machine, &nominal, &all);
@@ -91,6 +113,7 @@ pub fn run(
     let bootstrap = resample::summarise(&replicates, &fit);
     Ok(FitReport {
         fit,
+        std_frame,
         identifiability,
         n_identify: ident.len(),
         n_verify: verify.len(),

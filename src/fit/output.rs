@@ -68,6 +68,8 @@ pub fn params_frame(machine: &Machine, rep: &FitReport) -> PolarsResult<DataFram
             f64s("deviation", (0..m).map(|c| f.identified[c] - nominal[c]).collect()),
             f64s("std", f.std.clone()),
             f64s("std_pct", (0..m).map(|c| 100.0 * f.std[c] / f.identified[c].abs()).collect()),
+            f64s("std_frame", (0..m).map(|c| rep.std_frame.as_ref().map(|s| s[c]).unwrap_or(f64::NAN)).collect()),
+            f64s("std_total", (0..m).map(|c| rep.total_std(c)).collect()),
             f64s("boot_mean", boot(|b| b.mean)),
             f64s("boot_std", boot(|b| b.std)),
             f64s("ci_low", boot(|b| b.ci_low)),

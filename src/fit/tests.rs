@@ -1,4 +1,5 @@
 use super::*;
+use crate::identify::{self, Observation, Problem};
 use crate::simulate::{TruthFile, model_frame_observations, random_joints};
 use std::path::Path;
 
@@ -20,7 +21,15 @@ fn dataset(m: &Machine, n_id: usize, n_ver: usize, seed: u64) -> Vec<PoseIn> {
 }
 
 fn settings(m: &Machine, folds: usize, bootstrap: usize, seed: u64) -> Settings {
-    Settings { folds, bootstrap, seed, sigma: m.sigma, free: m.identified(), lm: Default::default() }
+    Settings {
+        folds,
+        bootstrap,
+        seed,
+        sigma: m.sigma,
+        free: m.identified(),
+        frame_uncertainty: None,
+        lm: Default::default(),
+    }
 }
 
 #[test]
@@ -109,4 +118,44 @@ fn percentiles_interpolate_like_numpy() {
     assert_eq!(resample::percentile(&v, 1.0), 4.0);
     assert!((resample::percentile(&v, 0.025) - 1.075).abs() < 1e-12);
     assert!(resample::percentile(&[], 0.5).is_nan());
+}
+
+#[test]
+fn frame_uncertainty_propagates_as_a_refit_of_rotated_poses_says() {
+    let m = compound5();
+    let poses = dataset(&m, 100, 0, 21);
+    let ident = observations(&poses, false);
+    let problem = Problem::new(&m, &ident, m.identified(), m.sigma).unwrap();
+    let fit = identify::identify(&problem, &m.nominal(), &Default::default()).unwrap();
+    // rotate every measured pose by delta about the base z axis and refit
+    let delta: f64 = 2e-5;
+    let (c, s) = (delta.cos(), delta.sin());
+    let rot = |x: f64, y: f64| (c * x - s * y, s * x + c * y);
+    let turned: Vec<Observation> = ident
+        .iter()
+        .map(|o| {
+            let (x, y) = rot(o.y[0], o.y[1]);
+            let (i, j) = rot(o.y[3], o.y[4]);
+            Observation { q: o.q.clone(), y: [x, y, o.y[2], i, j, o.y[5]] }
+        })
+        .collect();
+    let p2 = Problem::new(&m, &turned, m.identified(), m.sigma).unwrap();
+    let refit = identify::lm::solve(&p2, &fit.params, &Default::default());
+    let theta = 1e-4;
+    let fu = frame_uncertainty::FrameUncertainty {
+        rotation_cov: [[0.0; 3], [0.0; 3], [0.0, 0.0, theta * theta]],
+        origin_std_mm: 0.0,
+    };
+    let sf = frame_uncertainty::propagate(&m, &ident, &fit, m.sigma, &fu).unwrap();
+    let mut checked = 0;
+    for (k, name) in fit.names.iter().enumerate() {
+        let numeric = (refit.identified[k] - fit.identified[k]).abs() / delta * theta;
+        if numeric > 0.05 * fit.std[k] {
+            assert!((sf[k] / numeric - 1.0).abs() < 0.02, "{name}: propagated {} vs refit {numeric}", sf[k]);
+            checked += 1;
+        } else {
+            assert!(sf[k] < 0.1 * fit.std[k], "{name}: propagated {} where a refit moves {numeric}", sf[k]);
+        }
+    }
+    assert!(checked >= 1, "a rotation about z must move some parameter");
 }

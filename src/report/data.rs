@@ -26,6 +26,8 @@ pub struct Param {
     pub nominal: f64,
     pub identified: f64,
     pub std: f64,
+    /// Std due to the base frame's uncertainty (NaN when not known).
+    pub std_frame: f64,
     pub std_pct: f64,
     pub boot_mean: f64,
     pub boot_std: f64,
@@ -106,6 +108,7 @@ pub fn load(dir: &Path, machine: &crate::machine::Machine) -> anyhow::Result<Dat
     let col = |n: &str| table::f64_column(&df, n, &p);
     let (names, units) = (table::str_column(&df, "name", &p)?, table::str_column(&df, "unit", &p)?);
     let (nom, idf, std, pct) = (col("nominal")?, col("identified")?, col("std")?, col("std_pct")?);
+    let std_frame = col("std_frame")?;
     let (bm, bs, lo, hi, ratio) =
         (col("boot_mean")?, col("boot_std")?, col("ci_low")?, col("ci_high")?, col("boot_std_ratio")?);
     let params: Vec<Param> = (0..names.len())
@@ -115,6 +118,7 @@ pub fn load(dir: &Path, machine: &crate::machine::Machine) -> anyhow::Result<Dat
             nominal: nom[i],
             identified: idf[i],
             std: std[i],
+            std_frame: std_frame[i],
             std_pct: pct[i],
             boot_mean: bm[i],
             boot_std: bs[i],

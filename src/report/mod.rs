@@ -2,6 +2,7 @@
 //! `report.html`) from a processed dataset folder.
 
 pub mod data;
+pub mod drift;
 pub mod figures;
 pub mod page;
 
@@ -171,6 +172,7 @@ pub fn blocks(d: &Dataset, machine: &Machine) -> Vec<Block> {
             "identified",
             "std",
             "std/value %",
+            "std from the frame",
             "bootstrap 2.5 %",
             "bootstrap 97.5 %",
             "boot/cov std",
@@ -187,12 +189,16 @@ pub fn blocks(d: &Dataset, machine: &Machine) -> Vec<Block> {
                     num(p.identified, 4),
                     num(p.std, 5),
                     num(p.std_pct, 3),
+                    num(p.std_frame, 5),
                     num(p.ci_low, 4),
                     num(p.ci_high, 4),
                     num(p.ratio, 2),
                 ]
             })
             .collect(),
+    ));
+    b.push(Block::Para(
+        "std is the fit's covariance std (the paper's). The std from the frame is what the base frame's own uncertainty (its line fits) adds, which the covariance cannot see: a new session scatters by both combined. The bootstrap resamples the poses with the frame fixed, so it checks the first only.".into(),
     ));
     let fixed: Vec<&str> =
         machine.params.iter().filter(|p| !d.params.iter().any(|q| q.name == p.name)).map(|p| p.name.as_str()).collect();

@@ -1,0 +1,108 @@
+//! `meta run [PIPELINE]`: ingest, fit and report as a pipeline says; a nightly
+//! pipeline processes every new session of a root and tracks drift.
+
+use crate::cli::{EXIT_DATA, EXIT_DRIFT, EXIT_OK};
+use crate::machine::Machine;
+use crate::pipeline::{Mode, Overrides, Pipeline};
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+#[command(
+    after_help = "Exit codes: 0 all good; 1 failure (I/O, internal); 2 wrong usage; 3 data error (a bad input file, \
+a session that could not be processed); 4 drift alarm (a parameter left its control limits in a session processed by \
+this run); 5 another run holds the lock."
+)]
+pub struct Args {
+    /// Pipeline file.
+    #[arg(default_value = "pipelines/demo.toml")]
+    pub pipeline: PathBuf,
+    /// Raw input (a session folder; for a nightly pipeline, the root of session folders).
+    #[arg(long)]
+    pub raw: Option<PathBuf>,
+    /// Processed output folder.
+    #[arg(long)]
+    pub processed: Option<PathBuf>,
+    /// Report folder.
+    #[arg(long)]
+    pub reports: Option<PathBuf>,
+    #[arg(long)]
+    pub seed: Option<u64>,
+    #[arg(long)]
+    pub folds: Option<usize>,
+    #[arg(long)]
+    pub bootstrap: Option<usize>,
+}
+
+pub fn run(args: Args) -> anyhow::Result<u8> {
+    let overrides = Overrides {
+        raw: args.raw,
+        processed: args.processed,
+        reports: args.reports,
+        seed: args.seed,
+        folds: args.folds,
+        bootstrap: args.bootstrap,
+    };
+    let p = Pipeline::load(&args.pipeline)?.resolve(&overrides);
+    let machine = Machine::load(&p.machine)?;
+    match p.mode {
+        Mode::Single => single(&p, &machine),
+        Mode::Nightly => nightly(&p, &machine),
+    }
+}
+
+fn single(p: &Pipeline, machine: &Machine) -> anyhow::Result<u8> {
+    let processed = p.processed_dir();
+    let reports = p.reports_dir();
+    let opts = super::ingest::resolve_options(&p.raw, p.ingest_options())?;
+    println!("{}", super::ingest::ingest_folder(&p.raw, &processed, machine, &opts)?);
+    let settings = super::fit::settings(machine, p.folds, p.bootstrap, p.seed, p.sigma, &p.fix, &p.free)?;
+    let (_, rep) = super::fit::fit_dataset(&processed, &p.machine, machine, &settings)?;
+    crate::atomic::write(&processed.join("run.toml"), p.to_toml().as_bytes())?;
+    let warnings = super::report::report_dataset(&processed, &reports, machine)?;
+    let f = &rep.fit;
+    println!("fit: {}, reduced chi2 {:.3}", f.termination.describe(), f.reduced_chi2);
+    if let Some(t) = &rep.verification {
+        println!(
+            "verification on {} poses: position error {:.4} -> {:.4} mm, orientation error {:.3e} -> {:.3e} rad",
+            rep.n_verify,
+            t.before.position_mean,
+            t.after.position_mean,
+            t.before.orientation_mean,
+            t.after.orientation_mean
+        );
+    }
+    for w in &warnings {
+        println!("warning: {w}");
+    }
+    println!("report: {}", reports.join("report.md").display());
+    Ok(EXIT_OK)
+}
+
+fn nightly(p: &Pipeline, machine: &Machine) -> anyhow::Result<u8> {
+    let out = crate::nightly::run(p, &p.machine, machine, &|line| eprintln!("{line}"))?;
+    if let Some(pid) = out.took_over_lock_of {
+        eprintln!("warning: took over the stale lock of an earlier run (pid {pid}) that did not finish");
+    }
+    println!(
+        "nightly {}: {} sessions processed, {} already done, {} failed",
+        p.raw.display(),
+        out.processed.len(),
+        out.skipped.len(),
+        out.failed.len()
+    );
+    for (s, e) in &out.failed {
+        println!("failed: {s}: {e}");
+    }
+    for (s, q) in &out.flagged {
+        println!("DRIFT: {s}: {q} left its control limits");
+    }
+    println!("history: {}", p.processed_dir().join(crate::nightly::history::HISTORY_NAME).display());
+    println!("drift report: {}", p.reports_dir().join("drift/drift.md").display());
+    Ok(if !out.flagged.is_empty() {
+        EXIT_DRIFT
+    } else if !out.failed.is_empty() {
+        EXIT_DATA
+    } else {
+        EXIT_OK
+    })
+}

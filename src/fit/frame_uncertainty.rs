@@ -1,0 +1,105 @@
+//! How much of a parameter's uncertainty comes from the base frame. The frame is
+//! measured too (an origin point and two fitted lines), and its error moves every
+//! measured pose the same way; the fit's covariance, which treats the poses as the
+//! only noisy data, cannot see that. Each session re-measures the frame, so between
+//! sessions the parameters that absorb a frame rotation (for compound5 theta1, alpha5,
+//! alpha6) scatter several times their covariance std.
+//!
+//! First order: a frame rotation `dR` about the base axes moves the poses by
+//! `dy = dR x y`, an origin error by `dy = -dO`; the fit answers with
+//! `dp = C J'W dy`. The frame's own uncertainty comes from the line fits: the
+//! perpendicular noise of each line's points, over the spread of their stroke.
+
+use crate::identify::{FitOutcome, Observation, Problem};
+use crate::machine::Machine;
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct FrameUncertainty {
+    /// Covariance of the frame's rotation about the base x, y, z axes (rad^2).
+    pub rotation_cov: [[f64; 3]; 3],
+    /// Standard deviation of the origin in each base axis (mm).
+    pub origin_std_mm: f64,
+}
+
+/// From `frame.json`: the lines' straightness and stroke, and which one is primary.
+pub fn from_frame_json(frame: &serde_json::Value, machine: &Machine) -> Option<FrameUncertainty> {
+    let lines = frame["lines"].as_array()?;
+    if lines.len() != 2 {
+        return None;
+    }
+    let mut per_line = Vec::new();
+    for l in lines {
+        let joint = machine.joint_index(l["axis"].as_str()?)?;
+        let t: Vec<f64> = l["deviations"].as_array()?.iter().filter_map(|p| p[0].as_f64()).collect();
+        let n = t.len();
+        if n < 3 {
+            return None;
+        }
+        let rms = l["straightness_rms_mm"].as_f64()?;
+        // 3-D distance from the line: two perpendicular components, 2 of 2n dof used
+        let sigma = rms / 2f64.sqrt() * (n as f64 / (n as f64 - 2.0)).sqrt();
+        let mean = t.iter().sum::<f64>() / n as f64;
+        let s = t.iter().map(|x| (x - mean).powi(2)).sum::<f64>();
+        if !(s > 0.0) {
+            return None;
+        }
+        per_line.push((crate::ingest::frame::model_direction(machine, joint), sigma, sigma / s.sqrt()));
+    }
+    let primary = if frame["construction"].as_str() == Some("paper") { 1 } else { 0 };
+    let (u, _, theta_p) = per_line[primary];
+    let theta_s = per_line[1 - primary].2;
+    let uu = u * u.transpose();
+    let cov = (Matrix3::identity() - uu) * theta_p.powi(2) + uu * theta_s.powi(2);
+    Some(FrameUncertainty {
+        rotation_cov: std::array::from_fn(|r| std::array::from_fn(|c| cov[(r, c)])),
+        origin_std_mm: 0.5 * (per_line[0].1 + per_line[1].1),
+    })
+}
+
+/// Standard deviation of each free parameter due to the frame's uncertainty.
+pub fn propagate(
+    machine: &Machine,
+    obs: &[Observation],
+    fit: &FitOutcome,
+    sigma: [f64; 6],
+    fu: &FrameUncertainty,
+) -> Option<Vec<f64>> {
+    let problem = Problem::new(machine, obs, fit.free.clone(), sigma).ok()?;
+    let lin = problem.linearise(&fit.params);
+    let m = fit.free.len();
+    let n = 6 * obs.len();
+    let w: Vec<f64> = sigma.iter().map(|s| 1.0 / s).collect();
+    // response of the parameters to a unit shift of the data
+    let response = |dy: &dyn Fn(&Observation) -> [f64; 6]| -> DVector<f64> {
+        let mut v = DVector::zeros(n);
+        for (i, o) in obs.iter().enumerate() {
+            let d = dy(o);
+            for r in 0..6 {
+                v[6 * i + r] = d[r] * w[r];
+            }
+        }
+        &fit.covariance * (&lin.jt * v)
+    };
+    let mut g_rot = DMatrix::zeros(m, 3);
+    let mut g_org = DMatrix::zeros(m, 3);
+    for k in 0..3 {
+        let e = Vector3::ith(k, 1.0);
+        let rot = response(&|o: &Observation| {
+            let p = e.cross(&Vector3::new(o.y[0], o.y[1], o.y[2]));
+            let a = e.cross(&Vector3::new(o.y[3], o.y[4], o.y[5]));
+            [p.x, p.y, p.z, a.x, a.y, a.z]
+        });
+        let org = response(&|_: &Observation| {
+            let mut d = [0.0; 6];
+            d[k] = 1.0;
+            d
+        });
+        g_rot.set_column(k, &rot);
+        g_org.set_column(k, &org);
+    }
+    let rc = fu.rotation_cov;
+    let sr = DMatrix::from_fn(3, 3, |r, c| rc[r][c]);
+    let cov = &g_rot * sr * g_rot.transpose() + &g_org * g_org.transpose() * fu.origin_std_mm.powi(2);
+    Some((0..m).map(|i| cov[(i, i)].max(0.0).sqrt()).collect())
+}

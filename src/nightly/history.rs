@@ -1,0 +1,127 @@
+//! `history.parquet` in a nightly root: one row per processed session and parameter,
+//! appended as each session completes. It is the commit point of a nightly run: a
+//! session counts as processed when its rows are here with the same input key.
+
+use crate::table;
+use polars::prelude::*;
+use std::path::Path;
+
+pub const HISTORY_NAME: &str = "history.parquet";
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    pub machine: String,
+    pub session: String,
+    /// Content hash of the session's inputs and the settings that processed it.
+    pub key: String,
+    /// When the session was measured, ms since the epoch (UTC).
+    pub time_ms: i64,
+    pub parameter: String,
+    pub unit: String,
+    pub identified: f64,
+    /// The fit's covariance std.
+    pub std: f64,
+    /// With the base frame's uncertainty added: what one session's value scatters by.
+    pub std_total: f64,
+    pub flagged: bool,
+    /// Control limits (NaN while the baseline is not complete, and for the baseline).
+    pub lower: f64,
+    pub upper: f64,
+    pub verify_position_before: f64,
+    pub verify_position_after: f64,
+    pub verify_orientation_after: f64,
+    pub reduced_chi2: f64,
+    pub temperature: Option<f64>,
+}
+
+pub fn read(path: &Path) -> anyhow::Result<Vec<Row>> {
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let df = table::read_parquet(path)?;
+    let s = |n: &str| table::str_column(&df, n, path);
+    let f = |n: &str| table::f64_column(&df, n, path);
+    let (machine, session, key, parameter, unit) =
+        (s("machine")?, s("session")?, s("key")?, s("parameter")?, s("unit")?);
+    let time = df
+        .column("time")
+        .and_then(|c| c.cast(&DataType::Int64))
+        .map_err(|e| crate::cli::DataError(format!("{}: column `time`: {e}", path.display())))?;
+    let time: Vec<i64> = time.i64().map(|ca| ca.iter().map(|v| v.unwrap_or(0)).collect()).unwrap_or_default();
+    let (identified, std, flagged, lower, upper) =
+        (f("identified")?, f("std")?, f("flagged")?, f("lower")?, f("upper")?);
+    let std_total = f("std_total")?;
+    let (vpb, vpa, voa, red, temp) = (
+        f("verify_position_before")?,
+        f("verify_position_after")?,
+        f("verify_orientation_after")?,
+        f("reduced_chi2")?,
+        f("temperature")?,
+    );
+    Ok((0..df.height())
+        .map(|r| Row {
+            machine: machine[r].clone(),
+            session: session[r].clone(),
+            key: key[r].clone(),
+            time_ms: time.get(r).copied().unwrap_or(0),
+            parameter: parameter[r].clone(),
+            unit: unit[r].clone(),
+            identified: identified[r],
+            std: std[r],
+            std_total: std_total[r],
+            flagged: flagged[r] > 0.5,
+            lower: lower[r],
+            upper: upper[r],
+            verify_position_before: vpb[r],
+            verify_position_after: vpa[r],
+            verify_orientation_after: voa[r],
+            reduced_chi2: red[r],
+            temperature: temp[r].is_finite().then_some(temp[r]),
+        })
+        .collect())
+}
+
+pub fn frame(rows: &[Row]) -> PolarsResult<DataFrame> {
+    let s = |pick: fn(&Row) -> &str| rows.iter().map(pick).collect::<Vec<_>>();
+    let f = |pick: fn(&Row) -> f64| rows.iter().map(pick).collect::<Vec<_>>();
+    let time = Column::new("time".into(), rows.iter().map(|r| r.time_ms).collect::<Vec<_>>())
+        .cast(&DataType::Datetime(TimeUnit::Milliseconds, Some(TimeZone::UTC)))?;
+    DataFrame::new(
+        rows.len(),
+        vec![
+            Column::new("machine".into(), s(|r| &r.machine)),
+            Column::new("session".into(), s(|r| &r.session)),
+            time,
+            Column::new("parameter".into(), s(|r| &r.parameter)),
+            Column::new("unit".into(), s(|r| &r.unit)),
+            Column::new("identified".into(), f(|r| r.identified)),
+            Column::new("std".into(), f(|r| r.std)),
+            Column::new("std_total".into(), f(|r| r.std_total)),
+            Column::new("flagged".into(), rows.iter().map(|r| r.flagged).collect::<Vec<_>>()),
+            Column::new("lower".into(), f(|r| r.lower)),
+            Column::new("upper".into(), f(|r| r.upper)),
+            Column::new("verify_position_before".into(), f(|r| r.verify_position_before)),
+            Column::new("verify_position_after".into(), f(|r| r.verify_position_after)),
+            Column::new("verify_orientation_after".into(), f(|r| r.verify_orientation_after)),
+            Column::new("reduced_chi2".into(), f(|r| r.reduced_chi2)),
+            Column::new("temperature".into(), rows.iter().map(|r| r.temperature).collect::<Vec<_>>()),
+            Column::new("key".into(), s(|r| &r.key)),
+        ],
+    )
+}
+
+/// Write the whole history atomically (temporary file, then rename).
+pub fn write(path: &Path, rows: &[Row]) -> anyhow::Result<()> {
+    table::write_parquet(path, &mut frame(rows)?)
+}
+
+/// Sessions in history order (first appearance).
+pub fn sessions(rows: &[Row]) -> Vec<&str> {
+    let mut out: Vec<&str> = Vec::new();
+    for r in rows {
+        if out.last() != Some(&r.session.as_str()) && !out.contains(&r.session.as_str()) {
+            out.push(&r.session);
+        }
+    }
+    out
+}

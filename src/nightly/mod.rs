@@ -1,0 +1,286 @@
+//! Nightly runs: every session folder under a root, oldest first, processed once for
+//! the same inputs and configuration, with the parameters' drift tracked in
+//! `history.parquet`.
+//!
+//! Crash safety: a session is assembled in a staging folder and swapped in whole, and
+//! its rows are appended to the history (written whole, then renamed) only after
+//! that. The history is the commit point: a run killed at any moment leaves the
+//! history as before or with the session complete, and the next run redoes whatever
+//! was not committed.
+
+pub mod drift;
+pub mod history;
+pub mod lock;
+
+use crate::cmd;
+use crate::machine::Machine;
+use crate::pipeline::Pipeline;
+use history::Row;
+use std::path::{Path, PathBuf};
+
+/// A deliberate crash for tests of crash safety: when `META_CRASH_AT` names this
+/// point, the process aborts on the spot (no destructors run, as with kill -9).
+pub fn crash_point(name: &str) {
+    if std::env::var("META_CRASH_AT").is_ok_and(|v| v == name) {
+        eprintln!("META_CRASH_AT={name}: aborting");
+        std::process::abort();
+    }
+}
+
+#[derive(Debug, Default)]
+pub struct Outcome {
+    pub processed: Vec<String>,
+    pub skipped: Vec<String>,
+    /// Sessions that could not be processed, with the error.
+    pub failed: Vec<(String, String)>,
+    /// (session, parameter) flagged in this run.
+    pub flagged: Vec<(String, String)>,
+    pub took_over_lock_of: Option<u32>,
+}
+
+/// The settings that decide a session's results, hashed into its key with the inputs.
+#[derive(serde::Serialize)]
+struct KeyedSettings<'a> {
+    meta_version: &'static str,
+    seed: u64,
+    folds: usize,
+    bootstrap: usize,
+    sigma: Option<[f64; 6]>,
+    frame: Option<crate::ingest::frame::Construction>,
+    fix: &'a [String],
+    free: &'a [String],
+    roles: &'a Option<crate::ingest::session::Roles>,
+    retract_tolerance_mm: Option<f64>,
+    drift: crate::pipeline::Drift,
+}
+
+/// Content key of a session: every file in its folder (by name), the settings and
+/// the machine file.
+pub fn session_key(dir: &Path, p: &Pipeline, machine_bytes: &[u8]) -> anyhow::Result<String> {
+    let mut names: Vec<PathBuf> = std::fs::read_dir(dir)?
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_type().map(|t| t.is_file()).unwrap_or(false))
+        .map(|e| e.path())
+        .collect();
+    names.sort();
+    let mut h = blake3::Hasher::new();
+    for n in &names {
+        h.update(n.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default().as_bytes());
+        h.update(&[0]);
+        h.update(&std::fs::read(n)?);
+        h.update(&[0]);
+    }
+    let s = KeyedSettings {
+        meta_version: env!("CARGO_PKG_VERSION"),
+        seed: p.seed,
+        folds: p.folds,
+        bootstrap: p.bootstrap,
+        sigma: p.sigma,
+        frame: p.frame,
+        fix: &p.fix,
+        free: &p.free,
+        roles: &p.roles,
+        retract_tolerance_mm: p.retract_tolerance_mm,
+        drift: p.drift,
+    };
+    h.update(serde_json::to_string(&s)?.as_bytes());
+    h.update(machine_bytes);
+    Ok(h.finalize().to_hex().to_string())
+}
+
+/// When a session was measured: a `YYYY-MM-DD` (optionally `THHMM[SS]`) prefix of
+/// its folder name, else the newest modification time of its files.
+pub fn session_time_ms(dir: &Path) -> i64 {
+    let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    if let Some(t) = parse_name_time(&name) {
+        return t;
+    }
+    std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .filter_map(|e| e.ok()?.metadata().ok()?.modified().ok())
+        .filter_map(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+        .map(|d| d.as_millis() as i64)
+        .max()
+        .unwrap_or(0)
+}
+
+fn parse_name_time(name: &str) -> Option<i64> {
+    let b = name.as_bytes();
+    let digits = |r: std::ops::Range<usize>| -> Option<i64> {
+        let s = name.get(r)?;
+        s.bytes().all(|c| c.is_ascii_digit()).then(|| s.parse().ok())?
+    };
+    if b.len() < 10 || b[4] != b'-' || b[7] != b'-' {
+        return None;
+    }
+    let (y, m, d) = (digits(0..4)?, digits(5..7)?, digits(8..10)?);
+    if !(1..=12).contains(&m) || !(1..=31).contains(&d) {
+        return None;
+    }
+    let (mut hh, mut mm, mut ss) = (0, 0, 0);
+    if b.len() >= 15 && (b[10] == b'T' || b[10] == b'_') {
+        hh = digits(11..13)?;
+        mm = digits(13..15)?;
+        ss = digits(15..17).unwrap_or(0);
+    }
+    // days from civil (Howard Hinnant's algorithm)
+    let (y2, m2) = if m <= 2 { (y - 1, m + 9) } else { (y, m - 3) };
+    let era = y2.div_euclid(400);
+    let yoe = y2 - era * 400;
+    let doy = (153 * m2 + 2) / 5 + d - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    let days = era * 146097 + doe - 719468;
+    Some(((days * 24 + hh) * 60 + mm) * 60_000 + ss * 1000)
+}
+
+/// Session folders under `root`, oldest first (by name: name them by date).
+pub fn session_dirs(root: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let entries = std::fs::read_dir(root).map_err(|e| {
+        crate::cli::DataError(format!("cannot read the nightly root {}: {e}: point `raw` at it", root.display()))
+    })?;
+    let mut dirs: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_type().map(|t| t.is_dir()).unwrap_or(false))
+        .map(|e| e.path())
+        .filter(|p| !p.file_name().is_some_and(|n| n.to_string_lossy().starts_with('.')))
+        .collect();
+    dirs.sort();
+    Ok(dirs)
+}
+
+fn f(v: &serde_json::Value) -> f64 {
+    v.as_f64().unwrap_or(f64::NAN)
+}
+
+/// Process one session into `processed_root/<session>` and return its history rows.
+fn process_session(
+    raw: &Path,
+    name: &str,
+    p: &Pipeline,
+    machine_file: &Path,
+    machine: &Machine,
+    key: &str,
+) -> anyhow::Result<Vec<Row>> {
+    let root = p.processed_dir();
+    let staging = root.join(format!(".{name}.partial"));
+    if staging.exists() {
+        std::fs::remove_dir_all(&staging)?;
+    }
+    let opts = cmd::ingest::resolve_options(raw, p.ingest_options())?;
+    cmd::ingest::ingest_folder(raw, &staging, machine, &opts)?;
+    crash_point(&format!("after-ingest:{name}"));
+    let settings = cmd::fit::settings(machine, p.folds, p.bootstrap, p.seed, p.sigma, &p.fix, &p.free)?;
+    let (_, rep) = cmd::fit::fit_dataset(&staging, machine_file, machine, &settings)?;
+    crash_point(&format!("after-fit:{name}"));
+    crate::atomic::write(&staging.join("run.toml"), p.to_toml().as_bytes())?;
+    crate::atomic::write(&staging.join("run.key"), key.as_bytes())?;
+    let dest = root.join(name);
+    crate::atomic::replace_dir(&dest, |d| -> std::io::Result<()> {
+        // the staging folder becomes the session folder
+        std::fs::remove_dir(d)?;
+        std::fs::rename(&staging, d)
+    })?;
+    cmd::report::report_dataset(&dest, &p.reports_dir().join(name), machine)?;
+    crash_point(&format!("before-history:{name}"));
+
+    let fit: serde_json::Value = serde_json::from_slice(&std::fs::read(dest.join("fit.json"))?)?;
+    let v = &fit["verification"];
+    let time_ms = session_time_ms(raw);
+    Ok(rep
+        .fit
+        .free
+        .iter()
+        .enumerate()
+        .map(|(c, &i)| Row {
+            machine: machine.name.clone(),
+            session: name.to_string(),
+            key: key.to_string(),
+            time_ms,
+            parameter: machine.params[i].name.clone(),
+            unit: machine.params[i].unit.as_str().to_string(),
+            identified: rep.fit.identified[c],
+            std: rep.fit.std[c],
+            std_total: rep.total_std(c),
+            flagged: false,
+            lower: f64::NAN,
+            upper: f64::NAN,
+            verify_position_before: f(&v["before"]["position_mean"]),
+            verify_position_after: f(&v["after"]["position_mean"]),
+            verify_orientation_after: f(&v["after"]["orientation_mean"]),
+            reduced_chi2: rep.fit.reduced_chi2,
+            temperature: None,
+        })
+        .collect())
+}
+
+/// Run a nightly pipeline (resolved). `progress` prints a line per session.
+pub fn run(p: &Pipeline, machine_file: &Path, machine: &Machine, progress: &dyn Fn(&str)) -> anyhow::Result<Outcome> {
+    let root = p.processed_dir();
+    let lock = lock::acquire(&root).map_err(|e| match e {
+        lock::LockError::Held { .. } => anyhow::Error::new(Locked(e.to_string())),
+        other => anyhow::Error::new(other),
+    })?;
+    let mut out = Outcome { took_over_lock_of: lock.took_over, ..Default::default() };
+    crate::atomic::write(&root.join("run.toml"), p.to_toml().as_bytes())?;
+    let machine_bytes = std::fs::read(machine_file)?;
+    let hist_path = root.join(history::HISTORY_NAME);
+    let mut hist = history::read(&hist_path)?;
+    for dir in session_dirs(&p.raw)? {
+        let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let key = session_key(&dir, p, &machine_bytes)?;
+        if hist.iter().any(|r| r.session == name && r.key == key) {
+            out.skipped.push(name);
+            continue;
+        }
+        progress(&format!("processing {name}"));
+        match process_session(&dir, &name, p, machine_file, machine, &key) {
+            Err(e) => {
+                progress(&format!("{name}: {e:#}"));
+                out.failed.push((name, format!("{e:#}")));
+            }
+            Ok(mut rows) => {
+                // a session processed before with other inputs is replaced
+                hist.retain(|r| r.session != name);
+                let in_baseline = history::sessions(&hist).len() < p.drift.baseline;
+                for r in &mut rows {
+                    if let (false, Some(l)) =
+                        (in_baseline, drift::limits(&hist, &r.parameter, p.drift.baseline, p.drift.limit_sigmas))
+                    {
+                        r.lower = l.lower;
+                        r.upper = l.upper;
+                        r.flagged = drift::outside(r.identified, &l);
+                        if r.flagged {
+                            out.flagged.push((name.clone(), r.parameter.clone()));
+                        }
+                    }
+                }
+                hist.extend(rows);
+                history::write(&hist_path, &hist)?;
+                out.processed.push(name);
+            }
+        }
+    }
+    // the machine's drift report, rewritten every run so that a crash cannot leave it stale
+    crate::report::drift::write(&p.reports_dir().join("drift"), &hist, p)?;
+    drop(lock);
+    Ok(out)
+}
+
+/// Another run holds the lock (exit code 5).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct Locked(pub String);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn session_names_give_their_time() {
+        assert_eq!(parse_name_time("1970-01-02"), Some(86_400_000));
+        assert_eq!(parse_name_time("2026-12-14T0230"), Some(1_797_215_400_000));
+        assert_eq!(parse_name_time("night07"), None);
+        assert_eq!(parse_name_time("2026-13-01"), None);
+    }
+}

@@ -1,0 +1,212 @@
+//! Pipelines: a TOML file in `pipelines/` that says what `meta run` does (the machine,
+//! the raw input, the output folders, role names, sigmas, folds, bootstrap, seed, frame
+//! construction). Command-line flags override it; the resolved configuration is
+//! written next to the results.
+
+use crate::cli::DataError;
+use crate::ingest::frame::Construction;
+use crate::ingest::session::Roles;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pipeline {
+    /// Free text for people.
+    #[serde(default)]
+    pub description: String,
+    /// `single`: one session folder; `nightly`: a root with one folder per session.
+    #[serde(default)]
+    pub mode: Mode,
+    pub machine: PathBuf,
+    /// The session folder (single) or the root of session folders (nightly).
+    pub raw: PathBuf,
+    /// Default: data/processed/<name of raw>.
+    #[serde(default)]
+    pub processed: Option<PathBuf>,
+    /// Default: reports/<name of raw>.
+    #[serde(default)]
+    pub reports: Option<PathBuf>,
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default = "default_folds")]
+    pub folds: usize,
+    #[serde(default = "default_bootstrap")]
+    pub bootstrap: usize,
+    /// x,y,z (mm), i,j,k (rad); default: the machine file's.
+    #[serde(default)]
+    pub sigma: Option<[f64; 6]>,
+    #[serde(default)]
+    pub frame: Option<Construction>,
+    #[serde(default)]
+    pub fix: Vec<String>,
+    #[serde(default)]
+    pub free: Vec<String>,
+    #[serde(default)]
+    pub roles: Option<Roles>,
+    #[serde(default)]
+    pub retract_tolerance_mm: Option<f64>,
+    #[serde(default)]
+    pub drift: Drift,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    #[default]
+    Single,
+    Nightly,
+}
+
+/// Drift control of a nightly pipeline.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Drift {
+    /// The first this many sessions set each parameter's control limits.
+    pub baseline: usize,
+    /// Limits at mean +- this many combined sigmas.
+    pub limit_sigmas: f64,
+}
+
+impl Default for Drift {
+    fn default() -> Self {
+        Drift { baseline: 5, limit_sigmas: 3.0 }
+    }
+}
+
+fn default_folds() -> usize {
+    5
+}
+
+fn default_bootstrap() -> usize {
+    1000
+}
+
+/// Flags that override a pipeline's values.
+#[derive(Debug, Clone, Default)]
+pub struct Overrides {
+    pub raw: Option<PathBuf>,
+    pub processed: Option<PathBuf>,
+    pub reports: Option<PathBuf>,
+    pub seed: Option<u64>,
+    pub folds: Option<usize>,
+    pub bootstrap: Option<usize>,
+}
+
+impl Pipeline {
+    pub fn from_toml(text: &str, path: &Path) -> anyhow::Result<Pipeline> {
+        let p: Pipeline =
+            toml::from_str(text).map_err(|e| DataError(format!("{}: not a valid pipeline: {e}", path.display())))?;
+        if p.folds == 1 {
+            return Err(DataError(format!(
+                "{}: folds = 1 leaves nothing to train on: use 0 or 2 or more",
+                path.display()
+            ))
+            .into());
+        }
+        if p.drift.baseline < 2 || !(p.drift.limit_sigmas > 0.0) {
+            return Err(DataError(format!(
+                "{}: [drift] needs baseline >= 2 sessions and limit_sigmas > 0",
+                path.display()
+            ))
+            .into());
+        }
+        Ok(p)
+    }
+
+    pub fn load(path: &Path) -> anyhow::Result<Pipeline> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| DataError(format!("cannot read pipeline {}: {e}", path.display())))?;
+        Self::from_toml(&text, path)
+    }
+
+    /// Apply command-line overrides and fill the default folders.
+    pub fn resolve(mut self, o: &Overrides) -> Pipeline {
+        if let Some(r) = &o.raw {
+            self.raw = r.clone();
+        }
+        if let Some(p) = &o.processed {
+            self.processed = Some(p.clone());
+        }
+        if let Some(r) = &o.reports {
+            self.reports = Some(r.clone());
+        }
+        if let Some(s) = o.seed {
+            self.seed = s;
+        }
+        if let Some(f) = o.folds {
+            self.folds = f;
+        }
+        if let Some(b) = o.bootstrap {
+            self.bootstrap = b;
+        }
+        let name = self.raw.file_name().map(|n| n.to_os_string()).unwrap_or_else(|| "session".into());
+        if self.processed.is_none() {
+            self.processed = Some(Path::new("data/processed").join(&name));
+        }
+        if self.reports.is_none() {
+            self.reports = Some(Path::new("reports").join(&name));
+        }
+        self
+    }
+
+    pub fn processed_dir(&self) -> PathBuf {
+        self.processed.clone().unwrap_or_else(|| PathBuf::from("data/processed"))
+    }
+
+    pub fn reports_dir(&self) -> PathBuf {
+        self.reports.clone().unwrap_or_else(|| PathBuf::from("reports"))
+    }
+
+    /// The resolved configuration as written next to the results.
+    pub fn to_toml(&self) -> String {
+        format!(
+            "# Resolved configuration of this meta {} run (the pipeline with the flags applied).\n{}",
+            env!("CARGO_PKG_VERSION"),
+            toml::to_string(self).unwrap_or_default()
+        )
+    }
+
+    /// Ingest options: the defaults, the pipeline's values over them (a session's own
+    /// dataset.toml goes over these in turn).
+    pub fn ingest_options(&self) -> crate::ingest::session::IngestOptions {
+        let mut o = crate::ingest::session::IngestOptions { seed: self.seed, ..Default::default() };
+        if let Some(f) = self.frame {
+            o.construction = f;
+        }
+        if let Some(r) = &self.roles {
+            o.roles = r.clone();
+        }
+        if let Some(t) = self.retract_tolerance_mm {
+            o.retract_tolerance_mm = t;
+        }
+        o
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flags_override_and_folders_default_from_the_raw_name() {
+        let p = Pipeline::from_toml("machine = \"m.toml\"\nraw = \"data/raw/cell1\"\nseed = 3\n", Path::new("p.toml"))
+            .unwrap()
+            .resolve(&Overrides { seed: Some(9), reports: Some("out/r".into()), ..Default::default() });
+        assert_eq!(p.seed, 9);
+        assert_eq!(p.processed_dir(), Path::new("data/processed/cell1"));
+        assert_eq!(p.reports_dir(), Path::new("out/r"));
+        assert_eq!((p.folds, p.bootstrap, p.mode), (5, 1000, Mode::Single));
+        let back = Pipeline::from_toml(&p.to_toml(), Path::new("r.toml")).unwrap();
+        assert_eq!(back, p, "the resolved configuration reads back as itself");
+    }
+
+    #[test]
+    fn bad_pipelines_name_the_file_and_the_problem() {
+        let e = Pipeline::from_toml("machine = \"m\"\nraw = \"r\"\nfolds = 1\n", Path::new("p.toml")).unwrap_err();
+        assert!(e.to_string().contains("p.toml: folds = 1"), "{e}");
+        let e = Pipeline::from_toml("machine = \"m\"\nraw = \"r\"\nfoldz = 3\n", Path::new("p.toml")).unwrap_err();
+        assert!(e.to_string().contains("unknown field `foldz`"), "{e}");
+        let e = Pipeline::from_toml("raw = \"r\"\n", Path::new("p.toml")).unwrap_err();
+        assert!(e.to_string().contains("missing field `machine`"), "{e}");
+    }
+}

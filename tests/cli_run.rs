@@ -1,0 +1,193 @@
+//! `meta run`: the demo pipeline, and nightly runs with drift, reruns, locks and crashes.
+
+use assert_cmd::Command;
+use predicates::prelude::*;
+use std::path::{Path, PathBuf};
+
+fn meta() -> Command {
+    let mut c = Command::cargo_bin("meta").unwrap();
+    c.current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+#[test]
+fn the_demo_pipeline_runs_ingest_fit_and_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let (processed, reports) = (dir.path().join("p"), dir.path().join("r"));
+    meta()
+        .args(["run", "--bootstrap", "100", "--processed"])
+        .arg(&processed)
+        .arg("--reports")
+        .arg(&reports)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("ingested data/raw/demo: 120 poses"))
+        .stdout(predicate::str::contains("verification on 20 poses: position error"))
+        .stdout(predicate::str::contains("report: "));
+    assert!(reports.join("report.md").exists() && reports.join("figures/poses.png").exists());
+    let resolved = std::fs::read_to_string(processed.join("run.toml")).unwrap();
+    assert!(resolved.contains("bootstrap = 100"), "the flag is in the resolved configuration:\n{resolved}");
+}
+
+/// A nightly pipeline over `root/raw` writing to `root/processed` and `root/reports`.
+fn nightly_pipeline(root: &Path) -> PathBuf {
+    let p = root.join("nightly.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "mode = \"nightly\"\nmachine = \"pipelines/compound5.toml\"\nraw = \"{0}/raw\"\nprocessed = \"{0}/processed\"\nreports = \"{0}/reports\"\nfolds = 0\nbootstrap = 0\n[drift]\nbaseline = 5\n",
+            root.display()
+        ),
+    )
+    .unwrap();
+    p
+}
+
+/// Night `n` (1-based) of the Table 3 machine, with `l4_shift` mm added to L4.
+fn night(root: &Path, n: usize, l4_shift: f64) {
+    let truth =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/table3-truth.toml")).unwrap();
+    let l4 = 376.8609;
+    assert!(truth.contains(&format!("L4 = {l4}")));
+    std::fs::create_dir_all(root).unwrap();
+    let t = root.join(format!("truth{n}.toml"));
+    std::fs::write(&t, truth.replace(&format!("L4 = {l4}"), &format!("L4 = {}", l4 + l4_shift))).unwrap();
+    meta()
+        .args(["simulate", "--truth"])
+        .arg(&t)
+        .args(["--seed", &(100 + n).to_string(), "--out"])
+        .arg(root.join(format!("raw/2026-12-{n:02}")))
+        .assert()
+        .success();
+}
+
+fn history(root: &Path) -> polars::prelude::DataFrame {
+    meta::table::read_parquet(&root.join("processed/history.parquet")).unwrap()
+}
+
+fn flags(root: &Path) -> Vec<(String, String)> {
+    let h = history(root);
+    let s = h.column("session").unwrap().str().unwrap().clone();
+    let p = h.column("parameter").unwrap().str().unwrap().clone();
+    let f = h.column("flagged").unwrap().bool().unwrap().clone();
+    (0..h.height())
+        .filter(|&i| f.get(i) == Some(true))
+        .map(|i| (s.get(i).unwrap().to_string(), p.get(i).unwrap().to_string()))
+        .collect()
+}
+
+#[test]
+fn ten_nights_flag_the_drift_on_night_7_and_a_rerun_does_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path();
+    let pipeline = nightly_pipeline(root);
+    for n in 1..=6 {
+        night(root, n, 0.0);
+    }
+    meta().arg("run").arg(&pipeline).assert().code(0).stdout(predicate::str::contains("6 sessions processed"));
+    assert!(flags(root).is_empty(), "no flag in nights 1-6: {:?}", flags(root));
+    // L4's std in night 1 sets the size of the drift: 5 of its sigmas
+    let h = history(root);
+    let par = h.column("parameter").unwrap().str().unwrap().clone();
+    let std = h.column("std").unwrap().f64().unwrap().clone();
+    let sigma = (0..h.height()).find(|&i| par.get(i) == Some("L4")).and_then(|i| std.get(i)).unwrap();
+    for n in 7..=10 {
+        night(root, n, 5.0 * sigma);
+    }
+    meta()
+        .arg("run")
+        .arg(&pipeline)
+        .assert()
+        .code(4)
+        .stdout(predicate::str::contains("4 sessions processed, 6 already done"))
+        .stdout(predicate::str::contains("DRIFT: 2026-12-07: L4 left its control limits"));
+    let f = flags(root);
+    assert!(f.contains(&("2026-12-07".into(), "L4".into())), "{f:?}");
+    assert!(f.iter().all(|(s, _)| s.as_str() >= "2026-12-07"), "nothing flagged before night 7: {f:?}");
+    assert_eq!(history(root).height(), 10 * 16);
+    let drift = std::fs::read_to_string(root.join("reports/drift/drift.md")).unwrap();
+    assert!(drift.contains("| 2026-12-07 | L4 (mm) |"), "{drift}");
+    assert!(root.join("reports/drift/figures/drift_L4.png").exists());
+    // rerun: nothing new
+    let before = std::fs::read(root.join("processed/history.parquet")).unwrap();
+    meta()
+        .arg("run")
+        .arg(&pipeline)
+        .assert()
+        .code(0)
+        .stdout(predicate::str::contains("0 sessions processed, 10 already done"));
+    assert_eq!(std::fs::read(root.join("processed/history.parquet")).unwrap(), before);
+    // and the machine's report includes the drift report
+    meta()
+        .arg("report")
+        .arg(root.join("processed"))
+        .arg("--out")
+        .arg(root.join("machine-report"))
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("10 sessions"));
+    assert!(root.join("machine-report/drift/drift.html").exists());
+}
+
+#[test]
+fn a_crash_at_any_stage_then_a_rerun_gives_the_uninterrupted_history() {
+    let dir = tempfile::tempdir().unwrap();
+    let clean = dir.path().join("clean");
+    for n in 1..=3 {
+        night(&clean, n, 0.0);
+    }
+    meta().arg("run").arg(nightly_pipeline(&clean)).assert().success();
+    let want = history(&clean);
+    for point in ["after-ingest", "after-fit", "before-history"] {
+        let root = dir.path().join(point);
+        for n in 1..=3 {
+            night(&root, n, 0.0);
+        }
+        let pipeline = nightly_pipeline(&root);
+        meta().arg("run").arg(&pipeline).env("META_CRASH_AT", format!("{point}:2026-12-02")).assert().failure();
+        assert!(root.join("processed/.meta-run.lock").exists(), "the crashed run left its lock");
+        assert_eq!(history(&root).height(), 16, "{point}: only night 1 was committed");
+        meta()
+            .arg("run")
+            .arg(&pipeline)
+            .assert()
+            .success()
+            .stderr(predicate::str::contains("took over the stale lock"))
+            .stdout(predicate::str::contains("2 sessions processed, 1 already done"));
+        assert!(history(&root).equals_missing(&want), "{point}: history differs from the uninterrupted run");
+    }
+}
+
+#[test]
+fn a_second_run_refuses_while_the_first_holds_the_lock() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path();
+    night(root, 1, 0.0);
+    std::fs::create_dir_all(root.join("processed")).unwrap();
+    // pid 1 is alive: a run in progress
+    std::fs::write(root.join("processed/.meta-run.lock"), "pid=1\nstarted=1765000000\n").unwrap();
+    meta()
+        .arg("run")
+        .arg(nightly_pipeline(root))
+        .assert()
+        .code(5)
+        .stderr(predicate::str::contains("another meta run (pid 1"));
+    assert!(!root.join("processed/history.parquet").exists());
+}
+
+#[test]
+fn a_bad_session_is_a_data_error_and_the_others_go_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path();
+    night(root, 1, 0.0);
+    night(root, 2, 0.0);
+    std::fs::write(root.join("raw/2026-12-01/axes.csv"), "").unwrap();
+    meta()
+        .arg("run")
+        .arg(nightly_pipeline(root))
+        .assert()
+        .code(3)
+        .stdout(predicate::str::contains("1 sessions processed, 0 already done, 1 failed"))
+        .stdout(predicate::str::contains("failed: 2026-12-01"));
+    assert_eq!(history(root).height(), 16);
+}
