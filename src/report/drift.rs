@@ -23,13 +23,15 @@ where
 {
     let p = rows.first().map(|r| (r.parameter.clone(), r.unit.clone())).unwrap_or_default();
     let x_of = |s: &str| sessions.iter().position(|t| *t == s).unwrap_or(0) as f64;
-    let mut ys: Vec<f64> = rows.iter().flat_map(|r| [r.identified - 2.0 * r.std, r.identified + 2.0 * r.std]).collect();
+    let mut ys: Vec<f64> =
+        rows.iter().flat_map(|r| [r.identified - 2.0 * r.std_total, r.identified + 2.0 * r.std_total]).collect();
     if let Some(l) = l {
         ys.extend([l.lower, l.upper]);
     }
     let yr = super::figures::span(ys);
     let yr = yr.start..yr.end + 0.3 * (yr.end - yr.start);
     let n = sessions.len();
+    let names: Vec<String> = sessions.iter().map(|s| s.to_string()).collect();
     let mut chart = ChartBuilder::on(area)
         .caption(format!("{} ({})", p.0, p.1), ("sans-serif", 18))
         .margin(10)
@@ -39,14 +41,7 @@ where
     chart
         .configure_mesh()
         .x_labels(n.max(1))
-        .x_label_formatter(&|x| {
-            let i = x.round();
-            if (x - i).abs() < 0.01 && i >= 0.0 {
-                sessions.get(i as usize).map(|s| s.to_string()).unwrap_or_default()
-            } else {
-                String::new()
-            }
-        })
+        .x_label_formatter(&|x| super::figures::category_label(&names, *x))
         .x_desc("session")
         .y_desc(format!("identified {} ({})", p.0, p.1))
         .label_style(("sans-serif", 12))
@@ -81,7 +76,7 @@ where
                 8,
             )
         }))?
-        .label("identified, +-2 sigma")
+        .label("identified, +-2 sigma (fit and base frame)")
         .legend(|(x, y)| Circle::new((x, y), 4, BLUE.filled()));
     chart
         .draw_series(
@@ -98,29 +93,6 @@ where
         .border_style(BLACK)
         .label_font(("sans-serif", 13))
         .draw()?;
-    Ok(())
-}
-
-fn render(
-    dir: &Path,
-    stem: &str,
-    size: (u32, u32),
-    draw: &dyn Fn(&DrawingArea<SVGBackend, Shift>) -> DrawResult,
-    draw_png: &dyn Fn(&DrawingArea<BitMapBackend, Shift>) -> DrawResult,
-) -> anyhow::Result<()> {
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{stem}: {e}"))?;
-        draw(&root).map_err(|e| anyhow::anyhow!("drawing {stem}: {e}"))?;
-        root.present().map_err(|e| anyhow::anyhow!("{stem}: {e}"))?;
-    }
-    crate::atomic::write(&dir.join(format!("{stem}.svg")), svg.as_bytes())?;
-    let png = dir.join(format!("{stem}.png"));
-    let root = BitMapBackend::new(&png, size).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{stem}: {e}"))?;
-    draw_png(&root).map_err(|e| anyhow::anyhow!("drawing {stem}: {e}"))?;
-    root.present().map_err(|e| anyhow::anyhow!("{stem}: {e}"))?;
     Ok(())
 }
 
@@ -197,9 +169,14 @@ pub fn write(out: &Path, hist: &[Row], p: &Pipeline) -> anyhow::Result<()> {
         for q in &flagged_params {
             let rows: Vec<&Row> = hist.iter().filter(|r| r.parameter == *q).collect();
             let l = drift::limits(hist, q, p.drift.baseline, p.drift.limit_sigmas);
-            render(&figs, &format!("drift_{q}"), (1200, 520), &|a| trend(a, &rows, &sessions, l), &|a| {
-                trend(a, &rows, &sessions, l)
-            })?;
+            super::figures::render(
+                &figs,
+                &format!("drift_{q}"),
+                (1200, 520),
+                None,
+                &|a| trend(a, &rows, &sessions, l),
+                &|a| trend(a, &rows, &sessions, l),
+            )?;
         }
         crate::atomic::write(&dir.join("drift.md"), page::markdown(&blocks).as_bytes())?;
         let svg_of = |stem: &str| std::fs::read_to_string(figs.join(format!("{stem}.svg"))).ok();

@@ -96,6 +96,51 @@ where
     }
 }
 
+/// Write `stem.svg` and `stem.png` into `dir`: a white page, the title above, then
+/// the drawing (given once per backend).
+pub fn render(
+    dir: &std::path::Path,
+    stem: &str,
+    size: (u32, u32),
+    title: Option<&str>,
+    draw_svg: &dyn Fn(&DrawingArea<SVGBackend, Shift>) -> DrawResult,
+    draw_png: &dyn Fn(&DrawingArea<BitMapBackend, Shift>) -> DrawResult,
+) -> anyhow::Result<()> {
+    fn paint<DB: DrawingBackend>(
+        root: DrawingArea<DB, Shift>,
+        title: Option<&str>,
+        draw: &dyn Fn(&DrawingArea<DB, Shift>) -> DrawResult,
+    ) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        root.fill(&WHITE)?;
+        match title {
+            Some(t) => {
+                let (head, body) = root.split_vertically(44);
+                head.titled(t, (FONT, 24))?;
+                draw(&body)?;
+            }
+            None => draw(&root)?,
+        }
+        root.present()?;
+        Ok(())
+    }
+    let fail = |e: Box<dyn std::error::Error>| anyhow::anyhow!("drawing {stem}: {e}");
+    let mut svg = String::new();
+    paint(SVGBackend::with_string(&mut svg, size).into_drawing_area(), title, draw_svg).map_err(fail)?;
+    crate::atomic::write(&dir.join(format!("{stem}.svg")), svg.as_bytes())?;
+    let png = dir.join(format!("{stem}.png"));
+    paint(BitMapBackend::new(&png, size).into_drawing_area(), title, draw_png).map_err(fail)?;
+    Ok(())
+}
+
+/// The label of an integer tick on a categorical axis (none between the ticks).
+pub fn category_label(names: &[String], x: f64) -> String {
+    let i = x.round();
+    if (x - i).abs() < 0.01 && i >= 0.0 { names.get(i as usize).cloned().unwrap_or_default() } else { String::new() }
+}
+
 /// A padded range covering the finite values (a unit range around them when flat).
 pub fn span(values: impl IntoIterator<Item = f64>) -> Range<f64> {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -242,6 +287,26 @@ where
     Ok(())
 }
 
+/// Before (nominal) and after (identified) per verify pose, on one chart.
+fn before_after<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    caption: &str,
+    y_desc: &str,
+    before: Vec<f64>,
+    after: Vec<f64>,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    index_chart(
+        area,
+        caption,
+        y_desc,
+        &[("before (nominal)", BEFORE, before), ("after (identified)", AFTER, after)],
+        true,
+    )
+}
+
 fn verify_components<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &Dataset) -> DrawResult
 where
     DB::ErrorType: 'static,
@@ -252,12 +317,12 @@ where
     };
     for (k, p) in root.split_evenly((2, 3)).iter().enumerate() {
         let unit = if k < 3 { "mm" } else { "rad" };
-        index_chart(
+        before_after(
             p,
             &format!("d{} (verify poses)", COMPONENTS[k]),
             &format!("error ({unit})"),
-            &[("before (nominal)", BEFORE, sel(&r.before, k)), ("after (identified)", AFTER, sel(&r.after, k))],
-            true,
+            sel(&r.before, k),
+            sel(&r.after, k),
         )?;
     }
     Ok(())
@@ -277,13 +342,7 @@ where
     };
     let panels = root.split_evenly((1, 2));
     for (p, (k0, what, unit)) in panels.iter().zip([(0, "position error", "mm"), (3, "orientation error", "rad")]) {
-        index_chart(
-            p,
-            what,
-            &format!("{what} ({unit})"),
-            &[("before (nominal)", BEFORE, norm(&r.before, k0)), ("after (identified)", AFTER, norm(&r.after, k0))],
-            true,
-        )?;
+        before_after(p, what, &format!("{what} ({unit})"), norm(&r.before, k0), norm(&r.after, k0))?;
     }
     Ok(())
 }
@@ -310,14 +369,7 @@ where
         chart
             .configure_mesh()
             .x_labels(ps.len().max(1))
-            .x_label_formatter(&|x| {
-                let i = x.round();
-                if (x - i).abs() < 0.01 && i >= 0.0 {
-                    names.get(i as usize).cloned().unwrap_or_default()
-                } else {
-                    String::new()
-                }
-            })
+            .x_label_formatter(&|x| category_label(&names, *x))
             .x_desc("parameter")
             .y_desc(format!("identified - nominal ({unit})"))
             .label_style((FONT, 13))
@@ -377,14 +429,7 @@ where
     let m = d.params.len();
     let names: Vec<String> = d.params.iter().map(|p| p.name.clone()).collect();
     let (main, key) = root.split_horizontally(root.dim_in_pixel().0 - 110);
-    let fmt = |x: &f64| {
-        let i = (x - 0.5).round();
-        if (x - 0.5 - i).abs() < 0.01 && i >= 0.0 {
-            names.get(i as usize).cloned().unwrap_or_default()
-        } else {
-            String::new()
-        }
-    };
+    let fmt = |x: &f64| category_label(&names, x - 0.5);
     let mut chart = ChartBuilder::on(&main)
         .caption("correlation of the identified parameters", (FONT, 18))
         .margin(10)

@@ -9,7 +9,7 @@ pub mod page;
 use crate::machine::Machine;
 use data::Dataset;
 use page::Block;
-use plotters::prelude::*;
+use plotters::prelude::FontStyle;
 use std::path::Path;
 
 /// DejaVu Sans (license in `assets/fonts`), so that no system font is needed.
@@ -314,25 +314,9 @@ pub fn draw_figures(dir: &Path, d: &Dataset) -> anyhow::Result<()> {
     let figs = dir.join("figures");
     std::fs::create_dir_all(&figs)?;
     for fig in figures::all() {
-        let mut svg = String::new();
-        {
-            let root = SVGBackend::with_string(&mut svg, fig.size).into_drawing_area();
-            root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{}: {e}", fig.stem))?;
-            let (title_area, body) = root.split_vertically(44);
-            title_area.titled(fig.title, ("sans-serif", 24)).map_err(|e| anyhow::anyhow!("{}: {e}", fig.stem))?;
-            figures::draw(fig.kind, &body, d).map_err(|e| anyhow::anyhow!("drawing {}: {e}", fig.stem))?;
-            root.present().map_err(|e| anyhow::anyhow!("{}: {e}", fig.stem))?;
-        }
-        crate::atomic::write(&figs.join(format!("{}.svg", fig.stem)), svg.as_bytes())?;
-        let png = figs.join(format!("{}.png", fig.stem));
-        {
-            let root = BitMapBackend::new(&png, fig.size).into_drawing_area();
-            root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{}: {e}", fig.stem))?;
-            let (title_area, body) = root.split_vertically(44);
-            title_area.titled(fig.title, ("sans-serif", 24)).map_err(|e| anyhow::anyhow!("{}: {e}", fig.stem))?;
-            figures::draw(fig.kind, &body, d).map_err(|e| anyhow::anyhow!("drawing {}: {e}", fig.stem))?;
-            root.present().map_err(|e| anyhow::anyhow!("{}: {e}", fig.stem))?;
-        }
+        figures::render(&figs, fig.stem, fig.size, Some(fig.title), &|a| figures::draw(fig.kind, a, d), &|a| {
+            figures::draw(fig.kind, a, d)
+        })?;
     }
     Ok(())
 }
