@@ -69,9 +69,9 @@ where
             let x = x_of(&r.session);
             ErrorBar::new_vertical(
                 x,
-                r.identified - 2.0 * r.std,
+                r.identified - 2.0 * r.std_total,
                 r.identified,
-                r.identified + 2.0 * r.std,
+                r.identified + 2.0 * r.std_total,
                 BLUE.stroke_width(2),
                 8,
             )
