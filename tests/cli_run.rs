@@ -191,3 +191,55 @@ fn a_bad_session_is_a_data_error_and_the_others_go_on() {
         .stdout(predicate::str::contains("failed: 2026-12-01"));
     assert_eq!(history(root).height(), 16);
 }
+
+/// A real kill -9 while the second session is being fitted (its ingest is staged and
+/// the fit has begun), then a rerun: the history equals an uninterrupted run's.
+#[test]
+#[cfg(unix)]
+fn kill_9_during_a_fit_then_a_rerun_gives_the_uninterrupted_history() {
+    let dir = tempfile::tempdir().unwrap();
+    let slow = |root: &Path| -> PathBuf {
+        let p = nightly_pipeline(root);
+        // enough bootstrap replicates that the fit lasts long enough to be caught
+        let text = std::fs::read_to_string(&p).unwrap().replace("bootstrap = 0", "bootstrap = 4000");
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let clean = dir.path().join("clean");
+    let killed = dir.path().join("killed");
+    for root in [&clean, &killed] {
+        for n in 1..=3 {
+            night(root, n, 0.0);
+        }
+    }
+    meta().arg("run").arg(slow(&clean)).assert().success();
+    let pipeline = slow(&killed);
+    let bin = assert_cmd::cargo::cargo_bin("meta");
+    let mut child = std::process::Command::new(&bin)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .arg("run")
+        .arg(&pipeline)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let staged = killed.join("processed/.2026-12-02.partial/poses.parquet");
+    let mut waited = 0;
+    while !staged.exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before the fit of night 2 could be interrupted");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+        waited += 1;
+        assert!(waited < 60_000, "night 2 was never staged");
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert_eq!(history(&killed).height(), 16, "only night 1 was committed");
+    meta()
+        .arg("run")
+        .arg(&pipeline)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("2 sessions processed, 1 already done"));
+    assert!(history(&killed).equals_missing(&history(&clean)));
+    assert!(!killed.join("processed/.2026-12-02.partial").exists(), "the staging folder is cleaned up");
+}
