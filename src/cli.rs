@@ -34,6 +34,8 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
+    /// Corrected axis commands for targets (poses or nominal commands), and a grid table.
+    Compensate(cmd::compensate::Args),
     /// Read a raw session folder (SA exports + axis log) into poses in the base frame.
     Ingest(cmd::ingest::Args),
     /// Identify the parameters of an ingested dataset; verify, cross-validate, bootstrap.
@@ -76,6 +78,7 @@ pub fn main() -> ExitCode {
         }
     };
     let result = match cli.command {
+        Command::Compensate(args) => cmd::compensate::run(args),
         Command::Ingest(args) => cmd::ingest::run(args),
         Command::Fit(args) => cmd::fit::run(args),
         Command::Report(args) => cmd::report::run(args),

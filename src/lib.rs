@@ -6,6 +6,7 @@
 pub mod atomic;
 pub mod cli;
 pub mod cmd;
+pub mod compensate;
 pub mod fit;
 pub mod identify;
 pub mod ingest;

@@ -1,6 +1,7 @@
 //! One module per subcommand, each with `Args` (clap derive) and
 //! `run(args) -> anyhow::Result<u8>` returning the exit code.
 
+pub mod compensate;
 pub mod fit;
 pub mod ingest;
 pub mod report;
