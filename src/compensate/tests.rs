@@ -51,6 +51,7 @@ fn compensated_commands_land_within_the_noise_on_the_true_machine() {
         after += ik::pose_errors(&real.pose(&c.corrected), &c.target).0;
     }
     let (before, after) = (before / 500.0, after / 500.0);
+    eprintln!("uncompensated {before:.4} mm, compensated {after:.4} mm");
     // the noise: 0.03 / 0.07 / 0.05 mm per axis, about 0.09 mm as a norm
     assert!(before > 0.15, "uncompensated error {before}");
     assert!(after < 0.04, "compensated error {after} mm, uncompensated {before} mm");
