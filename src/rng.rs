@@ -18,6 +18,7 @@ pub mod streams {
     pub const NOISE: u64 = 1;
     pub const SPLIT: u64 = 2;
     pub const FOLDS: u64 = 3;
+    pub const TRACKER: u64 = 4;
     /// Replicate r of a resampling scheme uses stream `REPLICATES + r`.
     pub const REPLICATES: u64 = 1 << 32;
 }

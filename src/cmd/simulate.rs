@@ -79,6 +79,23 @@ pub struct Args {
     /// Leave out the set column (ingest then splits identify/verify itself).
     #[arg(long)]
     pub no_set: bool,
+    /// Write an unattended session instead of SA exports: tracker.log.csv (time-stamped
+    /// samples) and axes.log.csv (arrive / leave per pose), with a dataset.toml that
+    /// gives the clock offset.
+    #[arg(long)]
+    pub tracker_log: bool,
+    /// With --tracker-log: samples per second.
+    #[arg(long, default_value_t = 50.0)]
+    pub rate: f64,
+    /// With --tracker-log: tracker clock minus machine clock (s).
+    #[arg(long, default_value_t = 0.25, allow_hyphen_values = true)]
+    pub clock_offset: f64,
+    /// With --tracker-log: share of dwells whose beam breaks.
+    #[arg(long, default_value_t = 0.0)]
+    pub beam_breaks: f64,
+    /// With --tracker-log: share of dwells where the machine never settles.
+    #[arg(long, default_value_t = 0.0)]
+    pub unsettled: f64,
     /// Also identify the machine from the simulated poses (tracker frame known) and
     /// print the result.
     #[arg(long)]
@@ -151,7 +168,34 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         ..Dialect::default()
     };
     let session = simulate::simulate(&machine, &spec);
-    let files = simulate::sa_writer::render(&machine, &session, &dialect);
+    let files = if args.tracker_log {
+        if !(args.rate > 0.0 && args.rate.is_finite())
+            || !(0.0..=1.0).contains(&args.beam_breaks)
+            || !(0.0..=1.0).contains(&args.unsettled)
+            || !args.clock_offset.is_finite()
+        {
+            return Err(DataError("--rate must be > 0, --beam-breaks and --unsettled shares in 0..1".into()).into());
+        }
+        let t = simulate::tracker_writer::TrackerLogSpec {
+            rate_hz: args.rate,
+            clock_offset_s: args.clock_offset,
+            beam_breaks: args.beam_breaks,
+            unsettled: args.unsettled,
+            ..Default::default()
+        };
+        let (mut files, _) = simulate::tracker_writer::render(&machine, &session, &t, args.seed);
+        files.push((
+            "dataset.toml".into(),
+            format!(
+                "# Written by meta simulate: the clock offset of this session's logs.\n[tracker]\nclock_offset_s = {}\n",
+                args.clock_offset
+            )
+            .into_bytes(),
+        ));
+        files
+    } else {
+        simulate::sa_writer::render(&machine, &session, &dialect)
+    };
     let truth_out = truth_toml(&machine, &spec, &dialect)?;
     crate::atomic::replace_dir(&args.out, |dir| -> anyhow::Result<()> {
         for (name, bytes) in &files {

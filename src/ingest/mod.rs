@@ -6,6 +6,7 @@ pub mod frame;
 pub mod output;
 pub mod sa;
 pub mod session;
+pub mod tracker_log;
 
 use crate::identify::Observation;
 

@@ -57,6 +57,10 @@ pub fn poses_frame(machine: &Machine, ing: &Ingested) -> PolarsResult<DataFrame>
         cols.push(col_f64(name, c));
     }
     cols.push(Column::new("retract_commanded".into(), commanded));
+    for (k, name) in ["temperature_c", "pressure_hpa", "humidity_pct"].iter().enumerate() {
+        let v: Vec<Option<f64>> = p.iter().map(|r| r.env.map(|e| e[k]).filter(|x| x.is_finite())).collect();
+        cols.push(Column::new((*name).into(), v));
+    }
     DataFrame::new(n, cols)
 }
 

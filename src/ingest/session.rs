@@ -51,6 +51,8 @@ pub struct IngestOptions {
     pub verify_fraction: f64,
     /// File name of the axis log inside the session folder.
     pub axes_file: String,
+    /// Dwell windows of unattended sessions (tracker log + timed axis log).
+    pub tracker: super::tracker_log::TrackerOptions,
 }
 
 impl Default for IngestOptions {
@@ -62,6 +64,7 @@ impl Default for IngestOptions {
             seed: 0,
             verify_fraction: 1.0 / 6.0,
             axes_file: "axes.csv".into(),
+            tracker: Default::default(),
         }
     }
 }
@@ -109,6 +112,9 @@ pub struct PoseRow {
     pub ijk: [f64; 3],
     pub retract_measured: f64,
     pub retract_commanded: Option<f64>,
+    /// Temperature (C), pressure (hPa), humidity (%) at the tip, when a tracker log
+    /// carries them.
+    pub env: Option<[f64; 3]>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -555,6 +561,7 @@ pub fn ingest(
                 ijk: ijk.into(),
                 retract_measured: measured,
                 retract_commanded: row.retract,
+                env: None,
             },
         ))
     };

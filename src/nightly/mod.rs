@@ -153,6 +153,14 @@ fn f(v: &serde_json::Value) -> f64 {
     v.as_f64().unwrap_or(f64::NAN)
 }
 
+/// The session's mean temperature when its poses carry one (tracker-log sessions).
+fn mean_temperature(poses: &Path) -> Option<f64> {
+    let df = crate::table::read_parquet(poses).ok()?;
+    let t = crate::table::f64_column(&df, "temperature_c", poses).ok()?;
+    let v: Vec<f64> = t.into_iter().filter(|x| x.is_finite()).collect();
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
 /// Process one session into `processed_root/<session>` and return its history rows.
 fn process_session(
     raw: &Path,
@@ -185,6 +193,7 @@ fn process_session(
     crash_point(&format!("before-history:{name}"));
 
     let fit: serde_json::Value = serde_json::from_slice(&std::fs::read(dest.join("fit.json"))?)?;
+    let temperature = mean_temperature(&dest.join("poses.parquet"));
     let v = &fit["verification"];
     let time_ms = session_time_ms(raw);
     Ok(rep
@@ -209,7 +218,7 @@ fn process_session(
             verify_position_after: f(&v["after"]["position_mean"]),
             verify_orientation_after: f(&v["after"]["orientation_mean"]),
             reduced_chi2: rep.fit.reduced_chi2,
-            temperature: None,
+            temperature,
         })
         .collect())
 }

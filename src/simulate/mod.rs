@@ -10,6 +10,7 @@
 //! frame, per base axis, before the tracker transform.
 
 pub mod sa_writer;
+pub mod tracker_writer;
 
 use crate::identify::Observation;
 use crate::kinematics::{self, Pose};

@@ -1,0 +1,456 @@
+//! Unattended sessions: a tracker log (time-stamped samples with uncertainties and
+//! temperature, pressure, humidity) and a timed axis log (arrive / leave per pose,
+//! `017'` for the retracted tip), no operator-named points (formats.md, last section).
+//!
+//! Points come from dwell windows: the samples between arrive + settle time and leave
+//! (shifted by the clock offset between the logs), averaged, their spread as the
+//! point's uncertainty. The samples are matched to windows with a polars as-of join
+//! and aggregated with a group-by, so millions of samples stream through in seconds.
+//! The points and the axis values then go through the same ingest as SA exports.
+
+use super::sa::{self, BadLine};
+use crate::machine::Machine;
+use polars::prelude::*;
+
+pub const TRACKER_LOG: &str = "tracker.log.csv";
+pub const AXES_LOG: &str = "axes.log.csv";
+
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackerOptions {
+    /// Seconds after arrive before samples count (the machine settles).
+    pub settle_s: f64,
+    /// Tracker clock minus machine clock (s): a sample stamped t was taken at machine
+    /// time t - offset.
+    pub clock_offset_s: f64,
+    /// Fewer samples in a window reject the pose (a beam break).
+    pub min_samples: usize,
+    /// A larger 3-D spread (rms of the per-axis std, mm) rejects the pose: the machine
+    /// was still moving or the beam was disturbed.
+    pub max_spread_mm: f64,
+}
+
+impl Default for TrackerOptions {
+    fn default() -> Self {
+        TrackerOptions { settle_s: 1.0, clock_offset_s: 0.0, min_samples: 10, max_spread_mm: 0.02 }
+    }
+}
+
+/// ISO 8601 `YYYY-MM-DDTHH:MM:SS[.fff][Z|+HH:MM|-HHMM]` to ms since the epoch (UTC).
+/// A stamp without a zone is read as UTC.
+pub fn parse_time(s: &str) -> Option<i64> {
+    let s = s.trim();
+    let b = s.as_bytes();
+    if b.len() < 19
+        || b[4] != b'-'
+        || b[7] != b'-'
+        || !(b[10] == b'T' || b[10] == b' ')
+        || b[13] != b':'
+        || b[16] != b':'
+    {
+        return None;
+    }
+    let num = |r: std::ops::Range<usize>| -> Option<i64> {
+        let t = s.get(r)?;
+        if t.bytes().all(|c| c.is_ascii_digit()) { t.parse().ok() } else { None }
+    };
+    let (y, mo, d, h, mi, sec) = (num(0..4)?, num(5..7)?, num(8..10)?, num(11..13)?, num(14..16)?, num(17..19)?);
+    if !(1..=12).contains(&mo) || !(1..=31).contains(&d) || h > 23 || mi > 59 || sec > 60 {
+        return None;
+    }
+    let mut i = 19;
+    let mut ms = 0i64;
+    if b.get(i) == Some(&b'.') {
+        i += 1;
+        let start = i;
+        while i < b.len() && b[i].is_ascii_digit() {
+            i += 1;
+        }
+        let frac = &s[start..i];
+        if frac.is_empty() {
+            return None;
+        }
+        let digits: String = frac.chars().chain("000".chars()).take(3).collect();
+        ms = digits.parse().ok()?;
+    }
+    let offset_min = match &s[i..] {
+        "" | "Z" | "z" => 0,
+        tz => {
+            let sign = match tz.as_bytes()[0] {
+                b'+' => 1,
+                b'-' => -1,
+                _ => return None,
+            };
+            let rest = tz[1..].replace(':', "");
+            if rest.len() != 4 || !rest.bytes().all(|c| c.is_ascii_digit()) {
+                return None;
+            }
+            sign * (rest[..2].parse::<i64>().ok()? * 60 + rest[2..].parse::<i64>().ok()?)
+        }
+    };
+    let (y2, m2) = if mo <= 2 { (y - 1, mo + 9) } else { (y, mo - 3) };
+    let era = y2.div_euclid(400);
+    let yoe = y2 - era * 400;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + (153 * m2 + 2) / 5 + d - 1;
+    let days = era * 146097 + doe - 719468;
+    Some((((days * 24 + h) * 60 + mi - offset_min) * 60 + sec) * 1000 + ms)
+}
+
+/// A timestamp for the logs: ms since the epoch, written in the zone `offset_min`.
+pub fn format_time(ms: i64, offset_min: i64) -> String {
+    let local = ms + offset_min * 60_000;
+    let days = local.div_euclid(86_400_000);
+    let rem = local.rem_euclid(86_400_000);
+    // civil from days (Howard Hinnant)
+    let z = days + 719468;
+    let era = z.div_euclid(146097);
+    let doe = z - era * 146097;
+    let yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + if m <= 2 { 1 } else { 0 };
+    let (h, mi, s, f) = (rem / 3_600_000, rem / 60_000 % 60, rem / 1000 % 60, rem % 1000);
+    let zone = if offset_min == 0 {
+        "Z".to_string()
+    } else {
+        format!("{}{:02}:{:02}", if offset_min < 0 { '-' } else { '+' }, offset_min.abs() / 60, offset_min.abs() % 60)
+    };
+    format!("{y:04}-{m:02}-{d:02}T{h:02}:{mi:02}:{s:02}.{f:03}{zone}")
+}
+
+fn read_csv(bytes: &[u8], name: &str) -> Result<DataFrame, String> {
+    CsvReadOptions::default()
+        .with_has_header(true)
+        .into_reader_with_file_handle(std::io::Cursor::new(bytes.to_vec()))
+        .finish()
+        .map_err(|e| format!("{name}: not a readable CSV: {e}"))
+}
+
+/// `x[mm]` -> (`x`, `mm`).
+fn split_header(h: &str) -> (String, String) {
+    let h = h.trim();
+    match (h.find('['), h.ends_with(']')) {
+        (Some(i), true) => (h[..i].trim().to_ascii_lowercase(), h[i + 1..h.len() - 1].trim().to_string()),
+        _ => (h.to_ascii_lowercase(), String::new()),
+    }
+}
+
+fn times(df: &DataFrame, name: &str) -> Result<Vec<i64>, String> {
+    let c = df.column("time").map_err(|_| format!("{name}: no `time` column"))?;
+    let s = c.str().map_err(|_| format!("{name}: the `time` column is not text"))?;
+    s.iter()
+        .enumerate()
+        .map(|(r, v)| {
+            v.and_then(parse_time).ok_or_else(|| {
+                format!(
+                    "{name}, line {}: time `{}` is not an ISO 8601 stamp (2026-12-13T22:01:15.120Z)",
+                    r + 2,
+                    v.unwrap_or("")
+                )
+            })
+        })
+        .collect()
+}
+
+/// Column `want` (by name before its unit) as f64 times its unit's factor to mm.
+fn length_column(df: &DataFrame, want: &str, name: &str) -> Result<Option<Series>, String> {
+    for c in df.columns() {
+        let (n, unit) = split_header(c.name());
+        if n == want {
+            let f = if unit.is_empty() {
+                1.0
+            } else {
+                sa::unit_named(&unit).ok_or_else(|| format!("{name}: unknown unit `{unit}` of column {}", c.name()))?.mm
+            };
+            let s = c.cast(&DataType::Float64).map_err(|e| format!("{name}: column {}: {e}", c.name()))?;
+            let s = s.as_materialized_series().clone() * f;
+            return Ok(Some(s.with_name(want.into())));
+        }
+    }
+    Ok(None)
+}
+
+fn plain_column(df: &DataFrame, want: &str) -> Option<Series> {
+    df.columns()
+        .iter()
+        .find(|c| split_header(c.name()).0 == want)
+        .and_then(|c| c.cast(&DataType::Float64).ok())
+        .map(|c| c.as_materialized_series().clone().with_name(want.into()))
+}
+
+/// One dwell window's point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WindowPoint {
+    pub name: String,
+    /// Line of the arrive event in the axis log.
+    pub line: usize,
+    pub xyz: [f64; 3],
+    pub spread: [f64; 3],
+    pub samples: usize,
+    /// Temperature (C), pressure (hPa), humidity (%), NaN when not logged.
+    pub env: [f64; 3],
+}
+
+/// What a tracker-log session becomes: an SA-like export and an axis log in memory,
+/// the windows' points, and the poses' rejects.
+pub struct Converted {
+    pub sa_export: Vec<u8>,
+    pub axes_csv: Vec<u8>,
+    pub points: Vec<WindowPoint>,
+    pub rejects: Vec<BadLine>,
+    pub warnings: Vec<String>,
+    /// Line of each pose's first arrive event in the axis log.
+    pub arrive_lines: std::collections::HashMap<String, usize>,
+}
+
+struct Event {
+    line: usize,
+    t: i64,
+    arrive: bool,
+    pose: String,
+    values: Vec<String>,
+}
+
+/// Convert the two logs. Errors are fatal (a file cannot be read); window problems
+/// are rejects.
+pub fn convert(tracker: &[u8], axes: &[u8], machine: &Machine, opts: &TrackerOptions) -> Result<Converted, String> {
+    let mut warnings = Vec::new();
+    // the axis log: events in file order
+    let adf = read_csv(axes, AXES_LOG)?;
+    let at = times(&adf, AXES_LOG)?;
+    let pose = adf
+        .column("pose")
+        .and_then(|c| c.cast(&DataType::String))
+        .map_err(|_| format!("{AXES_LOG}: no `pose` column"))?;
+    let pose = pose.str().map_err(|e| format!("{AXES_LOG}: {e}"))?.clone();
+    let event = adf.column("event").map_err(|_| format!("{AXES_LOG}: no `event` column (arrive / leave)"))?;
+    let event = event.str().map_err(|e| format!("{AXES_LOG}: {e}"))?.clone();
+    let joint_cols: Vec<&Column> = machine
+        .joints
+        .iter()
+        .map(|j| {
+            adf.columns()
+                .iter()
+                .find(|c| split_header(c.name()).0.eq_ignore_ascii_case(&j.name))
+                .ok_or_else(|| format!("{AXES_LOG}: no column for axis {}", j.name))
+        })
+        .collect::<Result<_, _>>()?;
+    let joint_text: Vec<Series> = joint_cols
+        .iter()
+        .map(|c| c.cast(&DataType::String).map(|c| c.as_materialized_series().clone()))
+        .collect::<PolarsResult<_>>()
+        .map_err(|e| format!("{AXES_LOG}: {e}"))?;
+    let mut events = Vec::new();
+    for r in 0..adf.height() {
+        let ev = event.get(r).unwrap_or("").trim().to_ascii_lowercase();
+        if ev != "arrive" && ev != "leave" {
+            return Err(format!("{AXES_LOG}, line {}: event `{ev}` is neither arrive nor leave", r + 2));
+        }
+        let values = joint_text.iter().map(|s| s.str().ok().and_then(|c| c.get(r)).unwrap_or("").to_string()).collect();
+        events.push(Event {
+            line: r + 2,
+            t: at[r],
+            arrive: ev == "arrive",
+            pose: pose.get(r).unwrap_or("").trim().to_string(),
+            values,
+        });
+    }
+    // windows: each arrive with the next leave of the same pose
+    let mut rejects = Vec::new();
+    let mut windows: Vec<(usize, i64, i64)> = Vec::new(); // (arrive event, start, end) in machine-clock ms
+    let offset_ms = (opts.clock_offset_s * 1000.0).round() as i64;
+    let settle_ms = (opts.settle_s * 1000.0).round() as i64;
+    for (i, e) in events.iter().enumerate().filter(|(_, e)| e.arrive) {
+        match events[i + 1..].iter().find(|l| l.pose == e.pose) {
+            Some(l) if !l.arrive => {
+                let (start, end) = (e.t + settle_ms + offset_ms, l.t + offset_ms);
+                if end <= start {
+                    rejects.push(BadLine {
+                        line: e.line,
+                        name: Some(e.pose.clone()),
+                        reason: format!(
+                            "the dwell ({} ms) is shorter than the settle time ({settle_ms} ms)",
+                            l.t - e.t
+                        ),
+                    });
+                } else {
+                    windows.push((i, start, end));
+                }
+            }
+            _ => rejects.push(BadLine {
+                line: e.line,
+                name: Some(e.pose.clone()),
+                reason: "arrive without leave in the axis log: the measurement of this pose did not finish".into(),
+            }),
+        }
+    }
+    windows.sort_by_key(|w| w.1);
+
+    // the tracker samples, matched to the windows by an as-of join
+    let tdf = read_csv(tracker, TRACKER_LOG)?;
+    let t = times(&tdf, TRACKER_LOG)?;
+    let mut cols = vec![Column::new("t".into(), t)];
+    for c in ["x", "y", "z"] {
+        let s = length_column(&tdf, c, TRACKER_LOG)?.ok_or_else(|| format!("{TRACKER_LOG}: no column {c}[mm]"))?;
+        cols.push(s.into());
+    }
+    let env_names = ["temp", "pressure", "humidity"];
+    for c in env_names {
+        cols.push(
+            plain_column(&tdf, c)
+                .unwrap_or_else(|| Series::full_null(c.into(), tdf.height(), &DataType::Float64))
+                .into(),
+        );
+    }
+    let samples = DataFrame::new(tdf.height(), cols).map_err(|e| e.to_string())?;
+    let wdf = df!(
+        "window" => (0..windows.len() as u32).collect::<Vec<_>>(),
+        "start" => windows.iter().map(|w| w.1).collect::<Vec<_>>(),
+        "end" => windows.iter().map(|w| w.2).collect::<Vec<_>>(),
+    )
+    .map_err(|e| e.to_string())?;
+    let asof =
+        AsOfOptions { strategy: AsofStrategy::Backward, allow_eq: true, check_sortedness: false, ..Default::default() };
+    let stats = samples
+        .lazy()
+        .sort(["t"], Default::default())
+        .join(wdf.lazy(), [col("t")], [col("start")], JoinArgs::new(JoinType::AsOf(Box::new(asof))))
+        .filter(col("window").is_not_null().and(col("t").lt_eq(col("end"))))
+        .group_by([col("window")])
+        .agg([
+            len().alias("n"),
+            col("x").mean().alias("mx"),
+            col("y").mean().alias("my"),
+            col("z").mean().alias("mz"),
+            col("x").std(1).alias("sx"),
+            col("y").std(1).alias("sy"),
+            col("z").std(1).alias("sz"),
+            col("temp").mean().alias("temp"),
+            col("pressure").mean().alias("pressure"),
+            col("humidity").mean().alias("humidity"),
+        ])
+        .sort(["window"], Default::default())
+        .collect()
+        .map_err(|e| format!("{TRACKER_LOG}: {e}"))?;
+    let get = |n: &str| -> Vec<f64> {
+        stats
+            .column(n)
+            .ok()
+            .and_then(|c| c.cast(&DataType::Float64).ok())
+            .map(|c| c.f64().map(|ca| ca.iter().map(|v| v.unwrap_or(f64::NAN)).collect()).unwrap_or_default())
+            .unwrap_or_default()
+    };
+    let win = get("window");
+    let (n, mx, my, mz, sx, sy, sz) = (get("n"), get("mx"), get("my"), get("mz"), get("sx"), get("sy"), get("sz"));
+    let (tc, pr, hu) = (get("temp"), get("pressure"), get("humidity"));
+    let mut by_window: Vec<Option<usize>> = vec![None; windows.len()];
+    for (r, w) in win.iter().enumerate() {
+        if let Some(slot) = by_window.get_mut(*w as usize) {
+            *slot = Some(r);
+        }
+    }
+    let mut points = Vec::new();
+    for (w, &(ev, _, _)) in windows.iter().enumerate() {
+        let e = &events[ev];
+        let Some(r) = by_window[w] else {
+            rejects.push(BadLine {
+                line: e.line,
+                name: Some(e.pose.clone()),
+                reason: format!(
+                    "no tracker sample in the dwell window of `{}`: the beam was broken, or the clock offset is wrong",
+                    e.pose
+                ),
+            });
+            continue;
+        };
+        let count = n[r] as usize;
+        let spread = [sx[r], sy[r], sz[r]];
+        let rms = (spread.iter().map(|s| s * s).sum::<f64>() / 3.0).sqrt();
+        if count < opts.min_samples {
+            rejects.push(BadLine {
+                line: e.line,
+                name: Some(e.pose.clone()),
+                reason: format!(
+                    "{count} tracker samples in the dwell window, at least {} needed: the beam was broken (measure the pose again)",
+                    opts.min_samples
+                ),
+            });
+        } else if !(rms <= opts.max_spread_mm) {
+            rejects.push(BadLine {
+                line: e.line,
+                name: Some(e.pose.clone()),
+                reason: format!(
+                    "tracker samples spread {rms:.4} mm in the dwell window, more than {} mm: the machine had not settled or the beam was disturbed (raise settle_s, or measure again)",
+                    opts.max_spread_mm
+                ),
+            });
+        } else {
+            points.push(WindowPoint {
+                name: e.pose.clone(),
+                line: e.line,
+                xyz: [mx[r], my[r], mz[r]],
+                spread,
+                samples: count,
+                env: [tc[r], pr[r], hu[r]],
+            });
+        }
+    }
+    if tdf.height() == 0 {
+        warnings.push(format!("{TRACKER_LOG}: no samples"));
+    }
+
+    // the in-memory SA export (names only, exact values) and axis log
+    let mut sa_text = String::from("// AXES = CARTESIAN: X,  Y,  Z (mm)\n// Point,  X,  Y,  Z,  Ux,  Uy,  Uz\n");
+    for p in &points {
+        sa_text += &format!(
+            "{},  {:?},  {:?},  {:?},  {:?},  {:?},  {:?}\n",
+            p.name, p.xyz[0], p.xyz[1], p.xyz[2], p.spread[0], p.spread[1], p.spread[2]
+        );
+    }
+    let mut axes_text = String::from("pose");
+    for j in &machine.joints {
+        axes_text += &format!(",{}", j.name);
+    }
+    axes_text += "\n";
+    let mut arrive_lines = std::collections::HashMap::new();
+    for e in events.iter().filter(|e| e.arrive) {
+        if arrive_lines.contains_key(&e.pose) {
+            continue;
+        }
+        arrive_lines.insert(e.pose.clone(), e.line);
+        if !e.pose.ends_with('\'') {
+            axes_text += &format!("{},{}\n", e.pose, e.values.join(","));
+        }
+    }
+    Ok(Converted {
+        sa_export: sa_text.into_bytes(),
+        axes_csv: axes_text.into_bytes(),
+        points,
+        rejects,
+        warnings,
+        arrive_lines,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stamps_with_zones_are_read_as_utc() {
+        let z = parse_time("2026-12-13T22:01:15.120Z").unwrap();
+        assert_eq!(parse_time("2026-12-13T23:01:15.120+01:00"), Some(z));
+        assert_eq!(parse_time("2026-12-13T17:01:15.12-0500"), Some(z));
+        assert_eq!(parse_time("2026-12-13T22:01:15.120"), Some(z));
+        assert_eq!(parse_time("1970-01-01T00:00:01Z"), Some(1000));
+        for bad in ["", "2026-12-13", "2026-13-13T00:00:00Z", "2026-12-13T22:01:15.Z", "2026-12-13T22:01:15+1"] {
+            assert_eq!(parse_time(bad), None, "{bad}");
+        }
+        for (ms, tz) in [(z, 0), (z, 60), (z, -330), (0, 0), (1_797_215_400_123, 120)] {
+            assert_eq!(parse_time(&format_time(ms, tz)), Some(ms), "{}", format_time(ms, tz));
+        }
+        assert_eq!(format_time(z, 60), "2026-12-13T23:01:15.120+01:00");
+    }
+}
