@@ -120,10 +120,17 @@ pub fn format_time(ms: i64, offset_min: i64) -> String {
     format!("{y:04}-{m:02}-{d:02}T{h:02}:{mi:02}:{s:02}.{f:03}{zone}")
 }
 
-fn read_csv(bytes: &[u8], name: &str) -> Result<DataFrame, String> {
-    CsvReadOptions::default()
-        .with_has_header(true)
-        .into_reader_with_file_handle(std::io::Cursor::new(bytes.to_vec()))
+fn read_csv(bytes: &[u8], name: &str, only: Option<&dyn Fn(&str) -> bool>) -> Result<DataFrame, String> {
+    let mut opts = CsvReadOptions::default().with_has_header(true);
+    if let Some(keep) = only {
+        // read only the columns used (the header line says which are there)
+        let header = bytes.split(|&b| b == b'\n').next().unwrap_or(b"");
+        let header = String::from_utf8_lossy(header);
+        let cols: Vec<PlSmallStr> =
+            header.trim_end_matches('\r').split(',').map(str::trim).filter(|c| keep(c)).map(PlSmallStr::from).collect();
+        opts = opts.with_columns(Some(cols.into()));
+    }
+    opts.into_reader_with_file_handle(std::io::Cursor::new(bytes))
         .finish()
         .map_err(|e| format!("{name}: not a readable CSV: {e}"))
 }
@@ -138,9 +145,11 @@ fn split_header(h: &str) -> (String, String) {
 }
 
 fn times(df: &DataFrame, name: &str) -> Result<Vec<i64>, String> {
+    use rayon::prelude::*;
     let c = df.column("time").map_err(|_| format!("{name}: no `time` column"))?;
     let s = c.str().map_err(|_| format!("{name}: the `time` column is not text"))?;
-    s.iter()
+    let text: Vec<Option<&str>> = s.iter().collect();
+    text.par_iter()
         .enumerate()
         .map(|(r, v)| {
             v.and_then(parse_time).ok_or_else(|| {
@@ -218,7 +227,7 @@ struct Event {
 pub fn convert(tracker: &[u8], axes: &[u8], machine: &Machine, opts: &TrackerOptions) -> Result<Converted, String> {
     let mut warnings = Vec::new();
     // the axis log: events in file order
-    let adf = read_csv(axes, AXES_LOG)?;
+    let adf = read_csv(axes, AXES_LOG, None)?;
     let at = times(&adf, AXES_LOG)?;
     let pose = adf
         .column("pose")
@@ -289,7 +298,8 @@ pub fn convert(tracker: &[u8], axes: &[u8], machine: &Machine, opts: &TrackerOpt
     windows.sort_by_key(|w| w.1);
 
     // the tracker samples, matched to the windows by an as-of join
-    let tdf = read_csv(tracker, TRACKER_LOG)?;
+    let used = |c: &str| ["time", "x", "y", "z", "temp", "pressure", "humidity"].contains(&split_header(c).0.as_str());
+    let tdf = read_csv(tracker, TRACKER_LOG, Some(&used))?;
     let t = times(&tdf, TRACKER_LOG)?;
     let mut cols = vec![Column::new("t".into(), t)];
     for c in ["x", "y", "z"] {
