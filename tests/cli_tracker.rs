@@ -140,3 +140,40 @@ fn broken_logs_are_data_errors_naming_the_file_and_line() {
         .stderr(predicate::str::contains("tracker.log.csv, line 2: time `yesterday` is not an ISO 8601 stamp"));
     assert!(!dir.path().join("p").exists());
 }
+
+#[test]
+fn the_nightly_history_carries_the_sessions_temperature() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path();
+    for n in 1..=2 {
+        meta()
+            .args([
+                "simulate",
+                "--truth",
+                "pipelines/table3-truth.toml",
+                "--identify",
+                "30",
+                "--verify",
+                "6",
+                "--tracker-log",
+            ])
+            .args(["--seed", &n.to_string(), "--out"])
+            .arg(root.join(format!("raw/2026-12-0{n}")))
+            .assert()
+            .success();
+    }
+    let p = root.join("nightly.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "mode = \"nightly\"\nmachine = \"pipelines/compound5.toml\"\nraw = \"{0}/raw\"\nprocessed = \"{0}/processed\"\nreports = \"{0}/reports\"\nfolds = 0\nbootstrap = 0\n",
+            root.display()
+        ),
+    )
+    .unwrap();
+    meta().arg("run").arg(&p).assert().success().stdout(predicate::str::contains("2 sessions processed"));
+    let h = root.join("processed/history.parquet");
+    let df = meta::table::read_parquet(&h).unwrap();
+    let t = meta::table::f64_column(&df, "temperature", &h).unwrap();
+    assert!(t.iter().all(|v| (19.5..20.5).contains(v)), "{t:?}");
+}
