@@ -6,22 +6,12 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use meta::ingest::output;
 use meta::ingest::session::{self, IngestOptions};
 use meta::machine::Machine;
-use meta::simulate::{self, Dialect, Placement, SimSpec, sa_writer};
+use meta::simulate::{self, Dialect, SimSpec, sa_writer};
 use std::path::Path;
 
 fn bench(c: &mut Criterion) {
     let m = Machine::load(Path::new("pipelines/compound5.toml")).unwrap();
-    let spec = SimSpec {
-        truth: m.nominal(),
-        placement: Placement::default(),
-        noise_mm: [0.03, 0.07, 0.05],
-        retract_mm: 150.0,
-        n_identify: 416_000,
-        n_verify: 84_000,
-        strokes: m.joints.iter().map(|j| j.measure).collect(),
-        line_points: 10,
-        seed: 1,
-    };
+    let spec = SimSpec::paper(&m, m.nominal(), 416_000, 84_000, 1);
     let s = simulate::simulate(&m, &spec);
     assert!(s.points.len() >= 1_000_000, "{} points", s.points.len());
     let files = sa_writer::render(&m, &s, &Dialect::default());

@@ -6,23 +6,13 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use meta::ingest::session::{self, IngestOptions};
 use meta::ingest::tracker_log::{self, TrackerOptions};
 use meta::machine::Machine;
-use meta::simulate::{self, Placement, SimSpec, tracker_writer};
+use meta::simulate::{self, SimSpec, tracker_writer};
 use std::path::Path;
 
 fn bench(c: &mut Criterion) {
     let m = Machine::load(Path::new("pipelines/compound5.toml")).unwrap();
     // 200 samples per point (3 s dwell + 1 s travel at 50 Hz): 25,000 points
-    let spec = SimSpec {
-        truth: m.nominal(),
-        placement: Placement::default(),
-        noise_mm: [0.03, 0.07, 0.05],
-        retract_mm: 150.0,
-        n_identify: 10_420,
-        n_verify: 2_080,
-        strokes: m.joints.iter().map(|j| j.measure).collect(),
-        line_points: 10,
-        seed: 1,
-    };
+    let spec = SimSpec::paper(&m, m.nominal(), 10_420, 2_080, 1);
     let s = simulate::simulate(&m, &spec);
     let t = tracker_writer::TrackerLogSpec::default();
     let (files, _) = tracker_writer::render(&m, &s, &t, 1);

@@ -4,7 +4,7 @@
 
 use meta::ingest::{axes, output, sa, session};
 use meta::machine::Machine;
-use meta::simulate::{self, Dialect, Placement, SimSpec, sa_writer};
+use meta::simulate::{self, Dialect, SimSpec, sa_writer};
 use std::path::Path;
 use std::time::Instant;
 
@@ -12,17 +12,7 @@ fn main() -> anyhow::Result<()> {
     let n: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(1_000_000);
     let m = Machine::load(Path::new("pipelines/compound5.toml"))?;
     let poses = n / 2;
-    let spec = SimSpec {
-        truth: m.nominal(),
-        placement: Placement::default(),
-        noise_mm: [0.03, 0.07, 0.05],
-        retract_mm: 150.0,
-        n_identify: poses * 5 / 6,
-        n_verify: poses - poses * 5 / 6,
-        strokes: m.joints.iter().map(|j| j.measure).collect(),
-        line_points: 10,
-        seed: 1,
-    };
+    let spec = SimSpec::paper(&m, m.nominal(), poses * 5 / 6, poses - poses * 5 / 6, 1);
     let s = simulate::simulate(&m, &spec);
     let files = sa_writer::render(&m, &s, &Dialect::default());
     let (sa_files, axes_files): (Vec<_>, Vec<_>) = files.into_iter().partition(|(n, _)| n != "axes.csv");

@@ -3,7 +3,7 @@
 
 use meta::ingest::tracker_log::{self, TrackerOptions};
 use meta::machine::Machine;
-use meta::simulate::{self, Placement, SimSpec, tracker_writer};
+use meta::simulate::{self, SimSpec, tracker_writer};
 use std::path::Path;
 use std::time::Instant;
 
@@ -11,17 +11,7 @@ fn main() -> anyhow::Result<()> {
     let n: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(5_000_000);
     let m = Machine::load(Path::new("pipelines/compound5.toml"))?;
     let poses = n / 400; // two points of 200 samples per pose
-    let spec = SimSpec {
-        truth: m.nominal(),
-        placement: Placement::default(),
-        noise_mm: [0.03, 0.07, 0.05],
-        retract_mm: 150.0,
-        n_identify: poses * 5 / 6,
-        n_verify: poses - poses * 5 / 6,
-        strokes: m.joints.iter().map(|j| j.measure).collect(),
-        line_points: 10,
-        seed: 1,
-    };
+    let spec = SimSpec::paper(&m, m.nominal(), poses * 5 / 6, poses - poses * 5 / 6, 1);
     let s = simulate::simulate(&m, &spec);
     let t = tracker_writer::TrackerLogSpec::default();
     let (files, _) = tracker_writer::render(&m, &s, &t, 1);

@@ -96,17 +96,7 @@ fn a_session_written_both_ways_gives_the_same_poses_within_the_noise() {
 fn beam_breaks_and_unsettled_dwells_are_rejected_with_their_reasons() {
     let m =
         meta::machine::Machine::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/compound5.toml")).unwrap();
-    let spec = meta::simulate::SimSpec {
-        truth: m.nominal(),
-        placement: Default::default(),
-        noise_mm: [0.03, 0.07, 0.05],
-        retract_mm: 150.0,
-        n_identify: 60,
-        n_verify: 0,
-        strokes: m.joints.iter().map(|j| j.measure).collect(),
-        line_points: 10,
-        seed: 4,
-    };
+    let spec = meta::simulate::SimSpec::paper(&m, m.nominal(), 60, 0, 4);
     let s = meta::simulate::simulate(&m, &spec);
     let t = meta::simulate::tracker_writer::TrackerLogSpec { beam_breaks: 0.08, unsettled: 0.08, ..Default::default() };
     let (files, spoiled) = meta::simulate::tracker_writer::render(&m, &s, &t, 4);

@@ -106,6 +106,25 @@ pub struct SimSpec {
     pub seed: u64,
 }
 
+impl SimSpec {
+    /// The paper's set-up: `truth` as the true machine, the tracker in its default
+    /// placement, point noise 0.03 / 0.07 / 0.05 mm, 150 mm retraction, poses drawn in
+    /// the machine's `measure` strokes, 10 points per axis line.
+    pub fn paper(machine: &Machine, truth: Vec<f64>, n_identify: usize, n_verify: usize, seed: u64) -> SimSpec {
+        SimSpec {
+            truth,
+            placement: Placement::default(),
+            noise_mm: [0.03, 0.07, 0.05],
+            retract_mm: 150.0,
+            n_identify,
+            n_verify,
+            strokes: machine.joints.iter().map(|j| j.measure).collect(),
+            line_points: 10,
+            seed,
+        }
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct Session {
     pub points: Vec<SimPoint>,
