@@ -5,6 +5,7 @@ pub mod data;
 pub mod drift;
 pub mod figures;
 pub mod page;
+pub mod parameter_figures;
 
 use crate::machine::Machine;
 use data::Dataset;
