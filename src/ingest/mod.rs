@@ -3,6 +3,7 @@
 
 pub mod axes;
 pub mod frame;
+pub mod options;
 pub mod output;
 pub mod sa;
 pub mod session;
