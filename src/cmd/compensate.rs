@@ -55,15 +55,6 @@ pub fn identified_params(dataset: &Path, machine: &Machine) -> anyhow::Result<Ve
     Ok(p)
 }
 
-/// `X[mm]` -> (`x`, `mm`), lower-cased name.
-fn header(h: &str) -> (String, String) {
-    let h = h.trim();
-    match (h.find('['), h.ends_with(']')) {
-        (Some(i), true) => (h[..i].trim().to_string(), h[i + 1..h.len() - 1].trim().to_string()),
-        _ => (h.to_string(), String::new()),
-    }
-}
-
 fn factor(kind: Option<JointKind>, unit: &str) -> Option<f64> {
     match (kind, unit) {
         (Some(JointKind::Revolute), "" | "deg") => Some(1.0),
@@ -87,7 +78,7 @@ pub fn read_targets(path: &Path, machine: &Machine) -> anyhow::Result<Targets> {
         .get_column_names()
         .iter()
         .map(|c| {
-            let (n, u) = header(c.as_str());
+            let (n, u) = crate::ingest::axes::split_header(c.as_str());
             (c.to_string(), n, u)
         })
         .collect();

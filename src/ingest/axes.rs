@@ -77,7 +77,7 @@ fn angle_factor(u: &str) -> Option<f64> {
 }
 
 /// `X[mm]` -> (`X`, `mm`).
-fn split_header(h: &str) -> (String, String) {
+pub(crate) fn split_header(h: &str) -> (String, String) {
     let h = h.trim();
     match (h.find('['), h.ends_with(']')) {
         (Some(i), true) => (h[..i].trim().to_string(), h[i + 1..h.len() - 1].trim().to_string()),

@@ -88,12 +88,17 @@ pub fn parse_time(s: &str) -> Option<i64> {
             sign * (rest[..2].parse::<i64>().ok()? * 60 + rest[2..].parse::<i64>().ok()?)
         }
     };
-    let (y2, m2) = if mo <= 2 { (y - 1, mo + 9) } else { (y, mo - 3) };
+    Some((((days_from_civil(y, mo, d) * 24 + h) * 60 + mi - offset_min) * 60 + sec) * 1000 + ms)
+}
+
+/// Days from 1970-01-01 to a date of the proleptic Gregorian calendar (Howard
+/// Hinnant's algorithm).
+pub fn days_from_civil(y: i64, m: i64, d: i64) -> i64 {
+    let (y2, m2) = if m <= 2 { (y - 1, m + 9) } else { (y, m - 3) };
     let era = y2.div_euclid(400);
     let yoe = y2 - era * 400;
     let doe = yoe * 365 + yoe / 4 - yoe / 100 + (153 * m2 + 2) / 5 + d - 1;
-    let days = era * 146097 + doe - 719468;
-    Some((((days * 24 + h) * 60 + mi - offset_min) * 60 + sec) * 1000 + ms)
+    era * 146097 + doe - 719468
 }
 
 /// A timestamp for the logs: ms since the epoch, written in the zone `offset_min`.
@@ -135,13 +140,10 @@ fn read_csv(bytes: &[u8], name: &str, only: Option<&dyn Fn(&str) -> bool>) -> Re
         .map_err(|e| format!("{name}: not a readable CSV: {e}"))
 }
 
-/// `x[mm]` -> (`x`, `mm`).
+/// `x[mm]` -> (`x`, `mm`), the name lower-cased.
 fn split_header(h: &str) -> (String, String) {
-    let h = h.trim();
-    match (h.find('['), h.ends_with(']')) {
-        (Some(i), true) => (h[..i].trim().to_ascii_lowercase(), h[i + 1..h.len() - 1].trim().to_string()),
-        _ => (h.to_ascii_lowercase(), String::new()),
-    }
+    let (name, unit) = super::axes::split_header(h);
+    (name.to_ascii_lowercase(), unit)
 }
 
 fn times(df: &DataFrame, name: &str) -> Result<Vec<i64>, String> {

@@ -124,13 +124,7 @@ fn parse_name_time(name: &str) -> Option<i64> {
         mm = digits(13..15)?;
         ss = digits(15..17).unwrap_or(0);
     }
-    // days from civil (Howard Hinnant's algorithm)
-    let (y2, m2) = if m <= 2 { (y - 1, m + 9) } else { (y, m - 3) };
-    let era = y2.div_euclid(400);
-    let yoe = y2 - era * 400;
-    let doy = (153 * m2 + 2) / 5 + d - 1;
-    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
-    let days = era * 146097 + doe - 719468;
+    let days = crate::ingest::tracker_log::days_from_civil(y, m, d);
     Some(((days * 24 + hh) * 60 + mm) * 60_000 + ss * 1000)
 }
 
@@ -147,10 +141,6 @@ pub fn session_dirs(root: &Path) -> anyhow::Result<Vec<PathBuf>> {
         .collect();
     dirs.sort();
     Ok(dirs)
-}
-
-fn f(v: &serde_json::Value) -> f64 {
-    v.as_f64().unwrap_or(f64::NAN)
 }
 
 /// The session's mean temperature when its poses carry one (tracker-log sessions).
@@ -192,9 +182,8 @@ fn process_session(
     cmd::report::report_dataset(&dest, &p.reports_dir().join(name), machine)?;
     crash_point(&format!("before-history:{name}"));
 
-    let fit: serde_json::Value = serde_json::from_slice(&std::fs::read(dest.join("fit.json"))?)?;
     let temperature = mean_temperature(&dest.join("poses.parquet"));
-    let v = &fit["verification"];
+    let v = rep.verification.as_ref();
     let time_ms = session_time_ms(raw);
     Ok(rep
         .fit
@@ -214,9 +203,9 @@ fn process_session(
             flagged: false,
             lower: f64::NAN,
             upper: f64::NAN,
-            verify_position_before: f(&v["before"]["position_mean"]),
-            verify_position_after: f(&v["after"]["position_mean"]),
-            verify_orientation_after: f(&v["after"]["orientation_mean"]),
+            verify_position_before: v.map_or(f64::NAN, |t| t.before.position_mean),
+            verify_position_after: v.map_or(f64::NAN, |t| t.after.position_mean),
+            verify_orientation_after: v.map_or(f64::NAN, |t| t.after.orientation_mean),
             reduced_chi2: rep.fit.reduced_chi2,
             temperature,
         })

@@ -4,15 +4,6 @@
 use crate::table;
 use std::path::{Path, PathBuf};
 
-pub struct Poses {
-    pub pose: Vec<String>,
-    pub verify: Vec<bool>,
-    /// x y z i j k per pose.
-    pub y: Vec<[f64; 6]>,
-    /// Joint values per pose, in the machine's chain order.
-    pub q: Vec<Vec<f64>>,
-}
-
 pub struct Residuals {
     pub verify: Vec<bool>,
     pub before: Vec<[f64; 6]>,
@@ -54,7 +45,7 @@ pub struct Reject {
 pub struct Dataset {
     pub dir: PathBuf,
     pub name: String,
-    pub poses: Poses,
+    pub poses: Vec<crate::fit::PoseIn>,
     pub residuals: Residuals,
     pub params: Vec<Param>,
     pub correlation: Vec<Vec<f64>>,
@@ -84,16 +75,7 @@ pub fn load(dir: &Path, machine: &crate::machine::Machine) -> anyhow::Result<Dat
     let frame = json(&dir.join("frame.json"))?;
     let comps = ["x", "y", "z", "i", "j", "k"];
 
-    let p = dir.join("poses.parquet");
-    let df = table::read_parquet(&p)?;
-    let q_cols: Vec<Vec<f64>> =
-        machine.joints.iter().map(|j| table::f64_column(&df, &j.name, &p)).collect::<anyhow::Result<_>>()?;
-    let poses = Poses {
-        pose: table::str_column(&df, "pose", &p)?,
-        verify: table::str_column(&df, "set", &p)?.iter().map(|s| s == "verify").collect(),
-        y: six(&df, comps.map(String::from), &p)?,
-        q: (0..df.height()).map(|r| q_cols.iter().map(|c| c[r]).collect()).collect(),
-    };
+    let poses = crate::fit::output::load_poses(&dir.join("poses.parquet"), machine)?;
 
     let p = dir.join("residuals.parquet");
     let df = table::read_parquet(&p)?;

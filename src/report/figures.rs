@@ -196,16 +196,16 @@ where
     let panels = root.split_evenly((1, 3));
     let axes = [(0, 1, "XY"), (0, 2, "XZ"), (1, 2, "YZ")];
     let names = ["x", "y", "z"];
-    let p = &d.poses;
+    let y: Vec<&[f64; 6]> = d.poses.iter().map(|p| &p.obs.y).collect();
     // arrows a tenth of the largest extent long
     let ext = (0..3).map(|k| {
-        let r = span(p.y.iter().map(|y| y[k]));
+        let r = span(y.iter().map(|y| y[k]));
         r.end - r.start
     });
     let len = 0.1 * ext.fold(0.0, f64::max);
     for (area, &(a, b, title)) in panels.iter().zip(&axes) {
-        let xs = span(p.y.iter().flat_map(|y| [y[a], y[a] + len * y[3 + a]]));
-        let ys = headroom(span(p.y.iter().flat_map(|y| [y[b], y[b] + len * y[3 + b]])));
+        let xs = span(y.iter().flat_map(|y| [y[a], y[a] + len * y[3 + a]]));
+        let ys = headroom(span(y.iter().flat_map(|y| [y[b], y[b] + len * y[3 + b]])));
         let mut chart = ChartBuilder::on(area)
             .caption(format!("{title} projection"), (FONT, 20))
             .margin(10)
@@ -219,7 +219,7 @@ where
             .label_style((FONT, 13))
             .draw()?;
         for (set, color, label) in [(false, IDENTIFY, "identify"), (true, VERIFY, "verify")] {
-            let sel: Vec<&[f64; 6]> = p.y.iter().zip(&p.verify).filter(|(_, v)| **v == set).map(|(y, _)| y).collect();
+            let sel: Vec<&[f64; 6]> = d.poses.iter().filter(|p| p.verify == set).map(|p| &p.obs.y).collect();
             chart.draw_series(sel.iter().map(|y| {
                 PathElement::new(vec![(y[a], y[b]), (y[a] + len * y[3 + a], y[b] + len * y[3 + b])], color.mix(0.6))
             }))?;

@@ -83,7 +83,7 @@ pub fn warnings(d: &Dataset, machine: &Machine) -> Vec<String> {
     }
     // poses within 1 % of an axis' range end
     let mut near = Vec::new();
-    for (pose, q) in d.poses.pose.iter().zip(&d.poses.q) {
+    for (pose, q) in d.poses.iter().map(|p| (&p.pose, &p.obs.q)) {
         for (j, v) in machine.joints.iter().zip(q) {
             let (lo, hi) = j.range;
             let margin = 0.01 * (hi - lo);
