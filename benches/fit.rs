@@ -38,20 +38,20 @@ fn bench(c: &mut Criterion) {
     for threads in [1, 2] {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         g.bench_function(BenchmarkId::new("100_poses_5_folds_1000_boot", format!("{threads}_threads")), |b| {
-            b.iter(|| pool.install(|| fit::run(&m, &poses, &s, &|| ()).unwrap().replicates.len()))
+            b.iter(|| pool.install(|| fit::run(&m, &poses, &s, &meta::progress::Silent).unwrap().replicates.len()))
         });
     }
     for n in [1000, 10_000] {
         let poses = dataset(&m, n);
         let s = settings(&m, 100);
         g.bench_function(BenchmarkId::new("5_folds_100_boot", format!("{n}_poses")), |b| {
-            b.iter(|| fit::run(&m, &poses, &s, &|| ()).unwrap().replicates.len())
+            b.iter(|| fit::run(&m, &poses, &s, &meta::progress::Silent).unwrap().replicates.len())
         });
     }
     for reps in [250, 2000] {
         let s = settings(&m, reps);
         g.bench_function(BenchmarkId::new("100_poses_5_folds", format!("{reps}_boot")), |b| {
-            b.iter(|| fit::run(&m, &poses, &s, &|| ()).unwrap().replicates.len())
+            b.iter(|| fit::run(&m, &poses, &s, &meta::progress::Silent).unwrap().replicates.len())
         });
     }
     g.finish();

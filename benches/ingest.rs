@@ -3,7 +3,7 @@
 //! writing the parquet outputs.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use meta::ingest::output;
+use meta::ingest::stage as output;
 use meta::ingest::session::{self, IngestOptions};
 use meta::machine::Machine;
 use meta::simulate::{self, Dialect, SimSpec, sa_writer};

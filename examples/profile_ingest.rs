@@ -2,7 +2,8 @@
 //! benchmark measures as a whole, split so that the slow stage shows.
 //! `cargo run --release --example profile_ingest [-- N]`
 
-use meta::ingest::{axes, output, sa, session};
+use meta::dataset::records;
+use meta::ingest::{axes, sa, session, stage as output};
 use meta::machine::Machine;
 use meta::simulate::{self, Dialect, SimSpec, sa_writer};
 use std::path::Path;
@@ -35,10 +36,10 @@ fn main() -> anyhow::Result<()> {
     let ing = session::ingest(&sa_files, ("axes.csv", &axes_files[0].1), &m, &opts)?;
     println!("ingest in memory ({} poses): {:?}", ing.poses.len(), t.elapsed());
     let t = Instant::now();
-    let mut poses = output::poses_frame(&m, &ing)?;
+    let mut poses = records::poses_frame(&m, &ing.poses)?;
     println!("poses frame: {:?}", t.elapsed());
     let t = Instant::now();
-    let mut points = output::points_frame(&ing)?;
+    let mut points = records::points_frame(&ing.points)?;
     println!("points frame: {:?}", t.elapsed());
     let t = Instant::now();
     meta::table::write_parquet(&dir.path().join("poses.parquet"), &mut poses)?;

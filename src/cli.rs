@@ -3,13 +3,14 @@
 //! Exit codes (a scheduler can act on them):
 //! - 0: success
 //! - 1: failure of meta or of the system (I/O, a bug)
-//! - 2: wrong usage (bad flags)
+//! - 2: wrong usage (bad flags, bad flag values)
 //! - 3: data error: an input file or definition cannot be used (the message names
 //!   the file, the line and what to do)
 //! - 4: drift alarm: a nightly run flagged a parameter outside its control limits
 //! - 5: another `meta run` holds the lock of the processed root
 
-use crate::cmd;
+use crate::cmd::{self, Outcome};
+use crate::error::{DataError, Locked, UsageError};
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
@@ -20,10 +21,15 @@ pub const EXIT_DATA: u8 = 3;
 pub const EXIT_DRIFT: u8 = 4;
 pub const EXIT_LOCKED: u8 = 5;
 
+fn long_version() -> &'static str {
+    static V: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    V.get_or_init(crate::version::long)
+}
+
 #[derive(Parser, Debug)]
 #[command(
     name = "meta",
-    version,
+    version = long_version(),
     about = "Calibrate multi-axis machine tools from laser-tracker measurements (Wu & Shen 2021)",
     after_help = "Exit codes: 0 success, 1 failure (I/O, internal), 2 wrong usage, 3 data error (bad input), 4 drift alarm (meta run, nightly), 5 another run holds the lock."
 )]
@@ -49,24 +55,33 @@ pub enum Command {
     Simulate(cmd::simulate::Args),
 }
 
-/// A data error: the input cannot be used as it is. Carries its own message.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct DataError(pub String);
-
-/// Exit code for an error: data errors (bad files, bad definitions, a refused fit)
-/// are 3, everything else 1.
+/// Exit code for an error: usage errors found after parsing are 2, data errors (bad
+/// files, bad definitions, a refused fit) 3, a held lock 5, everything else 1.
 pub fn exit_code(err: &anyhow::Error) -> u8 {
-    if err.chain().any(|c| c.is::<crate::nightly::Locked>()) {
-        return EXIT_LOCKED;
-    }
-    let data = err.chain().any(|c| {
+    let any = |f: &dyn Fn(&(dyn std::error::Error + 'static)) -> bool| err.chain().any(f);
+    if any(&|c| c.is::<Locked>()) {
+        EXIT_LOCKED
+    } else if any(&|c| c.is::<UsageError>()) {
+        EXIT_USAGE
+    } else if any(&|c| {
         c.is::<DataError>()
             || c.is::<crate::machine::MachineError>()
             || c.is::<crate::identify::IdentifyError>()
             || c.is::<crate::ingest::session::IngestError>()
-    });
-    if data { EXIT_DATA } else { EXIT_FAILURE }
+    }) {
+        EXIT_DATA
+    } else {
+        EXIT_FAILURE
+    }
+}
+
+/// Exit code of a command that did not fail.
+pub fn outcome_code(o: Outcome) -> u8 {
+    match o {
+        Outcome::Done => EXIT_OK,
+        Outcome::Drift => EXIT_DRIFT,
+        Outcome::SessionsFailed => EXIT_DATA,
+    }
 }
 
 pub fn main() -> ExitCode {
@@ -86,10 +101,26 @@ pub fn main() -> ExitCode {
         Command::Simulate(args) => cmd::simulate::run(args),
     };
     match result {
-        Ok(code) => ExitCode::from(code),
+        Ok(o) => ExitCode::from(outcome_code(o)),
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", message(&e));
             ExitCode::from(exit_code(&e))
         }
     }
+}
+
+/// The error and its causes, each said once: a cause whose text the message above
+/// it already contains is left out.
+pub fn message(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for c in e.chain() {
+        let t = c.to_string();
+        if !out.contains(&t) {
+            if !out.is_empty() {
+                out.push_str(": ");
+            }
+            out.push_str(&t);
+        }
+    }
+    out
 }

@@ -239,6 +239,18 @@ pub fn pose(machine: &Machine, params: &[f64], q: &[f64]) -> Pose {
     Chain::new(machine, params).pose(q)
 }
 
+/// Direction of a joint's motion in the base frame at the zero pose, from the
+/// nominal model (for compound5: Y -> +y, X -> +x).
+pub fn joint_direction(machine: &Machine, joint: usize) -> Vector3<f64> {
+    let p = machine.nominal();
+    let mut q = vec![0.0; machine.joints.len()];
+    q[joint] = 1.0;
+    let a = pose(machine, &p, &q);
+    q[joint] = -1.0;
+    let b = pose(machine, &p, &q);
+    Vector3::new(a[0] - b[0], a[1] - b[1], a[2] - b[2]).normalize()
+}
+
 /// Maps the machine's parameters to the columns of a Jacobian: `columns[p]` is the
 /// column of parameter `p`, or `None` when it is held fixed.
 #[derive(Debug, Clone)]

@@ -2,11 +2,23 @@
 //! after Wu & Shen 2021 (D-H + Hayati-Mirmirani model, weighted Levenberg-Marquardt).
 //!
 //! The binary is a thin shell over [`cli`]; every stage lives here as a library.
+//! The modules form layers, each importing only from those below it (a test,
+//! `tests/architecture.rs`, holds them to it):
+//!
+//! 1. foundations: [`error`], [`units`], [`time`], [`rng`], [`progress`], [`atomic`],
+//!    [`version`], then [`table`]
+//! 2. the model: [`machine`], [`kinematics`], [`identify`]
+//! 3. the dataset contract and the simulator: [`dataset`], [`simulate`]
+//! 4. the stages: [`ingest`], [`fit`], [`compensate`], then [`report`]
+//! 5. sequences of stages: [`pipeline`], then [`nightly`]
+//! 6. the command line: [`cmd`], then [`cli`]
 
 pub mod atomic;
 pub mod cli;
 pub mod cmd;
 pub mod compensate;
+pub mod dataset;
+pub mod error;
 pub mod fit;
 pub mod identify;
 pub mod ingest;
@@ -14,7 +26,11 @@ pub mod kinematics;
 pub mod machine;
 pub mod nightly;
 pub mod pipeline;
+pub mod progress;
 pub mod report;
 pub mod rng;
 pub mod simulate;
 pub mod table;
+pub mod time;
+pub mod units;
+pub mod version;

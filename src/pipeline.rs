@@ -2,10 +2,16 @@
 //! the raw input, the output folders, role names, sigmas, folds, bootstrap, seed, frame
 //! construction). Command-line flags override it; the resolved configuration is
 //! written next to the results.
+//!
+//! [`run_session`] is the one sequence of a session, ingest -> fit -> report, that
+//! `meta run` and nightly runs both use.
 
-use crate::cli::DataError;
-use crate::ingest::frame::Construction;
-use crate::ingest::session::Roles;
+use crate::dataset;
+use crate::error::{DataError, io_reason};
+use crate::fit::{self, stage::Fitted};
+use crate::ingest::{self, frame::Construction, session::Roles};
+use crate::machine::Machine;
+use crate::progress::Progress;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -115,7 +121,7 @@ impl Pipeline {
 
     pub fn load(path: &Path) -> anyhow::Result<Pipeline> {
         let text = std::fs::read_to_string(path)
-            .map_err(|e| DataError(format!("cannot read pipeline {}: {e}", path.display())))?;
+            .map_err(|e| DataError(format!("cannot read pipeline {}: {}", path.display(), io_reason(&e))))?;
         Self::from_toml(&text, path)
     }
 
@@ -166,6 +172,18 @@ impl Pipeline {
         )
     }
 
+    /// What the fit is asked to do.
+    pub fn fit_request(&self) -> fit::Request {
+        fit::Request {
+            folds: self.folds,
+            bootstrap: self.bootstrap,
+            seed: self.seed,
+            sigma: self.sigma,
+            fix: self.fix.clone(),
+            free: self.free.clone(),
+        }
+    }
+
     /// Ingest options: the defaults, the pipeline's values over them (a session's own
     /// dataset.toml goes over these in turn).
     pub fn ingest_options(&self) -> crate::ingest::session::IngestOptions {
@@ -181,6 +199,52 @@ impl Pipeline {
         }
         o
     }
+}
+
+/// One session through the pipeline.
+pub struct SessionRun {
+    pub ingest: ingest::Summary,
+    pub fitted: Fitted,
+    /// The report's warnings (the fit's and the ingest's).
+    pub warnings: Vec<String>,
+}
+
+/// Ingest `raw`, fit it and write its report: the processed folder is assembled aside
+/// and swapped in whole (with `run.toml` and the `extra` files in it), then the report
+/// is written. `checkpoint` is called after each stage (`after-ingest`, `after-fit`),
+/// for tests of what a crash at that point leaves.
+pub fn run_session(
+    raw: &Path,
+    processed: &Path,
+    reports: &Path,
+    p: &Pipeline,
+    machine: &Machine,
+    extra: &[(&str, &[u8])],
+    progress: &dyn Progress,
+    checkpoint: &dyn Fn(&str),
+) -> anyhow::Result<SessionRun> {
+    let opts = ingest::resolve_options(raw, p.ingest_options())?;
+    let request = p.fit_request();
+    let mut out = None;
+    crate::atomic::replace_dir(processed, |staging| -> anyhow::Result<()> {
+        let summary = ingest::stage::ingest_into(raw, staging, machine, &opts, progress)?;
+        checkpoint("after-ingest");
+        let fitted = fit::fit_dataset(staging, Some(machine), &request, progress)?;
+        checkpoint("after-fit");
+        let write = |name: &str, bytes: &[u8]| {
+            let path = staging.join(name);
+            crate::atomic::write(&path, bytes).map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))
+        };
+        write(dataset::RUN, p.to_toml().as_bytes())?;
+        for (name, bytes) in extra {
+            write(name, bytes)?;
+        }
+        out = Some((summary, fitted));
+        Ok(())
+    })?;
+    let (ingest, fitted) = out.ok_or_else(|| anyhow::anyhow!("the session {} was not processed", raw.display()))?;
+    let warnings = crate::report::report_dataset(processed, reports, Some(machine), progress)?;
+    Ok(SessionRun { ingest, fitted, warnings })
 }
 
 #[cfg(test)]

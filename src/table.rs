@@ -3,7 +3,7 @@
 //! what meta wrote.
 
 use crate::atomic;
-use crate::cli::DataError;
+use crate::error::{DataError, io_reason};
 use polars::prelude::*;
 use std::path::Path;
 
@@ -22,7 +22,9 @@ pub fn write_parquet(path: &Path, df: &mut DataFrame) -> anyhow::Result<()> {
 /// Read a parquet file; a missing or unreadable file is a data error (exit 3).
 pub fn read_parquet(path: &Path) -> anyhow::Result<DataFrame> {
     let file = std::fs::File::open(path)
-        .map_err(|e| DataError(format!("cannot open {}: {e} (run the stage that writes it first)", path.display())))?;
+        .map_err(|e| {
+            DataError(format!("cannot open {}: {} (run the stage that writes it first)", path.display(), io_reason(&e)))
+        })?;
     ParquetReader::new(file).finish().map_err(|e| {
         DataError(format!("{}: not a readable parquet file: {e} (run the stage that writes it again)", path.display()))
             .into()

@@ -89,7 +89,7 @@ fn bad_targets_are_data_errors() {
         .assert()
         .code(3)
         .stderr(predicate::str::contains("the header must have either x,y,z,i,j,k (poses) or"));
-    std::fs::write(&bad, "X[ft],Y,Z,A,B\n1,2,3,4,5\n").unwrap();
+    std::fs::write(&bad, "X[furlong],Y,Z,A,B\n1,2,3,4,5\n").unwrap();
     meta()
         .arg("compensate")
         .arg(&ds)
@@ -97,7 +97,7 @@ fn bad_targets_are_data_errors() {
         .arg(&bad)
         .assert()
         .code(3)
-        .stderr(predicate::str::contains("unknown unit `ft`"));
+        .stderr(predicate::str::contains("unknown unit `furlong`"));
     meta()
         .arg("compensate")
         .arg(&ds)
@@ -106,4 +106,24 @@ fn bad_targets_are_data_errors() {
         .assert()
         .code(3)
         .stderr(predicate::str::contains("cannot read targets"));
+}
+
+#[test]
+fn a_grid_that_would_exhaust_the_machine_is_refused_with_its_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = dir.path().join("demo");
+    fitted_demo(&ds);
+    let cmds = dir.path().join("program.csv");
+    std::fs::write(&cmds, "X,Y,Z,A,B\n-100,-200,-50,2,3\n").unwrap();
+    meta()
+        .arg("compensate")
+        .arg(&ds)
+        .arg("--targets")
+        .arg(&cmds)
+        .args(["--grid", "100"])
+        .timeout(std::time::Duration::from_secs(60))
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("10000000000 nodes (100^5)"))
+        .stderr(predicate::str::contains("use --grid 15 or less"));
 }

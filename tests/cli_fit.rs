@@ -96,20 +96,83 @@ fn bad_datasets_and_settings_are_data_errors_with_a_remedy() {
     );
     let out = dir.path().join("demo");
     ingest_demo(&out);
+    // bad flag values are usage errors (exit 2), refused before anything runs
     meta()
         .args(["fit", "--folds", "1"])
         .arg(&out)
         .assert()
-        .code(3)
-        .stderr(predicate::str::contains("--folds 1 leaves nothing to train on"));
+        .code(2)
+        .stderr(predicate::str::contains("1 fold leaves nothing to train on"));
+    meta().args(["fit", "--folds=-3"]).arg(&out).assert().code(2);
     meta()
         .args(["fit", "--sigma", "0.03,0.07,0,0.0003,0.0005,0.0001"])
         .arg(&out)
         .assert()
-        .code(3)
+        .code(2)
         .stderr(predicate::str::contains("every sigma must be a positive number"));
     meta().args(["fit", "--sigma", "1,2"]).arg(&out).assert().code(2);
     meta().args(["fit", "--fix", "nope"]).arg(&out).assert().code(3).stderr(predicate::str::contains("--fix"));
     std::fs::write(out.join("poses.parquet"), b"not parquet").unwrap();
     meta().arg("fit").arg(&out).assert().code(3).stderr(predicate::str::contains("not a readable parquet file"));
+}
+
+#[test]
+fn the_dataset_knows_its_machine_and_refuses_another() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    ingest_demo(&out);
+    assert!(out.join("machine.toml").exists(), "ingest keeps the machine with the dataset");
+    // the same machine named explicitly is fine
+    meta()
+        .args(["fit", "--folds", "0", "--bootstrap", "0", "--machine", "pipelines/compound5.toml"])
+        .arg(&out)
+        .assert()
+        .success();
+    // another machine is refused (it used to be fitted silently as compound5)
+    let other = dir.path().join("other.toml");
+    let text = std::fs::read_to_string("pipelines/compound5.toml").unwrap().replace("nominal = 205.51", "nominal = 205.0");
+    std::fs::write(&other, text).unwrap();
+    meta()
+        .args(["fit", "--folds", "0", "--bootstrap", "0", "--machine"])
+        .arg(&other)
+        .arg(&out)
+        .assert()
+        .code(3)
+        .stderr(predicate::str::contains("was ingested with machine `compound5`"))
+        .stderr(predicate::str::contains("leave out --machine"));
+}
+
+#[test]
+fn a_renamed_field_of_frame_json_is_a_data_error_naming_the_file() {
+    // Before the typed reading, a renamed straightness_rms_mm silently switched off
+    // the frame-uncertainty propagation.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    ingest_demo(&out);
+    let frame = std::fs::read_to_string(out.join("frame.json")).unwrap();
+    std::fs::write(out.join("frame.json"), frame.replace("straightness_rms_mm", "rms")).unwrap();
+    meta()
+        .args(["fit", "--folds", "0", "--bootstrap", "0"])
+        .arg(&out)
+        .assert()
+        .code(3)
+        .stderr(predicate::str::contains("frame.json"))
+        .stderr(predicate::str::contains("straightness_rms_mm"));
+    // a file of another schema says so
+    std::fs::write(out.join("frame.json"), frame.replace("\"schema\": 2", "\"schema\": 1")).unwrap();
+    meta()
+        .args(["fit", "--folds", "0", "--bootstrap", "0"])
+        .arg(&out)
+        .assert()
+        .code(3)
+        .stderr(predicate::str::contains("written by another version of meta"));
+}
+
+#[test]
+fn errors_say_their_cause_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = meta().arg("fit").arg(dir.path().join("nothing")).assert().code(3).get_output().stderr.clone();
+    let text = String::from_utf8_lossy(&out);
+    let line = text.lines().find(|l| l.starts_with("error:")).unwrap_or_default().to_string();
+    assert_eq!(line.matches("no such file").count(), 1, "{line}");
 }

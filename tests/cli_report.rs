@@ -84,7 +84,8 @@ fn every_figure_exists_in_both_formats_and_is_not_blank() {
 fn report_page_snapshot() {
     let dir = tempfile::tempdir().unwrap();
     let report = pipeline(dir.path());
-    let md = std::fs::read_to_string(report.join("report.md")).unwrap();
+    // the commit that wrote it changes with every commit: redacted
+    let md = std::fs::read_to_string(report.join("report.md")).unwrap().replace(meta::version::COMMIT, "<commit>");
     for f in FIGURES {
         assert!(md.contains(&format!("figures/{f}.svg")), "{f} not linked");
     }

@@ -145,14 +145,13 @@ fn a_crash_at_any_stage_then_a_rerun_gives_the_uninterrupted_history() {
         }
         let pipeline = nightly_pipeline(&root);
         meta().arg("run").arg(&pipeline).env("META_CRASH_AT", format!("{point}:2026-12-02")).assert().failure();
-        assert!(root.join("processed/.meta-run.lock").exists(), "the crashed run left its lock");
         assert_eq!(history(&root).height(), 16, "{point}: only night 1 was committed");
+        // the dead run's lock died with it: the rerun takes it at once
         meta()
             .arg("run")
             .arg(&pipeline)
             .assert()
             .success()
-            .stderr(predicate::str::contains("took over the stale lock"))
             .stdout(predicate::str::contains("2 sessions processed, 1 already done"));
         assert!(history(&root).equals_missing(&want), "{point}: history differs from the uninterrupted run");
     }
@@ -164,15 +163,23 @@ fn a_second_run_refuses_while_the_first_holds_the_lock() {
     let root = dir.path();
     night(root, 1, 0.0);
     std::fs::create_dir_all(root.join("processed")).unwrap();
-    // pid 1 is alive: a run in progress
-    std::fs::write(root.join("processed/.meta-run.lock"), "pid=1\nstarted=1765000000\n").unwrap();
+    // a run in progress holds the OS lock of the lock file
+    let path = root.join("processed/.meta-run.lock");
+    std::fs::write(&path, "pid 4242, started 1765000000 s after the epoch\n").unwrap();
+    let held = std::fs::OpenOptions::new().write(true).open(&path).unwrap();
+    held.try_lock().unwrap();
     meta()
         .arg("run")
         .arg(nightly_pipeline(root))
         .assert()
         .code(5)
-        .stderr(predicate::str::contains("another meta run (pid 1"));
+        .stderr(predicate::str::contains("another meta run (pid 4242"));
     assert!(!root.join("processed/history.parquet").exists());
+    drop(held);
+    // a lock file whose text names a live pid (1) but that no process locks does not
+    // lock: the pid-file lock of old kept such a dead run's lock alive
+    std::fs::write(&path, "pid=1\nstarted=1765000000\n").unwrap();
+    meta().arg("run").arg(nightly_pipeline(root)).assert().success();
 }
 
 #[test]
@@ -223,9 +230,16 @@ fn kill_9_during_a_fit_then_a_rerun_gives_the_uninterrupted_history() {
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    let staged = killed.join("processed/.2026-12-02.partial/poses.parquet");
+    let staging = |root: &Path| -> Vec<PathBuf> {
+        std::fs::read_dir(root.join("processed"))
+            .into_iter()
+            .flatten()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.file_name().unwrap().to_string_lossy().starts_with(".2026-12-02.partial"))
+            .collect()
+    };
     let mut waited = 0;
-    while !staged.exists() {
+    while !staging(&killed).iter().any(|p| p.join("poses.parquet").exists()) {
         assert!(child.try_wait().unwrap().is_none(), "the run ended before the fit of night 2 could be interrupted");
         std::thread::sleep(std::time::Duration::from_millis(5));
         waited += 1;
@@ -241,5 +255,5 @@ fn kill_9_during_a_fit_then_a_rerun_gives_the_uninterrupted_history() {
         .success()
         .stdout(predicate::str::contains("2 sessions processed, 1 already done"));
     assert!(history(&killed).equals_missing(&history(&clean)));
-    assert!(!killed.join("processed/.2026-12-02.partial").exists(), "the staging folder is cleaned up");
+    assert!(staging(&killed).is_empty(), "the staging folder is cleaned up: {:?}", staging(&killed));
 }

@@ -105,5 +105,15 @@ fn a_bad_machine_file_is_a_data_error_naming_link_and_field() {
 fn bad_flags_are_usage_errors() {
     meta().args(["simulate", "--out", "x", "--names", "sideways"]).assert().code(2);
     meta().args(["frobnicate"]).assert().code(2);
+    // bad values are refused by the flag parsers, before anything runs
+    for bad in [
+        &["--stroke", "X=0:-280"][..],
+        &["--stroke", "X=a:0"],
+        &["--noise", "-0.1"],
+        &["--retract", "0"],
+        &["--beam-breaks", "1.5"],
+    ] {
+        meta().args(["simulate", "--out", "x"]).args(bad).assert().code(2);
+    }
     meta().arg("--help").assert().success().stdout(predicate::str::contains("Exit codes"));
 }

@@ -167,3 +167,62 @@ fn the_nightly_history_carries_the_sessions_temperature() {
     let t = meta::table::f64_column(&df, "temperature", &h).unwrap();
     assert!(t.iter().all(|v| (19.5..20.5).contains(v)), "{t:?}");
 }
+
+/// Rewrite the axis columns of a timed axis log: X in m, Y in cm, A and B in rad.
+fn axes_log_in_other_units(text: &str) -> String {
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let conv: Vec<(String, f64)> = header
+        .iter()
+        .map(|h| match *h {
+            "X[mm]" => ("X[m]".to_string(), 1e-3),
+            "Y[mm]" => ("Y[cm]".to_string(), 0.1),
+            "A[deg]" => ("A[rad]".to_string(), std::f64::consts::PI / 180.0),
+            "B[deg]" => ("B[rad]".to_string(), std::f64::consts::PI / 180.0),
+            other => (other.to_string(), 1.0),
+        })
+        .collect();
+    let mut out = conv.iter().map(|c| c.0.as_str()).collect::<Vec<_>>().join(",") + "\n";
+    for l in lines {
+        let cells: Vec<String> = l
+            .split(',')
+            .zip(&conv)
+            .map(|(v, (_, f))| match v.parse::<f64>() {
+                Ok(x) if *f != 1.0 => format!("{:.12}", x * f),
+                _ => v.to_string(),
+            })
+            .collect();
+        out += &(cells.join(",") + "\n");
+    }
+    out
+}
+
+#[test]
+fn the_axis_units_of_a_timed_axis_log_are_honoured() {
+    // Before the fix, X[m] and A[rad] were read as mm and deg: poses 1000x and 57x off, exit 0.
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("raw/a"), dir.path().join("raw/b"));
+    simulate(&a, &["--tracker-log"]);
+    simulate(&b, &["--tracker-log"]);
+    let text = std::fs::read_to_string(b.join("axes.log.csv")).unwrap();
+    let other = axes_log_in_other_units(&text);
+    assert!(other.starts_with("time,pose,event,X[m],Y[cm],Z[mm],A[rad],B[rad]"), "{}", &other[..80]);
+    std::fs::write(b.join("axes.log.csv"), other).unwrap();
+    let (pa, pb) = (dir.path().join("p/a"), dir.path().join("p/b"));
+    meta().arg("ingest").arg(&a).arg("--out").arg(&pa).assert().success();
+    meta().arg("ingest").arg(&b).arg("--out").arg(&pb).assert().success().stdout(predicate::str::contains("48 poses"));
+    let joints = |dir: &Path| -> Vec<Vec<f64>> {
+        let p = dir.join("poses.parquet");
+        let df = meta::table::read_parquet(&p).unwrap();
+        ["X", "Y", "Z", "A", "B", "x", "y", "z", "i", "j", "k"]
+            .iter()
+            .map(|c| meta::table::f64_column(&df, c, &p).unwrap())
+            .collect()
+    };
+    let (ja, jb) = (joints(&pa), joints(&pb));
+    for (c, (u, v)) in ja.iter().zip(&jb).enumerate() {
+        for (x, y) in u.iter().zip(v) {
+            assert!((x - y).abs() < 1e-6, "column {c}: {x} vs {y}");
+        }
+    }
+}

@@ -1,16 +1,40 @@
 //! One module per subcommand, each with `Args` (clap derive) and
-//! `run(args) -> anyhow::Result<u8>` returning the exit code.
+//! `run(args) -> anyhow::Result<Outcome>`: parse, call the library, print. `cli`
+//! alone turns the outcome (or the error) into the exit code.
+//!
+//! Flag values are checked here by clap value parsers, so that a bad value is a
+//! usage error (exit 2) before anything runs.
 
 pub mod compensate;
 pub mod fit;
 pub mod ingest;
+pub mod progress;
 pub mod report;
 pub mod run;
 pub mod simulate;
 
 use std::str::FromStr;
 
-/// Parse `a,b,c` into exactly N numbers (for clap's `value_parser`).
+/// How a command ended, when it did not fail.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// Everything done.
+    Done,
+    /// A nightly run flagged drift.
+    Drift,
+    /// A nightly run could not process some sessions (the others were processed).
+    SessionsFailed,
+}
+
+fn number(p: &str) -> Result<f64, String> {
+    let v = f64::from_str(p.trim()).map_err(|_| format!("`{}` is not a number", p.trim()))?;
+    if !v.is_finite() {
+        return Err(format!("`{}` is not a finite number", p.trim()));
+    }
+    Ok(v)
+}
+
+/// Parse `a,b,c` into exactly N finite numbers.
 pub fn parse_list<const N: usize>(s: &str) -> Result<[f64; N], String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     if parts.len() != N {
@@ -18,36 +42,92 @@ pub fn parse_list<const N: usize>(s: &str) -> Result<[f64; N], String> {
     }
     let mut out = [0.0; N];
     for (o, p) in out.iter_mut().zip(parts) {
-        *o = f64::from_str(p).map_err(|_| format!("`{p}` is not a number"))?;
-        if !o.is_finite() {
-            return Err(format!("`{p}` is not a finite number"));
-        }
+        *o = number(p)?;
     }
     Ok(out)
+}
+
+/// Six positive sigmas `x,y,z,i,j,k`.
+pub fn parse_sigma(s: &str) -> Result<[f64; 6], String> {
+    let v = parse_list::<6>(s)?;
+    if v.iter().any(|x| *x <= 0.0) {
+        return Err("every sigma must be a positive number (x,y,z in mm, i,j,k in rad)".into());
+    }
+    Ok(v)
+}
+
+/// A point noise: one value (isotropic) or `x,y,z`, each >= 0 (mm).
+pub fn parse_noise(s: &str) -> Result<[f64; 3], String> {
+    let v = match s.split(',').count() {
+        1 => [number(s)?; 3],
+        _ => parse_list::<3>(s)?,
+    };
+    if v.iter().any(|x| *x < 0.0) {
+        return Err("noise must be >= 0 mm".into());
+    }
+    Ok(v)
+}
+
+/// Folds of a cross-validation: 0 (none) or 2 or more.
+pub fn parse_folds(s: &str) -> Result<usize, String> {
+    let k: usize = s.trim().parse().map_err(|_| format!("`{s}` is not a whole number >= 0"))?;
+    if k == 1 {
+        return Err("1 fold leaves nothing to train on: use 0 (no cross-validation) or 2 or more".into());
+    }
+    Ok(k)
+}
+
+/// A number > 0.
+pub fn parse_positive(s: &str) -> Result<f64, String> {
+    let v = number(s)?;
+    if v <= 0.0 {
+        return Err(format!("{v} must be a positive number"));
+    }
+    Ok(v)
+}
+
+/// A finite number.
+pub fn parse_finite(s: &str) -> Result<f64, String> {
+    number(s)
+}
+
+/// A share in 0..1.
+pub fn parse_share(s: &str) -> Result<f64, String> {
+    let v = number(s)?;
+    if !(0.0..=1.0).contains(&v) {
+        return Err(format!("{v} must be a share between 0 and 1"));
+    }
+    Ok(v)
 }
 
 /// Parse `NAME=LO:HI`.
 pub fn parse_stroke(s: &str) -> Result<(String, f64, f64), String> {
     let (name, range) = s.split_once('=').ok_or("expected NAME=LO:HI, e.g. X=-280:0")?;
     let (lo, hi) = range.split_once(':').ok_or("expected NAME=LO:HI, e.g. X=-280:0")?;
-    let lo: f64 = lo.trim().parse().map_err(|_| format!("`{lo}` is not a number"))?;
-    let hi: f64 = hi.trim().parse().map_err(|_| format!("`{hi}` is not a number"))?;
-    if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+    let (lo, hi) = (number(lo)?, number(hi)?);
+    if lo > hi {
         return Err(format!("stroke {lo}:{hi} must be LO:HI with LO <= HI"));
+    }
+    if name.trim().is_empty() {
+        return Err("expected NAME=LO:HI, e.g. X=-280:0: the joint name is empty".into());
     }
     Ok((name.trim().to_string(), lo, hi))
 }
 
-/// The parameters to identify: the machine's `identify = true` set, with `free` added
-/// and `fix` taken away (names from the command line).
-pub fn free_parameters(
-    machine: &crate::machine::Machine,
-    fix: &[String],
-    free: &[String],
-) -> Result<Vec<usize>, crate::cli::DataError> {
-    let fix = machine.param_indices(fix).map_err(|e| crate::cli::DataError(format!("--fix: {e}")))?;
-    let add = machine.param_indices(free).map_err(|e| crate::cli::DataError(format!("--free: {e}")))?;
-    Ok((0..machine.params.len())
-        .filter(|i| (machine.params[*i].identify || add.contains(i)) && !fix.contains(i))
-        .collect())
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_flag_values_are_refused_by_the_parsers() {
+        assert!(parse_sigma("0.03,0.07,0,0.0003,0.0005,0.0001").is_err());
+        assert!(parse_sigma("1,2").is_err());
+        assert!(parse_sigma("0.03,0.07,0.05,0.0003,0.0005,0.0001").is_ok());
+        assert!(parse_folds("1").is_err() && parse_folds("-3").is_err() && parse_folds("x").is_err());
+        assert_eq!(parse_folds("0"), Ok(0));
+        assert!(parse_stroke("X=0:-280").is_err() && parse_stroke("X=a:1").is_err() && parse_stroke("=1:2").is_err());
+        assert!(parse_noise("-0.1").is_err() && parse_noise("0.1,0.2").is_err());
+        assert_eq!(parse_noise("0.02"), Ok([0.02; 3]));
+        assert!(parse_share("1.5").is_err() && parse_positive("0").is_err() && parse_finite("inf").is_err());
+    }
 }

@@ -1,20 +1,22 @@
-//! `meta report`: figures and one page from a fitted dataset.
+//! `meta report`: figures and one page from a fitted dataset, or the drift report of
+//! a nightly root.
 
-use crate::cli::EXIT_OK;
+use super::Outcome;
 use crate::machine::Machine;
-use anyhow::Context;
+use crate::progress::Progress;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Processed dataset folder (after `meta ingest` and `meta fit`).
+    /// Processed dataset folder (after `meta ingest` and `meta fit`), or a nightly root.
     pub dataset: PathBuf,
     /// Report folder (default: reports/<dataset name>).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Machine definition.
-    #[arg(long, default_value = "pipelines/compound5.toml")]
-    pub machine: PathBuf,
+    /// Machine definition; default: the one the dataset was ingested with (a
+    /// different one is refused).
+    #[arg(long)]
+    pub machine: Option<PathBuf>,
 }
 
 pub fn default_out(dataset: &Path) -> PathBuf {
@@ -22,32 +24,27 @@ pub fn default_out(dataset: &Path) -> PathBuf {
     Path::new("reports").join(name)
 }
 
-/// Write the report of `dataset` into `out`; returns its warnings.
-pub fn report_dataset(dataset: &Path, out: &Path, machine: &Machine) -> anyhow::Result<Vec<String>> {
-    let d = crate::report::data::load(dataset, machine)?;
-    crate::report::write(out, &d, machine).with_context(|| format!("writing the report to {}", out.display()))
-}
-
-pub fn run(args: Args) -> anyhow::Result<u8> {
-    let machine = Machine::load(&args.machine)?;
+pub fn run(args: Args) -> anyhow::Result<Outcome> {
+    let machine = args.machine.as_deref().map(Machine::load).transpose()?;
     let out = args.out.clone().unwrap_or_else(|| default_out(&args.dataset));
+    let progress = super::progress::Terminal::new();
     let history = args.dataset.join(crate::nightly::history::HISTORY_NAME);
     if history.exists() {
         // a nightly root: the machine's drift report, with the settings it was run with
         let rows = crate::nightly::history::read(&history)?;
-        let run = args.dataset.join("run.toml");
-        let p = crate::pipeline::Pipeline::load(&run)?;
-        crate::report::drift::write(&out.join("drift"), &rows, &p)
-            .with_context(|| format!("writing the drift report to {}", out.display()))?;
+        let p = crate::pipeline::Pipeline::load(&args.dataset.join(crate::dataset::RUN))?;
+        progress.stage(&format!("drift report {}", out.display()));
+        crate::nightly::report::write(&out.join("drift"), &rows, &p)
+            .map_err(|e| e.context(format!("writing the drift report to {}", out.display())))?;
         println!(
             "wrote {} ({} sessions, {} flags)",
             out.join("drift/drift.md").display(),
             crate::nightly::history::sessions(&rows).len(),
             rows.iter().filter(|r| r.flagged).count()
         );
-        return Ok(EXIT_OK);
+        return Ok(Outcome::Done);
     }
-    let warnings = report_dataset(&args.dataset, &out, &machine)?;
+    let warnings = crate::report::report_dataset(&args.dataset, &out, machine.as_ref(), &progress)?;
     for w in &warnings {
         println!("warning: {w}");
     }
@@ -56,5 +53,5 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         out.join("report.md").display(),
         crate::report::figures::all().len()
     );
-    Ok(EXIT_OK)
+    Ok(Outcome::Done)
 }

@@ -1,8 +1,9 @@
 //! `meta run [PIPELINE]`: ingest, fit and report as a pipeline says; a nightly
 //! pipeline processes every new session of a root and tracks drift.
 
-use crate::cli::{EXIT_DATA, EXIT_DRIFT, EXIT_OK};
+use super::Outcome;
 use crate::machine::Machine;
+use crate::progress::Progress;
 use crate::pipeline::{Mode, Overrides, Pipeline};
 use std::path::PathBuf;
 
@@ -27,13 +28,13 @@ pub struct Args {
     pub reports: Option<PathBuf>,
     #[arg(long)]
     pub seed: Option<u64>,
-    #[arg(long)]
+    #[arg(long, value_parser = super::parse_folds)]
     pub folds: Option<usize>,
     #[arg(long)]
     pub bootstrap: Option<usize>,
 }
 
-pub fn run(args: Args) -> anyhow::Result<u8> {
+pub fn run(args: Args) -> anyhow::Result<Outcome> {
     let overrides = Overrides {
         raw: args.raw,
         processed: args.processed,
@@ -50,39 +51,42 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     }
 }
 
-fn single(p: &Pipeline, machine: &Machine) -> anyhow::Result<u8> {
+fn single(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
     let processed = p.processed_dir();
     let reports = p.reports_dir();
-    let opts = super::ingest::resolve_options(&p.raw, p.ingest_options())?;
-    println!("{}", super::ingest::ingest_folder(&p.raw, &processed, machine, &opts)?);
-    let settings = super::fit::settings(machine, p.folds, p.bootstrap, p.seed, p.sigma, &p.fix, &p.free)?;
-    let (_, rep) = super::fit::fit_dataset(&processed, &p.machine, machine, &settings)?;
-    crate::atomic::write(&processed.join("run.toml"), p.to_toml().as_bytes())?;
-    let warnings = super::report::report_dataset(&processed, &reports, machine)?;
+    let progress = super::progress::Terminal::new();
+    let run = crate::pipeline::run_session(&p.raw, &processed, &reports, p, machine, &[], &progress, &|_| ())?;
+    for w in &run.ingest.warnings {
+        eprintln!("warning: {w}");
+    }
+    super::ingest::print_rejects(&run.ingest.rejects, &processed.join(crate::dataset::REJECTS));
+    println!("{}", run.ingest.line(&p.raw, &processed));
+    let rep = &run.fitted.report;
     let f = &rep.fit;
     println!("fit: {}, reduced chi2 {:.3}", f.termination.describe(), f.reduced_chi2);
     if let Some(t) = &rep.verification {
         println!(
-            "verification on {} poses: position error {:.4} -> {:.4} mm, orientation error {:.3e} -> {:.3e} rad",
+            "verification on {} poses: position error {:.4} -> {:.4} mm ({}), orientation error {:.3e} -> {:.3e} rad ({})",
             rep.n_verify,
             t.before.position_mean,
             t.after.position_mean,
+            crate::fit::verify::change(t.before.position_mean, t.after.position_mean),
             t.before.orientation_mean,
-            t.after.orientation_mean
+            t.after.orientation_mean,
+            crate::fit::verify::change(t.before.orientation_mean, t.after.orientation_mean)
         );
     }
-    for w in &warnings {
+    for w in &run.warnings {
         println!("warning: {w}");
     }
     println!("report: {}", reports.join("report.md").display());
-    Ok(EXIT_OK)
+    Ok(Outcome::Done)
 }
 
-fn nightly(p: &Pipeline, machine: &Machine) -> anyhow::Result<u8> {
-    let out = crate::nightly::run(p, &p.machine, machine, &|line| eprintln!("{line}"))?;
-    if let Some(pid) = out.took_over_lock_of {
-        eprintln!("warning: took over the stale lock of an earlier run (pid {pid}) that did not finish");
-    }
+fn nightly(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
+    let progress = super::progress::Terminal::new();
+    progress.stage(&format!("nightly {}", p.raw.display()));
+    let out = crate::nightly::run(p, machine, &progress)?;
     println!(
         "nightly {}: {} sessions processed, {} already done, {} failed",
         p.raw.display(),
@@ -99,10 +103,10 @@ fn nightly(p: &Pipeline, machine: &Machine) -> anyhow::Result<u8> {
     println!("history: {}", p.processed_dir().join(crate::nightly::history::HISTORY_NAME).display());
     println!("drift report: {}", p.reports_dir().join("drift/drift.md").display());
     Ok(if !out.flagged.is_empty() {
-        EXIT_DRIFT
+        Outcome::Drift
     } else if !out.failed.is_empty() {
-        EXIT_DATA
+        Outcome::SessionsFailed
     } else {
-        EXIT_OK
+        Outcome::Done
     })
 }

@@ -1,7 +1,7 @@
 //! `meta simulate`: write a simulated calibration session.
 
-use super::{parse_list, parse_stroke};
-use crate::cli::{DataError, EXIT_OK};
+use super::{Outcome, parse_list, parse_stroke};
+use crate::error::DataError;
 use crate::identify::{self, FitOptions, Problem};
 use crate::machine::Machine;
 use crate::simulate::{self, Dialect, LengthUnit, LineEnding, NameFormat, Placement, Separator, SimSpec, TruthFile};
@@ -27,10 +27,10 @@ pub struct Args {
     #[arg(long, default_value_t = 20)]
     pub verify: usize,
     /// Point noise, 1 sigma in mm: one value (isotropic) or x,y,z along the base axes.
-    #[arg(long, default_value = "0.03,0.07,0.05")]
-    pub noise: String,
+    #[arg(long, default_value = "0.03,0.07,0.05", value_parser = super::parse_noise)]
+    pub noise: [f64; 3],
     /// Spindle retraction between P and P' (mm).
-    #[arg(long, default_value_t = 150.0)]
+    #[arg(long, default_value = "150", value_parser = super::parse_positive)]
     pub retract: f64,
     /// Points on each base-frame line (X alone, Y alone).
     #[arg(long, default_value_t = 12)]
@@ -85,16 +85,16 @@ pub struct Args {
     #[arg(long)]
     pub tracker_log: bool,
     /// With --tracker-log: samples per second.
-    #[arg(long, default_value_t = 50.0)]
+    #[arg(long, default_value = "50", value_parser = super::parse_positive)]
     pub rate: f64,
     /// With --tracker-log: tracker clock minus machine clock (s).
-    #[arg(long, default_value_t = 0.25, allow_hyphen_values = true)]
+    #[arg(long, default_value = "0.25", allow_hyphen_values = true, value_parser = super::parse_finite)]
     pub clock_offset: f64,
     /// With --tracker-log: share of dwells whose beam breaks.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value = "0", value_parser = super::parse_share)]
     pub beam_breaks: f64,
     /// With --tracker-log: share of dwells where the machine never settles.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value = "0", value_parser = super::parse_share)]
     pub unsettled: f64,
     /// Also identify the machine from the simulated poses (tracker frame known) and
     /// print the result.
@@ -108,7 +108,7 @@ pub struct Args {
     pub free: Vec<String>,
 }
 
-pub fn run(args: Args) -> anyhow::Result<u8> {
+pub fn run(args: Args) -> anyhow::Result<Outcome> {
     let machine = Machine::load(&args.machine)?;
     let truth_file = match &args.truth {
         Some(p) => TruthFile::load(p).map_err(DataError)?,
@@ -124,13 +124,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     if let Some(t) = args.tracker_translation {
         placement.translation_mm = t;
     }
-    let noise_mm = match args.noise.split(',').count() {
-        1 => [parse_list::<1>(&args.noise).map_err(|e| DataError(format!("--noise: {e}")))?[0]; 3],
-        _ => parse_list::<3>(&args.noise).map_err(|e| DataError(format!("--noise: {e}")))?,
-    };
-    if noise_mm.iter().any(|s| *s < 0.0) || !(args.retract > 0.0) {
-        return Err(DataError("--noise must be >= 0 and --retract > 0".into()).into());
-    }
+    let noise_mm = args.noise;
     let mut strokes: Vec<(f64, f64)> = machine.joints.iter().map(|j| j.measure).collect();
     for (name, lo, hi) in &args.stroke {
         let j = machine
@@ -169,13 +163,6 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     };
     let session = simulate::simulate(&machine, &spec);
     let files = if args.tracker_log {
-        if !(args.rate > 0.0 && args.rate.is_finite())
-            || !(0.0..=1.0).contains(&args.beam_breaks)
-            || !(0.0..=1.0).contains(&args.unsettled)
-            || !args.clock_offset.is_finite()
-        {
-            return Err(DataError("--rate must be > 0, --beam-breaks and --unsettled shares in 0..1".into()).into());
-        }
         let t = simulate::tracker_writer::TrackerLogSpec {
             rate_hz: args.rate,
             clock_offset_s: args.clock_offset,
@@ -215,10 +202,10 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     );
 
     if args.fit {
-        let free = super::free_parameters(&machine, &args.fix, &args.free)?;
+        let free = crate::fit::free_parameters(&machine, &args.fix, &args.free)?;
         print_fit(&machine, &session, &spec, free)?;
     }
-    Ok(EXIT_OK)
+    Ok(Outcome::Done)
 }
 
 fn truth_toml(machine: &Machine, spec: &SimSpec, d: &Dialect) -> anyhow::Result<String> {
@@ -244,7 +231,7 @@ fn truth_toml(machine: &Machine, spec: &SimSpec, d: &Dialect) -> anyhow::Result<
     };
     Ok(format!(
         "# Truth of a session written by meta simulate {}: the true machine and tracker placement.\n{}",
-        env!("CARGO_PKG_VERSION"),
+        crate::version::long(),
         toml::to_string(&out)?
     ))
 }

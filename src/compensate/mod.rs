@@ -4,6 +4,8 @@
 //! solution; joint ranges checked, never clamped.
 
 pub mod ik;
+pub mod stage;
+pub mod targets;
 
 use crate::kinematics::{Chain, Pose};
 use crate::machine::{JointKind, Machine};

@@ -10,33 +10,29 @@
 //! `dp = C J'W dy`. The frame's own uncertainty comes from the line fits: the
 //! perpendicular noise of each line's points, over the spread of their stroke.
 
+use crate::dataset::FrameJson;
+use crate::dataset::frame_json::Construction;
 use crate::identify::{FitOutcome, Observation, Problem};
 use crate::machine::Machine;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct FrameUncertainty {
-    /// Covariance of the frame's rotation about the base x, y, z axes (rad^2).
-    pub rotation_cov: [[f64; 3]; 3],
-    /// Standard deviation of the origin in each base axis (mm).
-    pub origin_std_mm: f64,
-}
+pub use crate::dataset::fit_json::FrameUncertainty;
 
 /// From `frame.json`: the lines' straightness and stroke, and which one is primary.
-pub fn from_frame_json(frame: &serde_json::Value, machine: &Machine) -> Option<FrameUncertainty> {
-    let lines = frame["lines"].as_array()?;
-    if lines.len() != 2 {
+/// None when the frame has no two lines with three points or more.
+pub fn from_frame(frame: &FrameJson, machine: &Machine) -> Option<FrameUncertainty> {
+    if frame.lines.len() != 2 {
         return None;
     }
     let mut per_line = Vec::new();
-    for l in lines {
-        let joint = machine.joint_index(l["axis"].as_str()?)?;
-        let t: Vec<f64> = l["deviations"].as_array()?.iter().filter_map(|p| p[0].as_f64()).collect();
+    for l in &frame.lines {
+        let joint = machine.joint_index(&l.axis)?;
+        let t: Vec<f64> = l.deviations.iter().map(|p| p.0).collect();
         let n = t.len();
-        if n < 3 {
+        if n < 3 || !l.straightness_rms_mm.is_finite() {
             return None;
         }
-        let rms = l["straightness_rms_mm"].as_f64()?;
+        let rms = l.straightness_rms_mm;
         // 3-D distance from the line: two perpendicular components, 2 of 2n dof used
         let sigma = rms / 2f64.sqrt() * (n as f64 / (n as f64 - 2.0)).sqrt();
         let mean = t.iter().sum::<f64>() / n as f64;
@@ -44,9 +40,9 @@ pub fn from_frame_json(frame: &serde_json::Value, machine: &Machine) -> Option<F
         if !(s > 0.0) {
             return None;
         }
-        per_line.push((crate::ingest::frame::model_direction(machine, joint), sigma, sigma / s.sqrt()));
+        per_line.push((crate::kinematics::joint_direction(machine, joint), sigma, sigma / s.sqrt()));
     }
-    let primary = if frame["construction"].as_str() == Some("paper") { 1 } else { 0 };
+    let primary = if frame.construction == Construction::Paper { 1 } else { 0 };
     let (u, _, theta_p) = per_line[primary];
     let theta_s = per_line[1 - primary].2;
     let uu = u * u.transpose();

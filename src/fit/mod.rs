@@ -9,11 +9,18 @@
 pub mod frame_uncertainty;
 pub mod output;
 pub mod resample;
+pub mod stage;
+pub mod thresholds;
 pub mod verify;
+pub mod warnings;
 
+use crate::error::DataError;
 use crate::identify::{self, FitOptions, FitOutcome, Identifiability, IdentifyError, Observation, Problem};
 use crate::machine::{Machine, Sigma};
+use crate::progress::Progress;
+pub use frame_uncertainty::FrameUncertainty;
 pub use resample::{BootstrapSummary, CvAggregate, FoldResult, ParamBootstrap, Replicate};
+pub use stage::fit_dataset;
 pub use verify::Table4;
 
 /// One pose as `poses.parquet` holds it.
@@ -24,19 +31,62 @@ pub struct PoseIn {
     pub obs: Observation,
 }
 
-#[derive(Debug, Clone, serde::Serialize)]
+#[derive(Debug, Clone)]
 pub struct Settings {
     pub folds: usize,
     pub bootstrap: usize,
     pub seed: u64,
     pub sigma: Sigma,
     /// Parameters to identify (indices into the machine's).
-    #[serde(skip)]
     pub free: Vec<usize>,
     /// The base frame's uncertainty (from the ingest's line fits), when known.
-    pub frame_uncertainty: Option<frame_uncertainty::FrameUncertainty>,
-    #[serde(skip)]
+    pub frame_uncertainty: Option<FrameUncertainty>,
     pub lm: FitOptions,
+}
+
+/// What a user asks of a fit (flags or a pipeline), before the machine is known.
+#[derive(Debug, Clone, Default)]
+pub struct Request {
+    pub folds: usize,
+    pub bootstrap: usize,
+    pub seed: u64,
+    /// Default: the machine file's.
+    pub sigma: Option<Sigma>,
+    pub fix: Vec<String>,
+    pub free: Vec<String>,
+}
+
+impl Settings {
+    /// The settings of a fit of `machine` as asked. A pipeline's values arrive here
+    /// unchecked by clap, so they are checked again.
+    pub fn new(machine: &Machine, r: &Request) -> Result<Settings, DataError> {
+        if r.folds == 1 {
+            return Err(DataError("folds = 1 leaves nothing to train on: use 0 (no cross-validation) or 2 or more".into()));
+        }
+        let sigma = r.sigma.unwrap_or(machine.sigma);
+        if sigma.iter().any(|s| !(*s > 0.0 && s.is_finite())) {
+            return Err(DataError(format!("sigma {sigma:?}: every sigma must be a positive number")));
+        }
+        Ok(Settings {
+            folds: r.folds,
+            bootstrap: r.bootstrap,
+            seed: r.seed,
+            sigma,
+            free: free_parameters(machine, &r.fix, &r.free)?,
+            frame_uncertainty: None,
+            lm: FitOptions::default(),
+        })
+    }
+}
+
+/// The parameters to identify: the machine's `identify = true` set, with `free` added
+/// and `fix` taken away (by name).
+pub fn free_parameters(machine: &Machine, fix: &[String], free: &[String]) -> Result<Vec<usize>, DataError> {
+    let fix = machine.param_indices(fix).map_err(|e| DataError(format!("--fix: {e}")))?;
+    let add = machine.param_indices(free).map_err(|e| DataError(format!("--free: {e}")))?;
+    Ok((0..machine.params.len())
+        .filter(|i| (machine.params[*i].identify || add.contains(i)) && !fix.contains(i))
+        .collect())
 }
 
 /// Everything `meta fit` found.
@@ -78,13 +128,13 @@ pub fn observations(poses: &[PoseIn], verify: bool) -> Vec<Observation> {
     poses.iter().filter(|p| p.verify == verify).map(|p| p.obs.clone()).collect()
 }
 
-/// Identify, verify, cross-validate and bootstrap. `tick` is called once per finished
-/// fold or replicate (from worker threads), for a progress bar.
+/// Identify, verify, cross-validate and bootstrap. Progress counts the folds and
+/// replicates as they finish.
 pub fn run(
     machine: &Machine,
     poses: &[PoseIn],
     settings: &Settings,
-    tick: &(dyn Fn() + Sync),
+    progress: &dyn Progress,
 ) -> Result<FitReport, IdentifyError> {
     let ident = observations(poses, false);
     let verify = observations(poses, true);
@@ -107,9 +157,11 @@ pub fn run(
         (!verify.is_empty()).then(|| Table4::new(&of_set(&residuals_before, true), &of_set(&residuals_after, true)));
     let in_sample = Table4::new(&of_set(&residuals_before, false), &of_set(&residuals_after, false));
 
-    let folds = resample::cross_validate(machine, &ident, settings, tick);
+    progress.start("folds and bootstrap", (settings.folds + settings.bootstrap) as u64);
+    let folds = resample::cross_validate(machine, &ident, settings, progress);
     let cv = resample::aggregate(&folds, &in_sample);
-    let replicates = resample::bootstrap(machine, &ident, &fit, settings, tick);
+    let replicates = resample::bootstrap(machine, &ident, &fit, settings, progress);
+    progress.done();
     let bootstrap = resample::summarise(&replicates, &fit);
     Ok(FitReport {
         fit,

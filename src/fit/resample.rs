@@ -3,70 +3,17 @@
 //! results are collected in index order: the same for any number of threads.
 
 use super::Settings;
-use super::verify::{self, ErrorStats, Table4};
+use super::thresholds::{BOOT_RATIO_RANGE, OVERFIT_RATIO};
+use super::verify::{self, Table4};
+pub use crate::dataset::fit_json::CvAggregate;
+pub use crate::dataset::fit_tables::{FoldResult, Replicate};
 use crate::identify::{self, FitOutcome, Observation, Problem, lm};
 use crate::machine::Machine;
+use crate::progress::Progress;
 use crate::rng::{self, streams};
 use rand::Rng;
 use rand::seq::SliceRandom;
 use rayon::prelude::*;
-
-/// One fold: fitted on the other K-1 folds from nominal, evaluated on itself.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct FoldResult {
-    pub fold: usize,
-    pub n_train: usize,
-    pub n_test: usize,
-    /// The solver's termination, or `error: ...` when the fold could not be fitted.
-    pub termination: String,
-    pub converged: bool,
-    pub iterations: usize,
-    /// Reduced chi2 of the fit on the training poses.
-    pub reduced_chi2: f64,
-    /// chi2 per residual on the held-out poses (about 1 when the sigmas are right and
-    /// the model does not overfit).
-    pub test_chi2_per_residual: f64,
-    pub test_position_mean: f64,
-    pub test_position_max: f64,
-    pub test_orientation_mean: f64,
-    pub test_orientation_max: f64,
-}
-
-/// Cross-validation over all folds, set against the in-sample residual.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct CvAggregate {
-    pub folds: usize,
-    pub converged: usize,
-    pub position_mean: f64,
-    /// Standard deviation over the folds of each fold's mean.
-    pub position_spread: f64,
-    pub orientation_mean: f64,
-    pub orientation_spread: f64,
-    pub in_sample_position_mean: f64,
-    pub in_sample_orientation_mean: f64,
-    /// CV position error / in-sample position error.
-    pub position_ratio: f64,
-    pub orientation_ratio: f64,
-    /// Either ratio above [`OVERFIT_RATIO`].
-    pub overfitting: bool,
-}
-
-/// Held-out error this much above the in-sample one is flagged as overfitting. With
-/// 16 parameters and 100 poses the expected ratio is about 1.03.
-pub const OVERFIT_RATIO: f64 = 1.25;
-
-/// One bootstrap replicate: the identify poses resampled with replacement, refitted
-/// from the full fit's solution.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct Replicate {
-    pub replicate: usize,
-    pub termination: String,
-    pub converged: bool,
-    pub iterations: usize,
-    pub reduced_chi2: f64,
-    /// Values of the free parameters (NaN when the replicate could not be fitted).
-    pub values: Vec<f64>,
-}
 
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct ParamBootstrap {
@@ -79,11 +26,9 @@ pub struct ParamBootstrap {
     pub covariance_std: f64,
     /// std / covariance_std.
     pub ratio: f64,
-    /// The ratio is outside [`RATIO_RANGE`].
+    /// The ratio is outside [`BOOT_RATIO_RANGE`].
     pub flagged: bool,
 }
-
-pub const RATIO_RANGE: (f64, f64) = (0.67, 1.5);
 
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct BootstrapSummary {
@@ -113,7 +58,7 @@ pub fn cross_validate(
     machine: &Machine,
     ident: &[Observation],
     settings: &Settings,
-    tick: &(dyn Fn() + Sync),
+    progress: &dyn Progress,
 ) -> Vec<FoldResult> {
     let k = settings.folds;
     if k < 2 {
@@ -148,7 +93,7 @@ pub fn cross_validate(
                 Err(e) => out.termination = format!("error: {e}"),
                 Ok(fit) => {
                     let r = identify::residuals(machine, &fit.params, &test);
-                    let s = ErrorStats::new(&r);
+                    let s = verify::stats(&r);
                     out.termination = fit.termination.as_str().into();
                     out.converged = fit.converged();
                     out.iterations = fit.iterations;
@@ -160,7 +105,7 @@ pub fn cross_validate(
                     out.test_orientation_max = s.orientation_max;
                 }
             }
-            tick();
+            progress.step();
             out
         })
         .collect()
@@ -197,7 +142,7 @@ pub fn bootstrap(
     ident: &[Observation],
     full: &FitOutcome,
     settings: &Settings,
-    tick: &(dyn Fn() + Sync),
+    progress: &dyn Progress,
 ) -> Vec<Replicate> {
     let n = ident.len();
     (0..settings.bootstrap)
@@ -228,7 +173,7 @@ pub fn bootstrap(
                     }
                 }
             };
-            tick();
+            progress.step();
             out
         })
         .collect()
@@ -248,11 +193,10 @@ pub fn summarise(replicates: &[Replicate], full: &FitOutcome) -> Option<Bootstra
     if replicates.is_empty() {
         return None;
     }
-    let good: Vec<&Replicate> =
-        replicates.iter().filter(|r| r.converged && r.values.iter().all(|v| v.is_finite())).collect();
+    let good: Vec<&Replicate> = replicates.iter().filter(|r| r.usable()).collect();
     let failed = replicates
         .iter()
-        .filter(|r| !(r.converged && r.values.iter().all(|v| v.is_finite())))
+        .filter(|r| !r.usable())
         .map(|r| (r.replicate, r.termination.clone()))
         .collect();
     let params = full
@@ -273,7 +217,7 @@ pub fn summarise(replicates: &[Replicate], full: &FitOutcome) -> Option<Bootstra
                 ci_high: percentile(&v, 0.975),
                 covariance_std: full.std[c],
                 ratio,
-                flagged: !(ratio >= RATIO_RANGE.0 && ratio <= RATIO_RANGE.1),
+                flagged: !(ratio >= BOOT_RATIO_RANGE.0 && ratio <= BOOT_RATIO_RANGE.1),
             }
         })
         .collect();

@@ -36,7 +36,7 @@ fn settings(m: &Machine, folds: usize, bootstrap: usize, seed: u64) -> Settings 
 fn bootstrap_std_agrees_with_the_covariance_and_cv_with_verification() {
     let m = compound5();
     let poses = dataset(&m, 100, 100, 7);
-    let rep = run(&m, &poses, &settings(&m, 5, 1000, 3), &|| ()).unwrap();
+    let rep = run(&m, &poses, &settings(&m, 5, 1000, 3), &crate::progress::Silent).unwrap();
     let b = rep.bootstrap.as_ref().unwrap();
     assert_eq!(b.replicates, 1000);
     assert_eq!(b.converged, 1000, "failed: {:?}", b.failed);
@@ -66,7 +66,7 @@ fn results_do_not_depend_on_the_thread_count_and_repeat_for_a_seed() {
     let s = settings(&m, 4, 40, 5);
     let in_pool = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| run(&m, &poses, &s, &|| ()).unwrap())
+        pool.install(|| run(&m, &poses, &s, &crate::progress::Silent).unwrap())
     };
     let one = in_pool(1);
     let two = in_pool(2);
@@ -74,7 +74,7 @@ fn results_do_not_depend_on_the_thread_count_and_repeat_for_a_seed() {
     assert_eq!(one.folds, two.folds);
     assert_eq!(one.bootstrap, two.bootstrap);
     assert_eq!(in_pool(2).replicates, two.replicates);
-    let other = run(&m, &poses, &settings(&m, 4, 40, 6), &|| ()).unwrap();
+    let other = run(&m, &poses, &settings(&m, 4, 40, 6), &crate::progress::Silent).unwrap();
     assert_ne!(other.replicates, two.replicates, "another seed must resample differently");
     assert_eq!(other.fit.identified, two.fit.identified, "the main fit takes no random draws");
 }
@@ -84,16 +84,16 @@ fn failed_replicates_are_recorded_with_their_reason() {
     let m = compound5();
     let poses = dataset(&m, 60, 0, 13);
     let mut s = settings(&m, 3, 20, 1);
-    let rep = run(&m, &poses, &s, &|| ()).unwrap();
+    let rep = run(&m, &poses, &s, &crate::progress::Silent).unwrap();
     assert!(rep.verification.is_none(), "no verify poses, no verification");
     // One iteration from nominal cannot converge: every fold says so and is kept.
     s.lm.max_iterations = 1;
-    let folds = resample::cross_validate(&m, &observations(&poses, false), &s, &|| ());
+    let folds = resample::cross_validate(&m, &observations(&poses, false), &s, &crate::progress::Silent);
     assert_eq!(folds.len(), 3);
     assert!(folds.iter().all(|f| !f.converged && f.termination == "max_iterations"), "{folds:?}");
     // A replicate that cannot be set up at all (too few poses) is an error row.
     let tiny: Vec<_> = observations(&poses, false).into_iter().take(2).collect();
-    let reps = resample::bootstrap(&m, &tiny, &rep.fit, &s, &|| ());
+    let reps = resample::bootstrap(&m, &tiny, &rep.fit, &s, &crate::progress::Silent);
     assert_eq!(reps.len(), 20);
     assert!(reps.iter().all(|r| r.termination.starts_with("error: ") && r.values.iter().all(|v| v.is_nan())));
     let summary = resample::summarise(&reps, &rep.fit).unwrap();

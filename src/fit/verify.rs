@@ -4,51 +4,35 @@
 
 use crate::identify::error_norms;
 
-pub const COMPONENTS: [&str; 6] = ["x", "y", "z", "i", "j", "k"];
+pub use crate::dataset::fit_tables::COMPONENTS;
 
-/// Error statistics of one model on one set of poses.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct ErrorStats {
-    pub poses: usize,
-    /// Mean of each component's error (mm; unit-vector components, rad for small errors).
-    pub average: [f64; 6],
-    /// max - min of each component's error.
-    pub range: [f64; 6],
-    pub position_mean: f64,
-    /// Sample standard deviation (n - 1).
-    pub position_std: f64,
-    pub position_max: f64,
-    pub orientation_mean: f64,
-    pub orientation_std: f64,
-    pub orientation_max: f64,
-}
+pub use crate::dataset::fit_json::{ErrorStats, Table4Row};
 
-impl ErrorStats {
-    pub fn new(r: &[[f64; 6]]) -> ErrorStats {
-        let n = r.len();
-        let mut average = [0.0; 6];
-        let mut range = [0.0; 6];
-        for c in 0..6 {
-            let v = r.iter().map(|e| e[c]);
-            average[c] = mean(v.clone());
-            range[c] = if n == 0 {
-                f64::NAN
-            } else {
-                v.clone().fold(f64::NEG_INFINITY, f64::max) - v.fold(f64::INFINITY, f64::min)
-            };
-        }
-        let (pos, ori): (Vec<f64>, Vec<f64>) = r.iter().map(error_norms).unzip();
-        ErrorStats {
-            poses: n,
-            average,
-            range,
-            position_mean: mean(pos.iter().copied()),
-            position_std: std(&pos),
-            position_max: max(&pos),
-            orientation_mean: mean(ori.iter().copied()),
-            orientation_std: std(&ori),
-            orientation_max: max(&ori),
-        }
+/// Error statistics of the residuals `r` of one model on one set of poses.
+pub fn stats(r: &[[f64; 6]]) -> ErrorStats {
+    let n = r.len();
+    let mut average = [0.0; 6];
+    let mut range = [0.0; 6];
+    for c in 0..6 {
+        let v = r.iter().map(|e| e[c]);
+        average[c] = mean(v.clone());
+        range[c] = if n == 0 {
+            f64::NAN
+        } else {
+            v.clone().fold(f64::NEG_INFINITY, f64::max) - v.fold(f64::INFINITY, f64::min)
+        };
+    }
+    let (pos, ori): (Vec<f64>, Vec<f64>) = r.iter().map(error_norms).unzip();
+    ErrorStats {
+        poses: n,
+        average,
+        range,
+        position_mean: mean(pos.iter().copied()),
+        position_std: std(&pos),
+        position_max: max(&pos),
+        orientation_mean: mean(ori.iter().copied()),
+        orientation_std: std(&ori),
+        orientation_max: max(&ori),
     }
 }
 
@@ -59,31 +43,39 @@ pub struct Table4 {
     pub after: ErrorStats,
 }
 
-/// One row of Table 4 as printed: label, unit, before, after, reduction %.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct Table4Row {
-    pub error: String,
-    pub unit: &'static str,
-    pub before: f64,
-    pub after: f64,
-    pub reduction_pct: f64,
-}
-
 pub fn reduction_pct(before: f64, after: f64) -> f64 {
     (before.abs() - after.abs()) / before.abs() * 100.0
 }
 
+/// A change of an error in words: `44.5 % less`, or `44.5 % more` when it grew.
+pub fn change(before: f64, after: f64) -> String {
+    let r = reduction_pct(before, after);
+    if !r.is_finite() {
+        "-".into()
+    } else if r >= 0.0 {
+        format!("{r:.1} % less")
+    } else {
+        format!("{:.1} % more", -r)
+    }
+}
+
 impl Table4 {
     pub fn new(before: &[[f64; 6]], after: &[[f64; 6]]) -> Table4 {
-        Table4 { before: ErrorStats::new(before), after: ErrorStats::new(after) }
+        Table4 { before: stats(before), after: stats(after) }
     }
 
     /// The rows in the paper's order.
     pub fn rows(&self) -> Vec<Table4Row> {
         let (b, a) = (&self.before, &self.after);
         let mut rows = Vec::new();
-        let mut push = |error: String, unit, before: f64, after: f64| {
-            rows.push(Table4Row { error, unit, before, after, reduction_pct: reduction_pct(before, after) })
+        let mut push = |error: String, unit: &str, before: f64, after: f64| {
+            rows.push(Table4Row {
+                error,
+                unit: unit.to_string(),
+                before,
+                after,
+                reduction_pct: reduction_pct(before, after),
+            })
         };
         for c in 0..3 {
             push(format!("{} average", COMPONENTS[c]), "mm", b.average[c], a.average[c]);
@@ -126,7 +118,7 @@ mod tests {
     #[test]
     fn stats_of_known_errors() {
         let r = [[1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [3.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 4.0, 3.0, 0.0, 0.0, 0.0]];
-        let s = ErrorStats::new(&r);
+        let s = stats(&r);
         assert_eq!(s.average[0], 4.0 / 3.0);
         assert_eq!(s.range[0], 3.0);
         assert_eq!(s.range[1], 4.0);
@@ -145,8 +137,14 @@ mod tests {
     }
 
     #[test]
+    fn a_worse_error_reads_more_not_negative_less() {
+        assert_eq!(change(0.233, 0.337), "44.6 % more");
+        assert_eq!(change(0.209, 0.096), "54.1 % less");
+    }
+
+    #[test]
     fn no_poses_gives_nan_not_a_panic() {
-        let s = ErrorStats::new(&[]);
+        let s = stats(&[]);
         assert!(s.position_mean.is_nan() && s.range[0].is_nan());
     }
 }

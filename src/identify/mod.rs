@@ -3,6 +3,7 @@
 
 pub mod identifiability;
 pub mod lm;
+pub mod synthetic;
 
 pub use identifiability::{Direction, DirectionKind, Identifiability};
 pub use lm::{FitOptions, FitOutcome, Termination};

@@ -1,6 +1,6 @@
 use super::*;
 use crate::machine::{Machine, Unit};
-use crate::simulate::{TruthFile, model_frame_observations, random_joints};
+use super::synthetic::{model_frame_observations, random_joints};
 use std::path::Path;
 
 fn compound5() -> Machine {
@@ -8,7 +8,11 @@ fn compound5() -> Machine {
 }
 
 fn table3(m: &Machine) -> Vec<f64> {
-    let t = TruthFile::parse(include_str!("../../pipelines/table3-truth.toml"), Path::new("t.toml")).unwrap();
+    #[derive(serde::Deserialize)]
+    struct Truth {
+        parameters: std::collections::BTreeMap<String, f64>,
+    }
+    let t: Truth = toml::from_str(include_str!("../../pipelines/table3-truth.toml")).unwrap();
     m.values_from(&t.parameters).unwrap()
 }
 

@@ -3,24 +3,9 @@
 //! brackets (`A[rad]`, `X[m]` too; none means mm / deg); `retract` and `set` optional.
 
 use super::sa::BadLine;
+pub use crate::dataset::Set;
 use crate::machine::{JointKind, Machine};
 use std::io::Read;
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Set {
-    Identify,
-    Verify,
-}
-
-impl Set {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Set::Identify => "identify",
-            Set::Verify => "verify",
-        }
-    }
-}
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct AxisRow {
@@ -52,37 +37,6 @@ pub enum AxisLogError {
     Binary { source_name: String },
     #[error("{source_name}, line {line}: {message}")]
     Header { source_name: String, line: usize, message: String },
-}
-
-/// Factor to mm of a length unit in brackets.
-fn length_factor(u: &str) -> Option<f64> {
-    match u {
-        "" | "mm" => Some(1.0),
-        "m" => Some(1000.0),
-        "cm" => Some(10.0),
-        "um" | "µm" => Some(0.001),
-        "in" => Some(25.4),
-        "ft" => Some(304.8),
-        _ => None,
-    }
-}
-
-fn angle_factor(u: &str) -> Option<f64> {
-    match u {
-        "" | "deg" | "°" => Some(1.0),
-        "rad" => Some(180.0 / std::f64::consts::PI),
-        "mrad" => Some(0.18 / std::f64::consts::PI),
-        _ => None,
-    }
-}
-
-/// `X[mm]` -> (`X`, `mm`).
-pub(crate) fn split_header(h: &str) -> (String, String) {
-    let h = h.trim();
-    match (h.find('['), h.ends_with(']')) {
-        (Some(i), true) => (h[..i].trim().to_string(), h[i + 1..h.len() - 1].trim().to_string()),
-        _ => (h.to_string(), String::new()),
-    }
 }
 
 /// Converted axis values are kept to 1e-9 of their unit: far below any CNC's
@@ -123,16 +77,15 @@ pub fn parse(mut reader: impl Read, source_name: &str, machine: &Machine) -> Res
     let mut has_pose = false;
     let mut has_set_column = false;
     for h in header.split(',') {
-        let (name, unit) = split_header(h);
+        let (name, unit) = crate::units::split_header(h);
         let lower = name.to_ascii_lowercase();
         let col = if lower == "pose" || lower == "point" || lower == "name" {
             has_pose = true;
             Column::Pose
         } else if lower == "retract" {
-            Column::Retract(
-                length_factor(&unit)
-                    .ok_or_else(|| herr(format!("unknown unit `{unit}` of retract: use mm, m, cm, in or ft")))?,
-            )
+            Column::Retract(crate::units::joint_factor(true, &unit).ok_or_else(|| {
+                herr(format!("unknown unit `{unit}` of retract: {}", crate::units::joint_unit_hint(true)))
+            })?)
         } else if lower == "set" {
             has_set_column = true;
             Column::Set
@@ -141,13 +94,11 @@ pub fn parse(mut reader: impl Read, source_name: &str, machine: &Machine) -> Res
                 return Err(herr(format!("axis {name} appears twice in the header")));
             }
             seen[j] = true;
-            let f = match machine.joints[j].kind {
-                JointKind::Prismatic => length_factor(&unit).ok_or_else(|| {
-                    herr(format!("unknown unit `{unit}` of linear axis {name}: use mm, m, cm, um, in or ft"))
-                })?,
-                JointKind::Revolute => angle_factor(&unit)
-                    .ok_or_else(|| herr(format!("unknown unit `{unit}` of rotary axis {name}: use deg or rad")))?,
-            };
+            let prismatic = machine.joints[j].kind == JointKind::Prismatic;
+            let f = crate::units::joint_factor(prismatic, &unit).ok_or_else(|| {
+                let what = if prismatic { "linear" } else { "rotary" };
+                herr(format!("unknown unit `{unit}` of {what} axis {name}: {}", crate::units::joint_unit_hint(prismatic)))
+            })?;
             Column::Joint(j, f)
         } else {
             warnings.push(format!("{src}, line {header_line}: column `{}` is not used", h.trim()));

@@ -10,27 +10,9 @@
 //! (x along lx, the second joint for compound5) is kept as `Paper` so that its numbers
 //! can be reproduced; it leaves a systematic error when the axes are not square.
 
-use crate::kinematics;
-use crate::machine::Machine;
 use nalgebra::{DMatrix, Matrix3, Vector3};
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Construction {
-    /// Primary axis along the line of the chain's first joint (exact in the model).
-    FirstJoint,
-    /// The paper's: primary axis along the second line (lx for compound5).
-    Paper,
-}
-
-impl Construction {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Construction::FirstJoint => "first-joint",
-            Construction::Paper => "paper",
-        }
-    }
-}
+pub use crate::dataset::frame_json::Construction;
 
 /// A straight line fitted to the points of one joint moving alone.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -93,15 +75,7 @@ pub fn fit_line(joint: &str, points: &[Vector3<f64>], values: &[f64]) -> Result<
 
 /// Direction of each joint's motion in the base frame at the zero pose, from the
 /// nominal model (for compound5: Y -> +y, X -> +x).
-pub fn model_direction(machine: &Machine, joint: usize) -> Vector3<f64> {
-    let p = machine.nominal();
-    let mut q = vec![0.0; machine.joints.len()];
-    q[joint] = 1.0;
-    let a = kinematics::pose(machine, &p, &q);
-    q[joint] = -1.0;
-    let b = kinematics::pose(machine, &p, &q);
-    Vector3::new(a[0] - b[0], a[1] - b[1], a[2] - b[2]).normalize()
-}
+pub use crate::kinematics::joint_direction as model_direction;
 
 /// The base frame: a tracker point p is at `rotation * (p - origin)` in the base frame.
 #[derive(Debug, Clone, serde::Serialize)]

@@ -1,13 +1,15 @@
-//! `meta ingest`: raw session folders (SA exports + axis log) to measured poses in the
-//! machine's base frame.
+//! `meta ingest`: raw session folders (SA exports + axis log, or a tracker log and a
+//! timed axis log) to measured poses in the machine's base frame.
 
 pub mod axes;
 pub mod frame;
 pub mod options;
-pub mod output;
 pub mod sa;
 pub mod session;
+pub mod stage;
 pub mod tracker_log;
+
+pub use stage::{Summary, ingest_folder, resolve_options};
 
 use crate::identify::Observation;
 
@@ -38,11 +40,7 @@ pub type FastSet<K> = std::collections::HashSet<K, foldhash::fast::FixedState>;
 
 /// The poses of one set as observations for the identification.
 pub fn observations(poses: &[session::PoseRow], set: axes::Set) -> Vec<Observation> {
-    poses
-        .iter()
-        .filter(|p| p.set == set)
-        .map(|p| Observation { q: p.q.clone(), y: [p.xyz[0], p.xyz[1], p.xyz[2], p.ijk[0], p.ijk[1], p.ijk[2]] })
-        .collect()
+    poses.iter().filter(|p| p.set == set).map(|p| Observation { q: p.q.clone(), y: p.y() }).collect()
 }
 
 #[cfg(test)]
@@ -50,3 +48,6 @@ mod tests;
 
 #[cfg(test)]
 mod bad_input_tests;
+
+#[cfg(test)]
+mod parser_props;

@@ -12,35 +12,12 @@ use compact_str::{CompactString, ToCompactString};
 use std::io::Read;
 use std::sync::Arc;
 
-/// Length unit of an export, as mm per unit.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LengthUnit {
-    pub name: &'static str,
-    pub mm: f64,
-    /// Power of ten of mm per unit, when it is one (exact decimal conversion).
-    pub pow10: Option<i32>,
-}
+/// Length unit of an export (the units module's, shared by every reader).
+pub use crate::units::Length as LengthUnit;
 
-pub const UNITS: [LengthUnit; 5] = [
-    LengthUnit { name: "mm", mm: 1.0, pow10: Some(0) },
-    LengthUnit { name: "m", mm: 1000.0, pow10: Some(3) },
-    LengthUnit { name: "cm", mm: 10.0, pow10: Some(1) },
-    LengthUnit { name: "in", mm: 25.4, pow10: None },
-    LengthUnit { name: "ft", mm: 304.8, pow10: None },
-];
-
+/// A length unit by name (`mm`, `millimeters`, ...).
 pub fn unit_named(name: &str) -> Option<LengthUnit> {
-    let n = name.trim().to_ascii_lowercase();
-    let n = match n.as_str() {
-        "millimeters" | "millimetres" | "millimeter" | "millimetre" => "mm",
-        "meters" | "metres" | "meter" | "metre" => "m",
-        "centimeters" | "centimetres" => "cm",
-        "inch" | "inches" | "\"" => "in",
-        "feet" | "foot" => "ft",
-        other => other,
-    }
-    .to_string();
-    UNITS.iter().copied().find(|u| u.name == n)
+    crate::units::length(name)
 }
 
 /// One point as read, coordinates already in mm.
@@ -99,7 +76,7 @@ pub enum SaError {
         "{source_name}: binary data at byte {offset}: this is not an SA ASCII point export (use Export ASCII Points)"
     )]
     Binary { source_name: String, offset: usize },
-    #[error("{source_name}, line {line}: unknown length unit `{unit}`: export in mm, m, cm, in or ft")]
+    #[error("{source_name}, line {line}: unknown length unit `{unit}`: export in one of {}", crate::units::length_names())]
     UnknownUnit { source_name: String, line: usize, unit: String },
     #[error("{source_name}: no point could be read (first problem: line {line}: {reason})")]
     NoPoints { source_name: String, line: usize, reason: String },
@@ -251,7 +228,7 @@ pub fn parse_bytes(bytes: &[u8], source_name: &str) -> Result<SaFile, SaError> {
     // A serial pass reads the comment lines, whose unit and format line hold for the
     // data lines after them; the data lines are then read in parallel chunks and
     // merged in file order, so the result does not depend on the thread count.
-    let mut layouts: Vec<Layout> = vec![Layout { columns: None, unit: UNITS[0] }];
+    let mut layouts: Vec<Layout> = vec![Layout { columns: None, unit: crate::units::MM }];
     let mut unit_declared = false;
     let mut warnings = Vec::new();
     let mut data: Vec<DataLine> = Vec::new();

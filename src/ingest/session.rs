@@ -2,10 +2,11 @@
 //! measured poses. Pose-level problems reject the pose with its reason and the rest
 //! goes on; problems that leave no usable frame stop the ingest.
 
-use super::axes::{self, AxisLog, AxisRow, Set};
+use super::axes::{self, AxisLog, AxisRow};
 use super::frame::{self, BaseFrame};
 use super::sa::{self, RawPoint};
 use super::{FastMap, FastSet};
+pub use crate::dataset::{PointRole as Role, PointRow, PoseRow, Reject, Set};
 use crate::machine::Machine;
 use nalgebra::Vector3;
 use rand::seq::SliceRandom;
@@ -14,62 +15,6 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 
 pub use super::options::{IngestOptions, Roles};
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Role {
-    Origin,
-    Line(usize),
-    Tip,
-    Retracted,
-}
-
-impl Role {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Role::Origin => "origin",
-            Role::Line(_) => "line",
-            Role::Tip => "tip",
-            Role::Retracted => "retracted",
-        }
-    }
-}
-
-/// Every raw point, as `points.parquet` holds it.
-#[derive(Debug, Clone)]
-pub struct PointRow {
-    pub source: Arc<str>,
-    pub line: usize,
-    pub collection: Option<Arc<str>>,
-    pub group: Option<Arc<str>>,
-    pub name: compact_str::CompactString,
-    pub role: Option<Role>,
-    pub tracker: [f64; 3],
-    pub base: [f64; 3],
-}
-
-/// One accepted pose, as `poses.parquet` holds it.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PoseRow {
-    pub pose: compact_str::CompactString,
-    pub set: Set,
-    /// Joint values in chain order (mm, deg).
-    pub q: Vec<f64>,
-    pub xyz: [f64; 3],
-    pub ijk: [f64; 3],
-    pub retract_measured: f64,
-    pub retract_commanded: Option<f64>,
-    /// Temperature (C), pressure (hPa), humidity (%) at the tip, when a tracker log
-    /// carries them.
-    pub env: Option<[f64; 3]>,
-}
-
-#[derive(Debug, Clone, PartialEq)]
-pub struct Reject {
-    pub source: String,
-    pub line: Option<usize>,
-    pub name: String,
-    pub reason: String,
-}
 
 #[derive(Debug, Clone)]
 pub struct Ingested {
@@ -192,7 +137,7 @@ pub fn ingest(
     }
     let unit = units[0].1.to_string();
 
-    let line_joints = crate::simulate::line_joints(machine);
+    let line_joints = machine.line_joints();
     if line_joints.len() < 2 {
         return Err(fatal(format!(
             "machine {} has fewer than two prismatic joints: the base frame needs two axis lines",

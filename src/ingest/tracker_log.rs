@@ -8,7 +8,7 @@
 //! and aggregated with a group-by, so millions of samples stream through in seconds.
 //! The points and the axis values then go through the same ingest as SA exports.
 
-use super::sa::{self, BadLine};
+use super::sa::BadLine;
 use crate::machine::Machine;
 use polars::prelude::*;
 
@@ -36,95 +36,6 @@ impl Default for TrackerOptions {
     }
 }
 
-/// ISO 8601 `YYYY-MM-DDTHH:MM:SS[.fff][Z|+HH:MM|-HHMM]` to ms since the epoch (UTC).
-/// A stamp without a zone is read as UTC.
-pub fn parse_time(s: &str) -> Option<i64> {
-    let s = s.trim();
-    let b = s.as_bytes();
-    if b.len() < 19
-        || b[4] != b'-'
-        || b[7] != b'-'
-        || !(b[10] == b'T' || b[10] == b' ')
-        || b[13] != b':'
-        || b[16] != b':'
-    {
-        return None;
-    }
-    let num = |r: std::ops::Range<usize>| -> Option<i64> {
-        let t = s.get(r)?;
-        if t.bytes().all(|c| c.is_ascii_digit()) { t.parse().ok() } else { None }
-    };
-    let (y, mo, d, h, mi, sec) = (num(0..4)?, num(5..7)?, num(8..10)?, num(11..13)?, num(14..16)?, num(17..19)?);
-    if !(1..=12).contains(&mo) || !(1..=31).contains(&d) || h > 23 || mi > 59 || sec > 60 {
-        return None;
-    }
-    let mut i = 19;
-    let mut ms = 0i64;
-    if b.get(i) == Some(&b'.') {
-        i += 1;
-        let start = i;
-        while i < b.len() && b[i].is_ascii_digit() {
-            i += 1;
-        }
-        let frac = &s[start..i];
-        if frac.is_empty() {
-            return None;
-        }
-        let digits: String = frac.chars().chain("000".chars()).take(3).collect();
-        ms = digits.parse().ok()?;
-    }
-    let offset_min = match &s[i..] {
-        "" | "Z" | "z" => 0,
-        tz => {
-            let sign = match tz.as_bytes()[0] {
-                b'+' => 1,
-                b'-' => -1,
-                _ => return None,
-            };
-            let rest = tz[1..].replace(':', "");
-            if rest.len() != 4 || !rest.bytes().all(|c| c.is_ascii_digit()) {
-                return None;
-            }
-            sign * (rest[..2].parse::<i64>().ok()? * 60 + rest[2..].parse::<i64>().ok()?)
-        }
-    };
-    Some((((days_from_civil(y, mo, d) * 24 + h) * 60 + mi - offset_min) * 60 + sec) * 1000 + ms)
-}
-
-/// Days from 1970-01-01 to a date of the proleptic Gregorian calendar (Howard
-/// Hinnant's algorithm).
-pub fn days_from_civil(y: i64, m: i64, d: i64) -> i64 {
-    let (y2, m2) = if m <= 2 { (y - 1, m + 9) } else { (y, m - 3) };
-    let era = y2.div_euclid(400);
-    let yoe = y2 - era * 400;
-    let doe = yoe * 365 + yoe / 4 - yoe / 100 + (153 * m2 + 2) / 5 + d - 1;
-    era * 146097 + doe - 719468
-}
-
-/// A timestamp for the logs: ms since the epoch, written in the zone `offset_min`.
-pub fn format_time(ms: i64, offset_min: i64) -> String {
-    let local = ms + offset_min * 60_000;
-    let days = local.div_euclid(86_400_000);
-    let rem = local.rem_euclid(86_400_000);
-    // civil from days (Howard Hinnant)
-    let z = days + 719468;
-    let era = z.div_euclid(146097);
-    let doe = z - era * 146097;
-    let yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + if m <= 2 { 1 } else { 0 };
-    let (h, mi, s, f) = (rem / 3_600_000, rem / 60_000 % 60, rem / 1000 % 60, rem % 1000);
-    let zone = if offset_min == 0 {
-        "Z".to_string()
-    } else {
-        format!("{}{:02}:{:02}", if offset_min < 0 { '-' } else { '+' }, offset_min.abs() / 60, offset_min.abs() % 60)
-    };
-    format!("{y:04}-{m:02}-{d:02}T{h:02}:{mi:02}:{s:02}.{f:03}{zone}")
-}
-
 fn read_csv(bytes: &[u8], name: &str, only: Option<&dyn Fn(&str) -> bool>) -> Result<DataFrame, String> {
     let mut opts = CsvReadOptions::default().with_has_header(true);
     if let Some(keep) = only {
@@ -142,7 +53,7 @@ fn read_csv(bytes: &[u8], name: &str, only: Option<&dyn Fn(&str) -> bool>) -> Re
 
 /// `x[mm]` -> (`x`, `mm`), the name lower-cased.
 fn split_header(h: &str) -> (String, String) {
-    let (name, unit) = super::axes::split_header(h);
+    let (name, unit) = crate::units::split_header(h);
     (name.to_ascii_lowercase(), unit)
 }
 
@@ -154,7 +65,7 @@ fn times(df: &DataFrame, name: &str) -> Result<Vec<i64>, String> {
     text.par_iter()
         .enumerate()
         .map(|(r, v)| {
-            v.and_then(parse_time).ok_or_else(|| {
+            v.and_then(crate::time::parse_stamp).ok_or_else(|| {
                 format!(
                     "{name}, line {}: time `{}` is not an ISO 8601 stamp (2026-12-13T22:01:15.120Z)",
                     r + 2,
@@ -173,7 +84,7 @@ fn length_column(df: &DataFrame, want: &str, name: &str) -> Result<Option<Series
             let f = if unit.is_empty() {
                 1.0
             } else {
-                sa::unit_named(&unit).ok_or_else(|| format!("{name}: unknown unit `{unit}` of column {}", c.name()))?.mm
+                crate::units::length(&unit).ok_or_else(|| format!("{name}: unknown unit `{unit}` of column {}", c.name()))?.mm
             };
             let s = c.cast(&DataType::Float64).map_err(|e| format!("{name}: column {}: {e}", c.name()))?;
             let s = s.as_materialized_series().clone() * f;
@@ -248,6 +159,9 @@ pub fn convert(tracker: &[u8], axes: &[u8], machine: &Machine, opts: &TrackerOpt
                 .ok_or_else(|| format!("{AXES_LOG}: no column for axis {}", j.name))
         })
         .collect::<Result<_, _>>()?;
+    // each joint's unit as the log gives it (`X[m]`, `A[rad]`): the in-memory axis
+    // log carries it on, so the axis-log reader converts it as for axes.csv
+    let joint_units: Vec<String> = joint_cols.iter().map(|c| crate::units::split_header(c.name()).1).collect();
     let joint_text: Vec<Series> = joint_cols
         .iter()
         .map(|c| c.cast(&DataType::String).map(|c| c.as_materialized_series().clone()))
@@ -422,8 +336,8 @@ pub fn convert(tracker: &[u8], axes: &[u8], machine: &Machine, opts: &TrackerOpt
         );
     }
     let mut axes_text = String::from("pose");
-    for j in &machine.joints {
-        axes_text += &format!(",{}", j.name);
+    for (j, unit) in machine.joints.iter().zip(&joint_units) {
+        axes_text += &if unit.is_empty() { format!(",{}", j.name) } else { format!(",{}[{unit}]", j.name) };
     }
     axes_text += "\n";
     let mut arrive_lines = std::collections::HashMap::new();
@@ -444,25 +358,4 @@ pub fn convert(tracker: &[u8], axes: &[u8], machine: &Machine, opts: &TrackerOpt
         warnings,
         arrive_lines,
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn stamps_with_zones_are_read_as_utc() {
-        let z = parse_time("2026-12-13T22:01:15.120Z").unwrap();
-        assert_eq!(parse_time("2026-12-13T23:01:15.120+01:00"), Some(z));
-        assert_eq!(parse_time("2026-12-13T17:01:15.12-0500"), Some(z));
-        assert_eq!(parse_time("2026-12-13T22:01:15.120"), Some(z));
-        assert_eq!(parse_time("1970-01-01T00:00:01Z"), Some(1000));
-        for bad in ["", "2026-12-13", "2026-13-13T00:00:00Z", "2026-12-13T22:01:15.Z", "2026-12-13T22:01:15+1"] {
-            assert_eq!(parse_time(bad), None, "{bad}");
-        }
-        for (ms, tz) in [(z, 0), (z, 60), (z, -330), (0, 0), (1_797_215_400_123, 120)] {
-            assert_eq!(parse_time(&format_time(ms, tz)), Some(ms), "{}", format_time(ms, tz));
-        }
-        assert_eq!(format_time(z, 60), "2026-12-13T23:01:15.120+01:00");
-    }
 }

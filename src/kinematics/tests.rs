@@ -176,3 +176,93 @@ fn in_place_link_frames_match_the_link_matrices() {
     f.apply_hm(d, t.sin_cos(), al.sin_cos());
     assert!((f.matrix() - start.matrix() * hm(d, t, al)).abs().max() < 1e-12);
 }
+
+/// A random serial chain as a machine file: 2-8 joints, prismatic or revolute, each
+/// driving one field of its own D-H or H-M link, every field its own parameter, some
+/// fixed links between them.
+fn random_chain_toml(spec: &[(bool, bool, u8, bool)], values: &[f64]) -> String {
+    let mut s = String::from("[machine]\nname = \"random\"\n");
+    let mut params = String::new();
+    let mut links = String::new();
+    let mut v = values.iter().copied().cycle();
+    let mut next = |unit: &str| {
+        let x = v.next().unwrap_or(0.3);
+        if unit == "deg" { x * 170.0 } else { x * 400.0 }
+    };
+    for (k, &(prismatic, dh, field, fixed_after)) in spec.iter().enumerate() {
+        s += &format!(
+            "[[joint]]\nname = \"q{k}\"\nkind = \"{}\"\nrange = [-100.0, 100.0]\n",
+            if prismatic { "prismatic" } else { "revolute" }
+        );
+        // (field, unit) of the link; the joint drives one field of its unit
+        let fields: &[(&str, &str)] = if dh {
+            &[("theta", "deg"), ("d", "mm"), ("a", "mm"), ("alpha", "deg")]
+        } else {
+            &[("d", "mm"), ("alpha", "deg"), ("beta", "deg")]
+        };
+        let want = if prismatic { "mm" } else { "deg" };
+        let candidates: Vec<&str> = fields.iter().filter(|f| f.1 == want).map(|f| f.0).collect();
+        let driven = candidates[field as usize % candidates.len()];
+        links += &format!("[[link]]\nname = \"l{k}\"\ntype = \"{}\"\n", if dh { "dh" } else { "hm" });
+        for (f, unit) in fields {
+            let p = format!("{f}_{k}");
+            params += &format!("[[parameter]]\nname = \"{p}\"\nunit = \"{unit}\"\nnominal = {}\nidentify = true\n", next(unit));
+            let joint = if *f == driven { format!(" + q{k}") } else { String::new() };
+            links += &format!("{f} = \"{p}{joint}\"\n");
+        }
+        if fixed_after {
+            for (f, unit) in [("theta", "deg"), ("d", "mm"), ("a", "mm"), ("alpha", "deg")] {
+                let p = format!("{f}_f{k}");
+                params += &format!("[[parameter]]\nname = \"{p}\"\nunit = \"{unit}\"\nnominal = {}\nidentify = true\n", next(unit));
+            }
+            links += &format!(
+                "[[link]]\nname = \"f{k}\"\ntype = \"dh\"\ntheta = \"theta_f{k}\"\nd = \"d_f{k}\"\na = \"a_f{k}\"\nalpha = \"alpha_f{k}\"\n"
+            );
+        }
+    }
+    s + &params + &links
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 200, ..Default::default() })]
+
+    /// The "a new machine is a new file" promise: for any chain, the analytic
+    /// Jacobian is the derivative of the pose (central differences).
+    #[test]
+    fn analytic_jacobian_matches_central_differences_on_random_chains(
+        spec in proptest::collection::vec((proptest::bool::ANY, proptest::bool::ANY, 0u8..4, proptest::bool::ANY), 2..=8),
+        values in proptest::collection::vec(-1.0f64..1.0, 8..40),
+        q in proptest::collection::vec(-90.0f64..90.0, 8),
+    ) {
+        let text = random_chain_toml(&spec, &values);
+        let m = Machine::from_toml(&text, Path::new("random.toml")).expect("a valid random chain");
+        let p = m.nominal();
+        let q = &q[..m.joints.len()];
+        let free: Vec<usize> = (0..m.params.len()).collect();
+        let cols = Columns::new(&m, &free);
+        let n = free.len();
+        let mut jac = vec![0.0; 6 * n];
+        let f0 = pose_and_jacobian(&m, &p, q, &cols, &mut jac);
+        let at = pose(&m, &p, q);
+        for r in 0..6 {
+            proptest::prop_assert!((f0[r] - at[r]).abs() < 1e-9, "the pose with the Jacobian is the pose");
+        }
+        for c in 0..n {
+            let h = 1e-5;
+            let mut pp = p.clone();
+            pp[c] += h;
+            let up = pose(&m, &pp, q);
+            pp[c] -= 2.0 * h;
+            let down = pose(&m, &pp, q);
+            for r in 0..6 {
+                let numeric = (up[r] - down[r]) / (2.0 * h);
+                let analytic = jac[r * n + c];
+                let scale = if m.params[c].unit == Unit::Deg { 1.0 } else { 0.01 };
+                proptest::prop_assert!(
+                    (numeric - analytic).abs() <= 1e-5 * (1.0 + analytic.abs()) + 1e-7 / scale,
+                    "{} row {r}: analytic {analytic} numeric {numeric}\n{text}", m.params[c].name
+                );
+            }
+        }
+    }
+}

@@ -103,9 +103,14 @@ fn tokenize(src: &str) -> Result<Vec<Token>, String> {
     Ok(out)
 }
 
+/// Deepest nesting of parentheses and signs a field may have. The parser recurses
+/// once per level: without a limit a hostile or broken file overflows the stack.
+pub const MAX_DEPTH: usize = 64;
+
 struct Parser {
     tokens: Vec<Token>,
     pos: usize,
+    depth: usize,
 }
 
 impl Parser {
@@ -161,8 +166,23 @@ impl Parser {
         Ok(acc)
     }
 
+    fn enter(&mut self) -> Result<(), String> {
+        self.depth += 1;
+        if self.depth > MAX_DEPTH {
+            return Err(format!("nested more than {MAX_DEPTH} levels deep (parentheses and signs): simplify it"));
+        }
+        Ok(())
+    }
+
     // unary := ('+'|'-') unary | atom
     fn unary(&mut self) -> Result<Affine, String> {
+        self.enter()?;
+        let out = self.unary_inner();
+        self.depth -= 1;
+        out
+    }
+
+    fn unary_inner(&mut self) -> Result<Affine, String> {
         match self.peek() {
             Some(Token::Op('-')) => {
                 self.pos += 1;
@@ -208,7 +228,7 @@ pub fn parse(src: &str) -> Result<Affine, String> {
         return Err("empty expression".into());
     }
     let tokens = tokenize(src)?;
-    let mut p = Parser { tokens, pos: 0 };
+    let mut p = Parser { tokens, pos: 0, depth: 0 };
     let out = p.expr()?;
     if p.pos < p.tokens.len() {
         return Err(format!("unexpected `{}` after the expression", describe(&p.tokens[p.pos])));
@@ -267,5 +287,15 @@ mod tests {
         }
         assert!(parse("L1*L2").unwrap_err().contains("non-linear"));
         assert!(parse("cos(A)").unwrap_err().contains("non-linear"));
+    }
+
+    #[test]
+    fn deep_nesting_is_refused_not_a_stack_overflow() {
+        let deep = format!("{}L1{}", "(".repeat(100_000), ")".repeat(100_000));
+        assert!(parse(&deep).unwrap_err().contains("nested more than 64"));
+        let signs = format!("{}L1", "-".repeat(100_000));
+        assert!(parse(&signs).unwrap_err().contains("nested more than"));
+        let ok = format!("{}L1{}", "(".repeat(20), ")".repeat(20));
+        assert_eq!(parse(&ok).unwrap().terms.len(), 1);
     }
 }

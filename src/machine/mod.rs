@@ -117,14 +117,16 @@ pub struct Machine {
     pub params: Vec<Parameter>,
     pub links: Vec<Link>,
     pub sigma: Sigma,
+    /// The definition's text, as read: what a dataset copies and hashes.
+    pub text: String,
 }
 
 /// A machine file that cannot be used. The message names the file, the link or
 /// parameter and the field, and says what to change.
 #[derive(Debug, thiserror::Error)]
 pub enum MachineError {
-    #[error("cannot read machine file {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error("cannot read machine file {path}: {reason}")]
+    Io { path: PathBuf, reason: String },
     #[error("{path}: not a valid machine definition: {message}")]
     Syntax { path: PathBuf, message: String },
     #[error("{path}: link \"{link}\", field `{field}`: {message}")]
@@ -207,8 +209,8 @@ pub const DEFAULT_SIGMA: Sigma = [0.03, 0.07, 0.05, 0.0003, 0.0005, 0.0001];
 impl Machine {
     /// Read and check a machine file.
     pub fn load(path: &Path) -> Result<Machine, MachineError> {
-        let text =
-            std::fs::read_to_string(path).map_err(|source| MachineError::Io { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| MachineError::Io { path: path.to_path_buf(), reason: crate::error::io_reason(&e) })?;
         Machine::from_toml(&text, path)
     }
 
@@ -368,7 +370,27 @@ impl Machine {
             params,
             links,
             sigma,
+            text: text.to_string(),
         })
+    }
+
+    /// blake3 of the definition's text: the machine's identity in datasets.
+    pub fn hash(&self) -> String {
+        blake3::hash(self.text.as_bytes()).to_hex().to_string()
+    }
+
+    /// Joints whose trajectories define the base frame: the first two prismatic
+    /// joints in chain order (for compound5: Y, then X).
+    pub fn line_joints(&self) -> Vec<usize> {
+        (0..self.joints.len()).filter(|&j| self.joints[j].kind == JointKind::Prismatic).take(2).collect()
+    }
+
+    /// The order of the joint columns in tables: linear axes, then rotary, each by
+    /// name (X, Y, Z, A, B), as a CNC lists them.
+    pub fn axis_column_order(&self) -> Vec<usize> {
+        let mut idx: Vec<usize> = (0..self.joints.len()).collect();
+        idx.sort_by_key(|&j| (self.joints[j].kind == JointKind::Revolute, self.joints[j].name.clone()));
+        idx
     }
 
     pub fn nominal(&self) -> Vec<f64> {
@@ -454,6 +476,14 @@ fn parse_unit(s: &str) -> Option<Unit> {
     }
 }
 
+/// An expression as messages quote it: the first 60 characters.
+fn shorten(src: &str) -> String {
+    match src.char_indices().nth(60) {
+        Some((i, _)) => format!("{}...", &src[..i]),
+        None => src.to_string(),
+    }
+}
+
 fn is_identifier(s: &str) -> bool {
     let mut c = s.chars();
     matches!(c.next(), Some(ch) if ch.is_alphabetic() || ch == '_') && c.all(|ch| ch.is_alphanumeric() || ch == '_')
@@ -487,7 +517,7 @@ impl FieldCtx<'_> {
         let src = src.as_deref().ok_or_else(|| {
             self.err(name, format!("missing: give {} as an expression, e.g. {name} = \"0\"", unit.what()))
         })?;
-        let affine = expr::parse(src).map_err(|m| self.err(name, format!("`{src}`: {m}")))?;
+        let affine = expr::parse(src).map_err(|m| self.err(name, format!("`{}`: {m}", shorten(src))))?;
         let mut field = Field { constant: affine.constant, ..Field::default() };
         for (sym, coef) in affine.terms {
             match self.symbols.get(&sym) {

@@ -137,3 +137,21 @@ fn joints_out_of_chain_order_are_refused() {
     assert_ne!(swapped, SMALL);
     expect_err(&swapped, &["chain order", "X, A"]);
 }
+
+#[test]
+fn a_deeply_nested_field_is_refused_naming_link_and_field() {
+    let deep = format!("{}X{}", "(".repeat(5000), ")".repeat(5000));
+    let text = SMALL.replacen("d = \"X\"", &format!("d = \"{deep}\""), 1);
+    let e = load(&text).unwrap_err().to_string();
+    assert!(e.contains("link \"base\", field `d`") && e.contains("nested more than"), "{}", &e[..e.len().min(300)]);
+}
+
+#[test]
+fn the_machine_knows_its_text_and_hash() {
+    let m = load(COMPOUND5).unwrap();
+    assert_eq!(m.text, COMPOUND5);
+    assert_eq!(m.hash(), blake3::hash(COMPOUND5.as_bytes()).to_hex().to_string());
+    assert_eq!(m.line_joints(), vec![0, 1], "Y, then X");
+    let names: Vec<&str> = m.axis_column_order().iter().map(|&j| m.joints[j].name.as_str()).collect();
+    assert_eq!(names, ["X", "Y", "Z", "A", "B"]);
+}

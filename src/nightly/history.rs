@@ -46,7 +46,7 @@ pub fn read(path: &Path) -> anyhow::Result<Vec<Row>> {
     let time = df
         .column("time")
         .and_then(|c| c.cast(&DataType::Int64))
-        .map_err(|e| crate::cli::DataError(format!("{}: column `time`: {e}", path.display())))?;
+        .map_err(|e| crate::error::DataError(format!("{}: column `time`: {e}", path.display())))?;
     let time: Vec<i64> = time.i64().map(|ca| ca.iter().map(|v| v.unwrap_or(0)).collect()).unwrap_or_default();
     let (identified, std, flagged, lower, upper) =
         (f("identified")?, f("std")?, f("flagged")?, f("lower")?, f("upper")?);

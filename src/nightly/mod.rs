@@ -11,10 +11,12 @@
 pub mod drift;
 pub mod history;
 pub mod lock;
+pub mod report;
 
-use crate::cmd;
+pub use crate::error::Locked;
 use crate::machine::Machine;
 use crate::pipeline::Pipeline;
+use crate::progress::Progress;
 use history::Row;
 use std::path::{Path, PathBuf};
 
@@ -22,7 +24,6 @@ use std::path::{Path, PathBuf};
 /// point, the process aborts on the spot (no destructors run, as with kill -9).
 pub fn crash_point(name: &str) {
     if std::env::var("META_CRASH_AT").is_ok_and(|v| v == name) {
-        eprintln!("META_CRASH_AT={name}: aborting");
         std::process::abort();
     }
 }
@@ -35,7 +36,6 @@ pub struct Outcome {
     pub failed: Vec<(String, String)>,
     /// (session, parameter) flagged in this run.
     pub flagged: Vec<(String, String)>,
-    pub took_over_lock_of: Option<u32>,
 }
 
 /// The settings that decide a session's results, hashed into its key with the inputs.
@@ -124,14 +124,17 @@ fn parse_name_time(name: &str) -> Option<i64> {
         mm = digits(13..15)?;
         ss = digits(15..17).unwrap_or(0);
     }
-    let days = crate::ingest::tracker_log::days_from_civil(y, m, d);
-    Some(((days * 24 + hh) * 60 + mm) * 60_000 + ss * 1000)
+    crate::time::civil_ms(y as i32, m as u32, d as u32, hh as u32, mm as u32, ss as u32)
 }
 
 /// Session folders under `root`, oldest first (by name: name them by date).
 pub fn session_dirs(root: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let entries = std::fs::read_dir(root).map_err(|e| {
-        crate::cli::DataError(format!("cannot read the nightly root {}: {e}: point `raw` at it", root.display()))
+        crate::error::DataError(format!(
+            "cannot read the nightly root {}: {}: point `raw` at it",
+            root.display(),
+            crate::error::io_reason(&e)
+        ))
     })?;
     let mut dirs: Vec<PathBuf> = entries
         .filter_map(|e| e.ok())
@@ -143,46 +146,29 @@ pub fn session_dirs(root: &Path) -> anyhow::Result<Vec<PathBuf>> {
     Ok(dirs)
 }
 
-/// The session's mean temperature when its poses carry one (tracker-log sessions).
-fn mean_temperature(poses: &Path) -> Option<f64> {
-    let df = crate::table::read_parquet(poses).ok()?;
-    let t = crate::table::f64_column(&df, "temperature_c", poses).ok()?;
-    let v: Vec<f64> = t.into_iter().filter(|x| x.is_finite()).collect();
-    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
-}
-
 /// Process one session into `processed_root/<session>` and return its history rows.
 fn process_session(
     raw: &Path,
     name: &str,
     p: &Pipeline,
-    machine_file: &Path,
     machine: &Machine,
     key: &str,
+    progress: &dyn Progress,
 ) -> anyhow::Result<Vec<Row>> {
-    let root = p.processed_dir();
-    let staging = root.join(format!(".{name}.partial"));
-    if staging.exists() {
-        std::fs::remove_dir_all(&staging)?;
-    }
-    let opts = cmd::ingest::resolve_options(raw, p.ingest_options())?;
-    cmd::ingest::ingest_folder(raw, &staging, machine, &opts)?;
-    crash_point(&format!("after-ingest:{name}"));
-    let settings = cmd::fit::settings(machine, p.folds, p.bootstrap, p.seed, p.sigma, &p.fix, &p.free)?;
-    let (_, rep) = cmd::fit::fit_dataset(&staging, machine_file, machine, &settings)?;
-    crash_point(&format!("after-fit:{name}"));
-    crate::atomic::write(&staging.join("run.toml"), p.to_toml().as_bytes())?;
-    crate::atomic::write(&staging.join("run.key"), key.as_bytes())?;
-    let dest = root.join(name);
-    crate::atomic::replace_dir(&dest, |d| -> std::io::Result<()> {
-        // the staging folder becomes the session folder
-        std::fs::remove_dir(d)?;
-        std::fs::rename(&staging, d)
-    })?;
-    cmd::report::report_dataset(&dest, &p.reports_dir().join(name), machine)?;
+    let dest = p.processed_dir().join(name);
+    let run = crate::pipeline::run_session(
+        raw,
+        &dest,
+        &p.reports_dir().join(name),
+        p,
+        machine,
+        &[(crate::dataset::RUN_KEY, key.as_bytes())],
+        progress,
+        &|stage| crash_point(&format!("{stage}:{name}")),
+    )?;
     crash_point(&format!("before-history:{name}"));
-
-    let temperature = mean_temperature(&dest.join("poses.parquet"));
+    let rep = &run.fitted.report;
+    let temperature = mean_temperature(&dest, machine);
     let v = rep.verification.as_ref();
     let time_ms = session_time_ms(raw);
     Ok(rep
@@ -212,29 +198,35 @@ fn process_session(
         .collect())
 }
 
-/// Run a nightly pipeline (resolved). `progress` prints a line per session.
-pub fn run(p: &Pipeline, machine_file: &Path, machine: &Machine, progress: &dyn Fn(&str)) -> anyhow::Result<Outcome> {
+/// The session's mean temperature when its poses carry one (tracker-log sessions).
+fn mean_temperature(dir: &Path, machine: &Machine) -> Option<f64> {
+    let poses = crate::dataset::records::read_poses(&dir.join(crate::dataset::POSES), machine).ok()?;
+    let v: Vec<f64> = poses.iter().filter_map(|p| p.env.map(|e| e[0])).filter(|x| x.is_finite()).collect();
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+/// Run a nightly pipeline (resolved).
+pub fn run(p: &Pipeline, machine: &Machine, progress: &dyn Progress) -> anyhow::Result<Outcome> {
     let root = p.processed_dir();
-    let lock = lock::acquire(&root).map_err(|e| match e {
+    let _lock = lock::acquire(&root).map_err(|e| match e {
         lock::LockError::Held { .. } => anyhow::Error::new(Locked(e.to_string())),
         other => anyhow::Error::new(other),
     })?;
-    let mut out = Outcome { took_over_lock_of: lock.took_over, ..Default::default() };
-    crate::atomic::write(&root.join("run.toml"), p.to_toml().as_bytes())?;
-    let machine_bytes = std::fs::read(machine_file)?;
+    let mut out = Outcome::default();
+    crate::atomic::write(&root.join(crate::dataset::RUN), p.to_toml().as_bytes())?;
+    let machine_bytes = machine.text.as_bytes();
     let hist_path = root.join(history::HISTORY_NAME);
     let mut hist = history::read(&hist_path)?;
     for dir in session_dirs(&p.raw)? {
         let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let key = session_key(&dir, p, &machine_bytes)?;
+        let key = session_key(&dir, p, machine_bytes)?;
         if hist.iter().any(|r| r.session == name && r.key == key) {
             out.skipped.push(name);
             continue;
         }
-        progress(&format!("processing {name}"));
-        match process_session(&dir, &name, p, machine_file, machine, &key) {
+        progress.stage(&format!("session {name}"));
+        match process_session(&dir, &name, p, machine, &key, progress) {
             Err(e) => {
-                progress(&format!("{name}: {e:#}"));
                 out.failed.push((name, format!("{e:#}")));
             }
             Ok(mut rows) => {
@@ -260,15 +252,9 @@ pub fn run(p: &Pipeline, machine_file: &Path, machine: &Machine, progress: &dyn 
         }
     }
     // the machine's drift report, rewritten every run so that a crash cannot leave it stale
-    crate::report::drift::write(&p.reports_dir().join("drift"), &hist, p)?;
-    drop(lock);
+    report::write(&p.reports_dir().join("drift"), &hist, p)?;
     Ok(out)
 }
-
-/// Another run holds the lock (exit code 5).
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct Locked(pub String);
 
 #[cfg(test)]
 mod tests {

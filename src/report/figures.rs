@@ -2,18 +2,10 @@
 //! and SVG. Text uses the DejaVu Sans font embedded in the binary.
 
 use super::data::Dataset;
+use super::plot::{AFTER, BEFORE, DrawResult, FONT, IDENTIFY, VERIFY, dot, headroom, legend, span, with_zero};
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use std::ops::Range;
 
-pub type DrawResult = Result<(), Box<dyn std::error::Error>>;
-
-pub(super) const FONT: &str = "sans-serif";
-const IDENTIFY: RGBColor = RGBColor(31, 119, 180);
-const VERIFY: RGBColor = RGBColor(214, 39, 40);
-const BEFORE: RGBColor = RGBColor(150, 150, 150);
-pub(super) const AFTER: RGBColor = RGBColor(31, 119, 180);
-pub(super) const BOOT: RGBColor = RGBColor(255, 127, 14);
 const COMPONENTS: [&str; 6] = ["x", "y", "z", "i", "j", "k"];
 
 /// A figure: its file stem, title, pixel size and which drawing.
@@ -96,99 +88,6 @@ where
     }
 }
 
-/// Write `stem.svg` and `stem.png` into `dir`: a white page, the title above, then
-/// the drawing (given once per backend).
-pub fn render(
-    dir: &std::path::Path,
-    stem: &str,
-    size: (u32, u32),
-    title: Option<&str>,
-    draw_svg: &dyn Fn(&DrawingArea<SVGBackend, Shift>) -> DrawResult,
-    draw_png: &dyn Fn(&DrawingArea<BitMapBackend, Shift>) -> DrawResult,
-) -> anyhow::Result<()> {
-    fn paint<DB: DrawingBackend>(
-        root: DrawingArea<DB, Shift>,
-        title: Option<&str>,
-        draw: &dyn Fn(&DrawingArea<DB, Shift>) -> DrawResult,
-    ) -> DrawResult
-    where
-        DB::ErrorType: 'static,
-    {
-        root.fill(&WHITE)?;
-        match title {
-            Some(t) => {
-                let (head, body) = root.split_vertically(44);
-                head.titled(t, (FONT, 24))?;
-                draw(&body)?;
-            }
-            None => draw(&root)?,
-        }
-        root.present()?;
-        Ok(())
-    }
-    let fail = |e: Box<dyn std::error::Error>| anyhow::anyhow!("drawing {stem}: {e}");
-    let mut svg = String::new();
-    paint(SVGBackend::with_string(&mut svg, size).into_drawing_area(), title, draw_svg).map_err(fail)?;
-    crate::atomic::write(&dir.join(format!("{stem}.svg")), svg.as_bytes())?;
-    let png = dir.join(format!("{stem}.png"));
-    paint(BitMapBackend::new(&png, size).into_drawing_area(), title, draw_png).map_err(fail)?;
-    Ok(())
-}
-
-/// The label of an integer tick on a categorical axis (none between the ticks).
-pub fn category_label(names: &[String], x: f64) -> String {
-    let i = x.round();
-    if (x - i).abs() < 0.01 && i >= 0.0 { names.get(i as usize).cloned().unwrap_or_default() } else { String::new() }
-}
-
-/// A padded range covering the finite values (a unit range around them when flat).
-pub fn span(values: impl IntoIterator<Item = f64>) -> Range<f64> {
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for v in values.into_iter().filter(|v| v.is_finite()) {
-        lo = lo.min(v);
-        hi = hi.max(v);
-    }
-    if !lo.is_finite() {
-        return -1.0..1.0;
-    }
-    let pad = if hi > lo { 0.06 * (hi - lo) } else { lo.abs().max(1e-9) * 0.1 };
-    (lo - pad)..(hi + pad)
-}
-
-/// Room above the data for the legend in the upper right corner.
-pub(super) fn headroom(r: Range<f64>) -> Range<f64> {
-    r.start..r.end + 0.3 * (r.end - r.start)
-}
-
-pub(super) fn with_zero(r: Range<f64>) -> Range<f64> {
-    r.start.min(0.0)..r.end.max(0.0)
-}
-
-pub(super) fn legend<
-    'a,
-    DB: DrawingBackend + 'a,
-    X: plotters::coord::ranged1d::Ranged,
-    Y: plotters::coord::ranged1d::Ranged,
->(
-    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
-) -> DrawResult
-where
-    DB::ErrorType: 'static,
-{
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FONT, 15))
-        .draw()?;
-    Ok(())
-}
-
-pub(super) fn dot(c: RGBColor) -> impl Fn((i32, i32)) -> Circle<(i32, i32), i32> {
-    move |(x, y)| Circle::new((x, y), 4, c.filled())
-}
-
 fn poses<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &Dataset) -> DrawResult
 where
     DB::ErrorType: 'static,
@@ -196,7 +95,8 @@ where
     let panels = root.split_evenly((1, 3));
     let axes = [(0, 1, "XY"), (0, 2, "XZ"), (1, 2, "YZ")];
     let names = ["x", "y", "z"];
-    let y: Vec<&[f64; 6]> = d.poses.iter().map(|p| &p.obs.y).collect();
+    let all: Vec<[f64; 6]> = d.poses.iter().map(|p| p.y()).collect();
+    let y: Vec<&[f64; 6]> = all.iter().collect();
     // arrows a tenth of the largest extent long
     let ext = (0..3).map(|k| {
         let r = span(y.iter().map(|y| y[k]));
@@ -219,7 +119,13 @@ where
             .label_style((FONT, 13))
             .draw()?;
         for (set, color, label) in [(false, IDENTIFY, "identify"), (true, VERIFY, "verify")] {
-            let sel: Vec<&[f64; 6]> = d.poses.iter().filter(|p| p.verify == set).map(|p| &p.obs.y).collect();
+            let sel: Vec<&[f64; 6]> = d
+                .poses
+                .iter()
+                .zip(&all)
+                .filter(|(p, _)| (p.set == crate::dataset::Set::Verify) == set)
+                .map(|(_, y)| y)
+                .collect();
             chart.draw_series(sel.iter().map(|y| {
                 PathElement::new(vec![(y[a], y[b]), (y[a] + len * y[3 + a], y[b] + len * y[3 + b])], color.mix(0.6))
             }))?;
@@ -279,8 +185,7 @@ fn ident_residuals<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &Datase
 where
     DB::ErrorType: 'static,
 {
-    let r = &d.residuals;
-    let ident: Vec<&[f64; 6]> = r.after.iter().zip(&r.verify).filter(|(_, v)| !**v).map(|(a, _)| a).collect();
+    let ident: Vec<&[f64; 6]> = d.residuals.iter().filter(|r| !r.verify).map(|r| &r.after).collect();
     let panels = root.split_evenly((2, 1));
     for (p, (k0, unit)) in panels.iter().zip([(0, "mm"), (3, "rad")]) {
         let series: Vec<(&str, RGBColor, Vec<f64>)> =
@@ -316,18 +221,18 @@ fn verify_components<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &Data
 where
     DB::ErrorType: 'static,
 {
-    let r = &d.residuals;
-    let sel = |v: &Vec<[f64; 6]>, k: usize| -> Vec<f64> {
-        v.iter().zip(&r.verify).filter(|(_, s)| **s).map(|(e, _)| e[k]).collect()
-    };
+    let verify: Vec<&crate::dataset::fit_tables::ResidualRow> = d.residuals.iter().filter(|r| r.verify).collect();
+    let before: Vec<[f64; 6]> = verify.iter().map(|r| r.before).collect();
+    let after: Vec<[f64; 6]> = verify.iter().map(|r| r.after).collect();
+    let sel = |v: &Vec<[f64; 6]>, k: usize| -> Vec<f64> { v.iter().map(|e| e[k]).collect() };
     for (k, p) in root.split_evenly((2, 3)).iter().enumerate() {
         let unit = if k < 3 { "mm" } else { "rad" };
         before_after(
             p,
             &format!("d{} (verify poses)", COMPONENTS[k]),
             &format!("error ({unit})"),
-            sel(&r.before, k),
-            sel(&r.after, k),
+            sel(&before, k),
+            sel(&after, k),
         )?;
     }
     Ok(())
@@ -337,17 +242,17 @@ fn verify_norms<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &Dataset) 
 where
     DB::ErrorType: 'static,
 {
-    let r = &d.residuals;
-    let norm = |v: &Vec<[f64; 6]>, k0: usize| -> Vec<f64> {
-        v.iter()
-            .zip(&r.verify)
-            .filter(|(_, s)| **s)
-            .map(|(e, _)| (e[k0].powi(2) + e[k0 + 1].powi(2) + e[k0 + 2].powi(2)).sqrt())
+    let verify: Vec<&crate::dataset::fit_tables::ResidualRow> = d.residuals.iter().filter(|r| r.verify).collect();
+    let norm = |after: bool, k0: usize| -> Vec<f64> {
+        verify
+            .iter()
+            .map(|r| if after { r.after } else { r.before })
+            .map(|e| (e[k0].powi(2) + e[k0 + 1].powi(2) + e[k0 + 2].powi(2)).sqrt())
             .collect()
     };
     let panels = root.split_evenly((1, 2));
     for (p, (k0, what, unit)) in panels.iter().zip([(0, "position error", "mm"), (3, "orientation error", "rad")]) {
-        before_after(p, what, &format!("{what} ({unit})"), norm(&r.before, k0), norm(&r.after, k0))?;
+        before_after(p, what, &format!("{what} ({unit})"), norm(false, k0), norm(true, k0))?;
     }
     Ok(())
 }
@@ -356,14 +261,14 @@ fn cross_validation<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &Datas
 where
     DB::ErrorType: 'static,
 {
-    let in_sample = &d.fit["in_sample"];
+    let in_sample = &d.fit.in_sample;
     let panels = root.split_evenly((1, 2));
     for (area, (what, unit, key)) in
         panels.iter().zip([("position error", "mm", "position_mean"), ("orientation error", "rad", "orientation_mean")])
     {
         let v: Vec<f64> =
-            d.folds.iter().map(|f| if key == "position_mean" { f.position_mean } else { f.orientation_mean }).collect();
-        let base = in_sample[key].as_f64().unwrap_or(f64::NAN);
+            d.folds.iter().map(|f| if key == "position_mean" { f.test_position_mean } else { f.test_orientation_mean }).collect();
+        let base = if key == "position_mean" { in_sample.position_mean } else { in_sample.orientation_mean };
         let n = v.len();
         let ys = headroom(with_zero(span(v.iter().copied().chain([base]))));
         let mut chart = ChartBuilder::on(area)
@@ -416,22 +321,18 @@ fn base_frame<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &Dataset) ->
 where
     DB::ErrorType: 'static,
 {
-    let lines = d.frame["lines"].as_array().cloned().unwrap_or_default();
+    let lines = &d.frame.lines;
     let n = lines.len().max(1);
-    for (area, line) in root.split_evenly((1, n)).iter().zip(&lines) {
-        let axis = line["axis"].as_str().unwrap_or("?");
-        let dev: Vec<(f64, f64)> = line["deviations"]
-            .as_array()
-            .map(|a| a.iter().filter_map(|p| Some((p[0].as_f64()?, p[1].as_f64()?))).collect())
-            .unwrap_or_default();
+    for (area, line) in root.split_evenly((1, n)).iter().zip(lines) {
+        let axis = line.axis.as_str();
+        let dev: Vec<(f64, f64)> = line.deviations.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
         let xs = span(dev.iter().map(|p| p.0));
         let ys = headroom(with_zero(span(dev.iter().map(|p| p.1))));
         let mut chart = ChartBuilder::on(area)
             .caption(
                 format!(
                     "line {axis}: rms {:.4} mm, max {:.4} mm",
-                    line["straightness_rms_mm"].as_f64().unwrap_or(f64::NAN),
-                    line["straightness_max_mm"].as_f64().unwrap_or(f64::NAN)
+                    line.straightness_rms_mm, line.straightness_max_mm
                 ),
                 (FONT, 18),
             )

@@ -2,12 +2,12 @@
 //! `report.html`) from a processed dataset folder.
 
 pub mod data;
-pub mod drift;
 pub mod figures;
 pub mod page;
 pub mod parameter_figures;
+pub mod plot;
 
-use crate::machine::Machine;
+use crate::fit::verify::change;
 use data::Dataset;
 use page::Block;
 use plotters::prelude::FontStyle;
@@ -38,123 +38,64 @@ fn num(v: f64, digits: usize) -> String {
     }
 }
 
-fn f(v: &serde_json::Value) -> f64 {
-    v.as_f64().unwrap_or(f64::NAN)
-}
-
-/// What a metrologist must not miss in this calibration.
-pub fn warnings(d: &Dataset, machine: &Machine) -> Vec<String> {
-    let mut w = Vec::new();
-    let fit = &d.fit;
-    let red = f(&fit["reduced_chi2"]);
-    if !(0.5..=2.0).contains(&red) {
-        w.push(format!(
-            "reduced chi2 is {red:.3}, far from 1: the sigmas do not describe the measurement noise (or the model misses an error); the stds below are scaled by a wrong factor"
-        ));
-    }
-    if fit["converged"] == serde_json::Value::Bool(false) {
-        w.push(format!("the identification did not converge: {}", fit["termination_note"].as_str().unwrap_or("?")));
-    }
-    if let Some(cv) = fit.get("cv").filter(|c| !c.is_null()) {
-        let ratio = f(&cv["position_ratio"]).max(f(&cv["orientation_ratio"]));
-        if cv["overfitting"] == serde_json::Value::Bool(true) {
-            w.push(format!("cross-validation error is {ratio:.2}x the in-sample residual: the model overfits; fix some parameters or measure more poses"));
-        }
-    }
-    let m = d.params.len();
-    for r in 0..m {
-        for c in r + 1..m {
-            let rho = d.correlation[r].get(c).copied().unwrap_or(0.0);
-            if rho.abs() > 0.9 {
-                w.push(format!(
-                    "{} and {} are correlated (rho = {rho:.3}): their values trade off; only their combination is well determined",
-                    d.params[r].name, d.params[c].name
-                ));
-            }
-        }
-    }
-    for p in &d.params {
-        if p.ratio.is_finite() && !(0.67..=1.5).contains(&p.ratio) {
-            w.push(format!(
-                "{}: bootstrap std is {:.2}x the covariance std: the linearised uncertainty is not reliable for it",
-                p.name, p.ratio
-            ));
-        }
-    }
-    // poses within 1 % of an axis' range end
-    let mut near = Vec::new();
-    for (pose, q) in d.poses.iter().map(|p| (&p.pose, &p.obs.q)) {
-        for (j, v) in machine.joints.iter().zip(q) {
-            let (lo, hi) = j.range;
-            let margin = 0.01 * (hi - lo);
-            if hi > lo && (v - lo < margin || hi - v < margin) {
-                near.push(format!("{pose} ({} = {v})", j.name));
-                break;
-            }
-        }
-    }
-    if !near.is_empty() {
-        let shown: Vec<&str> = near.iter().take(8).map(String::as_str).collect();
-        w.push(format!(
-            "{} poses are within 1 % of an axis' range end, where the axes may behave differently: {}{}",
-            near.len(),
-            shown.join(", "),
-            if near.len() > 8 { ", ..." } else { "" }
-        ));
-    }
+/// What a metrologist must not miss in this calibration: the fit's warnings (one
+/// set, computed by the fit) and the ingest's rejects.
+pub fn warnings(d: &Dataset) -> Vec<String> {
+    let mut w = d.fit.warnings.clone();
     if !d.rejects.is_empty() {
         w.push(format!("{} inputs were rejected (listed below): check that they are not a pattern", d.rejects.len()));
     }
     w
 }
 
-pub fn blocks(d: &Dataset, machine: &Machine) -> Vec<Block> {
+pub fn blocks(d: &Dataset) -> Vec<Block> {
     let fit = &d.fit;
     let frame = &d.frame;
+    let machine = &d.machine;
     let mut b = vec![Block::Heading(1, format!("Calibration report: {}", d.name))];
     b.push(Block::Para(format!(
         "Machine {}, {} identify and {} verify poses, {} rejected. Written by meta {} from the outputs of meta ingest and meta fit.",
         machine.name,
-        fit["poses_identify"],
-        fit["poses_verify"],
+        fit.poses_identify,
+        fit.poses_verify,
         d.rejects.len(),
-        env!("CARGO_PKG_VERSION")
+        crate::version::VERSION
     )));
     let mut summary = Vec::new();
-    if let Some(v) = fit.get("verification").filter(|v| !v.is_null()) {
-        let (pb, pa) = (f(&v["before"]["position_mean"]), f(&v["after"]["position_mean"]));
-        let (ob, oa) = (f(&v["before"]["orientation_mean"]), f(&v["after"]["orientation_mean"]));
+    if let Some(v) = &fit.verification {
+        let (pb, pa) = (v.before.position_mean, v.after.position_mean);
+        let (ob, oa) = (v.before.orientation_mean, v.after.orientation_mean);
         summary.push(format!(
-            "Verification position error {} -> {} mm ({:.1} % less), orientation error {} -> {} rad ({:.1} % less).",
+            "Verification position error {} -> {} mm ({}), orientation error {} -> {} rad ({}).",
             num(pb, 4),
             num(pa, 4),
-            (pb - pa) / pb * 100.0,
+            change(pb, pa),
             num(ob, 4),
             num(oa, 4),
-            (ob - oa) / ob * 100.0
+            change(ob, oa)
         ));
     } else {
         summary.push("No verify poses: the result is not verified on unseen points.".into());
     }
     summary.push(format!(
         "Identification: {} after {} iterations, reduced chi2 {}.",
-        fit["termination_note"].as_str().unwrap_or("?"),
-        fit["iterations"],
-        num(f(&fit["reduced_chi2"]), 3)
+        fit.termination_note,
+        fit.iterations,
+        num(fit.reduced_chi2, 3)
     ));
-    if let Some(cv) = fit.get("cv").filter(|c| !c.is_null()) {
+    if let Some(cv) = &fit.cv {
         summary.push(format!(
             "Cross-validation ({} folds): held-out position error {} +- {} mm against {} mm in sample ({:.2}x).",
-            cv["folds"],
-            num(f(&cv["position_mean"]), 4),
-            num(f(&cv["position_spread"]), 4),
-            num(f(&cv["in_sample_position_mean"]), 4),
-            f(&cv["position_ratio"])
+            cv.folds,
+            num(cv.position_mean, 4),
+            num(cv.position_spread, 4),
+            num(cv.in_sample_position_mean, 4),
+            cv.position_ratio
         ));
     }
     b.push(Block::List(summary));
 
-    let w = warnings(d, machine);
+    let w = warnings(d);
     b.push(Block::Heading(2, "Warnings".into()));
     if w.is_empty() {
         b.push(Block::Para(
@@ -193,7 +134,7 @@ pub fn blocks(d: &Dataset, machine: &Machine) -> Vec<Block> {
                     num(p.std_frame, 5),
                     num(p.ci_low, 4),
                     num(p.ci_high, 4),
-                    num(p.ratio, 2),
+                    num(p.boot_std_ratio, 2),
                 ]
             })
             .collect(),
@@ -207,19 +148,19 @@ pub fn blocks(d: &Dataset, machine: &Machine) -> Vec<Block> {
         b.push(Block::Para(format!("Held at nominal (not identified): {}.", fixed.join(", "))));
     }
 
-    if let Some(v) = fit.get("verification").filter(|v| !v.is_null()) {
+    if let Some(v) = &fit.verification {
         b.push(Block::Heading(2, "Verification (Table 4)".into()));
-        let rows = v["table4"].as_array().cloned().unwrap_or_default();
         b.push(Block::Table(
             ["error", "unit", "before", "after", "reduction %"].map(String::from).to_vec(),
-            rows.iter()
+            v.table4
+                .iter()
                 .map(|r| {
                     vec![
-                        r["error"].as_str().unwrap_or("").to_string(),
-                        r["unit"].as_str().unwrap_or("").to_string(),
-                        num(f(&r["before"]), 4),
-                        num(f(&r["after"]), 4),
-                        num(f(&r["reduction_pct"]), 1),
+                        r.error.clone(),
+                        r.unit.clone(),
+                        num(r.before, 4),
+                        num(r.after, 4),
+                        num(r.reduction_pct, 1),
                     ]
                 })
                 .collect(),
@@ -228,33 +169,28 @@ pub fn blocks(d: &Dataset, machine: &Machine) -> Vec<Block> {
 
     b.push(Block::Heading(2, "Base frame".into()));
     let mut items = vec![
-        format!(
-            "Construction: {} ({}).",
-            frame["construction"].as_str().unwrap_or("?"),
-            frame["construction_note"].as_str().unwrap_or("")
-        ),
-        format!("X-Y squareness: {} deg.", num(f(&frame["squareness_deg"]), 4)),
+        format!("Construction: {} ({}).", frame.construction.as_str(), frame.construction_note),
+        format!("X-Y squareness: {} deg.", num(frame.squareness_deg, 4)),
     ];
-    for l in frame["lines"].as_array().cloned().unwrap_or_default() {
+    for l in &frame.lines {
         items.push(format!(
             "Line {}: {} points, straightness rms {} mm, max {} mm.",
-            l["axis"].as_str().unwrap_or("?"),
-            l["points"],
-            num(f(&l["straightness_rms_mm"]), 4),
-            num(f(&l["straightness_max_mm"]), 4)
+            l.axis,
+            l.points,
+            num(l.straightness_rms_mm, 4),
+            num(l.straightness_max_mm, 4)
         ));
     }
     b.push(Block::List(items));
 
     b.push(Block::Heading(2, "Identifiability".into()));
-    let sv: Vec<f64> =
-        fit["identifiability"]["singular_values"].as_array().map(|a| a.iter().map(f).collect()).unwrap_or_default();
+    let sv = &fit.identifiability.singular_values;
     b.push(Block::Para(format!(
         "Condition number of the weighted Jacobian: {} (singular values {} .. {}); undetermined directions: {}.",
-        num(f(&fit["identifiability"]["condition_number"]), 1),
+        num(fit.identifiability.condition_number, 1),
         num(sv.last().copied().unwrap_or(f64::NAN), 3),
         num(sv.first().copied().unwrap_or(f64::NAN), 3),
-        fit["identifiability"]["undetermined"]
+        fit.identifiability.undetermined
     )));
 
     if !d.folds.is_empty() {
@@ -269,8 +205,8 @@ pub fn blocks(d: &Dataset, machine: &Machine) -> Vec<Block> {
                     vec![
                         (f.fold + 1).to_string(),
                         f.termination.clone(),
-                        num(f.position_mean, 4),
-                        num(f.orientation_mean, 4),
+                        num(f.test_position_mean, 4),
+                        num(f.test_orientation_mean, 4),
                     ]
                 })
                 .collect(),
@@ -298,7 +234,7 @@ pub fn blocks(d: &Dataset, machine: &Machine) -> Vec<Block> {
                 .collect(),
         ));
         if d.rejects.len() > shown {
-            b.push(Block::Para(format!("... and {} more in rejects.parquet.", d.rejects.len() - shown)));
+            b.push(Block::Para(format!("... and {} more in {}.", d.rejects.len() - shown, crate::dataset::REJECTS)));
         }
     }
 
@@ -306,6 +242,7 @@ pub fn blocks(d: &Dataset, machine: &Machine) -> Vec<Block> {
     for fig in figures::all() {
         b.push(Block::Figure(fig.stem.into(), fig.title.into()));
     }
+    b.push(Block::Para(format!("Written by meta {}.", crate::version::long())));
     b
 }
 
@@ -315,7 +252,7 @@ pub fn draw_figures(dir: &Path, d: &Dataset) -> anyhow::Result<()> {
     let figs = dir.join("figures");
     std::fs::create_dir_all(&figs)?;
     for fig in figures::all() {
-        figures::render(&figs, fig.stem, fig.size, Some(fig.title), &|a| figures::draw(fig.kind, a, d), &|a| {
+        plot::render(&figs, fig.stem, fig.size, Some(fig.title), &|a| figures::draw(fig.kind, a, d), &|a| {
             figures::draw(fig.kind, a, d)
         })?;
     }
@@ -323,8 +260,8 @@ pub fn draw_figures(dir: &Path, d: &Dataset) -> anyhow::Result<()> {
 }
 
 /// Write the whole report into `out` (replaced whole: a report is never half old).
-pub fn write(out: &Path, d: &Dataset, machine: &Machine) -> anyhow::Result<Vec<String>> {
-    let blocks = blocks(d, machine);
+pub fn write(out: &Path, d: &Dataset) -> anyhow::Result<Vec<String>> {
+    let blocks = blocks(d);
     crate::atomic::replace_dir(out, |dir| -> anyhow::Result<()> {
         draw_figures(dir, d)?;
         crate::atomic::write(&dir.join("report.md"), page::markdown(&blocks).as_bytes())?;
@@ -333,5 +270,19 @@ pub fn write(out: &Path, d: &Dataset, machine: &Machine) -> anyhow::Result<Vec<S
         crate::atomic::write(&dir.join("report.html"), page::html(&title, &blocks, &svg_of).as_bytes())?;
         Ok(())
     })?;
-    Ok(warnings(d, machine))
+    Ok(warnings(d))
+}
+
+/// The report stage: the report of the fitted dataset `dataset` into `out`; returns
+/// its warnings. `explicit` is a machine given on the command line, which must be the
+/// dataset's own.
+pub fn report_dataset(
+    dataset: &Path,
+    out: &Path,
+    explicit: Option<&crate::machine::Machine>,
+    progress: &dyn crate::progress::Progress,
+) -> anyhow::Result<Vec<String>> {
+    progress.stage(&format!("report {}", out.display()));
+    let d = data::load(dataset, explicit)?;
+    write(out, &d).map_err(|e| e.context(format!("writing the report to {}", out.display())))
 }

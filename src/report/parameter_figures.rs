@@ -2,7 +2,7 @@
 //! correlation heat map, the bootstrap histograms.
 
 use super::data::Dataset;
-use super::figures::{AFTER, BOOT, DrawResult, FONT, category_label, dot, headroom, legend, span, with_zero};
+use super::plot::{AFTER, BOOT, DrawResult, FONT, category_label, dot, headroom, legend, span, with_zero};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -12,8 +12,8 @@ where
 {
     let panels = root.split_evenly((1, 2));
     for (area, unit) in panels.iter().zip(["deg", "mm"]) {
-        let ps: Vec<&super::data::Param> = d.params.iter().filter(|p| p.unit == unit).collect();
-        let dev = |p: &super::data::Param| p.identified - p.nominal;
+        let ps: Vec<&crate::dataset::fit_tables::ParamRow> = d.params.iter().filter(|p| p.unit == unit).collect();
+        let dev = |p: &crate::dataset::fit_tables::ParamRow| p.identified - p.nominal;
         let ys =
             headroom(with_zero(span(ps.iter().flat_map(|p| {
                 [dev(p) - 2.0 * p.std, dev(p) + 2.0 * p.std, p.ci_low - p.nominal, p.ci_high - p.nominal]
@@ -50,7 +50,7 @@ where
             }))?
             .label("identified, +-2 sigma (covariance)")
             .legend(dot(AFTER));
-        let boot: Vec<(usize, &&super::data::Param)> =
+        let boot: Vec<(usize, &&crate::dataset::fit_tables::ParamRow)> =
             ps.iter().enumerate().filter(|(_, p)| p.ci_low.is_finite()).collect();
         chart
             .draw_series(boot.iter().map(|(i, p)| {
@@ -157,7 +157,7 @@ where
         let peak = counts.iter().copied().max().unwrap_or(0) as f64;
         let top = peak.max(normal(p.identified)).max(1.0) * 1.1;
         let mut chart = ChartBuilder::on(area)
-            .caption(format!("{} ({}), ratio {:.2}", p.name, p.unit, p.ratio), (FONT, 14))
+            .caption(format!("{} ({}), ratio {:.2}", p.name, p.unit, p.boot_std_ratio), (FONT, 14))
             .margin(6)
             .x_label_area_size(30)
             .y_label_area_size(40)

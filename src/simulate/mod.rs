@@ -14,9 +14,8 @@ pub mod tracker_writer;
 
 use crate::identify::Observation;
 use crate::kinematics::{self, Pose};
-use crate::machine::{JointKind, Machine, Sigma};
+use crate::machine::Machine;
 use nalgebra::{Matrix3, Rotation3, Vector3};
-use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -132,24 +131,7 @@ pub struct Session {
     pub poses: Vec<TruePose>,
 }
 
-/// Joints whose trajectories define the base frame: the first two prismatic joints in
-/// chain order (for compound5: Y, then X).
-pub fn line_joints(machine: &Machine) -> Vec<usize> {
-    (0..machine.joints.len()).filter(|&j| machine.joints[j].kind == JointKind::Prismatic).take(2).collect()
-}
-
-/// Axis values rounded as a CNC log prints them (4 decimals), so that the truth is
-/// computed from exactly the values written.
-fn round4(v: f64) -> f64 {
-    (v * 1e4).round() / 1e4
-}
-
-/// `n` joint vectors drawn uniformly inside `strokes`.
-pub fn random_joints(strokes: &[(f64, f64)], n: usize, rng: &mut ChaCha8Rng) -> Vec<Vec<f64>> {
-    (0..n)
-        .map(|_| strokes.iter().map(|&(lo, hi)| round4(if hi > lo { rng.random_range(lo..=hi) } else { lo })).collect())
-        .collect()
-}
+pub use crate::identify::synthetic::{model_frame_observations, random_joints};
 
 fn gauss(rng: &mut ChaCha8Rng, sigma: f64) -> f64 {
     let z: f64 = StandardNormal.sample(rng);
@@ -184,13 +166,13 @@ pub fn simulate(machine: &Machine, spec: &SimSpec) -> Session {
     });
     axes.push(AxisRow { id: "O".into(), q: zero.clone(), retract: None, set: None });
 
-    for j in line_joints(machine) {
+    for j in machine.line_joints() {
         let (lo, hi) = spec.strokes[j];
         let group = format!("L{}", machine.joints[j].name);
         let n = spec.line_points.max(2);
         for k in 0..n {
             let mut q = zero.clone();
-            q[j] = round4(lo + (hi - lo) * k as f64 / (n - 1) as f64);
+            q[j] = crate::identify::synthetic::round4(lo + (hi - lo) * k as f64 / (n - 1) as f64);
             let id = format!("{group}{:02}", k + 1);
             points.push(SimPoint {
                 id: id.clone(),
@@ -218,31 +200,6 @@ pub fn simulate(machine: &Machine, spec: &SimSpec) -> Session {
         poses.push(TruePose { id, set, pose: [p.x, p.y, p.z, z.x, z.y, z.z], q });
     }
     Session { points, axes, poses }
-}
-
-/// Observations computed directly in the model frame from known parameters, with
-/// optional Gaussian noise of `sigma` on each pose component (the tool axis is
-/// perturbed component-wise, as the weights assume). For tests and benchmarks of the
-/// identification without the measurement chain.
-pub fn model_frame_observations(
-    machine: &Machine,
-    truth: &[f64],
-    qs: &[Vec<f64>],
-    sigma: Option<&Sigma>,
-    rng: &mut ChaCha8Rng,
-) -> Vec<Observation> {
-    let chain = kinematics::Chain::new(machine, truth);
-    qs.iter()
-        .map(|q| {
-            let mut y = chain.pose(q);
-            if let Some(s) = sigma {
-                for r in 0..6 {
-                    y[r] += gauss(rng, s[r]);
-                }
-            }
-            Observation { q: q.clone(), y }
-        })
-        .collect()
 }
 
 /// The measured poses of a simulated session as the model frame sees them when the

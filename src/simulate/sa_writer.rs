@@ -164,17 +164,9 @@ fn sa_file(session: &Session, d: &Dialect, keep: &dyn Fn(Role) -> bool) -> Vec<u
     s.into_bytes()
 }
 
-/// Axis columns in the order a CNC log prints them: linear axes, then rotary, each by
-/// name (X Y Z A B for compound5).
-pub fn axis_column_order(machine: &Machine) -> Vec<usize> {
-    let mut idx: Vec<usize> = (0..machine.joints.len()).collect();
-    idx.sort_by_key(|&j| (machine.joints[j].kind == JointKind::Revolute, machine.joints[j].name.clone()));
-    idx
-}
-
 fn axes_file(machine: &Machine, rows: &[AxisRow], d: &Dialect) -> Vec<u8> {
     let nl = d.line_ending.as_str();
-    let order = axis_column_order(machine);
+    let order = machine.axis_column_order();
     let mut s = String::from("pose");
     for &j in &order {
         let jt = &machine.joints[j];

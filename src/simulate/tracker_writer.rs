@@ -5,7 +5,7 @@
 //! machine's), and the beam breaks now and then.
 
 use super::{Role, Session};
-use crate::ingest::tracker_log::format_time;
+use crate::time::format_stamp as format_time;
 use crate::machine::{JointKind, Machine};
 use nalgebra::Vector3;
 use rand::Rng;
@@ -65,7 +65,7 @@ pub fn render(
 ) -> (Vec<(String, Vec<u8>)>, Spoiled) {
     let mut rng = crate::rng::stream(seed, crate::rng::streams::TRACKER);
     let noise = Normal::new(0.0, spec.sample_noise_mm.max(0.0)).unwrap_or(Normal::new(0.0, 0.0).expect("zero sd"));
-    let order = super::sa_writer::axis_column_order(machine);
+    let order = machine.axis_column_order();
     let mut axes = String::from("time,pose,event");
     for &j in &order {
         let jt = &machine.joints[j];

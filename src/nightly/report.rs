@@ -2,10 +2,11 @@
 //! per session with its 2 sigma bar and the control limits), an overview of every
 //! parameter in units of its combined sigma, and the table of flags.
 
-use super::page::{self, Block};
-use crate::nightly::drift;
-use crate::nightly::history::{self, Row};
+use super::drift;
+use super::history::{self, Row};
 use crate::pipeline::Pipeline;
+use crate::report::plot as figures;
+use crate::report::page::{self, Block};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -28,7 +29,7 @@ where
     if let Some(l) = l {
         ys.extend([l.lower, l.upper]);
     }
-    let yr = super::figures::span(ys);
+    let yr = figures::span(ys);
     let yr = yr.start..yr.end + 0.3 * (yr.end - yr.start);
     let n = sessions.len();
     let names: Vec<String> = sessions.iter().map(|s| s.to_string()).collect();
@@ -41,7 +42,7 @@ where
     chart
         .configure_mesh()
         .x_labels(n.max(1))
-        .x_label_formatter(&|x| super::figures::category_label(&names, *x))
+        .x_label_formatter(&|x| figures::category_label(&names, *x))
         .x_desc("session")
         .y_desc(format!("identified {} ({})", p.0, p.1))
         .label_style(("sans-serif", 12))
@@ -98,7 +99,7 @@ where
 
 /// Write the drift report of `hist` into `out` (replaced whole).
 pub fn write(out: &Path, hist: &[Row], p: &Pipeline) -> anyhow::Result<()> {
-    super::register_font()?;
+    crate::report::register_font()?;
     let sessions = history::sessions(hist);
     let mut params: Vec<&str> = Vec::new();
     for r in hist {
@@ -169,7 +170,7 @@ pub fn write(out: &Path, hist: &[Row], p: &Pipeline) -> anyhow::Result<()> {
         for q in &flagged_params {
             let rows: Vec<&Row> = hist.iter().filter(|r| r.parameter == *q).collect();
             let l = drift::limits(hist, q, p.drift.baseline, p.drift.limit_sigmas);
-            super::figures::render(
+            figures::render(
                 &figs,
                 &format!("drift_{q}"),
                 (1200, 520),

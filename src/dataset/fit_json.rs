@@ -1,0 +1,154 @@
+//! `fit.json`: what the identification found, its verification (the paper's
+//! Table 4), cross-validation and bootstrap summaries, the settings, the warnings,
+//! and which machine and inputs. Written last by `meta fit` (a reader that finds it
+//! finds the tables of the same fit) and read back typed.
+
+use super::json::{f64_or_nan, f64s_or_nan, six_or_nan};
+use super::{InputHash, MachineId};
+use std::path::Path;
+
+/// Error statistics of one model on one set of poses.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ErrorStats {
+    pub poses: usize,
+    /// Mean of each component's error (mm; unit-vector components, rad for small errors).
+    #[serde(deserialize_with = "six_or_nan")]
+    pub average: [f64; 6],
+    /// max - min of each component's error.
+    #[serde(deserialize_with = "six_or_nan")]
+    pub range: [f64; 6],
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub position_mean: f64,
+    /// Sample standard deviation (n - 1).
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub position_std: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub position_max: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub orientation_mean: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub orientation_std: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub orientation_max: f64,
+}
+
+/// One row of Table 4 as printed: label, unit, before, after, reduction %.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Table4Row {
+    pub error: String,
+    pub unit: String,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub before: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub after: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub reduction_pct: f64,
+}
+
+/// Table 4 on the verify poses.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Verification {
+    pub before: ErrorStats,
+    pub after: ErrorStats,
+    pub table4: Vec<Table4Row>,
+}
+
+/// Cross-validation over all folds, set against the in-sample residual.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CvAggregate {
+    pub folds: usize,
+    pub converged: usize,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub position_mean: f64,
+    /// Standard deviation over the folds of each fold's mean.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub position_spread: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub orientation_mean: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub orientation_spread: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub in_sample_position_mean: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub in_sample_orientation_mean: f64,
+    /// CV position error / in-sample position error.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub position_ratio: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub orientation_ratio: f64,
+    /// Either ratio above the overfitting limit.
+    pub overfitting: bool,
+}
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct BootstrapJson {
+    pub replicates: usize,
+    pub converged: usize,
+    /// Replicates left out of the statistics, with their reason.
+    pub failed: Vec<(usize, String)>,
+    /// Parameters whose bootstrap and covariance std disagree.
+    pub flagged: Vec<String>,
+}
+
+/// The base frame's uncertainty, from the ingest's line fits.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FrameUncertainty {
+    /// Covariance of the frame's rotation about the base x, y, z axes (rad^2).
+    pub rotation_cov: [[f64; 3]; 3],
+    /// Standard deviation of the origin in each base axis (mm).
+    pub origin_std_mm: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FitSettingsJson {
+    pub folds: usize,
+    pub bootstrap: usize,
+    pub seed: u64,
+    /// x y z (mm), i j k (rad).
+    pub sigma: [f64; 6],
+    pub frame_uncertainty: Option<FrameUncertainty>,
+}
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct IdentifiabilityJson {
+    #[serde(deserialize_with = "f64s_or_nan")]
+    pub singular_values: Vec<f64>,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub condition_number: f64,
+    pub undetermined: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FitJson {
+    pub schema: u32,
+    /// meta version and git commit.
+    pub written_by: String,
+    pub machine: MachineId,
+    pub poses_identify: usize,
+    pub poses_verify: usize,
+    /// The identified parameters, in column order.
+    pub parameters: Vec<String>,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub chi2: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub reduced_chi2: f64,
+    pub n_residuals: usize,
+    pub iterations: usize,
+    pub evaluations: usize,
+    pub termination: String,
+    pub termination_note: String,
+    pub converged: bool,
+    pub identifiability: IdentifiabilityJson,
+    pub verification: Option<Verification>,
+    pub in_sample: ErrorStats,
+    pub cv: Option<CvAggregate>,
+    pub bootstrap: Option<BootstrapJson>,
+    pub settings: FitSettingsJson,
+    /// What a metrologist must not miss in this fit.
+    pub warnings: Vec<String>,
+    pub inputs: Vec<InputHash>,
+}
+
+pub fn read(path: &Path) -> anyhow::Result<FitJson> {
+    super::json::read(path, "fit", |f: &FitJson| f.schema)
+}

@@ -1,0 +1,329 @@
+//! The ingest stage: a raw session folder to a processed dataset. Reads the folder
+//! (SA exports + axis log, or a tracker log + timed axis log), the session's own
+//! `dataset.toml`, ingests, and writes the dataset's files whole (the folder is
+//! swapped in at once). Nothing is printed: what happened comes back as a summary.
+
+use super::session::{self, IngestOptions, Ingested, Roles};
+use super::tracker_log;
+use crate::dataset::{self, FrameJson, InputHash, MachineId, frame_json};
+use crate::error::{DataError, io_reason};
+use crate::machine::Machine;
+use crate::progress::Progress;
+use crate::table;
+use std::path::Path;
+
+/// Overrides a session folder may carry in `dataset.toml`.
+#[derive(Debug, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DatasetFile {
+    pub roles: Option<Roles>,
+    pub axes_file: Option<String>,
+    pub retract_tolerance_mm: Option<f64>,
+    pub frame: Option<frame_json::Construction>,
+    pub seed: Option<u64>,
+    /// Dwell windows of a tracker-log session.
+    pub tracker: Option<tracker_log::TrackerOptions>,
+}
+
+/// The session's own settings file.
+pub const DATASET_TOML: &str = "dataset.toml";
+
+/// Files of a session folder: (SA exports, axis log), each as (name, bytes), sorted by
+/// name so that the result does not depend on the directory order.
+pub fn read_session(dir: &Path, axes_name: &str) -> anyhow::Result<(Vec<(String, Vec<u8>)>, (String, Vec<u8>))> {
+    let entries = std::fs::read_dir(dir)
+        .map_err(|e| DataError(format!("cannot read session folder {}: {}", dir.display(), io_reason(&e))))?;
+    let mut names: Vec<String> = Vec::new();
+    for e in entries {
+        let e = e.map_err(|e| DataError(format!("cannot list {}: {}", dir.display(), io_reason(&e))))?;
+        if e.file_type().map(|t| t.is_file()).unwrap_or(false) {
+            names.push(e.file_name().to_string_lossy().into_owned());
+        }
+    }
+    names.sort();
+    let read = |path: &Path| -> anyhow::Result<Vec<u8>> {
+        std::fs::read(path).map_err(|e| DataError(format!("cannot read {}: {}", path.display(), io_reason(&e))).into())
+    };
+    let mut sa = Vec::new();
+    let mut axes = None;
+    for n in names {
+        let lower = n.to_ascii_lowercase();
+        let path = dir.join(&n);
+        if n == axes_name {
+            axes = Some((n.clone(), read(&path)?));
+        } else if (lower.ends_with(".txt") || lower.ends_with(".csv")) && !n.starts_with('.') {
+            sa.push((n.clone(), read(&path)?));
+        }
+    }
+    let axes = axes.ok_or_else(|| {
+        DataError(format!(
+            "{}: no axis log `{axes_name}`: add the CNC's axis log (pose,X[mm],...) or name it in {DATASET_TOML} (axes_file)",
+            dir.display()
+        ))
+    })?;
+    Ok((sa, axes))
+}
+
+/// Options from the session's `dataset.toml` (if any) over `base`.
+pub fn resolve_options(raw: &Path, base: IngestOptions) -> anyhow::Result<IngestOptions> {
+    let mut opts = base;
+    let ds = raw.join(DATASET_TOML);
+    if !ds.exists() {
+        return Ok(opts);
+    }
+    let text = std::fs::read_to_string(&ds)
+        .map_err(|e| DataError(format!("cannot read {}: {}", ds.display(), io_reason(&e))))?;
+    let d: DatasetFile =
+        toml::from_str(&text).map_err(|e| DataError(format!("{}: not a valid dataset file: {e}", ds.display())))?;
+    if let Some(r) = d.roles {
+        opts.roles = r;
+    }
+    if let Some(a) = d.axes_file {
+        opts.axes_file = a;
+    }
+    if let Some(t) = d.retract_tolerance_mm {
+        if !(t > 0.0) {
+            return Err(DataError(format!("{}: retract_tolerance_mm must be a positive number of mm", ds.display())).into());
+        }
+        opts.retract_tolerance_mm = t;
+    }
+    if let Some(f) = d.frame {
+        opts.construction = f;
+    }
+    if let Some(s) = d.seed {
+        opts.seed = s;
+    }
+    if let Some(t) = d.tracker {
+        opts.tracker = t;
+    }
+    Ok(opts)
+}
+
+/// Name of the points made from dwell windows, as rejects and points.parquet cite them.
+const WINDOWS_SOURCE: &str = "axes.log.csv (dwell windows)";
+const AXES_ROWS: &str = "axes.log.csv (arrive rows)";
+
+/// An unattended session: points from the tracker log's dwell windows, then the same
+/// ingest as SA exports. Window problems are rejects citing the axis-log line.
+fn ingest_tracker_session(
+    raw: &Path,
+    machine: &Machine,
+    opts: &IngestOptions,
+) -> anyhow::Result<(Ingested, Vec<InputHash>)> {
+    let read = |name: &str| -> anyhow::Result<Vec<u8>> {
+        let p = raw.join(name);
+        std::fs::read(&p).map_err(|e| {
+            DataError(format!(
+                "{}: cannot read {name}: {} (a tracker-log session needs {} and {})",
+                raw.display(),
+                io_reason(&e),
+                tracker_log::TRACKER_LOG,
+                tracker_log::AXES_LOG
+            ))
+            .into()
+        })
+    };
+    let (tracker, axes) = (read(tracker_log::TRACKER_LOG)?, read(tracker_log::AXES_LOG)?);
+    let inputs = vec![dataset::hash(tracker_log::TRACKER_LOG, &tracker), dataset::hash(tracker_log::AXES_LOG, &axes)];
+    let conv = tracker_log::convert(&tracker, &axes, machine, &opts.tracker)
+        .map_err(|e| DataError(format!("{}: {e}", raw.display())))?;
+    if conv.points.is_empty() {
+        let first = conv.rejects.first().map(|b| format!(": first, line {}: {}", b.line, b.reason)).unwrap_or_default();
+        return Err(DataError(format!(
+            "{}: no dwell window gave a point ({} rejected{first}); check the clock offset (--clock-offset, or [tracker] clock_offset_s in {DATASET_TOML}) and the settle time",
+            raw.display(),
+            conv.rejects.len()
+        ))
+        .into());
+    }
+    let mut ing = session::ingest(
+        &[(WINDOWS_SOURCE.to_string(), conv.sa_export.clone())],
+        (AXES_ROWS, &conv.axes_csv),
+        machine,
+        opts,
+    )
+    .map_err(|e| {
+        // a frame point lost to its dwell window: say why, it is the cause
+        let lost: Vec<String> = conv
+            .rejects
+            .iter()
+            .filter(|b| {
+                b.name.as_deref().is_some_and(|n| n == opts.roles.origin || e.to_string().contains(&format!("`{n}`")))
+            })
+            .take(3)
+            .map(|b| format!("{}, line {}: {}", tracker_log::AXES_LOG, b.line, b.reason))
+            .collect();
+        let why = if lost.is_empty() {
+            String::new()
+        } else {
+            format!(" (its dwell window was rejected: {}; check the clock offset and settle time)", lost.join("; "))
+        };
+        DataError(format!("{}: {e}{why}", raw.display()))
+    })?;
+    // cite the axis log's arrive line, not the line of the in-memory export
+    let line_of = |name: &str| conv.arrive_lines.get(name).copied();
+    for r in ing.rejects.iter_mut().filter(|r| r.source == WINDOWS_SOURCE || r.source == AXES_ROWS) {
+        r.source = tracker_log::AXES_LOG.into();
+        r.line = line_of(&r.name).or(r.line);
+    }
+    for p in ing.points.iter_mut().filter(|p| p.source.as_ref() == WINDOWS_SOURCE) {
+        p.line = line_of(&p.name).unwrap_or(p.line);
+    }
+    for b in &conv.rejects {
+        ing.rejects.push(session::Reject {
+            source: tracker_log::AXES_LOG.into(),
+            line: Some(b.line),
+            name: b.name.clone().unwrap_or_default(),
+            reason: b.reason.clone(),
+        });
+    }
+    for p in ing.poses.iter_mut() {
+        p.env = conv.points.iter().find(|w| w.name == p.pose.as_str()).map(|w| w.env);
+    }
+    ing.warnings.extend(conv.warnings);
+    Ok((ing, inputs))
+}
+
+/// What an ingest did, for the command to report.
+#[derive(Debug, Clone)]
+pub struct Summary {
+    pub poses: usize,
+    pub identify: usize,
+    pub verify: usize,
+    pub rejects: Vec<session::Reject>,
+    pub warnings: Vec<String>,
+    pub construction: frame_json::Construction,
+    pub squareness_deg: f64,
+    /// (axis, straightness rms in mm) of each line.
+    pub lines: Vec<(String, f64)>,
+}
+
+impl Summary {
+    /// One line: what was ingested.
+    pub fn line(&self, raw: &Path, out: &Path) -> String {
+        format!(
+            "ingested {}: {} poses ({} identify, {} verify), {} rejected; frame {} (squareness {:+.4} deg, straightness {}) -> {}",
+            raw.display(),
+            self.poses,
+            self.identify,
+            self.verify,
+            self.rejects.len(),
+            self.construction.as_str(),
+            self.squareness_deg,
+            self.lines.iter().map(|(a, r)| format!("{a} rms {r:.4} mm")).collect::<Vec<_>>().join(", "),
+            out.display()
+        )
+    }
+}
+
+/// `frame.json` of an ingest.
+pub fn frame_json(machine: &Machine, ing: &Ingested, opts: &IngestOptions, inputs: &[InputHash]) -> FrameJson {
+    let f = &ing.frame;
+    let r = f.rotation;
+    FrameJson {
+        schema: dataset::SCHEMA,
+        written_by: dataset::writer(),
+        machine: MachineId::of(machine),
+        construction: f.construction,
+        construction_note: f.construction.note().into(),
+        origin_tracker_mm: f.origin,
+        axes_in_tracker: frame_json::Axes { x: r[0], y: r[1], z: r[2] },
+        squareness_deg: f.squareness_deg,
+        lines: f
+            .lines
+            .iter()
+            .map(|l| frame_json::LineJson {
+                axis: l.joint.clone(),
+                points: l.points,
+                direction_tracker: l.direction,
+                straightness_rms_mm: l.rms_mm,
+                straightness_max_mm: l.max_mm,
+                deviations: l.deviations.clone(),
+            })
+            .collect(),
+        length_unit: ing.unit.clone(),
+        poses: ing.poses.len(),
+        rejects: ing.rejects.len(),
+        options: serde_json::to_value(opts).unwrap_or_default(),
+        inputs: inputs.to_vec(),
+        warnings: ing.warnings.clone(),
+    }
+}
+
+/// Write the dataset's ingest files into `dir` (a staging folder: the caller swaps
+/// it in whole), `frame.json` last.
+pub fn write_all(
+    dir: &Path,
+    machine: &Machine,
+    ing: &Ingested,
+    opts: &IngestOptions,
+    inputs: &[InputHash],
+) -> anyhow::Result<()> {
+    let (poses, points) = rayon::join(
+        || table::write_parquet(&dir.join(dataset::POSES), &mut dataset::records::poses_frame(machine, &ing.poses)?),
+        || table::write_parquet(&dir.join(dataset::POINTS), &mut dataset::records::points_frame(&ing.points)?),
+    );
+    poses?;
+    points?;
+    table::write_parquet(&dir.join(dataset::REJECTS), &mut dataset::records::rejects_frame(&ing.rejects)?)?;
+    let write = |name: &str, bytes: &[u8]| {
+        let path = dir.join(name);
+        crate::atomic::write(&path, bytes).map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))
+    };
+    write(dataset::MACHINE, machine.text.as_bytes())?;
+    write(dataset::FRAME, dataset::json::to_string(&frame_json(machine, ing, opts, inputs))?.as_bytes())?;
+    Ok(())
+}
+
+/// Read a session folder and ingest it, without writing anything.
+pub fn read_and_ingest(raw: &Path, machine: &Machine, opts: &IngestOptions) -> anyhow::Result<(Ingested, Vec<InputHash>)> {
+    if raw.join(tracker_log::TRACKER_LOG).exists() {
+        return ingest_tracker_session(raw, machine, opts);
+    }
+    let (sa, (axes_name, axes_bytes)) = read_session(raw, &opts.axes_file)?;
+    let mut inputs: Vec<InputHash> = sa.iter().map(|(n, b)| dataset::hash(n, b)).collect();
+    inputs.push(dataset::hash(&axes_name, &axes_bytes));
+    let ing = session::ingest(&sa, (&axes_name, &axes_bytes), machine, opts)
+        .map_err(|e| DataError(format!("{}: {e}", raw.display())))?;
+    Ok((ing, inputs))
+}
+
+/// Ingest the session folder `raw` into the dataset folder `out` (replaced whole).
+pub fn ingest_folder(
+    raw: &Path,
+    out: &Path,
+    machine: &Machine,
+    opts: &IngestOptions,
+    progress: &dyn Progress,
+) -> anyhow::Result<Summary> {
+    let mut summary = None;
+    crate::atomic::replace_dir(out, |dir| -> anyhow::Result<()> {
+        summary = Some(ingest_into(raw, dir, machine, opts, progress)?);
+        Ok(())
+    })?;
+    summary.ok_or_else(|| anyhow::anyhow!("the ingest of {} wrote nothing", raw.display()))
+}
+
+/// Ingest `raw` into the (new, empty) folder `dir`: the caller makes it appear whole.
+pub fn ingest_into(
+    raw: &Path,
+    dir: &Path,
+    machine: &Machine,
+    opts: &IngestOptions,
+    progress: &dyn Progress,
+) -> anyhow::Result<Summary> {
+    progress.stage(&format!("ingest {}", raw.display()));
+    let (ing, inputs) = read_and_ingest(raw, machine, opts)?;
+    write_all(dir, machine, &ing, opts, &inputs)?;
+    let verify = ing.poses.iter().filter(|p| p.set == dataset::Set::Verify).count();
+    Ok(Summary {
+        poses: ing.poses.len(),
+        identify: ing.poses.len() - verify,
+        verify,
+        construction: ing.frame.construction,
+        squareness_deg: ing.frame.squareness_deg,
+        lines: ing.frame.lines.iter().map(|l| (l.joint.clone(), l.rms_mm)).collect(),
+        rejects: ing.rejects,
+        warnings: ing.warnings,
+    })
+}
