@@ -9,7 +9,7 @@ use meta::simulate::{TruthFile, random_joints};
 use std::path::Path;
 
 fn bench(c: &mut Criterion) {
-    let m = Machine::load(Path::new("pipelines/compound5.toml")).unwrap();
+    let m = Machine::load(Path::new("pipelines/machines/compound5.toml")).unwrap();
     let t = TruthFile::load(Path::new("pipelines/table3-truth.toml")).unwrap();
     let identified = m.values_from(&t.parameters).unwrap();
     let nominal = m.nominal();

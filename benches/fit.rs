@@ -30,7 +30,7 @@ fn settings(m: &Machine, bootstrap: usize) -> Settings {
 }
 
 fn bench(c: &mut Criterion) {
-    let m = Machine::load(Path::new("pipelines/compound5.toml")).unwrap();
+    let m = Machine::load(Path::new("pipelines/machines/compound5.toml")).unwrap();
     let poses = dataset(&m, 100);
     let s = settings(&m, 1000);
     let mut g = c.benchmark_group("fit");

@@ -10,7 +10,7 @@ use std::hint::black_box;
 use std::path::Path;
 
 fn setup() -> (Machine, Vec<f64>) {
-    let m = Machine::load(Path::new("pipelines/compound5.toml")).unwrap();
+    let m = Machine::load(Path::new("pipelines/machines/compound5.toml")).unwrap();
     let t = TruthFile::load(Path::new("pipelines/table3-truth.toml")).unwrap();
     let truth = m.values_from(&t.parameters).unwrap();
     (m, truth)

@@ -10,7 +10,7 @@ use meta::simulate::{self, Dialect, SimSpec, sa_writer};
 use std::path::Path;
 
 fn bench(c: &mut Criterion) {
-    let m = Machine::load(Path::new("pipelines/compound5.toml")).unwrap();
+    let m = Machine::load(Path::new("pipelines/machines/compound5.toml")).unwrap();
     let spec = SimSpec::paper(&m, m.nominal(), 416_000, 84_000, 1);
     let s = simulate::simulate(&m, &spec);
     assert!(s.points.len() >= 1_000_000, "{} points", s.points.len());

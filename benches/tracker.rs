@@ -10,7 +10,7 @@ use meta::simulate::{self, SimSpec, tracker_writer};
 use std::path::Path;
 
 fn bench(c: &mut Criterion) {
-    let m = Machine::load(Path::new("pipelines/compound5.toml")).unwrap();
+    let m = Machine::load(Path::new("pipelines/machines/compound5.toml")).unwrap();
     // 200 samples per point (3 s dwell + 1 s travel at 50 Hz): 25,000 points
     let spec = SimSpec::paper(&m, m.nominal(), 10_420, 2_080, 1);
     let s = simulate::simulate(&m, &spec);

@@ -6,7 +6,7 @@ use meta::simulate::{TruthFile, model_frame_observations, random_joints};
 use std::path::Path;
 
 fn main() {
-    let m = Machine::load(Path::new("pipelines/compound5.toml")).unwrap();
+    let m = Machine::load(Path::new("pipelines/machines/compound5.toml")).unwrap();
     let t = TruthFile::load(Path::new("pipelines/table3-truth.toml")).unwrap();
     let truth = m.values_from(&t.parameters).unwrap();
     let strokes: Vec<(f64, f64)> = m.joints.iter().map(|j| j.measure).collect();

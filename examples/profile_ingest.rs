@@ -11,7 +11,7 @@ use std::time::Instant;
 
 fn main() -> anyhow::Result<()> {
     let n: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(1_000_000);
-    let m = Machine::load(Path::new("pipelines/compound5.toml"))?;
+    let m = Machine::load(Path::new("pipelines/machines/compound5.toml"))?;
     let poses = n / 2;
     let spec = SimSpec::paper(&m, m.nominal(), poses * 5 / 6, poses - poses * 5 / 6, 1);
     let s = simulate::simulate(&m, &spec);

@@ -44,6 +44,11 @@ pub enum Command {
     Compensate(cmd::compensate::Args),
     /// Read a raw session folder (SA exports + axis log) into poses in the base frame.
     Ingest(cmd::ingest::Args),
+    /// Set up a measurement project in a folder: pipelines, data and report folders,
+    /// cron and systemd units.
+    Init(cmd::init::Args),
+    /// The machine definitions built into meta (`meta machines show compound5`).
+    Machines(cmd::machines::Args),
     /// Identify the parameters of an ingested dataset; verify, cross-validate, bootstrap.
     Fit(cmd::fit::Args),
     /// Figures (PNG, SVG) and one page (report.md, report.html) of a fitted dataset.
@@ -95,6 +100,8 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Compensate(args) => cmd::compensate::run(args),
         Command::Ingest(args) => cmd::ingest::run(args),
+        Command::Init(args) => cmd::init::run(args),
+        Command::Machines(args) => cmd::machines::run(args),
         Command::Fit(args) => cmd::fit::run(args),
         Command::Report(args) => cmd::report::run(args),
         Command::Run(args) => cmd::run::run(args),
@@ -103,24 +110,8 @@ pub fn main() -> ExitCode {
     match result {
         Ok(o) => ExitCode::from(outcome_code(o)),
         Err(e) => {
-            eprintln!("error: {}", message(&e));
+            eprintln!("error: {}", crate::error::chain_message(&e));
             ExitCode::from(exit_code(&e))
         }
     }
-}
-
-/// The error and its causes, each said once: a cause whose text the message above
-/// it already contains is left out.
-pub fn message(e: &anyhow::Error) -> String {
-    let mut out = String::new();
-    for c in e.chain() {
-        let t = c.to_string();
-        if !out.contains(&t) {
-            if !out.is_empty() {
-                out.push_str(": ");
-            }
-            out.push_str(&t);
-        }
-    }
-    out
 }

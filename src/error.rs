@@ -36,3 +36,20 @@ pub fn io_reason(e: &std::io::Error) -> String {
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct UsageError(pub String);
+
+/// An error and its causes, each said once: a cause whose text the message above it
+/// already contains is left out (`std`'s I/O errors, wrapped by a message that
+/// quotes them, would otherwise be printed twice).
+pub fn chain_message(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for c in e.chain() {
+        let t = c.to_string();
+        if !out.contains(&t) {
+            if !out.is_empty() {
+                out.push_str(": ");
+            }
+            out.push_str(&t);
+        }
+    }
+    out
+}

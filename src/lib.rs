@@ -10,7 +10,7 @@
 //! 2. the model: [`machine`], [`kinematics`], [`identify`]
 //! 3. the dataset contract and the simulator: [`dataset`], [`simulate`]
 //! 4. the stages: [`ingest`], [`fit`], [`compensate`], then [`report`]
-//! 5. sequences of stages: [`pipeline`], then [`nightly`]
+//! 5. sequences of stages: [`pipeline`] and [`project`], then [`nightly`]
 //! 6. the command line: [`cmd`], then [`cli`]
 
 pub mod atomic;
@@ -27,6 +27,7 @@ pub mod machine;
 pub mod nightly;
 pub mod pipeline;
 pub mod progress;
+pub mod project;
 pub mod report;
 pub mod rng;
 pub mod simulate;

@@ -20,16 +20,18 @@ pub struct Pipeline {
     /// Free text for people.
     #[serde(default)]
     pub description: String,
-    /// `single`: one session folder; `nightly`: a root with one folder per session.
+    /// `single`: one session folder; `sessions`: a root with one folder per session,
+    /// each processed once; `nightly`: the same, with drift control.
     #[serde(default)]
     pub mode: Mode,
-    pub machine: PathBuf,
-    /// The session folder (single) or the root of session folders (nightly).
+    /// A built-in machine by name (`compound5`) or a machine file.
+    pub machine: String,
+    /// The session folder (single) or the root of session folders.
     pub raw: PathBuf,
-    /// Default: data/processed/<name of raw>.
+    /// Default: `../data/processed/<name of raw>` beside the pipeline's folder.
     #[serde(default)]
     pub processed: Option<PathBuf>,
-    /// Default: reports/<name of raw>.
+    /// Default: `../reports/<name of raw>` beside the pipeline's folder.
     #[serde(default)]
     pub reports: Option<PathBuf>,
     #[serde(default)]
@@ -53,6 +55,9 @@ pub struct Pipeline {
     pub retract_tolerance_mm: Option<f64>,
     #[serde(default)]
     pub drift: Drift,
+    /// The folder relative paths in the file are relative to: the pipeline file's.
+    #[serde(skip)]
+    pub base: PathBuf,
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -60,6 +65,7 @@ pub struct Pipeline {
 pub enum Mode {
     #[default]
     Single,
+    Sessions,
     Nightly,
 }
 
@@ -99,9 +105,12 @@ pub struct Overrides {
 }
 
 impl Pipeline {
+    /// Parse a pipeline; `path` names it in messages, and its folder is the base of
+    /// the relative paths in it.
     pub fn from_toml(text: &str, path: &Path) -> anyhow::Result<Pipeline> {
-        let p: Pipeline =
+        let mut p: Pipeline =
             toml::from_str(text).map_err(|e| DataError(format!("{}: not a valid pipeline: {e}", path.display())))?;
+        p.base = absolute(path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new(".")));
         if p.folds == 1 {
             return Err(DataError(format!(
                 "{}: folds = 1 leaves nothing to train on: use 0 or 2 or more",
@@ -125,16 +134,28 @@ impl Pipeline {
         Self::from_toml(&text, path)
     }
 
-    /// Apply command-line overrides and fill the default folders.
+    /// Apply command-line overrides (paths relative to the current folder) and fill
+    /// the default folders; the paths of the file are relative to the file's folder.
+    /// Every path comes out absolute, so that the resolved configuration means the
+    /// same from anywhere (`meta run /abs/pipelines/nightly.toml` from cron).
     pub fn resolve(mut self, o: &Overrides) -> Pipeline {
+        let base = self.base.clone();
+        let in_file = |p: &Path| normalize(&base.join(p));
+        self.raw = in_file(&self.raw);
+        self.processed = self.processed.as_deref().map(in_file);
+        self.reports = self.reports.as_deref().map(in_file);
+        let machine_file = base.join(&self.machine);
+        if machine_file.is_file() {
+            self.machine = normalize(&machine_file).to_string_lossy().into_owned();
+        }
         if let Some(r) = &o.raw {
-            self.raw = r.clone();
+            self.raw = absolute(r);
         }
         if let Some(p) = &o.processed {
-            self.processed = Some(p.clone());
+            self.processed = Some(absolute(p));
         }
         if let Some(r) = &o.reports {
-            self.reports = Some(r.clone());
+            self.reports = Some(absolute(r));
         }
         if let Some(s) = o.seed {
             self.seed = s;
@@ -146,13 +167,19 @@ impl Pipeline {
             self.bootstrap = b;
         }
         let name = self.raw.file_name().map(|n| n.to_os_string()).unwrap_or_else(|| "session".into());
+        let project = normalize(&base.join(".."));
         if self.processed.is_none() {
-            self.processed = Some(Path::new("data/processed").join(&name));
+            self.processed = Some(project.join("data/processed").join(&name));
         }
         if self.reports.is_none() {
-            self.reports = Some(Path::new("reports").join(&name));
+            self.reports = Some(project.join("reports").join(&name));
         }
         self
+    }
+
+    /// The pipeline's machine: a file (resolved), or a built-in by name.
+    pub fn load_machine(&self) -> anyhow::Result<Machine> {
+        crate::machine::builtin::resolve(&self.machine, &self.base)
     }
 
     pub fn processed_dir(&self) -> PathBuf {
@@ -167,7 +194,7 @@ impl Pipeline {
     pub fn to_toml(&self) -> String {
         format!(
             "# Resolved configuration of this meta {} run (the pipeline with the flags applied).\n{}",
-            env!("CARGO_PKG_VERSION"),
+            crate::version::long(),
             toml::to_string(self).unwrap_or_default()
         )
     }
@@ -201,6 +228,29 @@ impl Pipeline {
     }
 }
 
+/// `path` made absolute against the current folder, without `.` and `..`.
+pub fn absolute(path: &Path) -> PathBuf {
+    normalize(&std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf()))
+}
+
+/// `a/b/../c/./d` -> `a/c/d`, lexically (symbolic links are not followed).
+pub fn normalize(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out = PathBuf::new();
+    for c in path.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir => {
+                if !out.pop() {
+                    out.push("..");
+                }
+            }
+            other => out.push(other.as_os_str()),
+        }
+    }
+    out
+}
+
 /// One session through the pipeline.
 pub struct SessionRun {
     pub ingest: ingest::Summary,
@@ -229,7 +279,7 @@ pub fn run_session(
     crate::atomic::replace_dir(processed, |staging| -> anyhow::Result<()> {
         let summary = ingest::stage::ingest_into(raw, staging, machine, &opts, progress)?;
         checkpoint("after-ingest");
-        let fitted = fit::fit_dataset(staging, Some(machine), &request, progress)?;
+        let fitted = fit::stage::fit_staged(staging, processed, Some(machine), &request, progress)?;
         checkpoint("after-fit");
         let write = |name: &str, bytes: &[u8]| {
             let path = staging.join(name);
@@ -253,15 +303,19 @@ mod tests {
 
     #[test]
     fn flags_override_and_folders_default_from_the_raw_name() {
-        let p = Pipeline::from_toml("machine = \"m.toml\"\nraw = \"data/raw/cell1\"\nseed = 3\n", Path::new("p.toml"))
+        let text = "machine = \"compound5\"\nraw = \"../data/raw/cell1\"\nseed = 3\n";
+        let p = Pipeline::from_toml(text, Path::new("/home/u/cell/pipelines/p.toml"))
             .unwrap()
-            .resolve(&Overrides { seed: Some(9), reports: Some("out/r".into()), ..Default::default() });
+            .resolve(&Overrides { seed: Some(9), reports: Some("/out/r".into()), ..Default::default() });
         assert_eq!(p.seed, 9);
-        assert_eq!(p.processed_dir(), Path::new("data/processed/cell1"));
-        assert_eq!(p.reports_dir(), Path::new("out/r"));
+        assert_eq!(p.raw, Path::new("/home/u/cell/data/raw/cell1"), "relative to the pipeline file");
+        assert_eq!(p.processed_dir(), Path::new("/home/u/cell/data/processed/cell1"));
+        assert_eq!(p.reports_dir(), Path::new("/out/r"));
         assert_eq!((p.folds, p.bootstrap, p.mode), (5, 1000, Mode::Single));
-        let back = Pipeline::from_toml(&p.to_toml(), Path::new("r.toml")).unwrap();
-        assert_eq!(back, p, "the resolved configuration reads back as itself");
+        let mut back = Pipeline::from_toml(&p.to_toml(), Path::new("/elsewhere/r.toml")).unwrap();
+        back.base = p.base.clone();
+        assert_eq!(back, p, "the resolved configuration reads back as itself, from anywhere");
+        assert_eq!(normalize(Path::new("a/b/../c/./d")), Path::new("a/c/d"));
     }
 
     #[test]

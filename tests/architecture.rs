@@ -17,6 +17,7 @@ const LAYERS: &[&[&str]] = &[
     &["ingest", "fit", "compensate"],
     &["report"],
     &["pipeline"],
+    &["project"],
     &["nightly"],
     &["cmd"],
     &["cli"],

@@ -124,13 +124,13 @@ fn the_dataset_knows_its_machine_and_refuses_another() {
     assert!(out.join("machine.toml").exists(), "ingest keeps the machine with the dataset");
     // the same machine named explicitly is fine
     meta()
-        .args(["fit", "--folds", "0", "--bootstrap", "0", "--machine", "pipelines/compound5.toml"])
+        .args(["fit", "--folds", "0", "--bootstrap", "0", "--machine", "pipelines/machines/compound5.toml"])
         .arg(&out)
         .assert()
         .success();
     // another machine is refused (it used to be fitted silently as compound5)
     let other = dir.path().join("other.toml");
-    let text = std::fs::read_to_string("pipelines/compound5.toml").unwrap().replace("nominal = 205.51", "nominal = 205.0");
+    let text = std::fs::read_to_string("pipelines/machines/compound5.toml").unwrap().replace("nominal = 205.51", "nominal = 205.0");
     std::fs::write(&other, text).unwrap();
     meta()
         .args(["fit", "--folds", "0", "--bootstrap", "0", "--machine"])

@@ -21,7 +21,7 @@ fn the_demo_pipeline_runs_ingest_fit_and_report() {
         .arg(&reports)
         .assert()
         .success()
-        .stdout(predicate::str::contains("ingested data/raw/demo: 120 poses"))
+        .stdout(predicate::str::contains("/data/raw/demo: 120 poses"))
         .stdout(predicate::str::contains("verification on 20 poses: position error"))
         .stdout(predicate::str::contains("report: "));
     assert!(reports.join("report.md").exists() && reports.join("figures/poses.png").exists());
@@ -35,7 +35,7 @@ fn nightly_pipeline(root: &Path) -> PathBuf {
     std::fs::write(
         &p,
         format!(
-            "mode = \"nightly\"\nmachine = \"pipelines/compound5.toml\"\nraw = \"{0}/raw\"\nprocessed = \"{0}/processed\"\nreports = \"{0}/reports\"\nfolds = 0\nbootstrap = 0\n[drift]\nbaseline = 5\n",
+            "mode = \"nightly\"\nmachine = \"compound5\"\nraw = \"{0}/raw\"\nprocessed = \"{0}/processed\"\nreports = \"{0}/reports\"\nfolds = 0\nbootstrap = 0\n[drift]\nbaseline = 5\n",
             root.display()
         ),
     )

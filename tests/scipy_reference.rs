@@ -16,7 +16,7 @@ struct Reference {
 
 #[test]
 fn identification_matches_scipy_least_squares() {
-    let m = Machine::load(Path::new("pipelines/compound5.toml")).unwrap();
+    let m = Machine::load(Path::new("pipelines/machines/compound5.toml")).unwrap();
     let csv = std::fs::read_to_string("tests/reference/scipy_poses.csv").unwrap();
     let mut obs = Vec::new();
     let order = ["X", "Y", "Z", "A", "B"].map(|n| m.joint_index(n).unwrap());

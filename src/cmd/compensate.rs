@@ -3,7 +3,6 @@
 
 use super::Outcome;
 use crate::compensate::stage;
-use crate::machine::Machine;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -19,17 +18,17 @@ pub struct Args {
     /// <dataset>/compensated.csv.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Machine definition; default: the one the dataset was ingested with (a
-    /// different one is refused).
+    /// Machine (a built-in name or a file); default: the one the dataset was ingested
+    /// with (a different one is refused).
     #[arg(long)]
-    pub machine: Option<PathBuf>,
+    pub machine: Option<String>,
     /// Grid compensation table: values per axis over the measured workspace (0: none).
     #[arg(long, default_value_t = 5)]
     pub grid: usize,
 }
 
 pub fn run(args: Args) -> anyhow::Result<Outcome> {
-    let machine = args.machine.as_deref().map(Machine::load).transpose()?;
+    let machine = args.machine.as_deref().map(|m| crate::machine::builtin::resolve(m, std::path::Path::new("."))).transpose()?;
     let progress = super::progress::Terminal::new();
     let s = stage::compensate_dataset(
         &args.dataset,

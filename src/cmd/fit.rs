@@ -11,10 +11,10 @@ use std::path::{Path, PathBuf};
 pub struct Args {
     /// Processed dataset folder (the output of `meta ingest`).
     pub dataset: PathBuf,
-    /// Machine definition; default: the one the dataset was ingested with (a
-    /// different one is refused).
+    /// Machine (a built-in name or a file); default: the one the dataset was ingested
+    /// with (a different one is refused).
     #[arg(long)]
-    pub machine: Option<PathBuf>,
+    pub machine: Option<String>,
     /// Folds of the cross-validation over the identify poses (0: none, else 2 or more).
     #[arg(long, default_value = "5", value_parser = super::parse_folds)]
     pub folds: usize,
@@ -103,7 +103,7 @@ pub fn summary(machine: &Machine, rep: &FitReport, warnings: &[String], dir: &Pa
 
 
 pub fn run(args: Args) -> anyhow::Result<Outcome> {
-    let machine = args.machine.as_deref().map(Machine::load).transpose()?;
+    let machine = args.machine.as_deref().map(|m| crate::machine::builtin::resolve(m, std::path::Path::new("."))).transpose()?;
     let request = Request {
         folds: args.folds,
         bootstrap: args.bootstrap,

@@ -3,7 +3,6 @@
 use super::Outcome;
 use crate::ingest::frame::Construction;
 use crate::ingest::session::{IngestOptions, Reject};
-use crate::machine::Machine;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
@@ -14,9 +13,9 @@ pub struct Args {
     /// Output folder (default: data/processed/<session folder name>).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Machine definition.
-    #[arg(long, default_value = "pipelines/compound5.toml")]
-    pub machine: PathBuf,
+    /// The machine: a built-in by name (`meta machines` lists them) or a machine file.
+    #[arg(long, default_value = "compound5")]
+    pub machine: String,
     /// Base-frame construction: from the chain's first joint (default), or the paper's
     /// (x along lx), which leaves a systematic error when X and Y are not square.
     #[arg(long, value_enum)]
@@ -53,7 +52,7 @@ pub fn print_rejects(rejects: &[Reject], table: &Path) {
 }
 
 pub fn run(args: Args) -> anyhow::Result<Outcome> {
-    let machine = Machine::load(&args.machine)?;
+    let machine = crate::machine::builtin::resolve(&args.machine, Path::new("."))?;
     let mut opts = crate::ingest::resolve_options(&args.raw, IngestOptions::default())?;
     if let Some(f) = args.frame {
         opts.construction = f;

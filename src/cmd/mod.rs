@@ -8,6 +8,8 @@
 pub mod compensate;
 pub mod fit;
 pub mod ingest;
+pub mod init;
+pub mod machines;
 pub mod progress;
 pub mod report;
 pub mod run;

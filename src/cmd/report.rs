@@ -2,7 +2,6 @@
 //! a nightly root.
 
 use super::Outcome;
-use crate::machine::Machine;
 use crate::progress::Progress;
 use std::path::{Path, PathBuf};
 
@@ -13,10 +12,10 @@ pub struct Args {
     /// Report folder (default: reports/<dataset name>).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Machine definition; default: the one the dataset was ingested with (a
-    /// different one is refused).
+    /// Machine (a built-in name or a file); default: the one the dataset was ingested
+    /// with (a different one is refused).
     #[arg(long)]
-    pub machine: Option<PathBuf>,
+    pub machine: Option<String>,
 }
 
 pub fn default_out(dataset: &Path) -> PathBuf {
@@ -25,7 +24,7 @@ pub fn default_out(dataset: &Path) -> PathBuf {
 }
 
 pub fn run(args: Args) -> anyhow::Result<Outcome> {
-    let machine = args.machine.as_deref().map(Machine::load).transpose()?;
+    let machine = args.machine.as_deref().map(|m| crate::machine::builtin::resolve(m, std::path::Path::new("."))).transpose()?;
     let out = args.out.clone().unwrap_or_else(|| default_out(&args.dataset));
     let progress = super::progress::Terminal::new();
     let history = args.dataset.join(crate::nightly::history::HISTORY_NAME);

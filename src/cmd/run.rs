@@ -14,9 +14,9 @@ a session that could not be processed); 4 drift alarm (a parameter left its cont
 this run); 5 another run holds the lock."
 )]
 pub struct Args {
-    /// Pipeline file.
-    #[arg(default_value = "pipelines/demo.toml")]
-    pub pipeline: PathBuf,
+    /// Pipeline file; default: pipelines/demo.toml (the source checkout's demo), else
+    /// pipelines/calibrate.toml (what `meta init` writes), in the current folder.
+    pub pipeline: Option<PathBuf>,
     /// Raw input (a session folder; for a nightly pipeline, the root of session folders).
     #[arg(long)]
     pub raw: Option<PathBuf>,
@@ -43,12 +43,30 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         folds: args.folds,
         bootstrap: args.bootstrap,
     };
-    let p = Pipeline::load(&args.pipeline)?.resolve(&overrides);
-    let machine = Machine::load(&p.machine)?;
+    let path = match args.pipeline {
+        Some(p) => p,
+        None => default_pipeline()?,
+    };
+    let p = Pipeline::load(&path)?.resolve(&overrides);
+    let machine = p.load_machine()?;
     match p.mode {
         Mode::Single => single(&p, &machine),
-        Mode::Nightly => nightly(&p, &machine),
+        Mode::Sessions | Mode::Nightly => nightly(&p, &machine),
     }
+}
+
+/// The pipelines `meta run` runs when none is given, in this order.
+pub const DEFAULT_PIPELINES: [&str; 2] = ["pipelines/demo.toml", "pipelines/calibrate.toml"];
+
+fn default_pipeline() -> anyhow::Result<PathBuf> {
+    DEFAULT_PIPELINES.iter().map(PathBuf::from).find(|p| p.is_file()).ok_or_else(|| {
+        let here = std::env::current_dir().map(|d| d.display().to_string()).unwrap_or_else(|_| ".".into());
+        crate::error::DataError(format!(
+            "no pipeline given, and neither {} exists in {here}: give the pipeline file (meta run PIPELINE), or set up this folder with `meta init`",
+            DEFAULT_PIPELINES.join(" nor ")
+        ))
+        .into()
+    })
 }
 
 fn single(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
@@ -85,10 +103,11 @@ fn single(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
 
 fn nightly(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
     let progress = super::progress::Terminal::new();
-    progress.stage(&format!("nightly {}", p.raw.display()));
+    let what = if p.mode == Mode::Nightly { "nightly" } else { "sessions" };
+    progress.stage(&format!("{what} {}", p.raw.display()));
     let out = crate::nightly::run(p, machine, &progress)?;
     println!(
-        "nightly {}: {} sessions processed, {} already done, {} failed",
+        "{what} {}: {} sessions processed, {} already done, {} failed",
         p.raw.display(),
         out.processed.len(),
         out.skipped.len(),
@@ -100,8 +119,13 @@ fn nightly(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
     for (s, q) in &out.flagged {
         println!("DRIFT: {s}: {q} left its control limits");
     }
+    for s in &out.processed {
+        println!("report: {}", p.reports_dir().join(s).join("report.md").display());
+    }
     println!("history: {}", p.processed_dir().join(crate::nightly::history::HISTORY_NAME).display());
-    println!("drift report: {}", p.reports_dir().join("drift/drift.md").display());
+    if p.mode == Mode::Nightly {
+        println!("drift report: {}", p.reports_dir().join("drift/drift.md").display());
+    }
     Ok(if !out.flagged.is_empty() {
         Outcome::Drift
     } else if !out.failed.is_empty() {

@@ -2,10 +2,8 @@
 
 use super::{Outcome, parse_list, parse_stroke};
 use crate::error::DataError;
-use crate::identify::{self, FitOptions, Problem};
 use crate::machine::Machine;
-use crate::simulate::{self, Dialect, LengthUnit, LineEnding, NameFormat, Placement, Separator, SimSpec, TruthFile};
-use anyhow::Context;
+use crate::simulate::{self, Dialect, LengthUnit, LineEnding, NameFormat, Separator, SimSpec, TruthFile};
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
@@ -13,9 +11,9 @@ pub struct Args {
     /// Session folder to write (replaced whole if it exists).
     #[arg(long)]
     pub out: PathBuf,
-    /// Machine definition.
-    #[arg(long, default_value = "pipelines/compound5.toml")]
-    pub machine: PathBuf,
+    /// The machine: a built-in by name (`meta machines` lists them) or a machine file.
+    #[arg(long, default_value = "compound5")]
+    pub machine: String,
     /// True parameter values ([parameters] name = value; others stay nominal),
     /// optionally a [tracker] placement. Default: the nominal machine.
     #[arg(long)]
@@ -109,7 +107,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<Outcome> {
-    let machine = Machine::load(&args.machine)?;
+    let machine = crate::machine::builtin::resolve(&args.machine, Path::new("."))?;
     let truth_file = match &args.truth {
         Some(p) => TruthFile::load(p).map_err(DataError)?,
         None => TruthFile::default(),
@@ -162,36 +160,15 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         ..Dialect::default()
     };
     let session = simulate::simulate(&machine, &spec);
-    let files = if args.tracker_log {
-        let t = simulate::tracker_writer::TrackerLogSpec {
-            rate_hz: args.rate,
-            clock_offset_s: args.clock_offset,
-            beam_breaks: args.beam_breaks,
-            unsettled: args.unsettled,
-            ..Default::default()
-        };
-        let (mut files, _) = simulate::tracker_writer::render(&machine, &session, &t, args.seed);
-        files.push((
-            "dataset.toml".into(),
-            format!(
-                "# Written by meta simulate: the clock offset of this session's logs.\n[tracker]\nclock_offset_s = {}\n",
-                args.clock_offset
-            )
-            .into_bytes(),
-        ));
-        files
-    } else {
-        simulate::sa_writer::render(&machine, &session, &dialect)
-    };
-    let truth_out = truth_toml(&machine, &spec, &dialect)?;
-    crate::atomic::replace_dir(&args.out, |dir| -> anyhow::Result<()> {
-        for (name, bytes) in &files {
-            std::fs::write(dir.join(name), bytes)?;
-        }
-        std::fs::write(dir.join("truth.toml"), truth_out.as_bytes())?;
-        Ok(())
-    })
-    .with_context(|| format!("writing the session to {}", args.out.display()))?;
+    let tracker = args.tracker_log.then(|| simulate::tracker_writer::TrackerLogSpec {
+        rate_hz: args.rate,
+        clock_offset_s: args.clock_offset,
+        beam_breaks: args.beam_breaks,
+        unsettled: args.unsettled,
+        ..Default::default()
+    });
+    let files = simulate::output::files(&machine, &session, &spec, &dialect, tracker.as_ref())?;
+    simulate::output::write(&args.out, &files)?;
     println!(
         "wrote {} ({} identify + {} verify poses, {} points) to {}",
         machine.name,
@@ -200,50 +177,19 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         session.points.len(),
         args.out.display()
     );
-
     if args.fit {
         let free = crate::fit::free_parameters(&machine, &args.fix, &args.free)?;
-        print_fit(&machine, &session, &spec, free)?;
+        let k = simulate::output::fit_known_frame(&machine, &session, &spec, free)?;
+        print_fit(&machine, &k, &spec.truth);
     }
     Ok(Outcome::Done)
 }
 
-fn truth_toml(machine: &Machine, spec: &SimSpec, d: &Dialect) -> anyhow::Result<String> {
-    #[derive(serde::Serialize)]
-    struct Out<'a> {
-        machine: &'a str,
-        seed: u64,
-        noise_mm: [f64; 3],
-        retract_mm: f64,
-        parameters: std::collections::BTreeMap<String, f64>,
-        tracker: Placement,
-        dialect: &'a Dialect,
-    }
-    let parameters = machine.params.iter().zip(&spec.truth).map(|(p, v)| (p.name.clone(), *v)).collect();
-    let out = Out {
-        machine: &machine.name,
-        seed: spec.seed,
-        noise_mm: spec.noise_mm,
-        retract_mm: spec.retract_mm,
-        parameters,
-        tracker: spec.placement,
-        dialect: d,
-    };
-    Ok(format!(
-        "# Truth of a session written by meta simulate {}: the true machine and tracker placement.\n{}",
-        crate::version::long(),
-        toml::to_string(&out)?
-    ))
-}
-
-fn print_fit(machine: &Machine, session: &simulate::Session, spec: &SimSpec, free: Vec<usize>) -> anyhow::Result<()> {
-    let ident = simulate::observations_known_frame(session, &spec.placement, "identify");
-    let verify = simulate::observations_known_frame(session, &spec.placement, "verify");
-    let problem = Problem::new(machine, &ident, free, machine.sigma)?;
-    let fit = identify::identify(&problem, &machine.nominal(), &FitOptions::default())?;
+fn print_fit(machine: &Machine, k: &simulate::output::KnownFrameFit, truth: &[f64]) {
+    let fit = &k.fit;
     println!(
         "\nidentified from {} poses (tracker frame known): {}, {} iterations, reduced chi2 {:.3}",
-        ident.len(),
+        k.identify_poses,
         fit.termination.describe(),
         fit.iterations,
         fit.reduced_chi2
@@ -259,25 +205,15 @@ fn print_fit(machine: &Machine, session: &simulate::Session, spec: &SimSpec, fre
             p.name,
             p.unit.as_str(),
             p.nominal,
-            spec.truth[i],
+            truth[i],
             fit.identified[c],
             fit.std[c],
-            (fit.identified[c] - spec.truth[i]) / fit.std[c]
+            (fit.identified[c] - truth[i]) / fit.std[c]
         );
     }
-    if !verify.is_empty() {
-        let mean = |params: &[f64]| {
-            let r = identify::residuals(machine, params, &verify);
-            let n = r.len() as f64;
-            let (p, o) = r.iter().map(identify::error_norms).fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
-            (p / n, o / n)
-        };
-        let (pb, ob) = mean(&machine.nominal());
-        let (pa, oa) = mean(&fit.params);
+    if let Some((n, (pb, ob), (pa, oa))) = k.verification {
         println!(
-            "verification on {} poses: position error {pb:.4} -> {pa:.4} mm, orientation error {ob:.3e} -> {oa:.3e} rad",
-            verify.len()
+            "verification on {n} poses: position error {pb:.4} -> {pa:.4} mm, orientation error {ob:.3e} -> {oa:.3e} rad"
         );
     }
-    Ok(())
 }

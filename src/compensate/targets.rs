@@ -88,7 +88,7 @@ mod tests {
     use super::*;
 
     fn compound5() -> Machine {
-        Machine::from_toml(include_str!("../../pipelines/compound5.toml"), Path::new("compound5.toml")).unwrap()
+        Machine::from_toml(include_str!("../../pipelines/machines/compound5.toml"), Path::new("compound5.toml")).unwrap()
     }
 
     #[test]

@@ -39,8 +39,20 @@ pub fn fit_dataset(
     request: &Request,
     progress: &dyn Progress,
 ) -> anyhow::Result<Fitted> {
+    fit_staged(dir, dir, explicit, request, progress)
+}
+
+/// [`fit_dataset`] of a dataset being assembled in `dir` that will be `shown` (the
+/// name messages use).
+pub fn fit_staged(
+    dir: &Path,
+    shown: &Path,
+    explicit: Option<&Machine>,
+    request: &Request,
+    progress: &dyn Progress,
+) -> anyhow::Result<Fitted> {
     let ds = Dataset::new(dir);
-    progress.stage(&format!("fit {}", dir.display()));
+    progress.stage(&format!("fit {}", shown.display()));
     // the poses first: a folder without them has not been ingested, and says so
     let frame_path = ds.path(dataset::POSES);
     if !frame_path.exists() {
@@ -56,9 +68,9 @@ pub fn fit_dataset(
         inputs.push(dataset::hash(name, &dataset::read_bytes(&ds.path(name), "ingest")?));
     }
     let report =
-        super::run(&machine, &poses, &settings, progress).map_err(|e| DataError(format!("{}: {e}", dir.display())))?;
+        super::run(&machine, &poses, &settings, progress).map_err(|e| DataError(format!("{}: {e}", shown.display())))?;
     let warnings = super::warnings::warnings(&machine, &poses, &report);
     super::output::write_all(dir, &machine, &poses, &report, &settings, &inputs, &warnings)
-        .map_err(|e| e.context(format!("writing the fit to {}", dir.display())))?;
+        .map_err(|e| e.context(format!("writing the fit to {}", shown.display())))?;
     Ok(Fitted { machine, poses, report, settings, warnings })
 }

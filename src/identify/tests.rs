@@ -4,7 +4,7 @@ use super::synthetic::{model_frame_observations, random_joints};
 use std::path::Path;
 
 fn compound5() -> Machine {
-    Machine::from_toml(include_str!("../../pipelines/compound5.toml"), Path::new("compound5.toml")).unwrap()
+    Machine::from_toml(include_str!("../../pipelines/machines/compound5.toml"), Path::new("compound5.toml")).unwrap()
 }
 
 fn table3(m: &Machine) -> Vec<f64> {

@@ -7,7 +7,7 @@ use crate::simulate::{self, Dialect, Placement, SimSpec, sa_writer};
 use std::path::Path;
 
 fn compound5() -> Machine {
-    Machine::from_toml(include_str!("../../pipelines/compound5.toml"), Path::new("compound5.toml")).unwrap()
+    Machine::from_toml(include_str!("../../pipelines/machines/compound5.toml"), Path::new("compound5.toml")).unwrap()
 }
 
 /// A small clean session: (points.txt, axes.csv) as text.

@@ -6,7 +6,7 @@ use proptest::prelude::*;
 use std::path::Path;
 
 fn compound5() -> Machine {
-    Machine::from_toml(include_str!("../../pipelines/compound5.toml"), Path::new("compound5.toml")).unwrap()
+    Machine::from_toml(include_str!("../../pipelines/machines/compound5.toml"), Path::new("compound5.toml")).unwrap()
 }
 
 /// Bytes that look like the files now and then: CSV-ish text with the right headers,

@@ -11,7 +11,7 @@ use nalgebra::{Matrix3, Vector3};
 use std::path::Path;
 
 fn compound5() -> Machine {
-    Machine::from_toml(include_str!("../../pipelines/compound5.toml"), Path::new("compound5.toml")).unwrap()
+    Machine::from_toml(include_str!("../../pipelines/machines/compound5.toml"), Path::new("compound5.toml")).unwrap()
 }
 
 fn table3(m: &Machine) -> Vec<f64> {

@@ -5,7 +5,7 @@ use rand_chacha::ChaCha8Rng;
 use std::path::Path;
 
 fn compound5() -> Machine {
-    Machine::from_toml(include_str!("../../pipelines/compound5.toml"), Path::new("compound5.toml")).unwrap()
+    Machine::from_toml(include_str!("../../pipelines/machines/compound5.toml"), Path::new("compound5.toml")).unwrap()
 }
 
 /// Eq. (6) of the paper: the closed form at nominal angles.

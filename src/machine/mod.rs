@@ -6,6 +6,7 @@
 //! each symbol checked against the unit of the field (angles in degrees, lengths in
 //! millimetres).
 
+pub mod builtin;
 pub mod expr;
 
 use serde::Deserialize;

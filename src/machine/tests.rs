@@ -1,6 +1,6 @@
 use super::*;
 
-const COMPOUND5: &str = include_str!("../../pipelines/compound5.toml");
+const COMPOUND5: &str = include_str!("../../pipelines/machines/compound5.toml");
 
 fn load(text: &str) -> Result<Machine, MachineError> {
     Machine::from_toml(text, Path::new("bad.toml"))

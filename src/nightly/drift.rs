@@ -67,6 +67,7 @@ mod tests {
             verify_orientation_after: 0.0,
             reduced_chi2: 1.0,
             temperature: None,
+            written_by: String::new(),
         }
     }
 

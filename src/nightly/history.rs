@@ -32,6 +32,8 @@ pub struct Row {
     pub verify_orientation_after: f64,
     pub reduced_chi2: f64,
     pub temperature: Option<f64>,
+    /// The meta version and commit that processed the session.
+    pub written_by: String,
 }
 
 pub fn read(path: &Path) -> anyhow::Result<Vec<Row>> {
@@ -51,6 +53,8 @@ pub fn read(path: &Path) -> anyhow::Result<Vec<Row>> {
     let (identified, std, flagged, lower, upper) =
         (f("identified")?, f("std")?, f("flagged")?, f("lower")?, f("upper")?);
     let std_total = f("std_total")?;
+    // histories of meta before this column say nothing of who wrote them
+    let written_by = s("written_by").unwrap_or_else(|_| vec!["unknown".into(); df.height()]);
     let (vpb, vpa, voa, red, temp) = (
         f("verify_position_before")?,
         f("verify_position_after")?,
@@ -77,6 +81,7 @@ pub fn read(path: &Path) -> anyhow::Result<Vec<Row>> {
             verify_orientation_after: voa[r],
             reduced_chi2: red[r],
             temperature: temp[r].is_finite().then_some(temp[r]),
+            written_by: written_by[r].clone(),
         })
         .collect())
 }
@@ -106,6 +111,7 @@ pub fn frame(rows: &[Row]) -> PolarsResult<DataFrame> {
             Column::new("reduced_chi2".into(), f(|r| r.reduced_chi2)),
             Column::new("temperature".into(), rows.iter().map(|r| r.temperature).collect::<Vec<_>>()),
             Column::new("key".into(), s(|r| &r.key)),
+            Column::new("written_by".into(), s(|r| &r.written_by)),
         ],
     )
 }

@@ -194,6 +194,7 @@ fn process_session(
             verify_orientation_after: v.map_or(f64::NAN, |t| t.after.orientation_mean),
             reduced_chi2: rep.fit.reduced_chi2,
             temperature,
+            written_by: crate::version::long(),
         })
         .collect())
 }
@@ -213,6 +214,8 @@ pub fn run(p: &Pipeline, machine: &Machine, progress: &dyn Progress) -> anyhow::
         other => anyhow::Error::new(other),
     })?;
     let mut out = Outcome::default();
+    // `sessions` mode: every new session processed, no control limits
+    let drift_on = p.mode == crate::pipeline::Mode::Nightly;
     crate::atomic::write(&root.join(crate::dataset::RUN), p.to_toml().as_bytes())?;
     let machine_bytes = machine.text.as_bytes();
     let hist_path = root.join(history::HISTORY_NAME);
@@ -227,12 +230,12 @@ pub fn run(p: &Pipeline, machine: &Machine, progress: &dyn Progress) -> anyhow::
         progress.stage(&format!("session {name}"));
         match process_session(&dir, &name, p, machine, &key, progress) {
             Err(e) => {
-                out.failed.push((name, format!("{e:#}")));
+                out.failed.push((name, crate::error::chain_message(&e)));
             }
             Ok(mut rows) => {
                 // a session processed before with other inputs is replaced
                 hist.retain(|r| r.session != name);
-                let in_baseline = history::sessions(&hist).len() < p.drift.baseline;
+                let in_baseline = !drift_on || history::sessions(&hist).len() < p.drift.baseline;
                 for r in &mut rows {
                     if let (false, Some(l)) =
                         (in_baseline, drift::limits(&hist, &r.parameter, p.drift.baseline, p.drift.limit_sigmas))
@@ -252,7 +255,9 @@ pub fn run(p: &Pipeline, machine: &Machine, progress: &dyn Progress) -> anyhow::
         }
     }
     // the machine's drift report, rewritten every run so that a crash cannot leave it stale
-    report::write(&p.reports_dir().join("drift"), &hist, p)?;
+    if drift_on {
+        report::write(&p.reports_dir().join("drift"), &hist, p)?;
+    }
     Ok(out)
 }
 

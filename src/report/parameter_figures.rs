@@ -109,7 +109,7 @@ where
             let v = row.get(c).copied().unwrap_or(f64::NAN);
             let (x, y) = (c as f64, r as f64);
             chart.draw_series(std::iter::once(Rectangle::new([(x, y), (x + 1.0, y + 1.0)], diverging(v).filled())))?;
-            if r != c && v.abs() > 0.9 {
+            if r != c && v.abs() > crate::fit::thresholds::CORRELATION_LIMIT {
                 chart.draw_series(std::iter::once(Rectangle::new(
                     [(x + 0.06, y + 0.06), (x + 0.94, y + 0.94)],
                     BLACK.stroke_width(2),

@@ -9,6 +9,7 @@
 //! along the tool axis, which points into the spindle). Noise is added in the model
 //! frame, per base axis, before the tracker transform.
 
+pub mod output;
 pub mod sa_writer;
 pub mod tracker_writer;
 

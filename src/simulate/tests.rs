@@ -3,7 +3,7 @@ use crate::machine::Machine;
 use std::path::Path;
 
 fn compound5() -> Machine {
-    Machine::from_toml(include_str!("../../pipelines/compound5.toml"), Path::new("compound5.toml")).unwrap()
+    Machine::from_toml(include_str!("../../pipelines/machines/compound5.toml"), Path::new("compound5.toml")).unwrap()
 }
 
 fn spec(m: &Machine) -> SimSpec {
