@@ -27,7 +27,7 @@ fn bench(c: &mut Criterion) {
     eprintln!("identify: {} iterations, {} evaluations, {:?}", fit.iterations, fit.evaluations, fit.termination);
 
     c.bench_function("identify_100_poses_16_params", |b| {
-        b.iter(|| identify::lm::solve(black_box(&problem), black_box(&m.nominal()), &opts))
+        b.iter(|| identify::solve(black_box(&problem), black_box(&m.nominal()), &opts))
     });
     c.bench_function("identifiability_100_poses", |b| {
         b.iter(|| identify::identifiability::analyse(black_box(&problem), &m.nominal(), &opts.identifiability))

@@ -16,7 +16,7 @@ fn main() {
     let n: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(20);
     let mut it = 0;
     for _ in 0..n {
-        it += identify::lm::solve(&problem, &m.nominal(), &FitOptions::default()).iterations;
+        it += identify::solve(&problem, &m.nominal(), &FitOptions::default()).iterations;
     }
     println!("{it}");
 }

@@ -6,7 +6,7 @@
 //! `tests/architecture.rs`, holds them to it):
 //!
 //! 1. foundations: [`error`], [`units`], [`time`], [`rng`], [`progress`], [`atomic`],
-//!    [`version`], then [`table`]
+//!    [`version`], [`stats`], then [`table`]
 //! 2. the model: [`machine`], [`kinematics`], [`identify`]
 //! 3. the dataset contract and the simulator: [`dataset`], [`simulate`]
 //! 4. the stages: [`ingest`], [`fit`], [`compensate`], then [`report`]
@@ -31,6 +31,7 @@ pub mod project;
 pub mod report;
 pub mod rng;
 pub mod simulate;
+pub mod stats;
 pub mod table;
 pub mod time;
 pub mod units;

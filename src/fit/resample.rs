@@ -7,7 +7,7 @@ use super::thresholds::{BOOT_RATIO_RANGE, OVERFIT_RATIO};
 use super::verify::{self, Table4};
 pub use crate::dataset::fit_json::CvAggregate;
 pub use crate::dataset::fit_tables::{FoldResult, Replicate};
-use crate::identify::{self, FitOutcome, Observation, Problem, lm};
+use crate::identify::{self, FitOutcome, Observation, Problem};
 use crate::machine::Machine;
 use crate::progress::Progress;
 use crate::rng::{self, streams};
@@ -162,7 +162,7 @@ pub fn bootstrap(
                     values: vec![f64::NAN; full.free.len()],
                 },
                 Ok(p) => {
-                    let fit = lm::solve(&p, &full.params, &settings.lm);
+                    let fit = identify::solve(&p, &full.params, &settings.lm);
                     Replicate {
                         replicate: r,
                         termination: fit.termination.as_str().into(),

@@ -140,7 +140,7 @@ fn frame_uncertainty_propagates_as_a_refit_of_rotated_poses_says() {
         })
         .collect();
     let p2 = Problem::new(&m, &turned, m.identified(), m.sigma).unwrap();
-    let refit = identify::lm::solve(&p2, &fit.params, &Default::default());
+    let refit = identify::solve(&p2, &fit.params, &Default::default());
     let theta = 1e-4;
     let fu = frame_uncertainty::FrameUncertainty {
         rotation_cov: [[0.0; 3], [0.0; 3], [0.0, 0.0, theta * theta]],

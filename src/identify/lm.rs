@@ -1,33 +1,89 @@
-//! Weighted Levenberg-Marquardt in Gavin's form (Gavin 2017, as model.md restates it):
-//! `h = [J'WJ + lambda diag(J'WJ)]^-1 J'W dy`, lambda0 = 0.01, the rho test against
-//! eps4 = 0.1, lambda divided by 10 on an accepted step and multiplied by 10 on a
-//! rejected one.
+//! Weighted Levenberg-Marquardt, generic over a small trait ([`LeastSquares`]:
+//! weighted residuals, their Jacobian, and how finely chi2 can be resolved), so that
+//! the same solver runs the kinematic identification and the public test problems
+//! solvers prove themselves on (the NIST StRD suite, `tests/nist_strd.rs`).
 //!
-//! The stopping rules are in units of the parameters' uncertainty: the parameters mix
-//! degrees near 90 and millimetres near 1, and the errors sought are thousandths of a
-//! degree, so a test relative to the parameter value (theta1 = 90 with 1e-3 stops
+//! The step is Marquardt's, `h = [J'WJ + lambda diag(J'WJ)]^-1 J'W dy`, with the rho
+//! test against eps4 = 0.1. Two rules update lambda:
+//! - Gavin's (the paper's): lambda0 = 0.01, /10 on an accepted step, x10 on a
+//!   rejected one;
+//! - Nielsen's (Madsen, Nielsen & Tingleff 2004): lambda0 = 1e-3, on acceptance
+//!   lambda * max(1/3, 1 - (2 rho - 1)^3), on rejection lambda * nu with nu doubling.
+//!   It loses less time when the quadratic model is poor.
+//!
+//! The stopping rules are in units of the parameters' uncertainty: the parameters
+//! mix degrees near 90 and millimetres near 1, and the errors sought are thousandths
+//! of a degree, so a test relative to the parameter value (theta1 = 90 with 1e-3 stops
 //! 0.09 deg away) is useless. With H = J'WJ and the gradient g = J'W dy:
 //! - gradient: the Newton decrement sqrt(g' H^-1 g), the length of the remaining
-//!   Gauss-Newton step measured in standard deviations, is below `tol_gradient`, or
-//!   the chi2 it could still gain is below chi2's floating-point resolution;
+//!   Gauss-Newton step in standard deviations, is below `tol_gradient`, or the chi2
+//!   it could still gain (its square) is below what chi2 can resolve: the problem's
+//!   [`LeastSquares::chi2_floor`], from the magnitudes of what the residuals are
+//!   differences of. A minimum within rounding is a minimum, and is reported so;
 //! - step: every component of an accepted step is below `tol_step` of that
 //!   parameter's standard deviation sqrt(diag H^-1);
 //! - chi2: the reduced chi2 is below `tol_chi2` (an exact fit).
-//! A fit that stops for another reason (too many iterations, lambda runaway, a model
-//! that turns non-finite) is an outcome with that reason, not an error.
+//! A fit that stops for another reason (too many iterations, lambda runaway while
+//! the remaining step is still significant, a model that turns non-finite) is an
+//! outcome with that reason, not an error.
 
-use super::Problem;
 use super::identifiability::IdentifiabilityOptions;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
+/// Weighted residuals and Jacobian at one parameter vector.
+pub struct Linearised {
+    /// `W^(1/2) (y - F(x))`.
+    pub rw: DVector<f64>,
+    /// `(W^(1/2) dF/dx)'`, m x n: stored transposed, so that each observation's rows
+    /// of the Jacobian are one contiguous block of it.
+    pub jt: DMatrix<f64>,
+}
+
+impl Linearised {
+    /// The weighted Jacobian `W^(1/2) dF/dx`, n x m.
+    pub fn jw(&self) -> DMatrix<f64> {
+        self.jt.transpose()
+    }
+
+    /// The normal equations: H = J'WJ, g = J'W dy, and chi2. H goes through one
+    /// matrix-matrix product (blocked, SIMD) rather than m^2 separate dot products.
+    pub fn normal_equations(&self) -> (DMatrix<f64>, DVector<f64>, f64) {
+        (&self.jt * self.jw(), &self.jt * &self.rw, self.rw.norm_squared())
+    }
+}
+
+/// A weighted nonlinear least-squares problem, as the solver sees it.
+pub trait LeastSquares {
+    fn n_params(&self) -> usize;
+    fn n_residuals(&self) -> usize;
+    /// Weighted residuals `W^(1/2)(y - F(x))` and the transposed weighted Jacobian of
+    /// F (not of the residual) at `x`.
+    fn linearise(&self, x: &[f64]) -> Linearised;
+    /// The smallest change of chi2 that can be told from rounding at this point. The
+    /// default is 100 ulp of chi2; a problem whose residuals are differences of large
+    /// numbers (coordinates of 1000 mm measured to 0.01 mm) says how large.
+    fn chi2_floor(&self, lin: &Linearised) -> f64 {
+        100.0 * f64::EPSILON * lin.rw.norm_squared()
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LambdaRule {
+    /// Gavin 2017, the paper's: lambda0 = 0.01, /10 and x10.
+    Gavin,
+    /// Nielsen's smooth update with a doubling factor on rejection.
+    Nielsen,
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct FitOptions {
-    pub lambda0: f64,
+    pub rule: LambdaRule,
+    /// Start value of lambda (None: the rule's own: 0.01 for Gavin, 1e-3 for Nielsen).
+    pub lambda0: Option<f64>,
     /// Acceptance threshold of the rho test.
     pub eps4: f64,
-    pub lambda_down: f64,
-    pub lambda_up: f64,
     pub max_iterations: usize,
     pub tol_gradient: f64,
     pub tol_step: f64,
@@ -40,10 +96,11 @@ pub struct FitOptions {
 impl Default for FitOptions {
     fn default() -> Self {
         FitOptions {
-            lambda0: 0.01,
+            // better than the paper's on NIST StRD (24 + 26 of 27 against 22 + 25),
+            // the same on the kinematic problems (README, tests/nist_strd.rs)
+            rule: LambdaRule::Nielsen,
+            lambda0: None,
             eps4: 0.1,
-            lambda_down: 10.0,
-            lambda_up: 10.0,
             max_iterations: 100,
             tol_gradient: 1e-6,
             tol_step: 1e-7,
@@ -58,7 +115,8 @@ impl Default for FitOptions {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Termination {
-    /// Converged: the remaining Gauss-Newton step is below tol_gradient sigmas.
+    /// Converged: the remaining Gauss-Newton step is below tol_gradient sigmas, or
+    /// what it could gain is below chi2's rounding.
     Gradient,
     /// Converged: the last accepted step was below tol_step sigmas in every parameter.
     Step,
@@ -66,7 +124,8 @@ pub enum Termination {
     Chi2,
     /// Not converged: the iteration limit was reached.
     MaxIterations,
-    /// Not converged: lambda grew past lambda_max without any step lowering chi2.
+    /// Not converged: lambda grew past lambda_max without any step lowering chi2,
+    /// while the remaining step was still significant.
     LambdaRunaway,
     /// Not converged: the model or the data gave a non-finite value.
     NonFinite,
@@ -105,25 +164,13 @@ impl Termination {
     }
 }
 
-/// Everything the solver found, as data.
+/// What the generic solver found.
 #[derive(Debug, Clone)]
-pub struct FitOutcome {
-    /// Names of the free parameters, in column order.
-    pub names: Vec<String>,
-    /// Indices of the free parameters in the machine.
-    pub free: Vec<usize>,
-    /// Full parameter vector at the solution.
-    pub params: Vec<f64>,
-    /// Values of the free parameters.
-    pub identified: Vec<f64>,
-    /// (J'WJ)^-1 at the solution.
+pub struct Solution {
+    pub x: Vec<f64>,
+    /// (J'WJ)^-1 at the solution (NaN when singular).
     pub covariance: DMatrix<f64>,
-    pub std: Vec<f64>,
-    pub correlation: DMatrix<f64>,
     pub chi2: f64,
-    /// chi2 / (n - m + 1), Eq. (14).
-    pub reduced_chi2: f64,
-    pub n_residuals: usize,
     pub iterations: usize,
     /// Model evaluations (residual vectors computed).
     pub evaluations: usize,
@@ -131,14 +178,8 @@ pub struct FitOutcome {
     pub termination: Termination,
 }
 
-impl FitOutcome {
-    pub fn converged(&self) -> bool {
-        self.termination.converged()
-    }
-}
-
 /// Cholesky inverse of a symmetric positive definite matrix, or None.
-fn spd_inverse(h: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+pub fn spd_inverse(h: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     h.clone().cholesky().map(|c| c.inverse())
 }
 
@@ -146,26 +187,114 @@ fn all_finite(v: &DVector<f64>) -> bool {
     v.iter().all(|x| x.is_finite())
 }
 
-/// Run weighted LM from `start` (full parameter vector). Never fails: how it ended is
-/// in `termination`.
-pub fn solve(problem: &Problem, start: &[f64], opts: &FitOptions) -> FitOutcome {
-    let m = problem.n_free();
-    let n = problem.n_residuals();
-    let mut x: Vec<f64> = problem.free.iter().map(|&i| start[i]).collect();
-    let mut params = start.to_vec();
+/// The damped normal equations of one linearisation, in variables scaled by `d`
+/// (z = d h): `(Hs + lambda I) z = gs` with `Hs = D^-1 H D^-1`, `gs = D^-1 g`. Solved by
+/// Cholesky; when the scaled system is too ill-conditioned for that (cond(J)^2 beyond
+/// f64, as in NIST's MGH10), by the SVD of the scaled Jacobian, which does not square
+/// the condition number.
+struct Damped {
+    d: DVector<f64>,
+    hs: DMatrix<f64>,
+    gs: DVector<f64>,
+    /// SVD of `D^-1 J'` (m x n): left vectors U (m x m), singular values, and `V' rw`.
+    svd: Option<(DMatrix<f64>, DVector<f64>, DVector<f64>)>,
+}
 
-    let lin = problem.linearise(&params);
+impl Damped {
+    fn new(lin: &Linearised, h: &DMatrix<f64>, g: &DVector<f64>, d: &DVector<f64>) -> Damped {
+        let m = d.len();
+        let hs = DMatrix::from_fn(m, m, |i, j| h[(i, j)] / (d[i] * d[j]));
+        let gs = g.component_div(d);
+        // reciprocal condition estimate of Hs from its Cholesky factor
+        let ill = match hs.clone().cholesky() {
+            None => true,
+            Some(c) => {
+                let l = c.l();
+                let diag: Vec<f64> = (0..m).map(|i| l[(i, i)].abs()).collect();
+                let (lo, hi) = diag.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+                !(lo / hi > 1e-6)
+            }
+        };
+        let svd = ill.then(|| {
+            let mut jts = lin.jt.clone();
+            for (i, mut row) in jts.row_iter_mut().enumerate() {
+                row /= d[i];
+            }
+            let svd = jts.svd(true, true);
+            let u = svd.u.unwrap_or_else(|| DMatrix::identity(m, m));
+            let vt = svd.v_t.unwrap_or_else(|| DMatrix::zeros(m, lin.rw.len()));
+            let vtr = &vt * &lin.rw;
+            (u, svd.singular_values, vtr)
+        });
+        Damped { d: d.clone(), hs, gs, svd }
+    }
+
+    /// The step h for `lambda`, and the predicted reduction of chi2.
+    fn step(&self, lambda: f64) -> Option<(DVector<f64>, f64)> {
+        let m = self.d.len();
+        let z = match &self.svd {
+            None => {
+                let mut a = self.hs.clone();
+                for j in 0..m {
+                    a[(j, j)] += lambda;
+                }
+                a.cholesky()?.solve(&self.gs)
+            }
+            Some((u, s, vtr)) => {
+                let mut c = DVector::zeros(m);
+                for k in 0..s.len().min(m) {
+                    let denom = s[k] * s[k] + lambda;
+                    if denom > 0.0 {
+                        c[k] = s[k] * vtr[k] / denom;
+                    }
+                }
+                u * c
+            }
+        };
+        // predicted reduction: z'(lambda z + gs)
+        let predicted = z.dot(&(&z * lambda + &self.gs));
+        Some((z.component_div(&self.d), predicted))
+    }
+}
+
+/// Run weighted LM from `x0`. Never fails: how it ended is in `termination`.
+pub fn minimise<P: LeastSquares + ?Sized>(problem: &P, x0: &[f64], opts: &FitOptions) -> Solution {
+    let m = problem.n_params();
+    let n = problem.n_residuals();
+    let mut x = x0.to_vec();
+    let lin = problem.linearise(&x);
     let mut evaluations = 1;
-    let mut lambda = opts.lambda0;
+    let mut lambda = opts.lambda0.unwrap_or(match opts.rule {
+        LambdaRule::Gavin => 0.01,
+        LambdaRule::Nielsen => 1e-3,
+    });
+    let mut nu = 2.0;
     let mut iterations = 0;
     let dof = (n as f64 - m as f64 + 1.0).max(1.0);
 
     let (mut h_mat, mut g, mut chi2) = lin.normal_equations();
+    // what chi2 can resolve: 100 ulp while steps go on being accepted (so that a fit
+    // stops where it always did, on tol_gradient); the problem's own floor, from the
+    // magnitudes its residuals are differences of, once no step lowers chi2, to tell a
+    // minimum within rounding from a runaway
+    let ulps = |chi2: f64| 100.0 * f64::EPSILON * chi2;
+    let mut floor = problem.chi2_floor(&lin);
+    // Marquardt's scaling: sqrt(diag H), the largest seen so far (MINPACK's choice),
+    // so that a column that fades far from the solution keeps being damped
+    let scale_of = |h: &DMatrix<f64>, prev: Option<&DVector<f64>>| -> DVector<f64> {
+        let dmax = h.diagonal().max().max(f64::MIN_POSITIVE).sqrt();
+        DVector::from_fn(m, |j, _| {
+            let d = h[(j, j)].max(0.0).sqrt().max(1e-10 * dmax);
+            prev.map_or(d, |p| d.max(p[j]))
+        })
+    };
+    let mut d = scale_of(&h_mat, None);
+    let mut damped = Damped::new(&lin, &h_mat, &g, &d);
     let mut termination = if !all_finite(&lin.rw) || h_mat.iter().any(|v| !v.is_finite()) {
         Some(Termination::NonFinite)
     } else if chi2 / dof < opts.tol_chi2 {
         Some(Termination::Chi2)
-    } else if gradient_small(&h_mat, &g, chi2, opts) {
+    } else if gradient_small(&damped, chi2 / dof, ulps(chi2), opts) {
         Some(Termination::Gradient)
     } else {
         None
@@ -177,76 +306,77 @@ pub fn solve(problem: &Problem, start: &[f64], opts: &FitOptions) -> FitOutcome 
             break;
         }
         iterations += 1;
-        let diag = h_mat.diagonal();
-        let mut a = h_mat.clone();
-        for j in 0..m {
-            a[(j, j)] += lambda * diag[j];
-        }
-        let step = match a.cholesky() {
-            Some(c) => c.solve(&g),
-            None => {
-                lambda *= opts.lambda_up;
-                if lambda > opts.lambda_max {
-                    termination = Some(Termination::LambdaRunaway);
-                }
-                continue;
+        let Some((step, predicted)) = damped.step(lambda) else {
+            lambda *= 10.0;
+            if lambda > opts.lambda_max {
+                termination = Some(Termination::LambdaRunaway);
             }
+            continue;
         };
         let x_try: Vec<f64> = x.iter().zip(step.iter()).map(|(a, b)| a + b).collect();
-        let p_try = problem.full(&params, &x_try);
         // The trial point is linearised at once: most LM steps are accepted, and the
         // Jacobian costs little more than the residuals it comes with.
-        let lin_try = problem.linearise(&p_try);
+        let lin_try = problem.linearise(&x_try);
         evaluations += 1;
         let chi2_try = if all_finite(&lin_try.rw) { lin_try.rw.norm_squared() } else { f64::INFINITY };
-        let scaled: DVector<f64> = step.component_mul(&diag) * lambda;
-        let predicted = step.dot(&(scaled + &g));
         let rho = if predicted > 0.0 { (chi2 - chi2_try) / predicted } else { -1.0 };
 
         if rho > opts.eps4 {
             x = x_try;
-            params = p_try;
-            let lin = lin_try;
-            (h_mat, g, chi2) = lin.normal_equations();
+            (h_mat, g, chi2) = lin_try.normal_equations();
+            floor = problem.chi2_floor(&lin_try);
             if h_mat.iter().any(|v| !v.is_finite()) {
                 termination = Some(Termination::NonFinite);
                 break;
             }
-            lambda = (lambda / opts.lambda_down).max(1e-12);
-
-            let hinv = spd_inverse(&h_mat);
-            if chi2 / dof < opts.tol_chi2 {
+            d = scale_of(&h_mat, Some(&d));
+            damped = Damped::new(&lin_try, &h_mat, &g, &d);
+            match opts.rule {
+                LambdaRule::Gavin => lambda = (lambda / 10.0).max(1e-12),
+                LambdaRule::Nielsen => {
+                    lambda *= (1.0 / 3.0f64).max(1.0 - (2.0 * rho - 1.0).powi(3));
+                    lambda = lambda.max(1e-15);
+                    nu = 2.0;
+                }
+            }
+            let s2 = chi2 / dof;
+            if s2 < opts.tol_chi2 {
                 termination = Some(Termination::Chi2);
-            } else if gradient_small(&h_mat, &g, chi2, opts) {
+            } else if gradient_small(&damped, s2, ulps(chi2), opts) {
                 termination = Some(Termination::Gradient);
-            } else if let Some(hinv) = &hinv {
-                let small = (0..m).all(|j| step[j].abs() < opts.tol_step * hinv[(j, j)].sqrt());
-                if small {
+            } else if let Some(hinv) = &spd_inverse(&h_mat) {
+                // a step far below the uncertainty ends the fit only where the
+                // remaining Gauss-Newton step is below one standard deviation too: a
+                // heavily damped step far from the minimum is small as well
+                let small = (0..m).all(|j| step[j].abs() < opts.tol_step * (hinv[(j, j)] * s2.max(f64::MIN_POSITIVE)).sqrt());
+                if small && newton_decrement(&damped).is_some_and(|dec| dec * dec < s2) {
                     termination = Some(Termination::Step);
                 }
             }
         } else {
-            lambda *= opts.lambda_up;
+            // no step lowers chi2: at a minimum within rounding, or lambda must grow
+            if gradient_small(&damped, chi2 / dof, floor, opts) {
+                termination = Some(Termination::Gradient);
+                break;
+            }
+            match opts.rule {
+                LambdaRule::Gavin => lambda *= 10.0,
+                LambdaRule::Nielsen => {
+                    lambda *= nu;
+                    nu *= 2.0;
+                }
+            }
             if lambda > opts.lambda_max {
                 termination = Some(Termination::LambdaRunaway);
             }
         }
     }
 
-    let covariance = spd_inverse(&h_mat).unwrap_or_else(|| DMatrix::from_element(m, m, f64::NAN));
-    let std: Vec<f64> = (0..m).map(|j| covariance[(j, j)].sqrt()).collect();
-    let correlation = DMatrix::from_fn(m, m, |i, j| covariance[(i, j)] / (std[i] * std[j]));
-    FitOutcome {
-        names: problem.names(),
-        free: problem.free.clone(),
-        identified: x,
-        params,
+    let covariance = covariance(&damped, &h_mat);
+    Solution {
+        x,
         covariance,
-        std,
-        correlation,
         chi2,
-        reduced_chi2: chi2 / dof,
-        n_residuals: n,
         iterations,
         evaluations,
         lambda,
@@ -254,17 +384,38 @@ pub fn solve(problem: &Problem, start: &[f64], opts: &FitOptions) -> FitOutcome 
     }
 }
 
-/// The remaining Gauss-Newton step is below `tol_gradient` standard deviations, or
-/// the chi2 it would gain (its square) is below what chi2 can resolve in floating
-/// point: no step can then be told from rounding, and pushing on only makes lambda
-/// run away.
-fn gradient_small(h: &DMatrix<f64>, g: &DVector<f64>, chi2: f64, opts: &FitOptions) -> bool {
-    newton_decrement(h, g).is_some_and(|d| d < opts.tol_gradient || d * d <= 100.0 * f64::EPSILON * chi2)
+/// (J'WJ)^-1, through the scaled system (and its SVD where that is ill-conditioned).
+fn covariance(damped: &Damped, h: &DMatrix<f64>) -> DMatrix<f64> {
+    let m = h.nrows();
+    let d = &damped.d;
+    let scaled = match &damped.svd {
+        None => spd_inverse(&damped.hs),
+        Some((u, s, _)) => {
+            if s.iter().any(|v| !(*v > 0.0)) {
+                None
+            } else {
+                let inv_s2 = DMatrix::from_diagonal(&s.map(|v| 1.0 / (v * v)));
+                Some(u * inv_s2 * u.transpose())
+            }
+        }
+    };
+    match scaled {
+        Some(c) => DMatrix::from_fn(m, m, |i, j| c[(i, j)] / (d[i] * d[j])),
+        None => DMatrix::from_element(m, m, f64::NAN),
+    }
 }
 
-/// sqrt(g' H^-1 g): the Gauss-Newton step's length in standard deviations.
-fn newton_decrement(h: &DMatrix<f64>, g: &DVector<f64>) -> Option<f64> {
-    let c = h.clone().cholesky()?;
-    let s = c.solve(g);
-    Some(g.dot(&s).max(0.0).sqrt())
+/// The remaining Gauss-Newton step is below `tol_gradient` standard deviations (the
+/// covariance scaled by the reduced chi2 `s2`, so that the rule means the same for any
+/// weighting), or the chi2 it would gain (its square) is below `floor`: no step can
+/// then be told from rounding.
+fn gradient_small(damped: &Damped, s2: f64, floor: f64, opts: &FitOptions) -> bool {
+    newton_decrement(damped).is_some_and(|d| d * d < opts.tol_gradient * opts.tol_gradient * s2 || d * d <= floor)
+}
+
+/// sqrt(g' H^-1 g): the Gauss-Newton step's length in (unscaled) standard deviations.
+fn newton_decrement(damped: &Damped) -> Option<f64> {
+    let (z, _) = damped.step(0.0)?;
+    let zs = z.component_mul(&damped.d);
+    Some(zs.dot(&damped.gs).max(0.0).sqrt())
 }

@@ -6,7 +6,7 @@ pub mod lm;
 pub mod synthetic;
 
 pub use identifiability::{Direction, DirectionKind, Identifiability};
-pub use lm::{FitOptions, FitOutcome, Termination};
+pub use lm::{FitOptions, LambdaRule, LeastSquares, Linearised, Termination};
 
 use crate::kinematics::{Chain, Columns, Pose};
 use crate::machine::{Machine, Sigma};
@@ -29,28 +29,9 @@ pub struct Problem<'a> {
     pub free: Vec<usize>,
     pub sigma: Sigma,
     cols: Columns,
-}
-
-/// Weighted residuals and Jacobian at one parameter vector.
-pub struct Linearised {
-    /// `W^(1/2) (y - F(p))`, stacked `[x y z i j k]` per pose.
-    pub rw: DVector<f64>,
-    /// `(W^(1/2) dF/dp)'` for the free parameters (mm, deg), m x n: stored transposed,
-    /// so that each pose's 6 x m Jacobian is one contiguous block of it.
-    pub jt: DMatrix<f64>,
-}
-
-impl Linearised {
-    /// The weighted Jacobian `W^(1/2) dF/dp`, n x m.
-    pub fn jw(&self) -> DMatrix<f64> {
-        self.jt.transpose()
-    }
-
-    /// The normal equations: H = J'WJ, g = J'W dy, and chi2. H goes through one
-    /// matrix-matrix product (blocked, SIMD) rather than m^2 separate dot products.
-    pub fn normal_equations(&self) -> (DMatrix<f64>, DVector<f64>, f64) {
-        (&self.jt * self.jw(), &self.jt * &self.rw, self.rw.norm_squared())
-    }
+    /// Rounding of each weighted residual: the residuals are differences of
+    /// coordinates of up to metres, computed in f64 (see [`LeastSquares::chi2_floor`]).
+    rounding: Vec<f64>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -107,7 +88,14 @@ impl<'a> Problem<'a> {
             });
         }
         let cols = Columns::new(machine, &free);
-        Ok(Problem { machine, obs, free, sigma, cols })
+        // a residual y - F(p) of coordinates of magnitude |y| carries the rounding of
+        // both (the measurement through the frame transform, the model through the
+        // chain's products): 16 ulp of the magnitude, weighted
+        let rounding = obs
+            .iter()
+            .flat_map(|o| (0..6).map(move |r| 16.0 * f64::EPSILON * o.y[r].abs().max(1.0) / sigma[r]))
+            .collect();
+        Ok(Problem { machine, obs, free, sigma, cols, rounding })
     }
 
     pub fn n_residuals(&self) -> usize {
@@ -151,6 +139,91 @@ impl<'a> Problem<'a> {
     }
 }
 
+/// The kinematic problem as the generic solver sees it: the free parameters, the
+/// others held at `base`.
+pub struct AtBase<'p, 'a> {
+    pub problem: &'p Problem<'a>,
+    pub base: Vec<f64>,
+}
+
+impl LeastSquares for AtBase<'_, '_> {
+    fn n_params(&self) -> usize {
+        self.problem.n_free()
+    }
+
+    fn n_residuals(&self) -> usize {
+        self.problem.n_residuals()
+    }
+
+    fn linearise(&self, x: &[f64]) -> Linearised {
+        self.problem.linearise(&self.problem.full(&self.base, x))
+    }
+
+    fn chi2_floor(&self, lin: &Linearised) -> f64 {
+        let d = &self.problem.rounding;
+        lin.rw.iter().zip(d).map(|(r, d)| 2.0 * r.abs() * d + d * d).sum::<f64>() + 100.0 * f64::EPSILON * lin.rw.norm_squared()
+    }
+}
+
+/// Everything the solver found, as data.
+#[derive(Debug, Clone)]
+pub struct FitOutcome {
+    /// Names of the free parameters, in column order.
+    pub names: Vec<String>,
+    /// Indices of the free parameters in the machine.
+    pub free: Vec<usize>,
+    /// Full parameter vector at the solution.
+    pub params: Vec<f64>,
+    /// Values of the free parameters.
+    pub identified: Vec<f64>,
+    /// (J'WJ)^-1 at the solution.
+    pub covariance: DMatrix<f64>,
+    pub std: Vec<f64>,
+    pub correlation: DMatrix<f64>,
+    pub chi2: f64,
+    /// chi2 / (n - m + 1), Eq. (14).
+    pub reduced_chi2: f64,
+    pub n_residuals: usize,
+    pub iterations: usize,
+    /// Model evaluations (residual vectors computed).
+    pub evaluations: usize,
+    pub lambda: f64,
+    pub termination: Termination,
+}
+
+impl FitOutcome {
+    pub fn converged(&self) -> bool {
+        self.termination.converged()
+    }
+}
+
+/// Run weighted LM on the kinematic problem from `start` (full parameter vector),
+/// without the identifiability check. Never fails: how it ended is in `termination`.
+pub fn solve(problem: &Problem, start: &[f64], opts: &FitOptions) -> FitOutcome {
+    let x0: Vec<f64> = problem.free.iter().map(|&i| start[i]).collect();
+    let s = lm::minimise(&AtBase { problem, base: start.to_vec() }, &x0, opts);
+    let m = problem.n_free();
+    let n = problem.n_residuals();
+    let std: Vec<f64> = (0..m).map(|j| s.covariance[(j, j)].sqrt()).collect();
+    let correlation = DMatrix::from_fn(m, m, |i, j| s.covariance[(i, j)] / (std[i] * std[j]));
+    FitOutcome {
+        names: problem.names(),
+        free: problem.free.clone(),
+        params: problem.full(start, &s.x),
+        identified: s.x,
+        covariance: s.covariance,
+        std,
+        correlation,
+        chi2: s.chi2,
+        reduced_chi2: s.chi2 / (n as f64 - m as f64 + 1.0).max(1.0),
+        n_residuals: n,
+        iterations: s.iterations,
+        evaluations: s.evaluations,
+        lambda: s.lambda,
+        termination: s.termination,
+    }
+}
+
 /// Identify the free parameters from `start` (usually nominal): refuses a set the
 /// poses cannot determine, with a proposal of what to fix.
 pub fn identify(problem: &Problem, start: &[f64], opts: &FitOptions) -> Result<FitOutcome, IdentifyError> {
@@ -158,7 +231,7 @@ pub fn identify(problem: &Problem, start: &[f64], opts: &FitOptions) -> Result<F
     if !ident.is_identifiable() {
         return Err(IdentifyError::NotIdentifiable(Box::new(ident)));
     }
-    Ok(lm::solve(problem, start, opts))
+    Ok(solve(problem, start, opts))
 }
 
 #[cfg(test)]

@@ -171,3 +171,46 @@ fn paper_frame_leaves_a_systematic_error() {
     let e = verification_error_after_fit(Construction::Paper);
     assert!(e > 0.02, "mean verification error {e} mm: the paper's frame should not fit a non-square machine");
 }
+
+/// A fit that reached its minimum says so. Once in 100 sessions (isotropic noise,
+/// sigmas to match, the tracker metres away at an arbitrary rotation) the solver used
+/// to end in lambda runaway: the residuals are differences of coordinates of 1000 mm,
+/// and every step after the minimum was rejected by rounding. Here 200 sessions with
+/// random placements (any rotation, up to 10 m away) and noise of 0 to 0.1 mm, with the
+/// right sigmas and with sigmas 3x off, all end converged.
+#[test]
+fn fits_at_their_minimum_end_converged_for_any_tracker_placement() {
+    use rand::Rng;
+    let m = compound5();
+    let truth = table3(&m);
+    let mut worst = Vec::new();
+    for seed in 0..200u64 {
+        let mut rng = crate::rng::stream(seed, 77);
+        let placement = Placement {
+            rotation_deg: [rng.random_range(-180.0..180.0), rng.random_range(-90.0..90.0), rng.random_range(-180.0..180.0)],
+            translation_mm: std::array::from_fn(|_| rng.random_range(-10_000.0..10_000.0) / 3f64.sqrt()),
+        };
+        let noise: f64 = if seed % 20 == 0 { 0.0 } else { rng.random_range(0.0..0.1) };
+        let sp = SimSpec {
+            placement,
+            noise_mm: [noise; 3],
+            n_identify: 100,
+            n_verify: 0,
+            seed,
+            ..spec(&m, truth.clone(), noise)
+        };
+        let (_, ing) = ingest_sim(&m, &sp, &exact(), &IngestOptions::default());
+        let obs = super::observations(&ing.poses, Set::Identify);
+        let s = noise.max(1e-4);
+        let matched = [s, s, s, s * 2f64.sqrt() / 150.0, s * 2f64.sqrt() / 150.0, s * 2f64.sqrt() / 150.0];
+        for factor in [1.0, 3.0] {
+            let sigma = matched.map(|v| v * factor);
+            let p = Problem::new(&m, &obs, m.identified(), sigma).unwrap();
+            let fit = identify::solve(&p, &m.nominal(), &FitOptions::default());
+            if !fit.converged() {
+                worst.push(format!("seed {seed}, noise {noise:.3}, sigmas x{factor}: {:?}", fit.termination));
+            }
+        }
+    }
+    assert!(worst.is_empty(), "{} of 400 fits did not end converged:\n{}", worst.len(), worst.join("\n"));
+}
