@@ -29,6 +29,17 @@ fn bench(c: &mut Criterion) {
     c.bench_function("identify_100_poses_16_params", |b| {
         b.iter(|| identify::solve(black_box(&problem), black_box(&m.nominal()), &opts))
     });
+    // the identification with the search for gross errors (a clean session: nothing
+    // is rejected, the cost is the robust pre-fit and the diagnostics)
+    let reject = identify::robust::RejectOptions::default();
+    c.bench_function("identify_with_rejection_100_poses", |b| {
+        b.iter(|| {
+            identify::robust::identify(&m, black_box(&obs), &m.identified(), m.sigma, &m.nominal(), &opts, &reject)
+                .unwrap()
+                .rejected
+                .len()
+        })
+    });
     c.bench_function("identifiability_100_poses", |b| {
         b.iter(|| identify::identifiability::analyse(black_box(&problem), &m.nominal(), &opts.identifiability))
     });

@@ -55,6 +55,9 @@ pub struct Pipeline {
     pub retract_tolerance_mm: Option<f64>,
     #[serde(default)]
     pub drift: Drift,
+    /// Rejection of gross errors in the identification.
+    #[serde(default)]
+    pub reject: crate::identify::robust::RejectOptions,
     /// The folder relative paths in the file are relative to: the pipeline file's.
     #[serde(skip)]
     pub base: PathBuf,
@@ -208,6 +211,7 @@ impl Pipeline {
             sigma: self.sigma,
             fix: self.fix.clone(),
             free: self.free.clone(),
+            reject: self.reject,
         }
     }
 

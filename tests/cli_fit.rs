@@ -159,7 +159,7 @@ fn a_renamed_field_of_frame_json_is_a_data_error_naming_the_file() {
         .stderr(predicate::str::contains("frame.json"))
         .stderr(predicate::str::contains("straightness_rms_mm"));
     // a file of another schema says so
-    std::fs::write(out.join("frame.json"), frame.replace("\"schema\": 2", "\"schema\": 1")).unwrap();
+    std::fs::write(out.join("frame.json"), frame.replace("\"schema\": 3", "\"schema\": 1")).unwrap();
     meta()
         .args(["fit", "--folds", "0", "--bootstrap", "0"])
         .arg(&out)

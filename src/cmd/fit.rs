@@ -33,6 +33,15 @@ pub struct Args {
     /// Identify these as well (comma-separated names).
     #[arg(long, value_delimiter = ',')]
     pub free: Vec<String>,
+    /// Family-wise error of the gross-error test over the poses (Bonferroni).
+    #[arg(long, default_value = "0.001", value_parser = super::parse_open_share)]
+    pub reject_alpha: f64,
+    /// More rejected poses than this share is a data error.
+    #[arg(long, default_value = "0.1", value_parser = super::parse_share)]
+    pub max_rejected: f64,
+    /// Keep every pose: no rejection of gross errors (the diagnostics are still written).
+    #[arg(long)]
+    pub no_reject: bool,
 }
 
 /// The lines `meta fit` prints.
@@ -78,6 +87,16 @@ pub fn summary(machine: &Machine, rep: &FitReport, warnings: &[String], dir: &Pa
         }
         None => s += "no verify poses: no verification (give some poses the set `verify` in the axis log)\n",
     }
+    if !rep.rejected.is_empty() {
+        s += &format!("rejected {} identify poses as gross errors (threshold {:.1})", rep.rejected.len(), rep.threshold);
+        if let (Some(b), Some(a)) = (&rep.verification_before_rejection, &rep.verification) {
+            s += &format!(
+                "; verification position error with them {:.4} mm, without them {:.4} mm",
+                b.after.position_mean, a.after.position_mean
+            );
+        }
+        s += "\n";
+    }
     if let Some(cv) = &rep.cv {
         s += &format!(
             "cross-validation ({} folds, {} converged): position error {:.4} +- {:.4} mm held out vs {:.4} mm in sample (x{:.2})\n",
@@ -111,6 +130,11 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         sigma: args.sigma,
         fix: args.fix.clone(),
         free: args.free.clone(),
+        reject: crate::identify::robust::RejectOptions {
+            enabled: !args.no_reject,
+            alpha: args.reject_alpha,
+            max_fraction: args.max_rejected,
+        },
     };
     let progress = super::progress::Terminal::new();
     let f = crate::fit::fit_dataset(&args.dataset, machine.as_ref(), &request, &progress)?;

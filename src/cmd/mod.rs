@@ -102,6 +102,15 @@ pub fn parse_share(s: &str) -> Result<f64, String> {
     Ok(v)
 }
 
+/// A share strictly between 0 and 1.
+pub fn parse_open_share(s: &str) -> Result<f64, String> {
+    let v = number(s)?;
+    if !(v > 0.0 && v < 1.0) {
+        return Err(format!("{v} must be strictly between 0 and 1"));
+    }
+    Ok(v)
+}
+
 /// Parse `NAME=LO:HI`.
 pub fn parse_stroke(s: &str) -> Result<(String, f64, f64), String> {
     let (name, range) = s.split_once('=').ok_or("expected NAME=LO:HI, e.g. X=-280:0")?;

@@ -118,6 +118,32 @@ pub struct IdentifiabilityJson {
     pub undetermined: usize,
 }
 
+/// One pose rejected as a gross error.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RejectedPose {
+    pub pose: String,
+    /// sqrt of its externally studentized statistic when it was rejected.
+    pub studentized: f64,
+    pub threshold: f64,
+}
+
+/// The gross-error test of the identification and what it found.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RejectionJson {
+    pub enabled: bool,
+    /// Family-wise error over the poses (Bonferroni).
+    pub alpha: f64,
+    pub max_fraction: f64,
+    /// sqrt of the threshold of the identify poses' studentized statistic.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub threshold: f64,
+    pub rejected: Vec<RejectedPose>,
+    /// sqrt of the threshold the verify poses are flagged at.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub verify_threshold: f64,
+    pub flagged_verify: Vec<String>,
+}
+
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FitJson {
     pub schema: u32,
@@ -140,6 +166,12 @@ pub struct FitJson {
     pub converged: bool,
     pub identifiability: IdentifiabilityJson,
     pub verification: Option<Verification>,
+    /// Table 4 without the flagged verify poses (when some are flagged).
+    pub verification_unflagged: Option<Verification>,
+    /// Table 4 of the fit of every identify pose, before the rejection (when something
+    /// was rejected).
+    pub verification_before_rejection: Option<Verification>,
+    pub rejection: RejectionJson,
     pub in_sample: ErrorStats,
     pub cv: Option<CvAggregate>,
     pub bootstrap: Option<BootstrapJson>,

@@ -73,13 +73,28 @@ impl Replicate {
     }
 }
 
-/// One pose's residual `measured - model`, before (nominal) and after (identified).
+/// One pose's residual `measured - model`, before (nominal) and after (identified),
+/// and how the pose sits in the identification.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ResidualRow {
     pub pose: String,
     pub verify: bool,
     pub before: [f64; 6],
     pub after: [f64; 6],
+    /// In the final fit (an identify pose not rejected).
+    pub in_fit: bool,
+    /// Rejected as a gross error.
+    pub rejected: bool,
+    /// A verify pose whose statistic exceeds its threshold.
+    pub flagged: bool,
+    pub leverage: f64,
+    /// sqrt of the internally / externally studentized pose statistic.
+    pub studentized_internal: f64,
+    pub studentized: f64,
+    pub cook: f64,
+    /// Internally / externally studentized residual of each component.
+    pub t: [f64; 6],
+    pub t_external: [f64; 6],
 }
 
 /// Position and orientation error norms of a residual.
@@ -177,6 +192,19 @@ pub fn residuals_frame(rows: &[ResidualRow]) -> PolarsResult<DataFrame> {
         cols.push(f64s(&format!("position_{tag}"), n.iter().map(|e| e.0).collect()));
         cols.push(f64s(&format!("orientation_{tag}"), n.iter().map(|e| e.1).collect()));
     }
+    cols.push(Column::new("in_fit".into(), rows.iter().map(|r| r.in_fit).collect::<Vec<_>>()));
+    cols.push(Column::new("rejected".into(), rows.iter().map(|r| r.rejected).collect::<Vec<_>>()));
+    cols.push(Column::new("flagged".into(), rows.iter().map(|r| r.flagged).collect::<Vec<_>>()));
+    cols.push(f64s("leverage", rows.iter().map(|r| r.leverage).collect()));
+    cols.push(f64s("studentized_internal", rows.iter().map(|r| r.studentized_internal).collect()));
+    cols.push(f64s("studentized", rows.iter().map(|r| r.studentized).collect()));
+    cols.push(f64s("cook", rows.iter().map(|r| r.cook).collect()));
+    for (k, c) in COMPONENTS.iter().enumerate() {
+        cols.push(f64s(&format!("t{c}"), rows.iter().map(|r| r.t[k]).collect()));
+    }
+    for (k, c) in COMPONENTS.iter().enumerate() {
+        cols.push(f64s(&format!("t{c}_external"), rows.iter().map(|r| r.t_external[k]).collect()));
+    }
     DataFrame::new(rows.len(), cols)
 }
 
@@ -188,12 +216,27 @@ pub fn read_residuals(path: &Path) -> anyhow::Result<Vec<ResidualRow>> {
     let (before, after) = (six("before")?, six("after")?);
     let pose = table::str_column(&df, "pose", path)?;
     let set = table::str_column(&df, "set", path)?;
+    let c = |n: &str| table::f64_column(&df, n, path);
+    let (in_fit, rejected, flagged) = (c("in_fit")?, c("rejected")?, c("flagged")?);
+    let (lev, si, se, cook) = (c("leverage")?, c("studentized_internal")?, c("studentized")?, c("cook")?);
+    let t: Vec<Vec<f64>> = COMPONENTS.iter().map(|k| c(&format!("t{k}"))).collect::<anyhow::Result<_>>()?;
+    let te: Vec<Vec<f64>> =
+        COMPONENTS.iter().map(|k| c(&format!("t{k}_external"))).collect::<anyhow::Result<_>>()?;
     Ok((0..df.height())
         .map(|r| ResidualRow {
             pose: pose[r].clone(),
             verify: set[r] == "verify",
             before: std::array::from_fn(|k| before[k][r]),
             after: std::array::from_fn(|k| after[k][r]),
+            in_fit: in_fit[r] > 0.5,
+            rejected: rejected[r] > 0.5,
+            flagged: flagged[r] > 0.5,
+            leverage: lev[r],
+            studentized_internal: si[r],
+            studentized: se[r],
+            cook: cook[r],
+            t: std::array::from_fn(|k| t[k][r]),
+            t_external: std::array::from_fn(|k| te[k][r]),
         })
         .collect())
 }

@@ -25,7 +25,7 @@ pub use records::{PointRole, PointRow, PoseRow, Reject, Set};
 
 /// Version of the dataset's files. A reader refuses another version with a message
 /// to run the stage that writes them again.
-pub const SCHEMA: u32 = 2;
+pub const SCHEMA: u32 = 3;
 
 pub const POSES: &str = "poses.parquet";
 pub const POINTS: &str = "points.parquet";

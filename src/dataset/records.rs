@@ -52,6 +52,9 @@ impl PointRole {
 #[derive(Debug, Clone, PartialEq)]
 pub struct PoseRow {
     pub pose: compact_str::CompactString,
+    /// The input and line of the pose's tip point, for messages and rejects.
+    pub source: Arc<str>,
+    pub line: usize,
     pub set: Set,
     /// Joint values in chain order (mm, deg).
     pub q: Vec<f64>,
@@ -95,6 +98,11 @@ pub struct Reject {
     pub reason: String,
 }
 
+/// Which stage rejected an input: `ingest` (a bad line, an unpaired point) or `fit`
+/// (a gross error found by the identification).
+pub const STAGE_INGEST: &str = "ingest";
+pub const STAGE_FIT: &str = "fit";
+
 pub const POSE_COLUMNS: [&str; 7] = ["x", "y", "z", "i", "j", "k", "retract_measured"];
 pub const ENV_COLUMNS: [&str; 3] = ["temperature_c", "pressure_hpa", "humidity_pct"];
 pub const POINT_COORDS: [&str; 6] = ["tracker_x", "tracker_y", "tracker_z", "base_x", "base_y", "base_z"];
@@ -106,12 +114,16 @@ pub fn poses_frame(machine: &Machine, p: &[PoseRow]) -> PolarsResult<DataFrame> 
     let order = machine.axis_column_order();
     let n = p.len();
     let mut pose = Vec::with_capacity(n);
+    let mut source = Vec::with_capacity(n);
+    let mut line = Vec::with_capacity(n);
     let mut set = Vec::with_capacity(n);
     let mut q: Vec<Vec<f64>> = vec![Vec::with_capacity(n); order.len()];
     let mut v: [Vec<f64>; 7] = std::array::from_fn(|_| Vec::with_capacity(n));
     let mut commanded = Vec::with_capacity(n);
     for r in p {
         pose.push(r.pose.as_str());
+        source.push(r.source.as_ref());
+        line.push(r.line as u64);
         set.push(r.set.as_str());
         for (c, &j) in q.iter_mut().zip(&order) {
             c.push(r.q[j]);
@@ -131,6 +143,8 @@ pub fn poses_frame(machine: &Machine, p: &[PoseRow]) -> PolarsResult<DataFrame> 
         cols.push(Column::new(name.into(), c));
     }
     cols.push(Column::new("retract_commanded".into(), commanded));
+    cols.push(Column::new("source".into(), source));
+    cols.push(Column::new("line".into(), line));
     for (k, name) in ENV_COLUMNS.iter().enumerate() {
         let v: Vec<Option<f64>> = p.iter().map(|r| r.env.map(|e| e[k]).filter(|x| x.is_finite())).collect();
         cols.push(Column::new((*name).into(), v));
@@ -148,6 +162,8 @@ pub fn read_poses(path: &Path, machine: &Machine) -> anyhow::Result<Vec<PoseRow>
     let v: Vec<Vec<f64>> =
         POSE_COLUMNS.iter().map(|c| table::f64_column(&df, c, path)).collect::<anyhow::Result<_>>()?;
     let commanded = table::f64_column(&df, "retract_commanded", path)?;
+    let sources = table::str_column(&df, "source", path)?;
+    let lines = table::f64_column(&df, "line", path)?;
     let env: Vec<Vec<f64>> =
         ENV_COLUMNS.iter().map(|c| table::f64_column(&df, c, path)).collect::<anyhow::Result<_>>()?;
     let mut out = Vec::with_capacity(pose.len());
@@ -166,6 +182,8 @@ pub fn read_poses(path: &Path, machine: &Machine) -> anyhow::Result<Vec<PoseRow>
         };
         let row = PoseRow {
             pose: name.as_str().into(),
+            source: sources[r].as_str().into(),
+            line: if lines[r].is_finite() { lines[r] as usize } else { 0 },
             set,
             q: q.iter().map(|c| c[r]).collect(),
             xyz: [v[0][r], v[1][r], v[2][r]],
@@ -223,9 +241,16 @@ pub fn points_frame(p: &[PointRow]) -> PolarsResult<DataFrame> {
 }
 
 pub fn rejects_frame(r: &[Reject]) -> PolarsResult<DataFrame> {
+    rejects_frame_staged(&r.iter().map(|x| (STAGE_INGEST, x.clone())).collect::<Vec<_>>())
+}
+
+/// Rejects with the stage that made each.
+pub fn rejects_frame_staged(rows: &[(&str, Reject)]) -> PolarsResult<DataFrame> {
+    let r: Vec<&Reject> = rows.iter().map(|(_, x)| x).collect();
     DataFrame::new(
         r.len(),
         vec![
+            Column::new("stage".into(), rows.iter().map(|(s, _)| *s).collect::<Vec<_>>()),
             Column::new("source".into(), r.iter().map(|x| x.source.clone()).collect::<Vec<_>>()),
             Column::new("line".into(), r.iter().map(|x| x.line.map(|l| l as u64)).collect::<Vec<_>>()),
             Column::new("name".into(), r.iter().map(|x| x.name.clone()).collect::<Vec<_>>()),
@@ -235,16 +260,27 @@ pub fn rejects_frame(r: &[Reject]) -> PolarsResult<DataFrame> {
 }
 
 pub fn read_rejects(path: &Path) -> anyhow::Result<Vec<Reject>> {
+    Ok(read_rejects_staged(path)?.into_iter().map(|(_, r)| r).collect())
+}
+
+/// Rejects with the stage that made each.
+pub fn read_rejects_staged(path: &Path) -> anyhow::Result<Vec<(String, Reject)>> {
     let df = table::read_parquet(path)?;
     let lines = table::f64_column(&df, "line", path)?;
+    let stage = table::str_column(&df, "stage", path)?;
     let (src, nm, why) =
         (table::str_column(&df, "source", path)?, table::str_column(&df, "name", path)?, table::str_column(&df, "reason", path)?);
     Ok((0..df.height())
-        .map(|r| Reject {
-            source: src[r].clone(),
-            line: lines[r].is_finite().then_some(lines[r] as usize),
-            name: nm[r].clone(),
-            reason: why[r].clone(),
+        .map(|r| {
+            (
+                stage[r].clone(),
+                Reject {
+                    source: src[r].clone(),
+                    line: lines[r].is_finite().then_some(lines[r] as usize),
+                    name: nm[r].clone(),
+                    reason: why[r].clone(),
+                },
+            )
         })
         .collect())
 }

@@ -15,6 +15,8 @@ pub mod verify;
 pub mod warnings;
 
 use crate::error::DataError;
+use crate::identify::diagnostics::PoseStats;
+use crate::identify::robust::{RejectOptions, Rejection};
 use crate::identify::{self, FitOptions, FitOutcome, Identifiability, IdentifyError, Observation, Problem};
 use crate::machine::{Machine, Sigma};
 use crate::progress::Progress;
@@ -29,6 +31,9 @@ pub struct PoseIn {
     pub pose: String,
     pub verify: bool,
     pub obs: Observation,
+    /// Where its tip point was read (for rejects).
+    pub source: String,
+    pub line: usize,
 }
 
 #[derive(Debug, Clone)]
@@ -42,6 +47,8 @@ pub struct Settings {
     /// The base frame's uncertainty (from the ingest's line fits), when known.
     pub frame_uncertainty: Option<FrameUncertainty>,
     pub lm: FitOptions,
+    /// Rejection of gross errors.
+    pub reject: RejectOptions,
 }
 
 /// What a user asks of a fit (flags or a pipeline), before the machine is known.
@@ -54,6 +61,7 @@ pub struct Request {
     pub sigma: Option<Sigma>,
     pub fix: Vec<String>,
     pub free: Vec<String>,
+    pub reject: RejectOptions,
 }
 
 impl Settings {
@@ -64,6 +72,12 @@ impl Settings {
             return Err(DataError("folds = 1 leaves nothing to train on: use 0 (no cross-validation) or 2 or more".into()));
         }
         let sigma = r.sigma.unwrap_or(machine.sigma);
+        if !(r.reject.alpha > 0.0 && r.reject.alpha < 1.0) || !(0.0..1.0).contains(&r.reject.max_fraction) {
+            return Err(DataError(format!(
+                "rejection: alpha {} must be in (0, 1) and max_fraction {} in [0, 1)",
+                r.reject.alpha, r.reject.max_fraction
+            )));
+        }
         if sigma.iter().any(|s| !(*s > 0.0 && s.is_finite())) {
             return Err(DataError(format!("sigma {sigma:?}: every sigma must be a positive number")));
         }
@@ -75,6 +89,7 @@ impl Settings {
             free: free_parameters(machine, &r.fix, &r.free)?,
             frame_uncertainty: None,
             lm: FitOptions::default(),
+            reject: r.reject,
         })
     }
 }
@@ -109,6 +124,22 @@ pub struct FitReport {
     pub cv: Option<CvAggregate>,
     pub replicates: Vec<Replicate>,
     pub bootstrap: Option<BootstrapSummary>,
+    /// Identify poses rejected as gross errors: (index into `poses`, rejection).
+    pub rejected: Vec<(usize, Rejection)>,
+    /// The statistics of every pose against the final fit (identify poses in it or
+    /// rejected, verify poses as predictions).
+    pub stats: Vec<PoseStats>,
+    /// sqrt of the rejection threshold of the identify poses' statistic.
+    pub threshold: f64,
+    /// sqrt of the threshold the verify poses are flagged at.
+    pub verify_threshold: f64,
+    /// Verify poses (indices into `poses`) whose statistic exceeds it.
+    pub flagged_verify: Vec<usize>,
+    /// Table 4 without the flagged verify poses (None when none is flagged).
+    pub verification_unflagged: Option<Table4>,
+    /// Table 4 of the fit of all identify poses, before any rejection (None when
+    /// nothing was rejected).
+    pub verification_before_rejection: Option<Table4>,
 }
 
 impl FitReport {
@@ -136,12 +167,44 @@ pub fn run(
     settings: &Settings,
     progress: &dyn Progress,
 ) -> Result<FitReport, IdentifyError> {
-    let ident = observations(poses, false);
+    let ident_idx: Vec<usize> = (0..poses.len()).filter(|&i| !poses[i].verify).collect();
+    let verify_idx: Vec<usize> = (0..poses.len()).filter(|&i| poses[i].verify).collect();
+    let all_ident = observations(poses, false);
     let verify = observations(poses, true);
     let nominal = machine.nominal();
-    let problem = Problem::new(machine, &ident, settings.free.clone(), settings.sigma)?;
+    let problem = Problem::new(machine, &all_ident, settings.free.clone(), settings.sigma)?;
     let identifiability = identify::identifiability::analyse(&problem, &nominal, &settings.lm.identifiability);
-    let fit = identify::identify(&problem, &nominal, &settings.lm)?;
+    if !identifiability.is_identifiable() {
+        return Err(IdentifyError::NotIdentifiable(Box::new(identifiability)));
+    }
+    let robust = identify::robust::identify(
+        machine,
+        &all_ident,
+        &settings.free,
+        settings.sigma,
+        &nominal,
+        &settings.lm,
+        &settings.reject,
+    )?;
+    let fit = robust.fit.clone();
+    // the rest works on the poses that stayed
+    let ident: Vec<Observation> = robust.kept.iter().map(|&i| all_ident[i].clone()).collect();
+    let rejected: Vec<(usize, Rejection)> = robust.rejected.iter().map(|r| (ident_idx[r.index], r.clone())).collect();
+    let kept_problem = Problem::new(machine, &ident, settings.free.clone(), settings.sigma)?;
+    let verify_stats = identify::diagnostics::predict(&kept_problem, &fit, &robust.covariance, &verify);
+    let verify_threshold =
+        identify::diagnostics::threshold(settings.reject.alpha, verify.len(), robust.covariance.dof).sqrt();
+    let mut stats = vec![identify::diagnostics::UNKNOWN; poses.len()];
+    for (k, &i) in ident_idx.iter().enumerate() {
+        stats[i] = robust.stats[k];
+    }
+    for (k, &i) in verify_idx.iter().enumerate() {
+        if let Some(s) = verify_stats.get(k) {
+            stats[i] = *s;
+        }
+    }
+    let flagged_verify: Vec<usize> =
+        verify_idx.iter().copied().filter(|&i| stats[i].external.sqrt() > verify_threshold).collect();
     let std_frame = settings
         .frame_uncertainty
         .as_ref()
@@ -155,7 +218,25 @@ pub fn run(
     };
     let verification =
         (!verify.is_empty()).then(|| Table4::new(&of_set(&residuals_before, true), &of_set(&residuals_after, true)));
-    let in_sample = Table4::new(&of_set(&residuals_before, false), &of_set(&residuals_after, false));
+    let unflagged = |r: &[[f64; 6]]| -> Vec<[f64; 6]> {
+        verify_idx.iter().filter(|i| !flagged_verify.contains(i)).map(|&i| r[i]).collect()
+    };
+    let verification_unflagged = (!flagged_verify.is_empty() && flagged_verify.len() < verify_idx.len())
+        .then(|| Table4::new(&unflagged(&residuals_before), &unflagged(&residuals_after)));
+    let verification_before_rejection = (!rejected.is_empty() && !verify.is_empty()).then(|| {
+        let first_after = identify::residuals(machine, &robust.first.params, &verify);
+        Table4::new(&of_set(&residuals_before, true), &first_after)
+    });
+    // in sample: the poses the final fit used
+    let kept_set: Vec<bool> = {
+        let mut k = vec![false; poses.len()];
+        for &i in &robust.kept {
+            k[ident_idx[i]] = true;
+        }
+        k
+    };
+    let in_fit = |r: &[[f64; 6]]| -> Vec<[f64; 6]> { (0..poses.len()).filter(|&i| kept_set[i]).map(|i| r[i]).collect() };
+    let in_sample = Table4::new(&in_fit(&residuals_before), &in_fit(&residuals_after));
 
     progress.start("folds and bootstrap", (settings.folds + settings.bootstrap) as u64);
     let folds = resample::cross_validate(machine, &ident, settings, progress);
@@ -177,6 +258,13 @@ pub fn run(
         cv,
         replicates,
         bootstrap,
+        rejected,
+        stats,
+        threshold: robust.threshold,
+        verify_threshold,
+        flagged_verify,
+        verification_unflagged,
+        verification_before_rejection,
     })
 }
 

@@ -43,9 +43,51 @@ pub fn param_rows(machine: &Machine, rep: &FitReport) -> Vec<ParamRow> {
 pub fn residual_rows(poses: &[PoseIn], rep: &FitReport) -> Vec<ResidualRow> {
     poses
         .iter()
+        .enumerate()
         .zip(rep.residuals_before.iter().zip(&rep.residuals_after))
-        .map(|(p, (b, a))| ResidualRow { pose: p.pose.clone(), verify: p.verify, before: *b, after: *a })
+        .map(|((i, p), (b, a))| {
+            let s = &rep.stats[i];
+            let rejected = rep.rejected.iter().any(|(k, _)| *k == i);
+            ResidualRow {
+                pose: p.pose.clone(),
+                verify: p.verify,
+                before: *b,
+                after: *a,
+                in_fit: !p.verify && !rejected,
+                rejected,
+                flagged: rep.flagged_verify.contains(&i),
+                leverage: s.leverage,
+                studentized_internal: s.internal.sqrt(),
+                studentized: s.external.sqrt(),
+                cook: s.cook,
+                t: s.components,
+                t_external: s.components_external,
+            }
+        })
         .collect()
+}
+
+/// The rejects of a fit: each pose rejected as a gross error, with where it came from.
+pub fn fit_rejects(poses: &[PoseIn], rep: &FitReport) -> Vec<crate::dataset::Reject> {
+    rep.rejected
+        .iter()
+        .map(|(i, r)| {
+            let p = &poses[*i];
+            crate::dataset::Reject {
+                source: p.source.clone(),
+                line: (p.line > 0).then_some(p.line),
+                name: p.pose.clone(),
+                reason: format!(
+                    "gross error: studentized {:.1} > {:.1} (pose {}): the pose is far from the identified model; measure it again",
+                    r.studentized, r.threshold, p.pose
+                ),
+            }
+        })
+        .collect()
+}
+
+fn verification(t: &super::Table4) -> fit_json::Verification {
+    fit_json::Verification { before: t.before, after: t.after, table4: t.rows() }
 }
 
 pub fn correlation_rows(rep: &FitReport) -> Vec<Vec<f64>> {
@@ -53,7 +95,14 @@ pub fn correlation_rows(rep: &FitReport) -> Vec<Vec<f64>> {
     (0..m).map(|r| (0..m).map(|c| rep.fit.correlation[(r, c)]).collect()).collect()
 }
 
-pub fn fit_json(machine: &Machine, rep: &FitReport, settings: &Settings, inputs: &[InputHash], warnings: &[String]) -> FitJson {
+pub fn fit_json(
+    machine: &Machine,
+    poses: &[PoseIn],
+    rep: &FitReport,
+    settings: &Settings,
+    inputs: &[InputHash],
+    warnings: &[String],
+) -> FitJson {
     let f = &rep.fit;
     FitJson {
         schema: dataset::SCHEMA,
@@ -75,11 +124,26 @@ pub fn fit_json(machine: &Machine, rep: &FitReport, settings: &Settings, inputs:
             condition_number: rep.identifiability.condition_number,
             undetermined: rep.identifiability.undetermined.len(),
         },
-        verification: rep.verification.as_ref().map(|t| fit_json::Verification {
-            before: t.before,
-            after: t.after,
-            table4: t.rows(),
-        }),
+        verification: rep.verification.as_ref().map(verification),
+        verification_unflagged: rep.verification_unflagged.as_ref().map(verification),
+        verification_before_rejection: rep.verification_before_rejection.as_ref().map(verification),
+        rejection: fit_json::RejectionJson {
+            enabled: settings.reject.enabled,
+            alpha: settings.reject.alpha,
+            max_fraction: settings.reject.max_fraction,
+            threshold: rep.threshold,
+            rejected: rep
+                .rejected
+                .iter()
+                .map(|(i, r)| fit_json::RejectedPose {
+                    pose: poses[*i].pose.clone(),
+                    studentized: r.studentized,
+                    threshold: r.threshold,
+                })
+                .collect(),
+            verify_threshold: rep.verify_threshold,
+            flagged_verify: rep.flagged_verify.iter().map(|&i| poses[i].pose.clone()).collect(),
+        },
         in_sample: rep.in_sample.after,
         cv: rep.cv.clone(),
         bootstrap: rep.bootstrap.as_ref().map(|b| fit_json::BootstrapJson {
@@ -119,7 +183,16 @@ pub fn write_all(
     table::write_parquet(&dir.join(dataset::RESIDUALS), &mut fit_tables::residuals_frame(&residual_rows(poses, rep))?)?;
     table::write_parquet(&dir.join(dataset::CV), &mut fit_tables::cv_frame(&rep.folds)?)?;
     table::write_parquet(&dir.join(dataset::BOOTSTRAP), &mut fit_tables::bootstrap_frame(names, &rep.replicates)?)?;
-    let json = dataset::json::to_string(&fit_json(machine, rep, settings, inputs, warnings))?;
+    // the rejects: the ingest's as they were, and this fit's (a refit replaces them)
+    let path = dir.join(dataset::REJECTS);
+    let mut staged: Vec<(String, crate::dataset::Reject)> = dataset::records::read_rejects_staged(&path)?
+        .into_iter()
+        .filter(|(stage, _)| stage != dataset::records::STAGE_FIT)
+        .collect();
+    staged.extend(fit_rejects(poses, rep).into_iter().map(|r| (dataset::records::STAGE_FIT.to_string(), r)));
+    let staged: Vec<(&str, crate::dataset::Reject)> = staged.iter().map(|(s, r)| (s.as_str(), r.clone())).collect();
+    table::write_parquet(&path, &mut dataset::records::rejects_frame_staged(&staged)?)?;
+    let json = dataset::json::to_string(&fit_json(machine, poses, rep, settings, inputs, warnings))?;
     crate::atomic::write(&dir.join(dataset::FIT), json.as_bytes())?;
     Ok(())
 }

@@ -17,6 +17,8 @@ pub fn load_poses(ds: &Dataset, machine: &Machine) -> anyhow::Result<Vec<PoseIn>
         .map(|r| PoseIn {
             pose: r.pose.to_string(),
             verify: r.set == dataset::Set::Verify,
+            source: r.source.to_string(),
+            line: r.line,
             obs: crate::identify::Observation { y: r.y(), q: r.q },
         })
         .collect())

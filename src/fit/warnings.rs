@@ -31,6 +31,25 @@ pub fn warnings(machine: &Machine, poses: &[PoseIn], rep: &FitReport) -> Vec<Str
             }
         }
     }
+    if !rep.rejected.is_empty() {
+        let names: Vec<String> =
+            rep.rejected.iter().map(|(i, r)| format!("{} ({:.1})", poses[*i].pose, r.studentized)).collect();
+        w.push(format!(
+            "{} identify poses were rejected as gross errors (studentized statistic above {:.1}): {}; they are in rejects.parquet, measure them again",
+            rep.rejected.len(),
+            rep.threshold,
+            names.join(", ")
+        ));
+    }
+    if !rep.flagged_verify.is_empty() {
+        let names: Vec<&str> = rep.flagged_verify.iter().map(|&i| poses[i].pose.as_str()).collect();
+        w.push(format!(
+            "{} verify poses are far from the identified model (studentized statistic above {:.1}): {}; Table 4 without them is in fit.json (verification_unflagged)",
+            names.len(),
+            rep.verify_threshold,
+            names.join(", ")
+        ));
+    }
     if let Some(cv) = &rep.cv {
         if cv.overfitting {
             w.push(format!(

@@ -1,8 +1,10 @@
 //! Identification of a machine's parameters from measured poses: the weighted
 //! least-squares problem, its identifiability, and the Levenberg-Marquardt solver.
 
+pub mod diagnostics;
 pub mod identifiability;
 pub mod lm;
+pub mod robust;
 pub mod synthetic;
 
 pub use identifiability::{Direction, DirectionKind, Identifiability};
@@ -32,6 +34,8 @@ pub struct Problem<'a> {
     /// Rounding of each weighted residual: the residuals are differences of
     /// coordinates of up to metres, computed in f64 (see [`LeastSquares::chi2_floor`]).
     rounding: Vec<f64>,
+    /// Weight of each pose on top of the sigmas (1 unless a robust loss reweights).
+    pose_weights: Option<Vec<f64>>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -50,6 +54,11 @@ pub enum IdentifyError {
     NothingFree,
     #[error("{}", .0.refusal())]
     NotIdentifiable(Box<Identifiability>),
+    #[error(
+        "the model or the sigmas do not describe this session: {would} of {poses} poses would be rejected as gross errors, more than {most} ({:.0} %); check the sigmas (reduced chi2), the machine file and the measurement",
+        share * 100.0
+    )]
+    TooManyRejected { would: usize, poses: usize, most: usize, share: f64 },
 }
 
 impl<'a> Problem<'a> {
@@ -95,7 +104,7 @@ impl<'a> Problem<'a> {
             .iter()
             .flat_map(|o| (0..6).map(move |r| 16.0 * f64::EPSILON * o.y[r].abs().max(1.0) / sigma[r]))
             .collect();
-        Ok(Problem { machine, obs, free, sigma, cols, rounding })
+        Ok(Problem { machine, obs, free, sigma, cols, rounding, pose_weights: None })
     }
 
     pub fn n_residuals(&self) -> usize {
@@ -120,6 +129,12 @@ impl<'a> Problem<'a> {
     }
 
     /// Weighted residuals and Jacobian.
+    /// The same problem with each pose's weight multiplied by `w[i]` (a robust loss).
+    pub fn with_pose_weights(mut self, w: Vec<f64>) -> Problem<'a> {
+        self.pose_weights = Some(w);
+        self
+    }
+
     pub fn linearise(&self, params: &[f64]) -> Linearised {
         let n = self.n_residuals();
         let m = self.n_free();
@@ -130,9 +145,10 @@ impl<'a> Problem<'a> {
         for (i, (o, block)) in self.obs.iter().zip(jt.as_mut_slice().chunks_exact_mut(6 * m)).enumerate() {
             // columns 6i..6i+6 of J' are the rows of this pose's Jacobian, row-major
             let f = chain.pose_and_jacobian(&o.q, &self.cols, block);
+            let pw = self.pose_weights.as_ref().map_or(1.0, |p| p[i].sqrt());
             for (r, row) in block.chunks_exact_mut(m).enumerate() {
-                rw[6 * i + r] = (o.y[r] - f[r]) * w[r];
-                row.iter_mut().for_each(|v| *v *= w[r]);
+                rw[6 * i + r] = (o.y[r] - f[r]) * w[r] * pw;
+                row.iter_mut().for_each(|v| *v *= w[r] * pw);
             }
         }
         Linearised { rw, jt }

@@ -446,6 +446,8 @@ pub fn ingest(
             row.set,
             PoseRow {
                 pose: id.into(),
+                source: t.source.clone(),
+                line: t.point.line,
                 set: Set::Identify,
                 q: row.q.clone(),
                 xyz: xyz.into(),

@@ -121,9 +121,13 @@ fn every_dialect_gives_the_same_poses() {
         Dialect { unit: LengthUnit::Cm, ..base.clone() },
         Dialect { axes_angle_rad: true, axes_length: LengthUnit::M, ..base.clone() },
     ];
+    // where a pose was read (file, line) differs with the dialect; what was read not
+    let located = |p: &[super::session::PoseRow]| -> Vec<super::session::PoseRow> {
+        p.iter().map(|r| super::session::PoseRow { source: "".into(), line: 0, ..r.clone() }).collect()
+    };
     for d in dialects {
         let (_, ing) = ingest_sim(&m, &sp, &d, &IngestOptions::default());
-        assert_eq!(ing.poses, reference.poses, "dialect {d:?}");
+        assert_eq!(located(&ing.poses), located(&reference.poses), "dialect {d:?}");
     }
     // inches and feet are not decimal: the written values round differently
     for unit in [LengthUnit::In, LengthUnit::Ft] {

@@ -52,6 +52,7 @@ struct KeyedSettings<'a> {
     roles: &'a Option<crate::ingest::session::Roles>,
     retract_tolerance_mm: Option<f64>,
     drift: crate::pipeline::Drift,
+    reject: crate::identify::robust::RejectOptions,
 }
 
 /// Content key of a session: every file in its folder (by name), the settings and
@@ -82,6 +83,7 @@ pub fn session_key(dir: &Path, p: &Pipeline, machine_bytes: &[u8]) -> anyhow::Re
         roles: &p.roles,
         retract_tolerance_mm: p.retract_tolerance_mm,
         drift: p.drift,
+        reject: p.reject,
     };
     h.update(serde_json::to_string(&s)?.as_bytes());
     h.update(machine_bytes);

@@ -1,0 +1,198 @@
+//! Identification that finds gross errors, names them and rejects them: fit, take the
+//! pose with the largest externally studentized statistic, and if it exceeds the
+//! threshold (a family-wise error `alpha` over the poses, Bonferroni) reject it and
+//! refit from the current solution; repeat. More rejections than `max_fraction` of the
+//! poses stop with an error: then the model or the sigmas do not describe the session.
+//!
+//! A refit starts from the last solution, so that a rejection costs a couple of
+//! iterations, not a fit from nominal.
+
+use super::diagnostics::{self, PoseStats};
+use super::{FitOptions, FitOutcome, IdentifyError, Observation, Problem};
+use crate::machine::{Machine, Sigma};
+
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RejectOptions {
+    /// Reject gross errors at all.
+    pub enabled: bool,
+    /// Family-wise error of the test over the poses.
+    pub alpha: f64,
+    /// More rejections than this share of the poses is a data error.
+    pub max_fraction: f64,
+}
+
+impl Default for RejectOptions {
+    fn default() -> Self {
+        RejectOptions { enabled: true, alpha: 0.001, max_fraction: 0.1 }
+    }
+}
+
+/// One rejected pose.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Rejection {
+    /// Index into the observations given.
+    pub index: usize,
+    /// sqrt of the externally studentized pose statistic when it was rejected.
+    pub studentized: f64,
+    /// sqrt of the threshold it exceeded.
+    pub threshold: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct RobustFit {
+    /// The final fit, on the kept poses.
+    pub fit: FitOutcome,
+    /// The fit of all poses, before any rejection.
+    pub first: FitOutcome,
+    /// Indices of the kept observations, in order.
+    pub kept: Vec<usize>,
+    pub rejected: Vec<Rejection>,
+    /// Statistics of every observation given: in the final fit, or (rejected) as a
+    /// prediction of it.
+    pub stats: Vec<PoseStats>,
+    /// sqrt of the final threshold of the pose statistic.
+    pub threshold: f64,
+    /// The residual covariance the poses were judged with.
+    pub covariance: diagnostics::ResidualCovariance,
+}
+
+/// Identify with rejection of gross errors (or, with `reject.enabled == false`, just
+/// identify and diagnose). The identifiability of the free parameters is the caller's
+/// to check (`identifiability::analyse`): the refits here skip it.
+pub fn identify(
+    machine: &Machine,
+    obs: &[Observation],
+    free: &[usize],
+    sigma: Sigma,
+    start: &[f64],
+    opts: &FitOptions,
+    reject: &RejectOptions,
+) -> Result<RobustFit, IdentifyError> {
+    let problem = Problem::new(machine, obs, free.to_vec(), sigma)?;
+    // the caller has checked that the poses determine the parameters
+    let first = super::solve(&problem, start, opts);
+    let mut fit = first.clone();
+    let mut kept: Vec<usize> = (0..obs.len()).collect();
+    let mut rejected = Vec::new();
+    let most = (reject.max_fraction * obs.len() as f64).floor() as usize;
+    // Several gross errors pull a least-squares fit towards them until none stands
+    // out (masking). Where the fit shows that it may be so (a reduced chi2 above 2, or
+    // a pose beyond the threshold), a robust fit first (Cauchy weights per pose) finds
+    // them all; those far from it are set aside at once, and the search below goes on
+    // from the fit of the rest. A clean session with the right sigmas skips it.
+    let suspicious = first.reduced_chi2 > 2.0 || {
+        let (stats, cov) = diagnostics::diagnose(&problem, &first);
+        let thr = diagnostics::threshold(reject.alpha, obs.len(), cov.dof);
+        stats.iter().any(|s| s.external > thr)
+    };
+    if reject.enabled && suspicious {
+        let robust = cauchy(&problem, &first, opts);
+        let (stats, cov) = diagnostics::diagnose(&problem, &robust);
+        let thr = diagnostics::threshold(reject.alpha, obs.len(), cov.dof);
+        let mut far: Vec<(usize, f64)> =
+            stats.iter().enumerate().filter(|(_, s)| s.external > thr).map(|(i, s)| (i, s.external)).collect();
+        far.sort_by(|a, b| b.1.total_cmp(&a.1));
+        if far.len() > most {
+            return Err(IdentifyError::TooManyRejected {
+                would: far.len(),
+                poses: obs.len(),
+                most,
+                share: reject.max_fraction,
+            });
+        }
+        if !far.is_empty() {
+            for &(i, q) in &far {
+                rejected.push(Rejection { index: i, studentized: q.sqrt(), threshold: thr.sqrt() });
+            }
+            kept.retain(|i| !far.iter().any(|f| f.0 == *i));
+            let sub: Vec<Observation> = kept.iter().map(|&i| obs[i].clone()).collect();
+            let p = Problem::new(machine, &sub, free.to_vec(), sigma)?;
+            fit = super::solve(&p, &robust.params, opts);
+        }
+    }
+    loop {
+        let sub: Vec<Observation> = kept.iter().map(|&i| obs[i].clone()).collect();
+        let p = Problem::new(machine, &sub, free.to_vec(), sigma)?;
+        let (stats, cov) = diagnostics::diagnose(&p, &fit);
+        let thr = diagnostics::threshold(reject.alpha, kept.len(), cov.dof);
+        let worst = stats
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.external.is_finite())
+            .max_by(|a, b| a.1.external.total_cmp(&b.1.external));
+        match worst {
+            Some((w, s)) if reject.enabled && s.external > thr => {
+                if rejected.len() + 1 > most {
+                    return Err(IdentifyError::TooManyRejected {
+                        would: rejected.len() + 1,
+                        poses: obs.len(),
+                        most,
+                        share: reject.max_fraction,
+                    });
+                }
+                rejected.push(Rejection { index: kept[w], studentized: s.external.sqrt(), threshold: thr.sqrt() });
+                kept.remove(w);
+                let sub: Vec<Observation> = kept.iter().map(|&i| obs[i].clone()).collect();
+                let p = Problem::new(machine, &sub, free.to_vec(), sigma)?;
+                fit = super::solve(&p, &fit.params, opts);
+            }
+            _ => {
+                // a pose set aside that the final fit predicts within its threshold
+                // comes back (the robust fit can misjudge one near the limit)
+                let out: Vec<Observation> = rejected.iter().map(|r| obs[r.index].clone()).collect();
+                let predicted = diagnostics::predict(&p, &fit, &cov, &out);
+                let back_thr = diagnostics::threshold(reject.alpha, obs.len(), cov.dof);
+                if let Some(b) = predicted.iter().position(|s| s.external <= back_thr) {
+                    let r = rejected.remove(b);
+                    kept.push(r.index);
+                    kept.sort();
+                    let sub: Vec<Observation> = kept.iter().map(|&i| obs[i].clone()).collect();
+                    let p = Problem::new(machine, &sub, free.to_vec(), sigma)?;
+                    fit = super::solve(&p, &fit.params, opts);
+                    continue;
+                }
+                let mut all = vec![None; obs.len()];
+                for (k, &i) in kept.iter().enumerate() {
+                    all[i] = Some(stats[k]);
+                }
+                for (r, s) in rejected.iter().zip(predicted) {
+                    all[r.index] = Some(s);
+                }
+                let stats = all.into_iter().map(|s| s.unwrap_or(diagnostics::UNKNOWN)).collect();
+                return Ok(RobustFit { fit, first, kept, rejected, stats, threshold: thr.sqrt(), covariance: cov });
+            }
+        }
+    }
+}
+
+/// A fit with Cauchy weights per pose (iteratively reweighted least squares from
+/// `start`): a pose whose statistic is q gets the weight 1 / (1 + q / (c^2 k s^2)), with
+/// s^2 a robust scale (the median pose statistic over the chi-square median) and c =
+/// 2.385, Cauchy's constant for 95 % efficiency at the normal.
+fn cauchy(problem: &Problem, start: &FitOutcome, opts: &FitOptions) -> FitOutcome {
+    let k = diagnostics::ROWS as f64;
+    let c2k = 2.385f64.powi(2) * k;
+    let median_chi2 = crate::stats::chi2_isf(0.5, k);
+    let mut fit = start.clone();
+    // a few rounds: the robust fit only has to tell the gross errors from the rest;
+    // the parameters come from the least-squares fit of the poses kept
+    for _ in 0..4 {
+        let (stats, _) = diagnostics::diagnose(problem, &fit);
+        let mut q: Vec<f64> = stats.iter().map(|s| if s.internal.is_finite() { s.internal } else { 0.0 }).collect();
+        let w: Vec<f64> = {
+            let mut sorted = q.clone();
+            sorted.sort_by(f64::total_cmp);
+            let s2 = (sorted[sorted.len() / 2] / median_chi2).max(f64::MIN_POSITIVE);
+            q.iter_mut().map(|q| 1.0 / (1.0 + *q / (c2k * s2))).collect()
+        };
+        let weighted = problem.clone().with_pose_weights(w);
+        let next = super::solve(&weighted, &fit.params, opts);
+        let moved = next.identified.iter().zip(&fit.identified).zip(&next.std).all(|((a, b), s)| (a - b).abs() < 0.05 * s);
+        fit = next;
+        if moved {
+            break;
+        }
+    }
+    fit
+}

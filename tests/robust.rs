@@ -1,0 +1,111 @@
+//! Robust identification on whole simulated sessions (simulated, written as SA
+//! exports, ingested, fitted): gross errors of known size and place are named and
+//! rejected, and the machine does not get worse; clean sessions keep every pose.
+
+use meta::fit::{self, PoseIn, Request, Settings};
+use meta::ingest::session::{IngestOptions, ingest};
+use meta::machine::Machine;
+use meta::progress::Silent;
+use meta::simulate::{self, Dialect, Role, SimSpec, TruthFile, sa_writer};
+use std::path::Path;
+
+fn compound5() -> Machine {
+    meta::machine::builtin::builtin("compound5").unwrap().unwrap()
+}
+
+fn table3(m: &Machine) -> Vec<f64> {
+    let t = TruthFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/table3-truth.toml")).unwrap();
+    m.values_from(&t.parameters).unwrap()
+}
+
+/// A paper-like session of `seed`, with the tip of pose `id` moved by `shift` mm along
+/// the base x (across the tool axis, so that the retraction check of ingest passes
+/// it) for each `(id, shift)`; returns the ingested poses.
+fn session(m: &Machine, seed: u64, errors: &[(&str, f64)]) -> Vec<PoseIn> {
+    let spec = SimSpec::paper(m, table3(m), 100, 20, seed);
+    let mut s = simulate::simulate(m, &spec);
+    for (id, shift) in errors {
+        // across the pose's own tool axis, base x as far as it can
+        let t = s.poses.iter().find(|p| p.id == *id).unwrap();
+        let a = nalgebra::Vector3::new(t.pose[3], t.pose[4], t.pose[5]);
+        let x = nalgebra::Vector3::x();
+        let across = spec.placement.rotation() * (x - a * x.dot(&a)).normalize();
+        let p = s.points.iter_mut().find(|p| p.id == *id && p.role == Role::Tip).unwrap();
+        p.tracker += across * *shift;
+    }
+    let files = sa_writer::render(m, &s, &Dialect::default());
+    let (sa, axes): (Vec<_>, Vec<_>) = files.into_iter().partition(|(n, _)| n != "axes.csv");
+    let ing = ingest(&sa, ("axes.csv", &axes[0].1), m, &IngestOptions::default()).unwrap();
+    ing.poses
+        .iter()
+        .map(|p| PoseIn {
+            pose: p.pose.to_string(),
+            verify: p.set == meta::dataset::Set::Verify,
+            obs: meta::identify::Observation { q: p.q.clone(), y: p.y() },
+            source: p.source.to_string(),
+            line: p.line,
+        })
+        .collect()
+}
+
+fn settings(m: &Machine) -> Settings {
+    Settings::new(m, &Request { folds: 0, bootstrap: 0, ..Default::default() }).unwrap()
+}
+
+#[test]
+fn three_gross_errors_are_named_and_the_machine_does_not_get_worse() {
+    // The case: P points of three identify poses off by 0.5, 2 and 10 mm in x.
+    // Without rejection verification went from 0.233 to 0.337 mm, worse than nominal.
+    let m = compound5();
+    let mut s = settings(&m);
+    s.reject.enabled = true;
+    for seed in [3u64, 4, 5] {
+        let clean = fit::run(&m, &session(&m, seed, &[]), &s, &Silent).unwrap();
+        assert!(clean.rejected.is_empty(), "seed {seed}: clean session rejected {:?}", clean.rejected);
+        let bad = [("010", 0.5), ("040", 2.0), ("077", 10.0)];
+        let poses = session(&m, seed, &bad);
+        let rep = fit::run(&m, &poses, &s, &Silent).unwrap();
+        let mut named: Vec<&str> = rep.rejected.iter().map(|(i, _)| poses[*i].pose.as_str()).collect();
+        named.sort();
+        assert_eq!(named, ["010", "040", "077"], "seed {seed}");
+        let (v, vc) = (rep.verification.as_ref().unwrap(), clean.verification.as_ref().unwrap());
+        assert!(
+            v.after.position_mean <= 1.1 * vc.after.position_mean,
+            "seed {seed}: verification {} against the clean session's {}",
+            v.after.position_mean,
+            vc.after.position_mean
+        );
+        for c in 0..rep.fit.names.len() {
+            let z = (rep.fit.identified[c] - clean.fit.identified[c]).abs() / clean.fit.std[c];
+            assert!(z < 1.0, "seed {seed}: {} moved {z:.2} std from the clean fit", rep.fit.names[c]);
+        }
+        // and without the rejection the same session gets worse
+        let mut keep = s.clone();
+        keep.reject.enabled = false;
+        let raw = fit::run(&m, &poses, &keep, &Silent).unwrap();
+        assert!(raw.verification.unwrap().after.position_mean > 1.5 * vc.after.position_mean);
+    }
+}
+
+#[test]
+fn clean_sessions_keep_their_poses() {
+    // nothing rejected in at least 95 % of clean sessions, never more than 1 % of poses
+    let m = compound5();
+    let s = settings(&m);
+    let mut with_rejects = 0;
+    for seed in 100..140u64 {
+        let rep = fit::run(&m, &session(&m, seed, &[]), &s, &Silent).unwrap();
+        assert!(rep.rejected.len() <= 1, "seed {seed}: {} rejected", rep.rejected.len());
+        with_rejects += usize::from(!rep.rejected.is_empty());
+    }
+    assert!(with_rejects <= 2, "{with_rejects} of 40 clean sessions had a rejection");
+}
+
+#[test]
+fn too_many_gross_errors_are_a_data_error() {
+    let m = compound5();
+    let errors: Vec<(String, f64)> = (1..=15).map(|i| (format!("{:03}", i * 5), 5.0)).collect();
+    let e: Vec<(&str, f64)> = errors.iter().map(|(i, s)| (i.as_str(), *s)).collect();
+    let err = fit::run(&m, &session(&m, 9, &e), &settings(&m), &Silent).unwrap_err().to_string();
+    assert!(err.contains("the model or the sigmas do not describe this session"), "{err}");
+}
