@@ -106,7 +106,10 @@ impl ResidualCovariance {
     }
 
     /// From the weighted residuals of the poses, each pose's block.
-    pub fn estimate(blocks: &[DVector<f64>], s2: f64) -> ResidualCovariance {
+    /// `share[i]` is the share of pose i's residual that is error rather than fit,
+    /// 1 - trace(H_ii)/k: residuals are smaller than the errors by the hat matrix, and
+    /// the covariance estimated here is that of the errors.
+    pub fn estimate(blocks: &[DVector<f64>], share: &[f64], s2: f64) -> ResidualCovariance {
         let n = blocks.len();
         let h = ((TRIM * n as f64).round() as usize).min(n);
         if h < 3 * ROWS {
@@ -127,7 +130,8 @@ impl ResidualCovariance {
             for &i in &order[..h] {
                 sum += &blocks[i] * blocks[i].transpose();
             }
-            sigma = sum / (h as f64 * consistency);
+            let dof: f64 = order[..h].iter().map(|&i| share[i]).sum();
+            sigma = sum / (dof * consistency);
             if step == 3 {
                 break;
             }
@@ -135,16 +139,37 @@ impl ResidualCovariance {
             let d: Vec<f64> = blocks.iter().map(|b| b.dot(&chol.solve(b))).collect();
             order.sort_by(|&a, &b| d[a].total_cmp(&d[b]));
         }
+        // the reweighting step (RMCD): every pose within the 97.5 % ellipsoid of that
+        // estimate, which is nearly all of a clean session, for an estimate close to
+        // the ordinary covariance in efficiency and small-sample bias
+        let mut used = vec![false; n];
+        for &i in &order[..h] {
+            used[i] = true;
+        }
+        let (mut count, mut consistency) = (h, consistency);
+        if let Some(chol) = sigma.clone().cholesky() {
+            let q975 = crate::stats::chi2_isf(0.025, k);
+            let inside: Vec<bool> = blocks.iter().map(|b| b.dot(&chol.solve(b)) <= q975).collect();
+            let c = inside.iter().filter(|x| **x).count();
+            if c >= h {
+                let mut sum = DMatrix::zeros(ROWS, ROWS);
+                let mut dof = 0.0;
+                for ((b, _), sh) in blocks.iter().zip(&inside).zip(share).filter(|((_, i), _)| **i) {
+                    sum += b * b.transpose();
+                    dof += sh;
+                }
+                consistency = crate::stats::chi2_cdf(q975, k + 2.0) / 0.975;
+                sigma = sum / (dof * consistency);
+                used = inside;
+                count = c;
+            }
+        }
         let eig = sigma.clone().symmetric_eigen();
         if eig.eigenvalues.iter().any(|v| !(*v > 0.0)) {
             return ResidualCovariance::identity(s2, (n as f64 - 1.0).max(1.0), n);
         }
         let root = &eig.eigenvectors * DMatrix::from_diagonal(&eig.eigenvalues.map(f64::sqrt)) * eig.eigenvectors.transpose();
-        let mut used = vec![false; n];
-        for &i in &order[..h] {
-            used[i] = true;
-        }
-        ResidualCovariance { sigma, root, dof: h as f64 - 1.0, used, consistency }
+        ResidualCovariance { sigma, root, dof: count as f64 - 1.0, used, consistency }
     }
 }
 
@@ -200,14 +225,15 @@ pub fn diagnose(problem: &Problem, fit: &FitOutcome) -> (Vec<PoseStats>, Residua
     let rw: Vec<DVector<f64>> = b.iter().map(|x| x.0.clone()).collect();
     let c = &fit.covariance;
     let s2 = scale(fit).max(f64::MIN_POSITIVE);
-    let cov = ResidualCovariance::estimate(&rw, s2);
+    let hats: Vec<DMatrix<f64>> = b.iter().map(|(_, j)| j * c * j.transpose()).collect();
+    let share: Vec<f64> = hats.iter().map(|h| (1.0 - h.trace() / ROWS as f64).max(0.05)).collect();
+    let cov = ResidualCovariance::estimate(&rw, &share, s2);
     let m = problem.n_free() as f64;
     let stats = (0..problem.obs.len())
         .map(|i| {
-            let j = &b[i].1;
-            let h = j * c * j.transpose();
+            let h = &hats[i];
             let r = &rw[i];
-            let a = residual_cov(&cov, &h, -1.0);
+            let a = residual_cov(&cov, h, -1.0);
             let Some(e) = solve_spd(&a, r) else {
                 // a pose that alone determines a direction (leverage 1): no statistic
                 return PoseStats { leverage: h.trace(), in_fit: true, ..UNKNOWN };
@@ -222,7 +248,7 @@ pub fn diagnose(problem: &Problem, fit: &FitOutcome) -> (Vec<PoseStats>, Residua
             } else {
                 q
             };
-            let cook = e.dot(&(&h * &e)) / m;
+            let cook = e.dot(&(h * &e)) / m;
             let comp = |f: f64| -> [f64; COMPONENTS] {
                 six(std::array::from_fn(|k| r[k] / (a[(k, k)] * f).max(0.0).sqrt()))
             };

@@ -1,6 +1,7 @@
 use super::*;
 use crate::machine::{Machine, Unit};
 use super::synthetic::{model_frame_observations, random_joints};
+use super::diagnostics;
 use std::path::Path;
 
 fn compound5() -> Machine {
@@ -164,4 +165,45 @@ fn bad_problems_are_errors_not_panics() {
     let nan = vec![Observation { q: vec![f64::NAN; 5], y: [0.0; 6] }; 10];
     assert!(matches!(Problem::new(&m, &nan, m.identified(), m.sigma), Err(IdentifyError::NonFinite { .. })));
     assert!(matches!(Problem::new(&m, &nan, vec![], m.sigma), Err(IdentifyError::NothingFree)));
+}
+
+/// The studentized statistics against their distributions, measured over many clean
+/// seeds (noise exactly as the sigmas say): component z-scores standard normal, the
+/// pose statistic chi-square with 5 degrees of freedom (position and the axis across
+/// itself), its tail as the threshold assumes.
+#[test]
+fn studentized_statistics_follow_their_distributions() {
+    let m = compound5();
+    let truth = table3(&m);
+    let (mut z, mut q) = (Vec::new(), Vec::new());
+    let (mut over5, mut over01) = (0usize, 0usize);
+    for seed in 0..60u64 {
+        let qs = poses(&m, 100, 5000 + seed);
+        let obs = model_frame_observations(&m, &truth, &qs, Some(&m.sigma), &mut crate::rng::stream(6000 + seed, 1));
+        let p = Problem::new(&m, &obs, m.identified(), m.sigma).unwrap();
+        let fit = identify(&p, &m.nominal(), &FitOptions::default()).unwrap();
+        let (stats, cov) = diagnostics::diagnose(&p, &fit);
+        // the thresholds the rejection uses, at a 5 % and a 0.1 % error per pose
+        let (t5, t01) = (diagnostics::threshold(0.05, 1, cov.dof), diagnostics::threshold(0.001, 1, cov.dof));
+        for s in &stats {
+            z.extend(s.components[..5].iter().copied());
+            q.push(s.internal);
+            over5 += usize::from(s.external > t5);
+            over01 += usize::from(s.external > t01);
+        }
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let var = |v: &[f64]| {
+        let m = mean(v);
+        v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64
+    };
+    assert!(mean(&z).abs() < 0.03, "z mean {}", mean(&z));
+    assert!((var(&z) - 1.0).abs() < 0.1, "z variance {}", var(&z));
+    assert!((mean(&q) - 5.0).abs() < 0.5, "pose statistic mean {}", mean(&q));
+    // 6000 poses: binomial std of 5 % is 0.28 %, of 0.1 % 0.04 %. Measured: 6.5 % above
+    // the 5 % threshold (the robust covariance's finite-sample bias, not yet corrected:
+    // README), 0.1 % and below above the 0.1 % one.
+    let (n, o5, o01) = (q.len() as f64, over5 as f64, over01 as f64);
+    assert!((o5 / n - 0.05).abs() < 0.02, "share above the 5 % threshold: {}", o5 / n);
+    assert!(o01 / n < 0.003, "share above the 0.1 % threshold: {}", o01 / n);
 }
