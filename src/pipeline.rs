@@ -80,11 +80,13 @@ pub struct Drift {
     pub baseline: usize,
     /// Limits at mean +- this many combined sigmas.
     pub limit_sigmas: f64,
+    /// A session with more poses rejected as gross errors than this is flagged.
+    pub max_rejected: usize,
 }
 
 impl Default for Drift {
     fn default() -> Self {
-        Drift { baseline: 5, limit_sigmas: 3.0 }
+        Drift { baseline: 5, limit_sigmas: 3.0, max_rejected: 3 }
     }
 }
 

@@ -11,7 +11,7 @@ fn meta() -> Command {
     c
 }
 
-const FIGURES: [&str; 9] = [
+const FIGURES: [&str; 11] = [
     "poses",
     "identification_residuals",
     "verification_components",
@@ -21,6 +21,8 @@ const FIGURES: [&str; 9] = [
     "bootstrap",
     "cross_validation",
     "base_frame",
+    "studentized",
+    "qq",
 ];
 
 /// Simulate, ingest, fit and report a small session of seed 5; returns the report folder.
@@ -53,7 +55,7 @@ fn pipeline(root: &Path) -> PathBuf {
         .arg(&report)
         .assert()
         .success()
-        .stdout(predicate::str::contains("report.md").and(predicate::str::contains("9 figures as PNG and SVG")));
+        .stdout(predicate::str::contains("report.md").and(predicate::str::contains("11 figures as PNG and SVG")));
     report
 }
 
@@ -76,7 +78,7 @@ fn every_figure_exists_in_both_formats_and_is_not_blank() {
     let svg = std::fs::read_to_string(report.join("figures/verification_norms.svg")).unwrap();
     assert!(svg.contains("position error (mm)") && svg.contains("before (nominal)"));
     let html = std::fs::read_to_string(report.join("report.html")).unwrap();
-    assert_eq!(html.matches("<svg").count(), 9, "the nine SVGs inline");
+    assert_eq!(html.matches("<svg").count(), 11, "the eleven SVGs inline");
     assert!(!html.contains("<?xml"));
 }
 

@@ -1,5 +1,5 @@
 //! The solver on the 27 NIST StRD nonlinear regression problems
-//! (`../shared/data/nist-strd`, public domain), from both certified start points,
+//! (`tests/data/nist-strd`, public domain), from both certified start points,
 //! scored by LRE (correct significant digits) of the parameters and their standard
 //! deviations. The bar is MINPACK's LM (scipy `least_squares(method="lm")`): LRE >= 4
 //! on every parameter for 24 of 27 problems from start 1 and 25 of 27 from start 2.
@@ -17,14 +17,10 @@ const PROBLEMS: [&str; 27] = [
     "Thurber", "BoxBOD", "Rat42", "MGH10", "Eckerle4", "Rat43", "Bennett5",
 ];
 
+/// The NIST files, committed with the tests (public domain, copied unchanged with
+/// their README from `../shared/data/nist-strd`), so that a fresh clone has them.
 fn data_dir() -> PathBuf {
-    let here = Path::new(env!("CARGO_MANIFEST_DIR"));
-    for d in [here.join("../shared/data/nist-strd"), here.join("shared/data/nist-strd")] {
-        if d.is_dir() {
-            return d;
-        }
-    }
-    panic!("the NIST StRD files are not beside the checkout (../shared/data/nist-strd)")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/nist-strd")
 }
 
 struct Dataset {

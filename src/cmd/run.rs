@@ -119,6 +119,12 @@ fn nightly(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
     for (s, q) in &out.flagged {
         println!("DRIFT: {s}: {q} left its control limits");
     }
+    for (s, n) in &out.too_many_rejected {
+        println!(
+            "REJECTS: {s}: {n} poses rejected as gross errors, more than the pipeline's {} ([drift] max_rejected)",
+            p.drift.max_rejected
+        );
+    }
     for s in &out.processed {
         println!("report: {}", p.reports_dir().join(s).join("report.md").display());
     }
@@ -126,7 +132,7 @@ fn nightly(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
     if p.mode == Mode::Nightly {
         println!("drift report: {}", p.reports_dir().join("drift/drift.md").display());
     }
-    Ok(if !out.flagged.is_empty() {
+    Ok(if !out.flagged.is_empty() || !out.too_many_rejected.is_empty() {
         Outcome::Drift
     } else if !out.failed.is_empty() {
         Outcome::SessionsFailed

@@ -68,6 +68,7 @@ mod tests {
             reduced_chi2: 1.0,
             temperature: None,
             written_by: String::new(),
+            rejected: 0,
         }
     }
 

@@ -34,6 +34,8 @@ pub struct Row {
     pub temperature: Option<f64>,
     /// The meta version and commit that processed the session.
     pub written_by: String,
+    /// Identify poses the fit rejected as gross errors in this session.
+    pub rejected: u32,
 }
 
 pub fn read(path: &Path) -> anyhow::Result<Vec<Row>> {
@@ -55,6 +57,7 @@ pub fn read(path: &Path) -> anyhow::Result<Vec<Row>> {
     let std_total = f("std_total")?;
     // histories of meta before this column say nothing of who wrote them
     let written_by = s("written_by").unwrap_or_else(|_| vec!["unknown".into(); df.height()]);
+    let rejected = f("rejected").unwrap_or_else(|_| vec![0.0; df.height()]);
     let (vpb, vpa, voa, red, temp) = (
         f("verify_position_before")?,
         f("verify_position_after")?,
@@ -82,6 +85,7 @@ pub fn read(path: &Path) -> anyhow::Result<Vec<Row>> {
             reduced_chi2: red[r],
             temperature: temp[r].is_finite().then_some(temp[r]),
             written_by: written_by[r].clone(),
+            rejected: if rejected[r].is_finite() { rejected[r] as u32 } else { 0 },
         })
         .collect())
 }
@@ -112,6 +116,7 @@ pub fn frame(rows: &[Row]) -> PolarsResult<DataFrame> {
             Column::new("temperature".into(), rows.iter().map(|r| r.temperature).collect::<Vec<_>>()),
             Column::new("key".into(), s(|r| &r.key)),
             Column::new("written_by".into(), s(|r| &r.written_by)),
+            Column::new("rejected".into(), rows.iter().map(|r| r.rejected).collect::<Vec<_>>()),
         ],
     )
 }

@@ -36,6 +36,9 @@ pub struct Outcome {
     pub failed: Vec<(String, String)>,
     /// (session, parameter) flagged in this run.
     pub flagged: Vec<(String, String)>,
+    /// (session, poses rejected) of sessions with more rejected poses than the
+    /// pipeline allows (`[drift] max_rejected`).
+    pub too_many_rejected: Vec<(String, u32)>,
 }
 
 /// The settings that decide a session's results, hashed into its key with the inputs.
@@ -197,6 +200,7 @@ fn process_session(
             reduced_chi2: rep.fit.reduced_chi2,
             temperature,
             written_by: crate::version::long(),
+            rejected: rep.rejected.len() as u32,
         })
         .collect())
 }
@@ -249,6 +253,10 @@ pub fn run(p: &Pipeline, machine: &Machine, progress: &dyn Progress) -> anyhow::
                             out.flagged.push((name.clone(), r.parameter.clone()));
                         }
                     }
+                }
+                let rejected = rows.first().map_or(0, |r| r.rejected);
+                if drift_on && rejected as usize > p.drift.max_rejected {
+                    out.too_many_rejected.push((name.clone(), rejected));
                 }
                 hist.extend(rows);
                 history::write(&hist_path, &hist)?;

@@ -27,6 +27,8 @@ pub enum Kind {
     Bootstrap,
     CrossValidation,
     BaseFrame,
+    Studentized,
+    QQ,
 }
 
 pub fn all() -> Vec<Figure> {
@@ -67,6 +69,13 @@ pub fn all() -> Vec<Figure> {
             (1200, 520),
             BaseFrame,
         ),
+        f(
+            "studentized",
+            "Gross errors: each pose's studentized statistic against the rejection threshold",
+            (1300, 560),
+            Studentized,
+        ),
+        f("qq", "Normal Q-Q plot of the studentized component residuals", (900, 760), QQ),
     ]
 }
 
@@ -85,6 +94,8 @@ where
         Kind::Bootstrap => super::parameter_figures::bootstrap(area, d),
         Kind::CrossValidation => cross_validation(area, d),
         Kind::BaseFrame => base_frame(area, d),
+        Kind::Studentized => super::diagnostic_figures::studentized(area, d),
+        Kind::QQ => super::diagnostic_figures::qq(area, d),
     }
 }
 

@@ -2,6 +2,7 @@
 //! `report.html`) from a processed dataset folder.
 
 pub mod data;
+pub mod diagnostic_figures;
 pub mod figures;
 pub mod page;
 pub mod parameter_figures;
