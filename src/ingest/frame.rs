@@ -73,6 +73,93 @@ pub fn fit_line(joint: &str, points: &[Vector3<f64>], values: &[f64]) -> Result<
     })
 }
 
+/// A line point set aside as an outlier of its line.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LineOutlier {
+    /// Index into the points given.
+    pub index: usize,
+    pub distance_mm: f64,
+    pub threshold_mm: f64,
+    /// The scatter of the line's other points about it (per perpendicular axis).
+    pub sigma_mm: f64,
+}
+
+/// Family-wise error of the line-point test over a line's points.
+pub const LINE_ALPHA: f64 = 0.001;
+
+/// A resolution below which a line's scatter is not believed: a simulated line can be
+/// straight to the last bit, and every point would then look far from it.
+const SIGMA_FLOOR_MM: f64 = 1e-4;
+
+/// A line fitted robustly: the point farthest from the line is set aside when it is
+/// far from the scatter of the others (externally studentized: its squared distance
+/// over twice the others' mean square per degree of freedom, F(2, 2(n-1) - 4)
+/// distributed, at a family-wise error of [`LINE_ALPHA`] over the points), the line
+/// refitted, and so on until none is.
+pub fn fit_line_robust(
+    joint: &str,
+    points: &[Vector3<f64>],
+    values: &[f64],
+) -> Result<(LineFit, Vec<LineOutlier>), String> {
+    let mut keep: Vec<usize> = (0..points.len()).collect();
+    let mut outliers = Vec::new();
+    loop {
+        let p: Vec<Vector3<f64>> = keep.iter().map(|&i| points[i]).collect();
+        let v: Vec<f64> = keep.iter().map(|&i| values[i]).collect();
+        let fit = fit_line(joint, &p, &v)?;
+        let n = keep.len();
+        // 2 perpendicular errors per point, 4 taken by the line
+        let nu = 2.0 * (n as f64 - 1.0) - 4.0;
+        if n <= 4 || nu < 2.0 {
+            return Ok((fit, outliers));
+        }
+        let (c, d) = (Vector3::from(fit.centroid), Vector3::from(fit.direction));
+        let dist = |q: &Vector3<f64>| {
+            let r = q - c;
+            (r - d * r.dot(&d)).norm()
+        };
+        let dk: Vec<f64> = p.iter().map(dist).collect();
+        let Some((k, worst)) = dk.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map(|(k, v)| (k, *v)) else {
+            return Ok((fit, outliers));
+        };
+        let others: f64 = dk.iter().enumerate().filter(|(i, _)| *i != k).map(|(_, x)| x * x).sum();
+        let sigma = (others / nu).sqrt().max(SIGMA_FLOOR_MM);
+        let f = crate::stats::f_isf(LINE_ALPHA / n as f64, 2.0, nu);
+        let threshold = sigma * (2.0 * f).sqrt();
+        if worst > threshold {
+            outliers.push(LineOutlier { index: keep[k], distance_mm: worst, threshold_mm: threshold, sigma_mm: sigma });
+            keep.remove(k);
+        } else {
+            return Ok((fit, outliers));
+        }
+    }
+}
+
+/// How far the origin is from a fitted line, and the largest distance its own and
+/// the line's uncertainty explain (the F(2, 2n - 4) tail at [`LINE_ALPHA`]), when it
+/// is farther: at the zero pose the origin lies on the line of every axis.
+pub fn origin_off_line(origin: &Vector3<f64>, line: &LineFit) -> Option<(f64, f64)> {
+    let (c, d) = (Vector3::from(line.centroid), Vector3::from(line.direction));
+    let r = origin - c;
+    let dist = (r - d * r.dot(&d)).norm();
+    let n = line.deviations.len() as f64;
+    let nu = 2.0 * n - 4.0;
+    if nu < 2.0 {
+        return None;
+    }
+    // the line's scatter per perpendicular axis, and the line's position where the
+    // origin projects: 1/n and the lever of the stroke
+    let sigma = (line.deviations.iter().map(|p| p.1 * p.1).sum::<f64>() / nu).sqrt().max(SIGMA_FLOOR_MM);
+    let t: Vec<f64> = line.deviations.iter().map(|p| p.0).collect();
+    let mean = t.iter().sum::<f64>() / n;
+    let sxx: f64 = t.iter().map(|x| (x - mean).powi(2)).sum();
+    let lever = if sxx > 0.0 { mean * mean / sxx } else { 0.0 };
+    let s = sigma * (1.0 + 1.0 / n + lever).sqrt();
+    // d^2 / (2 s^2) is F(2, nu): the limit at LINE_ALPHA
+    let limit = s * (2.0 * crate::stats::f_isf(LINE_ALPHA, 2.0, nu)).sqrt();
+    (dist > limit).then_some((dist, limit))
+}
+
 /// Direction of each joint's motion in the base frame at the zero pose, from the
 /// nominal model (for compound5: Y -> +y, X -> +x).
 pub use crate::kinematics::joint_direction as model_direction;

@@ -303,6 +303,7 @@ pub fn ingest(
         let jname = &machine.joints[j].name;
         let mut pts = Vec::new();
         let mut vals = Vec::new();
+        let mut which = Vec::new();
         for (i, l) in located.iter().enumerate().filter(|(_, l)| l.role == Some(Role::Line(j))) {
             let reject = |reason: String| Reject {
                 source: l.source.to_string(),
@@ -324,6 +325,7 @@ pub fn ingest(
                     if others.is_empty() {
                         pts.push(Vector3::from(l.point.xyz));
                         vals.push(r.q[j]);
+                        which.push(i);
                     } else {
                         rejects.push(reject(format!(
                             "line point of axis {jname}, but axis-log line {} moves {} too: a line point may move only its own axis",
@@ -334,9 +336,30 @@ pub fn ingest(
                 }
             }
         }
-        let fit = frame::fit_line(jname, &pts, &vals).map_err(|e| {
+        let (fit, outliers) = frame::fit_line_robust(jname, &pts, &vals).map_err(|e| {
             fatal(format!("{e} (group or prefix `{group}`): measure at least 3 points with {jname} moving alone"))
         })?;
+        for o in outliers {
+            let l = &located[which[o.index]];
+            rejects.push(Reject {
+                source: l.source.to_string(),
+                line: Some(l.point.line),
+                name: l.point.name.to_string(),
+                reason: format!(
+                    "line point {:.4} mm from the fitted line of axis {jname}, more than {:.4} mm ({:.1} times the line's scatter of {:.4} mm): the SMR moved or the point is not on this line; measure it again",
+                    o.distance_mm,
+                    o.threshold_mm,
+                    o.threshold_mm / o.sigma_mm,
+                    o.sigma_mm
+                ),
+            });
+        }
+        if let Some((d, limit)) = frame::origin_off_line(&origin, &fit) {
+            warnings.push(format!(
+                "the origin `{}` is {d:.4} mm from the fitted line of axis {jname}, more than the {limit:.4} mm its and the line's uncertainty explain: at the zero pose it must lie on both lines; measure {} again with all axes at zero",
+                opts.roles.origin, opts.roles.origin
+            ));
+        }
         fits.push(fit);
     }
     let second = fits.pop().ok_or_else(|| fatal("missing line".into()))?;

@@ -218,3 +218,36 @@ fn fits_at_their_minimum_end_converged_for_any_tracker_placement() {
     }
     assert!(worst.is_empty(), "{} of 400 fits did not end converged:\n{}", worst.len(), worst.join("\n"));
 }
+
+/// A point of a base-frame line far from the line of the others is rejected with its
+/// reason and the frame is built without it; an origin off the lines is a warning
+/// naming it; clean sessions have neither.
+#[test]
+fn line_outliers_are_rejected_and_an_origin_off_the_lines_is_named() {
+    let m = compound5();
+    let truth = table3(&m);
+    let sp = SimSpec { noise_mm: [0.03, 0.07, 0.05], ..spec(&m, truth, 0.03) };
+    let clean = |seed: u64| {
+        let sp = SimSpec { seed, ..sp.clone() };
+        ingest_sim(&m, &sp, &Dialect::default(), &IngestOptions::default()).1
+    };
+    for seed in 0..50u64 {
+        let ing = clean(seed);
+        assert!(ing.rejects.is_empty(), "seed {seed}: {:?}", ing.rejects);
+        assert!(!ing.warnings.iter().any(|w| w.contains("origin")), "seed {seed}: {:?}", ing.warnings);
+    }
+    let reference = clean(3);
+    let mut s = simulate::simulate(&m, &SimSpec { seed: 3, ..sp.clone() });
+    let up = sp.placement.rotation() * Vector3::z();
+    s.points.iter_mut().find(|p| p.id == "LX05").unwrap().tracker += up * 0.8;
+    s.points.iter_mut().find(|p| p.id == "O").unwrap().tracker += up * 1.0;
+    let ing = run(&m, sa_writer::render(&m, &s, &Dialect::default()), &IngestOptions::default()).unwrap();
+    assert_eq!(ing.rejects.len(), 1, "{:?}", ing.rejects);
+    assert_eq!(ing.rejects[0].name, "LX05");
+    assert!(ing.rejects[0].reason.contains("from the fitted line of axis X"), "{}", ing.rejects[0].reason);
+    assert!(ing.warnings.iter().any(|w| w.contains("the origin `O` is") && w.contains("axis")), "{:?}", ing.warnings);
+    // the line without the outlier is the clean session's within its own uncertainty
+    // (one point fewer, about 1e-4 rad), far from where the outlier pulls it
+    let (a, b) = (Vector3::from(ing.frame.lines[1].direction), Vector3::from(reference.frame.lines[1].direction));
+    assert!(a.angle(&b) < 1e-4, "X line direction moved {} rad", a.angle(&b));
+}
