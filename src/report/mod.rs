@@ -149,9 +149,8 @@ pub fn blocks(d: &Dataset) -> Vec<Block> {
         b.push(Block::Para(format!("Held at nominal (not identified): {}.", fixed.join(", "))));
     }
 
-    if let Some(v) = &fit.verification {
-        b.push(Block::Heading(2, "Verification (Table 4)".into()));
-        b.push(Block::Table(
+    let table4 = |v: &crate::dataset::fit_json::Verification| {
+        Block::Table(
             ["error", "unit", "before", "after", "reduction %"].map(String::from).to_vec(),
             v.table4
                 .iter()
@@ -165,7 +164,46 @@ pub fn blocks(d: &Dataset) -> Vec<Block> {
                     ]
                 })
                 .collect(),
+        )
+    };
+    if let Some(v) = &fit.verification {
+        b.push(Block::Heading(2, "Verification (Table 4)".into()));
+        b.push(table4(v));
+    }
+
+    b.push(Block::Heading(2, "Gross errors".into()));
+    let rj = &fit.rejection;
+    let mut items = vec![if !rj.enabled {
+        "The search for gross errors was off (--no-reject): every pose is in the fit.".to_string()
+    } else {
+        format!(
+            "Each pose's externally studentized statistic against the threshold {} (a family-wise error of {} over the poses, Bonferroni; figure below): {} of {} identify poses rejected.",
+            num(rj.threshold, 3),
+            rj.alpha,
+            rj.rejected.len(),
+            fit.poses_identify + rj.rejected.len()
+        )
+    }];
+    for r in &rj.rejected {
+        items.push(format!("Pose {} rejected: studentized {:.1} > {:.1}.", r.pose, r.studentized, r.threshold));
+    }
+    if let (Some(before), Some(after)) = (&fit.verification_before_rejection, &fit.verification) {
+        items.push(format!(
+            "Verification position error with the rejected poses in the fit {} mm, without them {} mm.",
+            num(before.after.position_mean, 4),
+            num(after.after.position_mean, 4)
         ));
+    }
+    if !rj.flagged_verify.is_empty() {
+        items.push(format!(
+            "Verify poses far from the identified model (studentized above {}): {}. Table 4 without them follows; nothing is dropped from the one above.",
+            num(rj.verify_threshold, 3),
+            rj.flagged_verify.join(", ")
+        ));
+    }
+    b.push(Block::List(items));
+    if let Some(v) = &fit.verification_unflagged {
+        b.push(table4(v));
     }
 
     b.push(Block::Heading(2, "Base frame".into()));
