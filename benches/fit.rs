@@ -27,6 +27,7 @@ fn settings(m: &Machine, bootstrap: usize) -> Settings {
         frame_uncertainty: None,
         lm: Default::default(),
         reject: Default::default(),
+        loss: Default::default(),
     }
 }
 

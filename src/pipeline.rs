@@ -58,6 +58,9 @@ pub struct Pipeline {
     /// Rejection of gross errors in the identification.
     #[serde(default)]
     pub reject: crate::identify::robust::RejectOptions,
+    /// A robust loss instead of the rejection: "none", "huber", "cauchy".
+    #[serde(default)]
+    pub loss: crate::identify::robust::Loss,
     /// The folder relative paths in the file are relative to: the pipeline file's.
     #[serde(skip)]
     pub base: PathBuf,
@@ -214,6 +217,7 @@ impl Pipeline {
             fix: self.fix.clone(),
             free: self.free.clone(),
             reject: self.reject,
+            loss: self.loss,
         }
     }
 

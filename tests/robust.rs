@@ -109,3 +109,22 @@ fn too_many_gross_errors_are_a_data_error() {
     let err = fit::run(&m, &session(&m, 9, &e), &settings(&m), &Silent).unwrap_err().to_string();
     assert!(err.contains("the model or the sigmas do not describe this session"), "{err}");
 }
+
+#[test]
+fn a_robust_loss_keeps_every_pose_and_its_sandwich_covariance_agrees_with_the_bootstrap() {
+    let m = compound5();
+    let poses = session(&m, 21, &[("010", 0.5), ("040", 2.0), ("077", 3.0)]);
+    let clean = fit::run(&m, &session(&m, 21, &[]), &settings(&m), &Silent).unwrap();
+    for loss in [meta::identify::robust::Loss::Huber, meta::identify::robust::Loss::Cauchy] {
+        let s = Settings::new(&m, &Request { folds: 0, bootstrap: 400, seed: 2, loss, ..Default::default() }).unwrap();
+        let rep = fit::run(&m, &poses, &s, &Silent).unwrap();
+        assert!(rep.rejected.is_empty(), "{loss:?}: a loss keeps every pose");
+        let v = rep.verification.as_ref().unwrap().after.position_mean;
+        let vc = clean.verification.as_ref().unwrap().after.position_mean;
+        assert!(v < 1.25 * vc, "{loss:?}: verification {v} against the clean session's {vc}");
+        let b = rep.bootstrap.as_ref().unwrap();
+        for p in &b.params {
+            assert!((0.67..1.5).contains(&p.ratio), "{loss:?} {}: bootstrap std / sandwich std = {:.2}", p.name, p.ratio);
+        }
+    }
+}

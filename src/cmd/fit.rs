@@ -42,6 +42,9 @@ pub struct Args {
     /// Keep every pose: no rejection of gross errors (the diagnostics are still written).
     #[arg(long)]
     pub no_reject: bool,
+    /// A robust loss instead of the rejection (IRLS, sandwich covariance).
+    #[arg(long, value_enum, default_value = "none")]
+    pub loss: crate::identify::robust::Loss,
 }
 
 /// The lines `meta fit` prints.
@@ -135,6 +138,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
             alpha: args.reject_alpha,
             max_fraction: args.max_rejected,
         },
+        loss: args.loss,
     };
     let progress = super::progress::Terminal::new();
     let f = crate::fit::fit_dataset(&args.dataset, machine.as_ref(), &request, &progress)?;

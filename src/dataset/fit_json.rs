@@ -101,6 +101,8 @@ pub struct FrameUncertainty {
 
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FitSettingsJson {
+    /// `least squares`, `huber` or `cauchy` (IRLS, sandwich covariance).
+    pub loss: String,
     pub folds: usize,
     pub bootstrap: usize,
     pub seed: u64,

@@ -16,7 +16,7 @@ pub mod warnings;
 
 use crate::error::DataError;
 use crate::identify::diagnostics::PoseStats;
-use crate::identify::robust::{RejectOptions, Rejection};
+use crate::identify::robust::{Loss, RejectOptions, Rejection};
 use crate::identify::{self, FitOptions, FitOutcome, Identifiability, IdentifyError, Observation, Problem};
 use crate::machine::{Machine, Sigma};
 use crate::progress::Progress;
@@ -49,6 +49,8 @@ pub struct Settings {
     pub lm: FitOptions,
     /// Rejection of gross errors.
     pub reject: RejectOptions,
+    /// A robust loss instead of the rejection.
+    pub loss: Loss,
 }
 
 /// What a user asks of a fit (flags or a pipeline), before the machine is known.
@@ -62,6 +64,7 @@ pub struct Request {
     pub fix: Vec<String>,
     pub free: Vec<String>,
     pub reject: RejectOptions,
+    pub loss: Loss,
 }
 
 impl Settings {
@@ -89,7 +92,9 @@ impl Settings {
             free: free_parameters(machine, &r.fix, &r.free)?,
             frame_uncertainty: None,
             lm: FitOptions::default(),
-            reject: r.reject,
+            // a robust loss is the alternative to the rejection, not an addition
+            reject: RejectOptions { enabled: r.reject.enabled && r.loss == Loss::None, ..r.reject },
+            loss: r.loss,
         })
     }
 }
@@ -186,7 +191,19 @@ pub fn run(
         &settings.lm,
         &settings.reject,
     )?;
-    let fit = robust.fit.clone();
+    let mut fit = robust.fit.clone();
+    if settings.loss != Loss::None {
+        fit = identify::robust::fit_with_loss(
+            machine,
+            &all_ident,
+            &settings.free,
+            settings.sigma,
+            &nominal,
+            &settings.lm,
+            settings.loss,
+        )?
+        .0;
+    }
     // the rest works on the poses that stayed
     let ident: Vec<Observation> = robust.kept.iter().map(|&i| all_ident[i].clone()).collect();
     let rejected: Vec<(usize, Rejection)> = robust.rejected.iter().map(|r| (ident_idx[r.index], r.clone())).collect();

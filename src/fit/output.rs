@@ -153,6 +153,7 @@ pub fn fit_json(
             flagged: b.params.iter().filter(|p| p.flagged).map(|p| p.name.clone()).collect(),
         }),
         settings: fit_json::FitSettingsJson {
+            loss: settings.loss.as_str().into(),
             folds: settings.folds,
             bootstrap: settings.bootstrap,
             seed: settings.seed,

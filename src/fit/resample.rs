@@ -162,7 +162,22 @@ pub fn bootstrap(
                     values: vec![f64::NAN; full.free.len()],
                 },
                 Ok(p) => {
-                    let fit = identify::solve(&p, &full.params, &settings.lm);
+                    let fit = if settings.loss == crate::identify::robust::Loss::None {
+                        identify::solve(&p, &full.params, &settings.lm)
+                    } else {
+                        match identify::robust::fit_with_loss(
+                            machine,
+                            &sample,
+                            &full.free,
+                            settings.sigma,
+                            &full.params,
+                            &settings.lm,
+                            settings.loss,
+                        ) {
+                            Ok((f, _)) => f,
+                            Err(_) => identify::solve(&p, &full.params, &settings.lm),
+                        }
+                    };
                     Replicate {
                         replicate: r,
                         termination: fit.termination.as_str().into(),

@@ -30,6 +30,7 @@ fn settings(m: &Machine, folds: usize, bootstrap: usize, seed: u64) -> Settings 
         frame_uncertainty: None,
         lm: Default::default(),
         reject: Default::default(),
+        loss: Default::default(),
     }
 }
 

@@ -196,3 +196,100 @@ fn cauchy(problem: &Problem, start: &FitOutcome, opts: &FitOptions) -> FitOutcom
     }
     fit
 }
+
+/// A robust loss for the identification, instead of the rejection: every pose stays,
+/// those far from the model weigh less.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Loss {
+    /// Least squares (gross errors are found and rejected instead).
+    #[default]
+    None,
+    /// Huber's: quadratic within 1.345 (per component, in sigmas), linear beyond.
+    Huber,
+    /// Cauchy's: a weight 1 / (1 + (u / 2.385)^2).
+    Cauchy,
+}
+
+impl Loss {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Loss::None => "least squares",
+            Loss::Huber => "huber",
+            Loss::Cauchy => "cauchy",
+        }
+    }
+
+    /// The weight of a pose whose residual is `u` sigmas per component (rms).
+    fn weight(self, u: f64) -> f64 {
+        match self {
+            Loss::None => 1.0,
+            Loss::Huber => {
+                if u <= 1.345 {
+                    1.0
+                } else {
+                    1.345 / u
+                }
+            }
+            Loss::Cauchy => 1.0 / (1.0 + (u / 2.385).powi(2)),
+        }
+    }
+}
+
+/// Identify with a robust loss by iteratively reweighted least squares: each pose
+/// weighs by the loss of its residual, in units of the sigmas (`u` = the rms of its
+/// weighted components), refitted from the last solution until the weights settle.
+/// The covariance is the sandwich `A^-1 B A^-1` with `A = sum w J'J` and
+/// `B = sum w^2 J' r r' J` (the poses' own scatter), which holds where the weights make
+/// the ordinary one wrong. Returns the fit and the final weights.
+pub fn fit_with_loss(
+    machine: &Machine,
+    obs: &[Observation],
+    free: &[usize],
+    sigma: Sigma,
+    start: &[f64],
+    opts: &FitOptions,
+    loss: Loss,
+) -> Result<(FitOutcome, Vec<f64>), IdentifyError> {
+    let problem = Problem::new(machine, obs, free.to_vec(), sigma)?;
+    let mut fit = super::solve(&problem, start, opts);
+    let mut w = vec![1.0; obs.len()];
+    if loss == Loss::None {
+        return Ok((fit, w));
+    }
+    for _ in 0..30 {
+        let lin = problem.linearise(&fit.params);
+        let next: Vec<f64> =
+            (0..obs.len()).map(|i| loss.weight((lin.rw.rows(6 * i, 6).norm_squared() / 6.0).sqrt())).collect();
+        let settled = next.iter().zip(&w).all(|(a, b)| (a - b).abs() < 1e-6);
+        w = next;
+        let weighted = problem.clone().with_pose_weights(w.clone());
+        fit = super::solve(&weighted, &fit.params, opts);
+        if settled {
+            break;
+        }
+    }
+    // the sandwich covariance, from the unweighted problem's rows
+    let lin = problem.linearise(&fit.params);
+    let m = problem.n_free();
+    let mut a = nalgebra::DMatrix::zeros(m, m);
+    let mut b = nalgebra::DMatrix::zeros(m, m);
+    for (i, wi) in w.iter().enumerate() {
+        let j = lin.jt.columns(6 * i, 6);
+        let r = lin.rw.rows(6 * i, 6);
+        a += &j * j.transpose() * *wi;
+        let jr = &j * r;
+        b += &jr * jr.transpose() * (wi * wi);
+    }
+    if let Some(ai) = super::lm::spd_inverse(&a) {
+        let c = &ai * b * &ai;
+        let std: Vec<f64> = (0..m).map(|k| c[(k, k)].max(0.0).sqrt()).collect();
+        fit.correlation = nalgebra::DMatrix::from_fn(m, m, |i, j| c[(i, j)] / (std[i] * std[j]));
+        fit.covariance = c;
+        fit.std = std;
+    }
+    // chi2 of the unweighted residuals, as the report reads it
+    fit.chi2 = lin.rw.norm_squared();
+    fit.reduced_chi2 = fit.chi2 / (problem.n_residuals() as f64 - m as f64 + 1.0).max(1.0);
+    Ok((fit, w))
+}

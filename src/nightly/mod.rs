@@ -56,6 +56,7 @@ struct KeyedSettings<'a> {
     retract_tolerance_mm: Option<f64>,
     drift: crate::pipeline::Drift,
     reject: crate::identify::robust::RejectOptions,
+    loss: crate::identify::robust::Loss,
 }
 
 /// Content key of a session: every file in its folder (by name), the settings and
@@ -87,6 +88,7 @@ pub fn session_key(dir: &Path, p: &Pipeline, machine_bytes: &[u8]) -> anyhow::Re
         retract_tolerance_mm: p.retract_tolerance_mm,
         drift: p.drift,
         reject: p.reject,
+        loss: p.loss,
     };
     h.update(serde_json::to_string(&s)?.as_bytes());
     h.update(machine_bytes);

@@ -79,7 +79,12 @@ pub fn blocks(d: &Dataset) -> Vec<Block> {
         summary.push("No verify poses: the result is not verified on unseen points.".into());
     }
     summary.push(format!(
-        "Identification: {} after {} iterations, reduced chi2 {}.",
+        "Identification ({}): {} after {} iterations, reduced chi2 {}.",
+        if fit.settings.loss == "least squares" {
+            "weighted least squares".to_string()
+        } else {
+            format!("robust {} loss by IRLS, sandwich covariance", fit.settings.loss)
+        },
         fit.termination_note,
         fit.iterations,
         num(fit.reduced_chi2, 3)
