@@ -61,6 +61,9 @@ pub struct Pipeline {
     /// A robust loss instead of the rejection: "none", "huber", "cauchy".
     #[serde(default)]
     pub loss: crate::identify::robust::Loss,
+    /// The solver's lambda update: "nielsen" (default) or "gavin" (the paper's).
+    #[serde(default)]
+    pub lambda_rule: crate::identify::LambdaRule,
     /// The folder relative paths in the file are relative to: the pipeline file's.
     #[serde(skip)]
     pub base: PathBuf,
@@ -218,6 +221,7 @@ impl Pipeline {
             free: self.free.clone(),
             reject: self.reject,
             loss: self.loss,
+            rule: self.lambda_rule,
         }
     }
 

@@ -22,6 +22,11 @@ fn table3(m: &Machine) -> Vec<f64> {
 /// the base x (across the tool axis, so that the retraction check of ingest passes
 /// it) for each `(id, shift)`; returns the ingested poses.
 fn session(m: &Machine, seed: u64, errors: &[(&str, f64)]) -> Vec<PoseIn> {
+    session_with(m, seed, errors, Role::Tip)
+}
+
+/// [`session`] with the errors on the points of `role` (tips or retracted tips).
+fn session_with(m: &Machine, seed: u64, errors: &[(&str, f64)], role: Role) -> Vec<PoseIn> {
     let spec = SimSpec::paper(m, table3(m), 100, 20, seed);
     let mut s = simulate::simulate(m, &spec);
     for (id, shift) in errors {
@@ -30,7 +35,7 @@ fn session(m: &Machine, seed: u64, errors: &[(&str, f64)]) -> Vec<PoseIn> {
         let a = nalgebra::Vector3::new(t.pose[3], t.pose[4], t.pose[5]);
         let x = nalgebra::Vector3::x();
         let across = spec.placement.rotation() * (x - a * x.dot(&a)).normalize();
-        let p = s.points.iter_mut().find(|p| p.id == *id && p.role == Role::Tip).unwrap();
+        let p = s.points.iter_mut().find(|p| p.id == *id && p.role == role).unwrap();
         p.tracker += across * *shift;
     }
     let files = sa_writer::render(m, &s, &Dialect::default());
@@ -127,4 +132,17 @@ fn a_robust_loss_keeps_every_pose_and_its_sandwich_covariance_agrees_with_the_bo
             assert!((0.67..1.5).contains(&p.ratio), "{loss:?} {}: bootstrap std / sandwich std = {:.2}", p.name, p.ratio);
         }
     }
+}
+
+#[test]
+fn gross_errors_on_retracted_tips_are_named_too() {
+    // a P' off by 0.5 mm tilts the measured tool axis by 3.3 mrad: 7 to 11 sigma
+    let m = compound5();
+    let s = settings(&m);
+    let bad = [("020", 0.5), ("060", 1.5)];
+    let poses = session_with(&m, 8, &bad, Role::Retracted);
+    let rep = fit::run(&m, &poses, &s, &Silent).unwrap();
+    let mut named: Vec<&str> = rep.rejected.iter().map(|(i, _)| poses[*i].pose.as_str()).collect();
+    named.sort();
+    assert_eq!(named, ["020", "060"]);
 }

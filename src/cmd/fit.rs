@@ -45,6 +45,9 @@ pub struct Args {
     /// A robust loss instead of the rejection (IRLS, sandwich covariance).
     #[arg(long, value_enum, default_value = "none")]
     pub loss: crate::identify::robust::Loss,
+    /// The solver's lambda update: nielsen (default), or gavin (the paper's).
+    #[arg(long, value_enum, default_value = "nielsen")]
+    pub lambda_rule: crate::identify::LambdaRule,
 }
 
 /// The lines `meta fit` prints.
@@ -139,6 +142,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
             max_fraction: args.max_rejected,
         },
         loss: args.loss,
+        rule: args.lambda_rule,
     };
     let progress = super::progress::Terminal::new();
     let f = crate::fit::fit_dataset(&args.dataset, machine.as_ref(), &request, &progress)?;

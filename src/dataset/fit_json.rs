@@ -103,6 +103,8 @@ pub struct FrameUncertainty {
 pub struct FitSettingsJson {
     /// `least squares`, `huber` or `cauchy` (IRLS, sandwich covariance).
     pub loss: String,
+    /// The solver's lambda update: nielsen or gavin.
+    pub lambda_rule: crate::identify::LambdaRule,
     pub folds: usize,
     pub bootstrap: usize,
     pub seed: u64,

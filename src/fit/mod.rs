@@ -65,6 +65,8 @@ pub struct Request {
     pub free: Vec<String>,
     pub reject: RejectOptions,
     pub loss: Loss,
+    /// The solver's lambda rule (Nielsen's by default; Gavin's is the paper's).
+    pub rule: identify::LambdaRule,
 }
 
 impl Settings {
@@ -91,7 +93,7 @@ impl Settings {
             sigma,
             free: free_parameters(machine, &r.fix, &r.free)?,
             frame_uncertainty: None,
-            lm: FitOptions::default(),
+            lm: FitOptions { rule: r.rule, ..FitOptions::default() },
             // a robust loss is the alternative to the rejection, not an addition
             reject: RejectOptions { enabled: r.reject.enabled && r.loss == Loss::None, ..r.reject },
             loss: r.loss,

@@ -154,6 +154,7 @@ pub fn fit_json(
         }),
         settings: fit_json::FitSettingsJson {
             loss: settings.loss.as_str().into(),
+            lambda_rule: settings.lm.rule,
             folds: settings.folds,
             bootstrap: settings.bootstrap,
             seed: settings.seed,

@@ -68,12 +68,13 @@ pub trait LeastSquares {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, serde::Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum LambdaRule {
     /// Gavin 2017, the paper's: lambda0 = 0.01, /10 and x10.
     Gavin,
     /// Nielsen's smooth update with a doubling factor on rejection.
+    #[default]
     Nielsen,
 }
 

@@ -57,6 +57,7 @@ struct KeyedSettings<'a> {
     drift: crate::pipeline::Drift,
     reject: crate::identify::robust::RejectOptions,
     loss: crate::identify::robust::Loss,
+    lambda_rule: crate::identify::LambdaRule,
 }
 
 /// Content key of a session: every file in its folder (by name), the settings and
@@ -89,6 +90,7 @@ pub fn session_key(dir: &Path, p: &Pipeline, machine_bytes: &[u8]) -> anyhow::Re
         drift: p.drift,
         reject: p.reject,
         loss: p.loss,
+        lambda_rule: p.lambda_rule,
     };
     h.update(serde_json::to_string(&s)?.as_bytes());
     h.update(machine_bytes);
