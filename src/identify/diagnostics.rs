@@ -105,6 +105,27 @@ impl ResidualCovariance {
         }
     }
 
+    /// The ordinary estimate from every pose: unbiased where there is no gross error
+    /// left, but one inflates it for the others (masking).
+    pub fn classical(blocks: &[DVector<f64>], share: &[f64], s2: f64) -> ResidualCovariance {
+        let n = blocks.len();
+        let dof: f64 = share.iter().sum();
+        if dof < 3.0 * ROWS as f64 {
+            return ResidualCovariance::identity(s2, (n as f64 - 1.0).max(1.0), n);
+        }
+        let mut sum = DMatrix::zeros(ROWS, ROWS);
+        for b in blocks {
+            sum += b * b.transpose();
+        }
+        let sigma = sum / dof;
+        let eig = sigma.clone().symmetric_eigen();
+        if eig.eigenvalues.iter().any(|v| !(*v > 0.0)) {
+            return ResidualCovariance::identity(s2, (n as f64 - 1.0).max(1.0), n);
+        }
+        let root = &eig.eigenvectors * DMatrix::from_diagonal(&eig.eigenvalues.map(f64::sqrt)) * eig.eigenvectors.transpose();
+        ResidualCovariance { sigma, root, dof: dof - 1.0, used: vec![true; n], consistency: 1.0 }
+    }
+
     /// From the weighted residuals of the poses, each pose's block.
     /// `share[i]` is the share of pose i's residual that is error rather than fit,
     /// 1 - trace(H_ii)/k: residuals are smaller than the errors by the hat matrix, and
@@ -221,13 +242,23 @@ fn residual_cov(cov: &ResidualCovariance, h: &DMatrix<f64>, sign: f64) -> DMatri
 /// The statistics of every pose of `problem`, fitted as `fit`, and the residual
 /// covariance they were judged with.
 pub fn diagnose(problem: &Problem, fit: &FitOutcome) -> (Vec<PoseStats>, ResidualCovariance) {
+    diagnose_with(problem, fit, true)
+}
+
+/// [`diagnose`] with the robust residual covariance, or the ordinary one (for poses
+/// from which the gross errors are already gone).
+pub fn diagnose_with(problem: &Problem, fit: &FitOutcome, robust: bool) -> (Vec<PoseStats>, ResidualCovariance) {
     let b = blocks(problem, &fit.params);
     let rw: Vec<DVector<f64>> = b.iter().map(|x| x.0.clone()).collect();
     let c = &fit.covariance;
     let s2 = scale(fit).max(f64::MIN_POSITIVE);
     let hats: Vec<DMatrix<f64>> = b.iter().map(|(_, j)| j * c * j.transpose()).collect();
     let share: Vec<f64> = hats.iter().map(|h| (1.0 - h.trace() / ROWS as f64).max(0.05)).collect();
-    let cov = ResidualCovariance::estimate(&rw, &share, s2);
+    let cov = if robust {
+        ResidualCovariance::estimate(&rw, &share, s2)
+    } else {
+        ResidualCovariance::classical(&rw, &share, s2)
+    };
     let m = problem.n_free() as f64;
     let stats = (0..problem.obs.len())
         .map(|i| {

@@ -82,13 +82,13 @@ pub fn identify(
     // them all; those far from it are set aside at once, and the search below goes on
     // from the fit of the rest. A clean session with the right sigmas skips it.
     let suspicious = first.reduced_chi2 > 2.0 || {
-        let (stats, cov) = diagnostics::diagnose(&problem, &first);
+        let (stats, cov) = diagnostics::diagnose_with(&problem, &first, false);
         let thr = diagnostics::threshold(reject.alpha, obs.len(), cov.dof);
         stats.iter().any(|s| s.external > thr)
     };
     if reject.enabled && suspicious {
         let robust = cauchy(&problem, &first, opts);
-        let (stats, cov) = diagnostics::diagnose(&problem, &robust);
+        let (stats, cov) = diagnostics::diagnose_with(&problem, &robust, true);
         let thr = diagnostics::threshold(reject.alpha, obs.len(), cov.dof);
         let mut far: Vec<(usize, f64)> =
             stats.iter().enumerate().filter(|(_, s)| s.external > thr).map(|(i, s)| (i, s.external)).collect();
@@ -114,7 +114,11 @@ pub fn identify(
     loop {
         let sub: Vec<Observation> = kept.iter().map(|&i| obs[i].clone()).collect();
         let p = Problem::new(machine, &sub, free.to_vec(), sigma)?;
-        let (stats, cov) = diagnostics::diagnose(&p, &fit);
+        // judged with the ordinary covariance of the poses kept: the robust one found
+        // the gross errors that masked each other, and the rest are taken one at a
+        // time; it is unbiased where the robust one reads a few % too many poses as
+        // far (measured, identify::tests)
+        let (stats, cov) = diagnostics::diagnose_with(&p, &fit, false);
         let thr = diagnostics::threshold(reject.alpha, kept.len(), cov.dof);
         let worst = stats
             .iter()
@@ -178,7 +182,7 @@ fn cauchy(problem: &Problem, start: &FitOutcome, opts: &FitOptions) -> FitOutcom
     // a few rounds: the robust fit only has to tell the gross errors from the rest;
     // the parameters come from the least-squares fit of the poses kept
     for _ in 0..4 {
-        let (stats, _) = diagnostics::diagnose(problem, &fit);
+        let (stats, _) = diagnostics::diagnose_with(problem, &fit, true);
         let mut q: Vec<f64> = stats.iter().map(|s| if s.internal.is_finite() { s.internal } else { 0.0 }).collect();
         let w: Vec<f64> = {
             let mut sorted = q.clone();

@@ -182,7 +182,7 @@ fn studentized_statistics_follow_their_distributions() {
         let obs = model_frame_observations(&m, &truth, &qs, Some(&m.sigma), &mut crate::rng::stream(6000 + seed, 1));
         let p = Problem::new(&m, &obs, m.identified(), m.sigma).unwrap();
         let fit = identify(&p, &m.nominal(), &FitOptions::default()).unwrap();
-        let (stats, cov) = diagnostics::diagnose(&p, &fit);
+        let (stats, cov) = diagnostics::diagnose_with(&p, &fit, false);
         // the thresholds the rejection uses, at a 5 % and a 0.1 % error per pose
         let (t5, t01) = (diagnostics::threshold(0.05, 1, cov.dof), diagnostics::threshold(0.001, 1, cov.dof));
         for s in &stats {
@@ -200,10 +200,11 @@ fn studentized_statistics_follow_their_distributions() {
     assert!(mean(&z).abs() < 0.03, "z mean {}", mean(&z));
     assert!((var(&z) - 1.0).abs() < 0.1, "z variance {}", var(&z));
     assert!((mean(&q) - 5.0).abs() < 0.5, "pose statistic mean {}", mean(&q));
-    // 6000 poses: binomial std of 5 % is 0.28 %, of 0.1 % 0.04 %. Measured: 6.5 % above
-    // the 5 % threshold (the robust covariance's finite-sample bias, not yet corrected:
-    // README), 0.1 % and below above the 0.1 % one.
+    // 6000 poses: binomial std of 5 % is 0.28 %, of 0.1 % 0.04 %. Measured with the
+    // ordinary covariance the rejection judges with: 5.2 % above the 5 % threshold.
+    // (The robust covariance, which only finds gross errors that mask each other, reads
+    // 6.5 %: its finite-sample bias.)
     let (n, o5, o01) = (q.len() as f64, over5 as f64, over01 as f64);
-    assert!((o5 / n - 0.05).abs() < 0.02, "share above the 5 % threshold: {}", o5 / n);
+    assert!((o5 / n - 0.05).abs() < 0.01, "share above the 5 % threshold: {}", o5 / n);
     assert!(o01 / n < 0.003, "share above the 0.1 % threshold: {}", o01 / n);
 }
