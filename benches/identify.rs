@@ -40,6 +40,19 @@ fn bench(c: &mut Criterion) {
                 .len()
         })
     });
+    // the same with three gross errors (0.5, 2, 10 mm in x): the robust pre-fit runs
+    let mut bad = obs.clone();
+    for (i, e) in [(9usize, 0.5), (39, 2.0), (76, 10.0)] {
+        bad[i].y[0] += e;
+    }
+    c.bench_function("identify_with_rejection_100_poses_3_gross_errors", |b| {
+        b.iter(|| {
+            identify::robust::identify(&m, black_box(&bad), &m.identified(), m.sigma, &m.nominal(), &opts, &reject)
+                .unwrap()
+                .rejected
+                .len()
+        })
+    });
     c.bench_function("identifiability_100_poses", |b| {
         b.iter(|| identify::identifiability::analyse(black_box(&problem), &m.nominal(), &opts.identifiability))
     });

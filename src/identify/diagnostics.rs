@@ -146,14 +146,14 @@ impl ResidualCovariance {
         let mut order: Vec<usize> = (0..n).collect();
         order.sort_by(|&a, &b| blocks[a].norm_squared().total_cmp(&blocks[b].norm_squared()));
         let mut sigma = DMatrix::zeros(ROWS, ROWS);
-        for step in 0..4 {
+        for step in 0..3 {
             let mut sum = DMatrix::zeros(ROWS, ROWS);
             for &i in &order[..h] {
                 sum += &blocks[i] * blocks[i].transpose();
             }
             let dof: f64 = order[..h].iter().map(|&i| share[i]).sum();
             sigma = sum / (dof * consistency);
-            if step == 3 {
+            if step == 2 {
                 break;
             }
             let Some(chol) = sigma.clone().cholesky() else { break };

@@ -181,7 +181,7 @@ fn cauchy(problem: &Problem, start: &FitOutcome, opts: &FitOptions) -> FitOutcom
     let mut fit = start.clone();
     // a few rounds: the robust fit only has to tell the gross errors from the rest;
     // the parameters come from the least-squares fit of the poses kept
-    for _ in 0..4 {
+    for _ in 0..2 {
         let (stats, _) = diagnostics::diagnose_with(problem, &fit, true);
         let mut q: Vec<f64> = stats.iter().map(|s| if s.internal.is_finite() { s.internal } else { 0.0 }).collect();
         let w: Vec<f64> = {
