@@ -14,7 +14,10 @@ fn dataset(m: &Machine, n: usize) -> Vec<PoseIn> {
     let strokes: Vec<(f64, f64)> = m.joints.iter().map(|j| j.measure).collect();
     let qs = random_joints(&strokes, n + n / 5, &mut meta::rng::stream(1, 0));
     let obs = model_frame_observations(m, &truth, &qs, Some(&m.sigma), &mut meta::rng::stream(1, 1));
-    obs.into_iter().enumerate().map(|(i, obs)| PoseIn { pose: i.to_string(), verify: i >= n, obs, source: "sim".into(), line: i + 1 }).collect()
+    obs.into_iter()
+        .enumerate()
+        .map(|(i, obs)| PoseIn { pose: i.to_string(), verify: i >= n, obs, source: "sim".into(), line: i + 1 })
+        .collect()
 }
 
 fn settings(m: &Machine, bootstrap: usize) -> Settings {

@@ -3,8 +3,8 @@
 //! writing the parquet outputs.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use meta::ingest::stage as output;
 use meta::ingest::session::{self, IngestOptions};
+use meta::ingest::stage as output;
 use meta::machine::Machine;
 use meta::simulate::{self, Dialect, SimSpec, sa_writer};
 use std::path::Path;

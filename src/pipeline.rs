@@ -318,9 +318,11 @@ mod tests {
     #[test]
     fn flags_override_and_folders_default_from_the_raw_name() {
         let text = "machine = \"compound5\"\nraw = \"../data/raw/cell1\"\nseed = 3\n";
-        let p = Pipeline::from_toml(text, Path::new("/home/u/cell/pipelines/p.toml"))
-            .unwrap()
-            .resolve(&Overrides { seed: Some(9), reports: Some("/out/r".into()), ..Default::default() });
+        let p = Pipeline::from_toml(text, Path::new("/home/u/cell/pipelines/p.toml")).unwrap().resolve(&Overrides {
+            seed: Some(9),
+            reports: Some("/out/r".into()),
+            ..Default::default()
+        });
         assert_eq!(p.seed, 9);
         assert_eq!(p.raw, Path::new("/home/u/cell/data/raw/cell1"), "relative to the pipeline file");
         assert_eq!(p.processed_dir(), Path::new("/home/u/cell/data/processed/cell1"));

@@ -117,8 +117,7 @@ pub fn init(dir: &Path, machine: &str, meta: &Path) -> anyhow::Result<Vec<Done>>
     }
     let dir = crate::pipeline::absolute(dir);
     for f in FOLDERS {
-        std::fs::create_dir_all(dir.join(f))
-            .map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.join(f).display()))?;
+        std::fs::create_dir_all(dir.join(f)).map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.join(f).display()))?;
     }
     let mut done = Vec::new();
     for (path, text) in files(&dir, machine, meta) {
@@ -147,7 +146,9 @@ mod tests {
         assert!(done.iter().any(|d| matches!(d, Done::Kept(p) if p.ends_with("pipelines/nightly.toml"))));
         let service = std::fs::read_to_string(dir.path().join("pipelines/meta-nightly.service")).unwrap();
         let abs = crate::pipeline::absolute(dir.path());
-        assert!(service.contains(&format!("ExecStart=/usr/local/bin/meta run {}/pipelines/nightly.toml", abs.display())));
+        assert!(
+            service.contains(&format!("ExecStart=/usr/local/bin/meta run {}/pipelines/nightly.toml", abs.display()))
+        );
         for f in FOLDERS {
             assert!(dir.path().join(f).is_dir(), "{f}");
         }

@@ -21,10 +21,9 @@ pub fn write_parquet(path: &Path, df: &mut DataFrame) -> anyhow::Result<()> {
 
 /// Read a parquet file; a missing or unreadable file is a data error (exit 3).
 pub fn read_parquet(path: &Path) -> anyhow::Result<DataFrame> {
-    let file = std::fs::File::open(path)
-        .map_err(|e| {
-            DataError(format!("cannot open {}: {} (run the stage that writes it first)", path.display(), io_reason(&e)))
-        })?;
+    let file = std::fs::File::open(path).map_err(|e| {
+        DataError(format!("cannot open {}: {} (run the stage that writes it first)", path.display(), io_reason(&e)))
+    })?;
     ParquetReader::new(file).finish().map_err(|e| {
         DataError(format!("{}: not a readable parquet file: {e} (run the stage that writes it again)", path.display()))
             .into()

@@ -100,11 +100,7 @@ pub fn joint_factor(prismatic: bool, unit: &str) -> Option<f64> {
 
 /// The message for a unit a joint column cannot have.
 pub fn joint_unit_hint(prismatic: bool) -> String {
-    if prismatic {
-        format!("use a length: {}", length_names())
-    } else {
-        format!("use an angle: {}", angle_names())
-    }
+    if prismatic { format!("use a length: {}", length_names()) } else { format!("use an angle: {}", angle_names()) }
 }
 
 #[cfg(test)]

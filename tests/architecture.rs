@@ -115,7 +115,8 @@ fn every_module_imports_only_from_the_layers_below() {
     for (file, code) in &files {
         let Some((module, _)) = module_of(&src, file) else { continue };
         let Some(own) = layer_of(&module) else {
-            problems.push(format!("{}: module `{module}` is in no layer: add it to LAYERS and the README", file.display()));
+            problems
+                .push(format!("{}: module `{module}` is in no layer: add it to LAYERS and the README", file.display()));
             continue;
         };
         for (target, _) in crate_paths(code) {
@@ -190,7 +191,8 @@ fn only_the_command_line_prints_or_exits() {
         let library = code.split("#[cfg(test)]").next().unwrap_or("");
         for bad in ["println!", "eprintln!", "print!(", "eprint!(", "process::exit", "indicatif::"] {
             if library.contains(bad) {
-                problems.push(format!("{}: `{bad}` in the library (pass a Progress, return the outcome)", file.display()));
+                problems
+                    .push(format!("{}: `{bad}` in the library (pass a Progress, return the outcome)", file.display()));
             }
         }
     }

@@ -63,11 +63,18 @@ fn init_then_run_on_a_copied_session_and_the_nightly_pipeline_from_root() {
         .stdout(predicate::str::contains("reports/session1/report.md"));
     assert!(proj.join("reports/session1/report.md").exists());
     assert!(proj.join("data/processed/session1/fit.json").exists());
-    meta_in(&proj).arg("run").assert().success().stdout(predicate::str::contains("0 sessions processed, 1 already done"));
+    meta_in(&proj)
+        .arg("run")
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("0 sessions processed, 1 already done"));
     // a second init keeps everything
-    meta_in(&proj).arg("init").assert().success().stdout(predicate::str::contains("kept")).stdout(
-        predicate::str::contains("wrote").not(),
-    );
+    meta_in(&proj)
+        .arg("init")
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("kept"))
+        .stdout(predicate::str::contains("wrote").not());
     // the nightly pipeline by absolute path, from `/`, as cron runs it
     copy_dir(&demo(), &proj.join("data/nightly/2026-12-01"));
     let nightly = proj.join("pipelines/nightly.toml");
@@ -88,7 +95,8 @@ fn init_then_run_on_a_copied_session_and_the_nightly_pipeline_from_root() {
 fn machines_are_listed_shown_and_an_unknown_one_names_the_built_ins() {
     let dir = tempfile::tempdir().unwrap();
     meta_in(dir.path()).arg("machines").assert().success().stdout(predicate::str::contains("compound5"));
-    let out = meta_in(dir.path()).args(["machines", "show", "compound5"]).assert().success().get_output().stdout.clone();
+    let out =
+        meta_in(dir.path()).args(["machines", "show", "compound5"]).assert().success().get_output().stdout.clone();
     let text = String::from_utf8(out).unwrap();
     let m = meta::machine::Machine::from_toml(&text, Path::new("shown.toml")).unwrap();
     assert_eq!(m.name, "compound5");

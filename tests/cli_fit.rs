@@ -130,7 +130,9 @@ fn the_dataset_knows_its_machine_and_refuses_another() {
         .success();
     // another machine is refused (it used to be fitted silently as compound5)
     let other = dir.path().join("other.toml");
-    let text = std::fs::read_to_string("pipelines/machines/compound5.toml").unwrap().replace("nominal = 205.51", "nominal = 205.0");
+    let text = std::fs::read_to_string("pipelines/machines/compound5.toml")
+        .unwrap()
+        .replace("nominal = 205.51", "nominal = 205.0");
     std::fs::write(&other, text).unwrap();
     meta()
         .args(["fit", "--folds", "0", "--bootstrap", "0", "--machine"])

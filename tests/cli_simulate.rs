@@ -80,7 +80,9 @@ fn a_set_that_cannot_be_identified_is_refused_with_the_cure() {
 fn a_bad_machine_file_is_a_data_error_naming_link_and_field() {
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("bad.toml");
-    let text = std::fs::read_to_string("pipelines/machines/compound5.toml").unwrap().replace("d = \"Y + L2\"", "d = \"Y + L9\"");
+    let text = std::fs::read_to_string("pipelines/machines/compound5.toml")
+        .unwrap()
+        .replace("d = \"Y + L2\"", "d = \"Y + L9\"");
     std::fs::write(&bad, text).unwrap();
     meta()
         .args(["simulate", "--out"])

@@ -95,7 +95,8 @@ fn a_session_written_both_ways_gives_the_same_poses_within_the_noise() {
 #[test]
 fn beam_breaks_and_unsettled_dwells_are_rejected_with_their_reasons() {
     let m =
-        meta::machine::Machine::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/machines/compound5.toml")).unwrap();
+        meta::machine::Machine::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/machines/compound5.toml"))
+            .unwrap();
     let spec = meta::simulate::SimSpec::paper(&m, m.nominal(), 60, 0, 4);
     let s = meta::simulate::simulate(&m, &spec);
     let t = meta::simulate::tracker_writer::TrackerLogSpec { beam_breaks: 0.08, unsettled: 0.08, ..Default::default() };

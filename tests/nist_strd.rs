@@ -13,8 +13,8 @@ use std::path::{Path, PathBuf};
 
 const PROBLEMS: [&str; 27] = [
     "Misra1a", "Chwirut2", "Chwirut1", "Lanczos3", "Gauss1", "Gauss2", "DanWood", "Misra1b", "Kirby2", "Hahn1",
-    "Nelson", "MGH17", "Lanczos1", "Lanczos2", "Gauss3", "Misra1c", "Misra1d", "Roszman1", "ENSO", "MGH09",
-    "Thurber", "BoxBOD", "Rat42", "MGH10", "Eckerle4", "Rat43", "Bennett5",
+    "Nelson", "MGH17", "Lanczos1", "Lanczos2", "Gauss3", "Misra1c", "Misra1d", "Roszman1", "ENSO", "MGH09", "Thurber",
+    "BoxBOD", "Rat42", "MGH10", "Eckerle4", "Rat43", "Bennett5",
 ];
 
 /// The NIST files, committed with the tests (public domain, copied unchanged with
@@ -189,10 +189,7 @@ fn model(name: &str, b: &[f64], x: &[f64]) -> (f64, Vec<f64>) {
             let u = 1.0 + e;
             let p = u.powf(-1.0 / b[3]);
             let q = u.powf(-1.0 / b[3] - 1.0);
-            (
-                b[0] * p,
-                vec![p, -b[0] * q * e / b[3], b[0] * x1 * e * q / b[3], b[0] * p * u.ln() / (b[3] * b[3])],
-            )
+            (b[0] * p, vec![p, -b[0] * q * e / b[3], b[0] * x1 * e * q / b[3], b[0] * p * u.ln() / (b[3] * b[3])])
         }
         "Bennett5" => {
             let w = b[1] + x1;
@@ -260,7 +257,14 @@ fn score(d: &Dataset, start: usize, rule: LambdaRule) -> Score {
         .map(|j| lre((s.covariance[(j, j)] * s.chi2 / (n - m)).sqrt(), d.certified_std[j]))
         .fold(11.0, f64::min);
     if params < 4.0 {
-        println!("  {} start {} {rule:?}: {:?} after {} iterations, lambda {:e}", d.name, start + 1, s.termination, s.iterations, s.lambda);
+        println!(
+            "  {} start {} {rule:?}: {:?} after {} iterations, lambda {:e}",
+            d.name,
+            start + 1,
+            s.termination,
+            s.iterations,
+            s.lambda
+        );
     }
     Score { params, std, rss: lre(s.chi2, d.rss) }
 }
@@ -302,7 +306,9 @@ fn every_model_jacobian_matches_central_differences() {
 #[test]
 fn the_solver_solves_at_least_as_many_nist_problems_as_minpack() {
     let mut solved = [[0usize; 2]; 2];
-    let mut table = String::from("| problem | start 1 Gavin | start 1 Nielsen | start 2 Gavin | start 2 Nielsen |\n|---|---|---|---|---|\n");
+    let mut table = String::from(
+        "| problem | start 1 Gavin | start 1 Nielsen | start 2 Gavin | start 2 Nielsen |\n|---|---|---|---|---|\n",
+    );
     for name in PROBLEMS {
         let d = parse(name);
         let mut cells = Vec::new();
@@ -330,7 +336,10 @@ fn the_solver_solves_at_least_as_many_nist_problems_as_minpack() {
         table += &format!("| {name} | {} |\n", cells.join(" | "));
     }
     println!("{table}");
-    println!("solved (parameters LRE >= 4): Gavin {:?}, Nielsen {:?} (start 1, start 2); MINPACK [24, 25]", solved[0], solved[1]);
+    println!(
+        "solved (parameters LRE >= 4): Gavin {:?}, Nielsen {:?} (start 1, start 2); MINPACK [24, 25]",
+        solved[0], solved[1]
+    );
     let default = match FitOptions::default().rule {
         LambdaRule::Gavin => solved[0],
         LambdaRule::Nielsen => solved[1],

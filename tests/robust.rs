@@ -129,7 +129,12 @@ fn a_robust_loss_keeps_every_pose_and_its_sandwich_covariance_agrees_with_the_bo
         assert!(v < 1.25 * vc, "{loss:?}: verification {v} against the clean session's {vc}");
         let b = rep.bootstrap.as_ref().unwrap();
         for p in &b.params {
-            assert!((0.67..1.5).contains(&p.ratio), "{loss:?} {}: bootstrap std / sandwich std = {:.2}", p.name, p.ratio);
+            assert!(
+                (0.67..1.5).contains(&p.ratio),
+                "{loss:?} {}: bootstrap std / sandwich std = {:.2}",
+                p.name,
+                p.ratio
+            );
         }
     }
 }

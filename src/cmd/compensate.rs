@@ -28,7 +28,8 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<Outcome> {
-    let machine = args.machine.as_deref().map(|m| crate::machine::builtin::resolve(m, std::path::Path::new("."))).transpose()?;
+    let machine =
+        args.machine.as_deref().map(|m| crate::machine::builtin::resolve(m, std::path::Path::new("."))).transpose()?;
     let progress = super::progress::Terminal::new();
     let s = stage::compensate_dataset(
         &args.dataset,

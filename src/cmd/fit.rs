@@ -94,7 +94,8 @@ pub fn summary(machine: &Machine, rep: &FitReport, warnings: &[String], dir: &Pa
         None => s += "no verify poses: no verification (give some poses the set `verify` in the axis log)\n",
     }
     if !rep.rejected.is_empty() {
-        s += &format!("rejected {} identify poses as gross errors (threshold {:.1})", rep.rejected.len(), rep.threshold);
+        s +=
+            &format!("rejected {} identify poses as gross errors (threshold {:.1})", rep.rejected.len(), rep.threshold);
         if let (Some(b), Some(a)) = (&rep.verification_before_rejection, &rep.verification) {
             s += &format!(
                 "; verification position error with them {:.4} mm, without them {:.4} mm",
@@ -126,9 +127,9 @@ pub fn summary(machine: &Machine, rep: &FitReport, warnings: &[String], dir: &Pa
     s
 }
 
-
 pub fn run(args: Args) -> anyhow::Result<Outcome> {
-    let machine = args.machine.as_deref().map(|m| crate::machine::builtin::resolve(m, std::path::Path::new("."))).transpose()?;
+    let machine =
+        args.machine.as_deref().map(|m| crate::machine::builtin::resolve(m, std::path::Path::new("."))).transpose()?;
     let request = Request {
         folds: args.folds,
         bootstrap: args.bootstrap,

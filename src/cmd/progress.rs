@@ -16,7 +16,10 @@ impl Terminal {
     /// Bars only when stdout is a terminal (indicatif draws on stderr, but a user who
     /// redirects stdout is logging).
     pub fn new() -> Terminal {
-        Terminal { interactive: std::io::stdout().is_terminal() && std::io::stderr().is_terminal(), bar: Mutex::new(None) }
+        Terminal {
+            interactive: std::io::stdout().is_terminal() && std::io::stderr().is_terminal(),
+            bar: Mutex::new(None),
+        }
     }
 }
 

@@ -24,7 +24,8 @@ pub fn default_out(dataset: &Path) -> PathBuf {
 }
 
 pub fn run(args: Args) -> anyhow::Result<Outcome> {
-    let machine = args.machine.as_deref().map(|m| crate::machine::builtin::resolve(m, std::path::Path::new("."))).transpose()?;
+    let machine =
+        args.machine.as_deref().map(|m| crate::machine::builtin::resolve(m, std::path::Path::new("."))).transpose()?;
     let out = args.out.clone().unwrap_or_else(|| default_out(&args.dataset));
     let progress = super::progress::Terminal::new();
     let history = args.dataset.join(crate::nightly::history::HISTORY_NAME);

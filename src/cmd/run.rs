@@ -3,8 +3,8 @@
 
 use super::Outcome;
 use crate::machine::Machine;
-use crate::progress::Progress;
 use crate::pipeline::{Mode, Overrides, Pipeline};
+use crate::progress::Progress;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]

@@ -45,9 +45,12 @@ pub fn identified_params(ds: &Dataset, machine: &Machine) -> anyhow::Result<Vec<
             ))
         })?;
         if !r.identified.is_finite() {
-            return Err(
-                DataError(format!("{}: `{}` is not a finite number: run `meta fit` again", path.display(), r.name)).into()
-            );
+            return Err(DataError(format!(
+                "{}: `{}` is not a finite number: run `meta fit` again",
+                path.display(),
+                r.name
+            ))
+            .into());
         }
         p[i] = r.identified;
     }

@@ -77,9 +77,8 @@ pub fn parse(bytes: Vec<u8>, path: &Path, machine: &Machine) -> anyhow::Result<T
 
 /// Read targets from a file.
 pub fn read(path: &Path, machine: &Machine) -> anyhow::Result<Targets> {
-    let bytes = std::fs::read(path).map_err(|e| {
-        DataError(format!("cannot read targets {}: {}", path.display(), crate::error::io_reason(&e)))
-    })?;
+    let bytes = std::fs::read(path)
+        .map_err(|e| DataError(format!("cannot read targets {}: {}", path.display(), crate::error::io_reason(&e))))?;
     parse(bytes, path, machine)
 }
 
@@ -88,7 +87,8 @@ mod tests {
     use super::*;
 
     fn compound5() -> Machine {
-        Machine::from_toml(include_str!("../../pipelines/machines/compound5.toml"), Path::new("compound5.toml")).unwrap()
+        Machine::from_toml(include_str!("../../pipelines/machines/compound5.toml"), Path::new("compound5.toml"))
+            .unwrap()
     }
 
     #[test]
@@ -97,8 +97,9 @@ mod tests {
         let m = compound5();
         let p = Path::new("t.csv");
         let mm = parse(b"X[mm],Y,Z[mm],A[deg],B\n-12.5,-300,-20,3,-2\n".to_vec(), p, &m).unwrap();
-        let other = parse(b"X[cm],Y[m],Z[um],A[rad],B[deg]\n-1.25,-0.3,-20000,0.05235987755982988,-2\n".to_vec(), p, &m)
-            .unwrap();
+        let other =
+            parse(b"X[cm],Y[m],Z[um],A[rad],B[deg]\n-1.25,-0.3,-20000,0.05235987755982988,-2\n".to_vec(), p, &m)
+                .unwrap();
         let (Targets::Commands(a), Targets::Commands(b)) = (mm, other) else { panic!("commands expected") };
         for (x, y) in a[0].iter().zip(&b[0]) {
             assert!((x - y).abs() < 1e-9, "{:?} vs {:?}", a[0], b[0]);

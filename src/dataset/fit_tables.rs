@@ -134,7 +134,8 @@ pub fn read_params(path: &Path) -> anyhow::Result<Vec<ParamRow>> {
     let df = table::read_parquet(path)?;
     let col = |n: &str| table::f64_column(&df, n, path);
     let (names, units) = (table::str_column(&df, "name", path)?, table::str_column(&df, "unit", path)?);
-    let (nom, idf, dev, std, pct) = (col("nominal")?, col("identified")?, col("deviation")?, col("std")?, col("std_pct")?);
+    let (nom, idf, dev, std, pct) =
+        (col("nominal")?, col("identified")?, col("deviation")?, col("std")?, col("std_pct")?);
     let (sf, st) = (col("std_frame")?, col("std_total")?);
     let (bm, bs, lo, hi, ratio) =
         (col("boot_mean")?, col("boot_std")?, col("ci_low")?, col("ci_high")?, col("boot_std_ratio")?);
@@ -184,7 +185,9 @@ pub fn residuals_frame(rows: &[ResidualRow]) -> PolarsResult<DataFrame> {
             rows.iter().map(|r| if r.verify { "verify" } else { "identify" }).collect::<Vec<_>>(),
         ),
     ];
-    for (tag, pick) in [("before", (|r: &ResidualRow| r.before) as fn(&ResidualRow) -> [f64; 6]), ("after", |r| r.after)] {
+    for (tag, pick) in
+        [("before", (|r: &ResidualRow| r.before) as fn(&ResidualRow) -> [f64; 6]), ("after", |r| r.after)]
+    {
         for (k, c) in COMPONENTS.iter().enumerate() {
             cols.push(f64s(&format!("d{c}_{tag}"), rows.iter().map(|r| pick(r)[k]).collect()));
         }
@@ -220,8 +223,7 @@ pub fn read_residuals(path: &Path) -> anyhow::Result<Vec<ResidualRow>> {
     let (in_fit, rejected, flagged) = (c("in_fit")?, c("rejected")?, c("flagged")?);
     let (lev, si, se, cook) = (c("leverage")?, c("studentized_internal")?, c("studentized")?, c("cook")?);
     let t: Vec<Vec<f64>> = COMPONENTS.iter().map(|k| c(&format!("t{k}"))).collect::<anyhow::Result<_>>()?;
-    let te: Vec<Vec<f64>> =
-        COMPONENTS.iter().map(|k| c(&format!("t{k}_external"))).collect::<anyhow::Result<_>>()?;
+    let te: Vec<Vec<f64>> = COMPONENTS.iter().map(|k| c(&format!("t{k}_external"))).collect::<anyhow::Result<_>>()?;
     Ok((0..df.height())
         .map(|r| ResidualRow {
             pose: pose[r].clone(),
@@ -268,7 +270,8 @@ pub fn read_cv(path: &Path) -> anyhow::Result<Vec<FoldResult>> {
         return Ok(Vec::new());
     }
     let c = |n: &str| table::f64_column(&df, n, path);
-    let (fold, n_train, n_test, conv, iters) = (c("fold")?, c("n_train")?, c("n_test")?, c("converged")?, c("iterations")?);
+    let (fold, n_train, n_test, conv, iters) =
+        (c("fold")?, c("n_train")?, c("n_test")?, c("converged")?, c("iterations")?);
     let (red, chi, pm, px, om, ox) = (
         c("reduced_chi2")?,
         c("test_chi2_per_residual")?,

@@ -8,7 +8,11 @@ use serde::{Deserialize, Deserializer};
 use std::path::Path;
 
 /// Read a typed JSON file of the dataset written by `stage`, checking its schema.
-pub fn read<T: serde::de::DeserializeOwned>(path: &Path, stage: &str, schema_of: impl Fn(&T) -> u32) -> anyhow::Result<T> {
+pub fn read<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    stage: &str,
+    schema_of: impl Fn(&T) -> u32,
+) -> anyhow::Result<T> {
     let bytes = super::read_bytes(path, stage)?;
     // The version first, so that a file of another version says so rather than
     // naming the first field that changed.

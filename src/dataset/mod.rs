@@ -88,9 +88,8 @@ pub fn writer() -> String {
 
 /// Read a file of the dataset, with a data error that says which stage writes it.
 pub fn read_bytes(path: &Path, stage: &str) -> Result<Vec<u8>, DataError> {
-    std::fs::read(path).map_err(|e| {
-        DataError(format!("cannot read {}: {} (run `meta {stage}` first)", path.display(), io_reason(&e)))
-    })
+    std::fs::read(path)
+        .map_err(|e| DataError(format!("cannot read {}: {} (run `meta {stage}` first)", path.display(), io_reason(&e))))
 }
 
 /// A dataset folder.

@@ -268,8 +268,11 @@ pub fn read_rejects_staged(path: &Path) -> anyhow::Result<Vec<(String, Reject)>>
     let df = table::read_parquet(path)?;
     let lines = table::f64_column(&df, "line", path)?;
     let stage = table::str_column(&df, "stage", path)?;
-    let (src, nm, why) =
-        (table::str_column(&df, "source", path)?, table::str_column(&df, "name", path)?, table::str_column(&df, "reason", path)?);
+    let (src, nm, why) = (
+        table::str_column(&df, "source", path)?,
+        table::str_column(&df, "name", path)?,
+        table::str_column(&df, "reason", path)?,
+    );
     Ok((0..df.height())
         .map(|r| {
             (

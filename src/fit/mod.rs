@@ -74,7 +74,9 @@ impl Settings {
     /// unchecked by clap, so they are checked again.
     pub fn new(machine: &Machine, r: &Request) -> Result<Settings, DataError> {
         if r.folds == 1 {
-            return Err(DataError("folds = 1 leaves nothing to train on: use 0 (no cross-validation) or 2 or more".into()));
+            return Err(DataError(
+                "folds = 1 leaves nothing to train on: use 0 (no cross-validation) or 2 or more".into(),
+            ));
         }
         let sigma = r.sigma.unwrap_or(machine.sigma);
         if !(r.reject.alpha > 0.0 && r.reject.alpha < 1.0) || !(0.0..1.0).contains(&r.reject.max_fraction) {
@@ -254,7 +256,8 @@ pub fn run(
         }
         k
     };
-    let in_fit = |r: &[[f64; 6]]| -> Vec<[f64; 6]> { (0..poses.len()).filter(|&i| kept_set[i]).map(|i| r[i]).collect() };
+    let in_fit =
+        |r: &[[f64; 6]]| -> Vec<[f64; 6]> { (0..poses.len()).filter(|&i| kept_set[i]).map(|i| r[i]).collect() };
     let in_sample = Table4::new(&in_fit(&residuals_before), &in_fit(&residuals_after));
 
     progress.start("folds and bootstrap", (settings.folds + settings.bootstrap) as u64);

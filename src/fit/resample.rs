@@ -209,11 +209,7 @@ pub fn summarise(replicates: &[Replicate], full: &FitOutcome) -> Option<Bootstra
         return None;
     }
     let good: Vec<&Replicate> = replicates.iter().filter(|r| r.usable()).collect();
-    let failed = replicates
-        .iter()
-        .filter(|r| !r.usable())
-        .map(|r| (r.replicate, r.termination.clone()))
-        .collect();
+    let failed = replicates.iter().filter(|r| !r.usable()).map(|r| (r.replicate, r.termination.clone())).collect();
     let params = full
         .names
         .iter()

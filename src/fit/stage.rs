@@ -69,8 +69,8 @@ pub fn fit_staged(
     for name in [dataset::POSES, dataset::MACHINE] {
         inputs.push(dataset::hash(name, &dataset::read_bytes(&ds.path(name), "ingest")?));
     }
-    let report =
-        super::run(&machine, &poses, &settings, progress).map_err(|e| DataError(format!("{}: {e}", shown.display())))?;
+    let report = super::run(&machine, &poses, &settings, progress)
+        .map_err(|e| DataError(format!("{}: {e}", shown.display())))?;
     let warnings = super::warnings::warnings(&machine, &poses, &report);
     super::output::write_all(dir, &machine, &poses, &report, &settings, &inputs, &warnings)
         .map_err(|e| e.context(format!("writing the fit to {}", shown.display())))?;

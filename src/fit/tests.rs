@@ -17,7 +17,10 @@ fn dataset(m: &Machine, n_id: usize, n_ver: usize, seed: u64) -> Vec<PoseIn> {
     let strokes: Vec<(f64, f64)> = m.joints.iter().map(|j| j.measure).collect();
     let qs = random_joints(&strokes, n_id + n_ver, &mut crate::rng::stream(seed, 0));
     let obs = model_frame_observations(m, &table3(m), &qs, Some(&m.sigma), &mut crate::rng::stream(seed, 1));
-    obs.into_iter().enumerate().map(|(i, obs)| PoseIn { pose: format!("{i:03}"), verify: i >= n_id, obs, source: "sim".into(), line: i + 1 }).collect()
+    obs.into_iter()
+        .enumerate()
+        .map(|(i, obs)| PoseIn { pose: format!("{i:03}"), verify: i >= n_id, obs, source: "sim".into(), line: i + 1 })
+        .collect()
 }
 
 fn settings(m: &Machine, folds: usize, bootstrap: usize, seed: u64) -> Settings {

@@ -58,7 +58,11 @@ pub fn warnings(machine: &Machine, poses: &[PoseIn], rep: &FitReport) -> Vec<Str
             ));
         }
         if cv.converged < cv.folds {
-            w.push(format!("{} of {} folds did not converge (reasons in cv.parquet)", cv.folds - cv.converged, cv.folds));
+            w.push(format!(
+                "{} of {} folds did not converge (reasons in cv.parquet)",
+                cv.folds - cv.converged,
+                cv.folds
+            ));
         }
     }
     if let Some(b) = &rep.bootstrap {

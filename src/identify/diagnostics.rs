@@ -122,7 +122,8 @@ impl ResidualCovariance {
         if eig.eigenvalues.iter().any(|v| !(*v > 0.0)) {
             return ResidualCovariance::identity(s2, (n as f64 - 1.0).max(1.0), n);
         }
-        let root = &eig.eigenvectors * DMatrix::from_diagonal(&eig.eigenvalues.map(f64::sqrt)) * eig.eigenvectors.transpose();
+        let root =
+            &eig.eigenvectors * DMatrix::from_diagonal(&eig.eigenvalues.map(f64::sqrt)) * eig.eigenvectors.transpose();
         ResidualCovariance { sigma, root, dof: dof - 1.0, used: vec![true; n], consistency: 1.0 }
     }
 
@@ -189,7 +190,8 @@ impl ResidualCovariance {
         if eig.eigenvalues.iter().any(|v| !(*v > 0.0)) {
             return ResidualCovariance::identity(s2, (n as f64 - 1.0).max(1.0), n);
         }
-        let root = &eig.eigenvectors * DMatrix::from_diagonal(&eig.eigenvalues.map(f64::sqrt)) * eig.eigenvectors.transpose();
+        let root =
+            &eig.eigenvectors * DMatrix::from_diagonal(&eig.eigenvalues.map(f64::sqrt)) * eig.eigenvectors.transpose();
         ResidualCovariance { sigma, root, dof: count as f64 - 1.0, used, consistency }
     }
 }
@@ -280,9 +282,8 @@ pub fn diagnose_with(problem: &Problem, fit: &FitOutcome, robust: bool) -> (Vec<
                 q
             };
             let cook = e.dot(&(h * &e)) / m;
-            let comp = |f: f64| -> [f64; COMPONENTS] {
-                six(std::array::from_fn(|k| r[k] / (a[(k, k)] * f).max(0.0).sqrt()))
-            };
+            let comp =
+                |f: f64| -> [f64; COMPONENTS] { six(std::array::from_fn(|k| r[k] / (a[(k, k)] * f).max(0.0).sqrt())) };
             PoseStats {
                 leverage: h.trace(),
                 internal: q,
@@ -299,7 +300,12 @@ pub fn diagnose_with(problem: &Problem, fit: &FitOutcome, robust: bool) -> (Vec<
 
 /// The statistics of poses not in the fit, as predictions of the fitted model, judged
 /// with the residual covariance of the fit's poses.
-pub fn predict(problem_of: &Problem, fit: &FitOutcome, cov: &ResidualCovariance, obs: &[Observation]) -> Vec<PoseStats> {
+pub fn predict(
+    problem_of: &Problem,
+    fit: &FitOutcome,
+    cov: &ResidualCovariance,
+    obs: &[Observation],
+) -> Vec<PoseStats> {
     if obs.is_empty() {
         return Vec::new();
     }

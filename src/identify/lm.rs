@@ -349,7 +349,8 @@ pub fn minimise<P: LeastSquares + ?Sized>(problem: &P, x0: &[f64], opts: &FitOpt
                 // a step far below the uncertainty ends the fit only where the
                 // remaining Gauss-Newton step is below one standard deviation too: a
                 // heavily damped step far from the minimum is small as well
-                let small = (0..m).all(|j| step[j].abs() < opts.tol_step * (hinv[(j, j)] * s2.max(f64::MIN_POSITIVE)).sqrt());
+                let small =
+                    (0..m).all(|j| step[j].abs() < opts.tol_step * (hinv[(j, j)] * s2.max(f64::MIN_POSITIVE)).sqrt());
                 if small && newton_decrement(&damped).is_some_and(|dec| dec * dec < s2) {
                     termination = Some(Termination::Step);
                 }

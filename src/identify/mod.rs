@@ -177,7 +177,8 @@ impl LeastSquares for AtBase<'_, '_> {
 
     fn chi2_floor(&self, lin: &Linearised) -> f64 {
         let d = &self.problem.rounding;
-        lin.rw.iter().zip(d).map(|(r, d)| 2.0 * r.abs() * d + d * d).sum::<f64>() + 100.0 * f64::EPSILON * lin.rw.norm_squared()
+        lin.rw.iter().zip(d).map(|(r, d)| 2.0 * r.abs() * d + d * d).sum::<f64>()
+            + 100.0 * f64::EPSILON * lin.rw.norm_squared()
     }
 }
 

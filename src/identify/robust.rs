@@ -192,7 +192,8 @@ fn cauchy(problem: &Problem, start: &FitOutcome, opts: &FitOptions) -> FitOutcom
         };
         let weighted = problem.clone().with_pose_weights(w);
         let next = super::solve(&weighted, &fit.params, opts);
-        let moved = next.identified.iter().zip(&fit.identified).zip(&next.std).all(|((a, b), s)| (a - b).abs() < 0.05 * s);
+        let moved =
+            next.identified.iter().zip(&fit.identified).zip(&next.std).all(|((a, b), s)| (a - b).abs() < 0.05 * s);
         fit = next;
         if moved {
             break;

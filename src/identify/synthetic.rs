@@ -51,4 +51,3 @@ pub fn model_frame_observations(
         })
         .collect()
 }
-

@@ -1,7 +1,7 @@
+use super::diagnostics;
+use super::synthetic::{model_frame_observations, random_joints};
 use super::*;
 use crate::machine::{Machine, Unit};
-use super::synthetic::{model_frame_observations, random_joints};
-use super::diagnostics;
 use std::path::Path;
 
 fn compound5() -> Machine {

@@ -97,7 +97,10 @@ pub fn parse(mut reader: impl Read, source_name: &str, machine: &Machine) -> Res
             let prismatic = machine.joints[j].kind == JointKind::Prismatic;
             let f = crate::units::joint_factor(prismatic, &unit).ok_or_else(|| {
                 let what = if prismatic { "linear" } else { "rotary" };
-                herr(format!("unknown unit `{unit}` of {what} axis {name}: {}", crate::units::joint_unit_hint(prismatic)))
+                herr(format!(
+                    "unknown unit `{unit}` of {what} axis {name}: {}",
+                    crate::units::joint_unit_hint(prismatic)
+                ))
             })?;
             Column::Joint(j, f)
         } else {

@@ -76,7 +76,10 @@ pub enum SaError {
         "{source_name}: binary data at byte {offset}: this is not an SA ASCII point export (use Export ASCII Points)"
     )]
     Binary { source_name: String, offset: usize },
-    #[error("{source_name}, line {line}: unknown length unit `{unit}`: export in one of {}", crate::units::length_names())]
+    #[error(
+        "{source_name}, line {line}: unknown length unit `{unit}`: export in one of {}",
+        crate::units::length_names()
+    )]
     UnknownUnit { source_name: String, line: usize, unit: String },
     #[error("{source_name}: no point could be read (first problem: line {line}: {reason})")]
     NoPoints { source_name: String, line: usize, reason: String },

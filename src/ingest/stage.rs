@@ -83,7 +83,9 @@ pub fn resolve_options(raw: &Path, base: IngestOptions) -> anyhow::Result<Ingest
     }
     if let Some(t) = d.retract_tolerance_mm {
         if !(t > 0.0) {
-            return Err(DataError(format!("{}: retract_tolerance_mm must be a positive number of mm", ds.display())).into());
+            return Err(
+                DataError(format!("{}: retract_tolerance_mm must be a positive number of mm", ds.display())).into()
+            );
         }
         opts.retract_tolerance_mm = t;
     }
@@ -276,7 +278,11 @@ pub fn write_all(
 }
 
 /// Read a session folder and ingest it, without writing anything.
-pub fn read_and_ingest(raw: &Path, machine: &Machine, opts: &IngestOptions) -> anyhow::Result<(Ingested, Vec<InputHash>)> {
+pub fn read_and_ingest(
+    raw: &Path,
+    machine: &Machine,
+    opts: &IngestOptions,
+) -> anyhow::Result<(Ingested, Vec<InputHash>)> {
     if raw.join(tracker_log::TRACKER_LOG).exists() {
         return ingest_tracker_session(raw, machine, opts);
     }

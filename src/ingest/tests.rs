@@ -191,7 +191,11 @@ fn fits_at_their_minimum_end_converged_for_any_tracker_placement() {
     for seed in 0..200u64 {
         let mut rng = crate::rng::stream(seed, 77);
         let placement = Placement {
-            rotation_deg: [rng.random_range(-180.0..180.0), rng.random_range(-90.0..90.0), rng.random_range(-180.0..180.0)],
+            rotation_deg: [
+                rng.random_range(-180.0..180.0),
+                rng.random_range(-90.0..90.0),
+                rng.random_range(-180.0..180.0),
+            ],
             translation_mm: std::array::from_fn(|_| rng.random_range(-10_000.0..10_000.0) / 3f64.sqrt()),
         };
         let noise: f64 = if seed % 20 == 0 { 0.0 } else { rng.random_range(0.0..0.1) };

@@ -84,7 +84,9 @@ fn length_column(df: &DataFrame, want: &str, name: &str) -> Result<Option<Series
             let f = if unit.is_empty() {
                 1.0
             } else {
-                crate::units::length(&unit).ok_or_else(|| format!("{name}: unknown unit `{unit}` of column {}", c.name()))?.mm
+                crate::units::length(&unit)
+                    .ok_or_else(|| format!("{name}: unknown unit `{unit}` of column {}", c.name()))?
+                    .mm
             };
             let s = c.cast(&DataType::Float64).map_err(|e| format!("{name}: column {}: {e}", c.name()))?;
             let s = s.as_materialized_series().clone() * f;

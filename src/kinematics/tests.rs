@@ -206,14 +206,20 @@ fn random_chain_toml(spec: &[(bool, bool, u8, bool)], values: &[f64]) -> String 
         links += &format!("[[link]]\nname = \"l{k}\"\ntype = \"{}\"\n", if dh { "dh" } else { "hm" });
         for (f, unit) in fields {
             let p = format!("{f}_{k}");
-            params += &format!("[[parameter]]\nname = \"{p}\"\nunit = \"{unit}\"\nnominal = {}\nidentify = true\n", next(unit));
+            params += &format!(
+                "[[parameter]]\nname = \"{p}\"\nunit = \"{unit}\"\nnominal = {}\nidentify = true\n",
+                next(unit)
+            );
             let joint = if *f == driven { format!(" + q{k}") } else { String::new() };
             links += &format!("{f} = \"{p}{joint}\"\n");
         }
         if fixed_after {
             for (f, unit) in [("theta", "deg"), ("d", "mm"), ("a", "mm"), ("alpha", "deg")] {
                 let p = format!("{f}_f{k}");
-                params += &format!("[[parameter]]\nname = \"{p}\"\nunit = \"{unit}\"\nnominal = {}\nidentify = true\n", next(unit));
+                params += &format!(
+                    "[[parameter]]\nname = \"{p}\"\nunit = \"{unit}\"\nnominal = {}\nidentify = true\n",
+                    next(unit)
+                );
             }
             links += &format!(
                 "[[link]]\nname = \"f{k}\"\ntype = \"dh\"\ntheta = \"theta_f{k}\"\nd = \"d_f{k}\"\na = \"a_f{k}\"\nalpha = \"alpha_f{k}\"\n"

@@ -33,7 +33,8 @@ pub fn acquire(dir: &Path) -> Result<Lock, LockError> {
     let path = dir.join(LOCK_NAME);
     let io = |e: std::io::Error| LockError::Io { path: path.clone(), message: e.to_string() };
     fs::create_dir_all(dir).map_err(io)?;
-    let mut file = fs::OpenOptions::new().create(true).truncate(false).read(true).write(true).open(&path).map_err(io)?;
+    let mut file =
+        fs::OpenOptions::new().create(true).truncate(false).read(true).write(true).open(&path).map_err(io)?;
     match file.try_lock() {
         Ok(()) => {}
         Err(fs::TryLockError::WouldBlock) => {

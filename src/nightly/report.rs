@@ -5,8 +5,8 @@
 use super::drift;
 use super::history::{self, Row};
 use crate::pipeline::Pipeline;
-use crate::report::plot as figures;
 use crate::report::page::{self, Block};
+use crate::report::plot as figures;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;

@@ -31,10 +31,15 @@ where
         .y_desc("studentized pose statistic (sqrt, externally)")
         .label_style((FONT, 13))
         .draw()?;
-    for (v, label, color) in [(thr, "rejection threshold (identify)", IDENTIFY), (vthr, "flag threshold (verify)", VERIFY)] {
+    for (v, label, color) in
+        [(thr, "rejection threshold (identify)", IDENTIFY), (vthr, "flag threshold (verify)", VERIFY)]
+    {
         if v.is_finite() {
             chart
-                .draw_series(std::iter::once(PathElement::new(vec![(-0.5, v), (n as f64 - 0.5, v)], color.stroke_width(2))))?
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(-0.5, v), (n as f64 - 0.5, v)],
+                    color.stroke_width(2),
+                )))?
                 .label(format!("{label}: {v:.2}"))
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], color.stroke_width(2)));
         }

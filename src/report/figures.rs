@@ -277,8 +277,11 @@ where
     for (area, (what, unit, key)) in
         panels.iter().zip([("position error", "mm", "position_mean"), ("orientation error", "rad", "orientation_mean")])
     {
-        let v: Vec<f64> =
-            d.folds.iter().map(|f| if key == "position_mean" { f.test_position_mean } else { f.test_orientation_mean }).collect();
+        let v: Vec<f64> = d
+            .folds
+            .iter()
+            .map(|f| if key == "position_mean" { f.test_position_mean } else { f.test_orientation_mean })
+            .collect();
         let base = if key == "position_mean" { in_sample.position_mean } else { in_sample.orientation_mean };
         let n = v.len();
         let ys = headroom(with_zero(span(v.iter().copied().chain([base]))));
@@ -336,15 +339,13 @@ where
     let n = lines.len().max(1);
     for (area, line) in root.split_evenly((1, n)).iter().zip(lines) {
         let axis = line.axis.as_str();
-        let dev: Vec<(f64, f64)> = line.deviations.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+        let dev: Vec<(f64, f64)> =
+            line.deviations.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
         let xs = span(dev.iter().map(|p| p.0));
         let ys = headroom(with_zero(span(dev.iter().map(|p| p.1))));
         let mut chart = ChartBuilder::on(area)
             .caption(
-                format!(
-                    "line {axis}: rms {:.4} mm, max {:.4} mm",
-                    line.straightness_rms_mm, line.straightness_max_mm
-                ),
+                format!("line {axis}: rms {:.4} mm, max {:.4} mm", line.straightness_rms_mm, line.straightness_max_mm),
                 (FONT, 18),
             )
             .margin(10)

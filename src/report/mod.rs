@@ -160,13 +160,7 @@ pub fn blocks(d: &Dataset) -> Vec<Block> {
             v.table4
                 .iter()
                 .map(|r| {
-                    vec![
-                        r.error.clone(),
-                        r.unit.clone(),
-                        num(r.before, 4),
-                        num(r.after, 4),
-                        num(r.reduction_pct, 1),
-                    ]
+                    vec![r.error.clone(), r.unit.clone(), num(r.before, 4), num(r.after, 4), num(r.reduction_pct, 1)]
                 })
                 .collect(),
         )

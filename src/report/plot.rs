@@ -83,12 +83,7 @@ pub fn with_zero(r: Range<f64>) -> Range<f64> {
     r.start.min(0.0)..r.end.max(0.0)
 }
 
-pub fn legend<
-    'a,
-    DB: DrawingBackend + 'a,
-    X: plotters::coord::ranged1d::Ranged,
-    Y: plotters::coord::ranged1d::Ranged,
->(
+pub fn legend<'a, DB: DrawingBackend + 'a, X: plotters::coord::ranged1d::Ranged, Y: plotters::coord::ranged1d::Ranged>(
     chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
 ) -> DrawResult
 where
@@ -107,4 +102,3 @@ where
 pub fn dot(c: RGBColor) -> impl Fn((i32, i32)) -> Circle<(i32, i32), i32> {
     move |(x, y)| Circle::new((x, y), 4, c.filled())
 }
-

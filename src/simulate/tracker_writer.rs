@@ -5,8 +5,8 @@
 //! machine's), and the beam breaks now and then.
 
 use super::{Role, Session};
-use crate::time::format_stamp as format_time;
 use crate::machine::{JointKind, Machine};
+use crate::time::format_stamp as format_time;
 use nalgebra::Vector3;
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
