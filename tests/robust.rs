@@ -41,16 +41,7 @@ fn session_with(m: &Machine, seed: u64, errors: &[(&str, f64)], role: Role) -> V
     let files = sa_writer::render(m, &s, &Dialect::default());
     let (sa, axes): (Vec<_>, Vec<_>) = files.into_iter().partition(|(n, _)| n != "axes.csv");
     let ing = ingest(&sa, ("axes.csv", &axes[0].1), m, &IngestOptions::default()).unwrap();
-    ing.poses
-        .iter()
-        .map(|p| PoseIn {
-            pose: p.pose.to_string(),
-            verify: p.set == meta::dataset::Set::Verify,
-            obs: meta::identify::Observation { q: p.q.clone(), y: p.y() },
-            source: p.source.to_string(),
-            line: p.line,
-        })
-        .collect()
+    ing.poses.into_iter().map(PoseIn::from).collect()
 }
 
 fn settings(m: &Machine) -> Settings {

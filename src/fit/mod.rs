@@ -36,6 +36,19 @@ pub struct PoseIn {
     pub line: usize,
 }
 
+impl From<crate::dataset::PoseRow> for PoseIn {
+    /// A pose as `poses.parquet` holds it, as the fit takes it.
+    fn from(r: crate::dataset::PoseRow) -> PoseIn {
+        PoseIn {
+            pose: r.pose.to_string(),
+            verify: r.set == crate::dataset::Set::Verify,
+            source: r.source.to_string(),
+            line: r.line,
+            obs: Observation { y: r.y(), q: r.q },
+        }
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct Settings {
     pub folds: usize,
@@ -195,19 +208,26 @@ pub fn run(
         &settings.lm,
         &settings.reject,
     )?;
-    let mut fit = robust.fit.clone();
+    let mut robust = robust;
     if settings.loss != Loss::None {
-        fit = identify::robust::fit_with_loss(
+        // from the least-squares solution already found (the loss's own first fit is
+        // then converged at once), and every pose judged against the fit reported
+        robust.fit = identify::robust::fit_with_loss(
             machine,
             &all_ident,
             &settings.free,
             settings.sigma,
-            &nominal,
+            &robust.fit.params,
             &settings.lm,
             settings.loss,
         )?
         .0;
+        let (stats, cov) = identify::diagnostics::diagnose_with(&problem, &robust.fit, false);
+        robust.threshold = identify::diagnostics::threshold(settings.reject.alpha, all_ident.len(), cov.dof).sqrt();
+        robust.stats = stats;
+        robust.covariance = cov;
     }
+    let fit = robust.fit.clone();
     // the rest works on the poses that stayed
     let ident: Vec<Observation> = robust.kept.iter().map(|&i| all_ident[i].clone()).collect();
     let rejected: Vec<(usize, Rejection)> = robust.rejected.iter().map(|r| (ident_idx[r.index], r.clone())).collect();

@@ -12,16 +12,7 @@ use std::path::Path;
 /// The poses of a dataset as the fit takes them.
 pub fn load_poses(ds: &Dataset, machine: &Machine) -> anyhow::Result<Vec<PoseIn>> {
     let rows = dataset::records::read_poses(&ds.path(dataset::POSES), machine)?;
-    Ok(rows
-        .into_iter()
-        .map(|r| PoseIn {
-            pose: r.pose.to_string(),
-            verify: r.set == dataset::Set::Verify,
-            source: r.source.to_string(),
-            line: r.line,
-            obs: crate::identify::Observation { y: r.y(), q: r.q },
-        })
-        .collect())
+    Ok(rows.into_iter().map(PoseIn::from).collect())
 }
 
 /// A fit as it came out, with what it was run on.
@@ -56,9 +47,9 @@ pub fn fit_staged(
     let ds = Dataset::new(dir);
     progress.stage(&format!("fit {}", shown.display()));
     // the poses first: a folder without them has not been ingested, and says so
-    let frame_path = ds.path(dataset::POSES);
-    if !frame_path.exists() {
-        crate::table::read_parquet(&frame_path)?;
+    let poses_path = ds.path(dataset::POSES);
+    if !poses_path.exists() {
+        crate::table::read_parquet(&poses_path)?;
     }
     let machine = ds.machine(explicit)?;
     let poses = load_poses(&ds, &machine)?;

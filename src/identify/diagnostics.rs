@@ -242,13 +242,8 @@ fn residual_cov(cov: &ResidualCovariance, h: &DMatrix<f64>, sign: f64) -> DMatri
 }
 
 /// The statistics of every pose of `problem`, fitted as `fit`, and the residual
-/// covariance they were judged with.
-pub fn diagnose(problem: &Problem, fit: &FitOutcome) -> (Vec<PoseStats>, ResidualCovariance) {
-    diagnose_with(problem, fit, true)
-}
-
-/// [`diagnose`] with the robust residual covariance, or the ordinary one (for poses
-/// from which the gross errors are already gone).
+/// covariance they were judged with: the robust one (to find gross errors that mask
+/// each other), or the ordinary one (for poses from which the gross errors are gone).
 pub fn diagnose_with(problem: &Problem, fit: &FitOutcome, robust: bool) -> (Vec<PoseStats>, ResidualCovariance) {
     let b = blocks(problem, &fit.params);
     let rw: Vec<DVector<f64>> = b.iter().map(|x| x.0.clone()).collect();

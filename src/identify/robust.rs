@@ -81,12 +81,13 @@ pub fn identify(
     // a pose beyond the threshold), a robust fit first (Cauchy weights per pose) finds
     // them all; those far from it are set aside at once, and the search below goes on
     // from the fit of the rest. A clean session with the right sigmas skips it.
-    let suspicious = first.reduced_chi2 > 2.0 || {
-        let (stats, cov) = diagnostics::diagnose_with(&problem, &first, false);
-        let thr = diagnostics::threshold(reject.alpha, obs.len(), cov.dof);
-        stats.iter().any(|s| s.external > thr)
-    };
-    if reject.enabled && suspicious {
+    let suspicious = reject.enabled
+        && (first.reduced_chi2 > 2.0 || {
+            let (stats, cov) = diagnostics::diagnose_with(&problem, &first, false);
+            let thr = diagnostics::threshold(reject.alpha, obs.len(), cov.dof);
+            stats.iter().any(|s| s.external > thr)
+        });
+    if suspicious {
         let robust = cauchy(&problem, &first, opts);
         let (stats, cov) = diagnostics::diagnose_with(&problem, &robust, true);
         let thr = diagnostics::threshold(reject.alpha, obs.len(), cov.dof);
