@@ -17,8 +17,9 @@
 //! A pose not in the fit (a verify pose, a rejected one) is judged as a prediction:
 //! `Q = r' (I + H)^-1 r`, with H = J C J' of that pose.
 
+use super::lm::Linearised;
 use super::{FitOutcome, Observation, Problem};
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 
 /// Components of a pose's residual as the diagnostics see it: the position (3) and
 /// the tool axis in the plane across it (2). A unit axis has two degrees of freedom:
@@ -62,18 +63,113 @@ pub fn scale(fit: &FitOutcome) -> f64 {
     fit.chi2 / (fit.n_residuals as f64 - fit.free.len() as f64).max(1.0)
 }
 
-/// One pose's block of the weighted Jacobian (6 x m) from the transposed one.
-fn block6(jt: &DMatrix<f64>, i: usize) -> DMatrix<f64> {
-    jt.columns(6 * i, 6).transpose()
+/// A small square matrix (at most `ROWS` x `ROWS`) on the stack, row-major: the
+/// per-pose algebra of the diagnostics, without a heap allocation per pose.
+type Small = [[f64; ROWS]; ROWS];
+
+/// The Cholesky factor of a small symmetric positive definite matrix: factored once,
+/// to solve for many right-hand sides (every pose against one covariance).
+struct Chol {
+    l: Small,
 }
 
-fn solve_spd(a: &DMatrix<f64>, b: &DVector<f64>) -> Option<DVector<f64>> {
-    a.clone().cholesky().map(|c| c.solve(b))
+impl Chol {
+    fn new(a: &Small) -> Option<Chol> {
+        let mut l = [[0.0; ROWS]; ROWS];
+        for i in 0..ROWS {
+            for j in 0..=i {
+                let s = a[i][j] - (0..j).map(|p| l[i][p] * l[j][p]).sum::<f64>();
+                if i == j {
+                    if !(s > 0.0) {
+                        return None;
+                    }
+                    l[i][i] = s.sqrt();
+                } else {
+                    l[i][j] = s / l[j][j];
+                }
+            }
+        }
+        Some(Chol { l })
+    }
+
+    fn solve(&self, b: &[f64; ROWS]) -> [f64; ROWS] {
+        let l = &self.l;
+        let mut y = [0.0; ROWS];
+        for i in 0..ROWS {
+            y[i] = (b[i] - (0..i).map(|p| l[i][p] * y[p]).sum::<f64>()) / l[i][i];
+        }
+        let mut x = [0.0; ROWS];
+        for i in (0..ROWS).rev() {
+            x[i] = (y[i] - (i + 1..ROWS).map(|p| l[p][i] * x[p]).sum::<f64>()) / l[i][i];
+        }
+        x
+    }
+
+    /// `b' a^-1 b`.
+    fn mahalanobis(&self, b: &[f64; ROWS]) -> f64 {
+        // |L^-1 b|^2: the forward substitution alone
+        let l = &self.l;
+        let mut y = [0.0; ROWS];
+        for i in 0..ROWS {
+            y[i] = (b[i] - (0..i).map(|p| l[i][p] * y[p]).sum::<f64>()) / l[i][i];
+        }
+        y.iter().map(|v| v * v).sum()
+    }
+}
+
+/// Solve `a x = b` for a symmetric positive definite `a`, or None.
+fn solve_spd(a: &Small, b: &[f64; ROWS]) -> Option<[f64; ROWS]> {
+    Chol::new(a).map(|c| c.solve(b))
+}
+
+/// The constants of the trimmed estimate for k components: the consistency factor of
+/// the trimmed share, and the chi-square quantile of the 97.5 % reweighting with its
+/// own factor. Quantiles are iterative: computed once.
+fn trim_constants() -> (f64, f64, f64) {
+    static CONSTANTS: std::sync::OnceLock<(f64, f64, f64)> = std::sync::OnceLock::new();
+    *CONSTANTS.get_or_init(|| {
+        let k = ROWS as f64;
+        let q = crate::stats::chi2_isf(1.0 - TRIM, k);
+        let q975 = crate::stats::chi2_isf(0.025, k);
+        (crate::stats::chi2_cdf(q, k + 2.0) / TRIM, q975, crate::stats::chi2_cdf(q975, k + 2.0) / 0.975)
+    })
+}
+
+fn small(m: &DMatrix<f64>) -> Small {
+    std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)]))
+}
+
+fn trace(a: &Small) -> f64 {
+    (0..ROWS).map(|i| a[i][i]).sum()
 }
 
 /// Share of the poses the residual covariance is estimated from: those with the
 /// smallest residuals, so that gross errors do not inflate it and mask each other.
 const TRIM: f64 = 0.75;
+
+/// A pose's weighted residual in the diagnostics' components.
+type Resid = [f64; ROWS];
+
+fn outer_sum<'a>(blocks: impl Iterator<Item = &'a Resid>) -> Small {
+    let mut sum = [[0.0; ROWS]; ROWS];
+    for b in blocks {
+        for i in 0..ROWS {
+            for j in 0..ROWS {
+                sum[i][j] += b[i] * b[j];
+            }
+        }
+    }
+    sum
+}
+
+fn scaled(a: &Small, f: f64) -> Small {
+    a.map(|row| row.map(|v| v * f))
+}
+
+/// `b' a^-1 b` of every block, or None when `a` is not positive definite.
+fn mahalanobis_all(a: &Small, blocks: &[Resid]) -> Option<Vec<f64>> {
+    Chol::new(a).map(|c| blocks.iter().map(|b| c.mahalanobis(b)).collect())
+}
 
 /// The covariance of a pose's weighted residual, as the poses show it. With the right
 /// sigmas and independent components it is the identity; a sigma off by 3x, or the
@@ -105,60 +201,58 @@ impl ResidualCovariance {
         }
     }
 
-    /// The ordinary estimate from every pose: unbiased where there is no gross error
-    /// left, but one inflates it for the others (masking).
-    pub fn classical(blocks: &[DVector<f64>], share: &[f64], s2: f64) -> ResidualCovariance {
-        let n = blocks.len();
-        let dof: f64 = share.iter().sum();
-        if dof < 3.0 * ROWS as f64 {
-            return ResidualCovariance::identity(s2, (n as f64 - 1.0).max(1.0), n);
-        }
-        let mut sum = DMatrix::zeros(ROWS, ROWS);
-        for b in blocks {
-            sum += b * b.transpose();
-        }
-        let sigma = sum / dof;
+    /// With its symmetric square root, or the fit's scale where `sigma` is not
+    /// positive definite.
+    fn with_root(sigma: Small, dof: f64, used: Vec<bool>, consistency: f64, s2: f64) -> ResidualCovariance {
+        let n = used.len();
+        let sigma = DMatrix::from_fn(ROWS, ROWS, |i, j| sigma[i][j]);
         let eig = sigma.clone().symmetric_eigen();
         if eig.eigenvalues.iter().any(|v| !(*v > 0.0)) {
             return ResidualCovariance::identity(s2, (n as f64 - 1.0).max(1.0), n);
         }
         let root =
             &eig.eigenvectors * DMatrix::from_diagonal(&eig.eigenvalues.map(f64::sqrt)) * eig.eigenvectors.transpose();
-        ResidualCovariance { sigma, root, dof: dof - 1.0, used: vec![true; n], consistency: 1.0 }
+        ResidualCovariance { sigma, root, dof, used, consistency }
+    }
+
+    /// The ordinary estimate from every pose: unbiased where there is no gross error
+    /// left, but one inflates it for the others (masking).
+    pub fn classical(blocks: &[Resid], share: &[f64], s2: f64) -> ResidualCovariance {
+        let n = blocks.len();
+        let dof: f64 = share.iter().sum();
+        if dof < 3.0 * ROWS as f64 {
+            return ResidualCovariance::identity(s2, (n as f64 - 1.0).max(1.0), n);
+        }
+        let sigma = scaled(&outer_sum(blocks.iter()), 1.0 / dof);
+        ResidualCovariance::with_root(sigma, dof - 1.0, vec![true; n], 1.0, s2)
     }
 
     /// From the weighted residuals of the poses, each pose's block.
     /// `share[i]` is the share of pose i's residual that is error rather than fit,
     /// 1 - trace(H_ii)/k: residuals are smaller than the errors by the hat matrix, and
     /// the covariance estimated here is that of the errors.
-    pub fn estimate(blocks: &[DVector<f64>], share: &[f64], s2: f64) -> ResidualCovariance {
+    pub fn estimate(blocks: &[Resid], share: &[f64], s2: f64) -> ResidualCovariance {
         let n = blocks.len();
         let h = ((TRIM * n as f64).round() as usize).min(n);
         if h < 3 * ROWS {
             // too few poses for a covariance of their own: the fit's scale
             return ResidualCovariance::identity(s2, (n as f64 - 1.0).max(1.0), n);
         }
-        let k = ROWS as f64;
-        let q = crate::stats::chi2_isf(1.0 - TRIM, k);
-        let consistency = crate::stats::chi2_cdf(q, k + 2.0) / TRIM;
+        let (consistency, q975, consistency975) = trim_constants();
         // the poses with the smallest residuals: first in the plain norm, then (a few
         // concentration steps, as in MCD) in the metric of the covariance itself, so
         // that the kept region is the ellipsoid the consistency factor is for
+        let norm2 = |b: &Resid| b.iter().map(|v| v * v).sum::<f64>();
         let mut order: Vec<usize> = (0..n).collect();
-        order.sort_by(|&a, &b| blocks[a].norm_squared().total_cmp(&blocks[b].norm_squared()));
-        let mut sigma = DMatrix::zeros(ROWS, ROWS);
+        order.sort_by(|&a, &b| norm2(&blocks[a]).total_cmp(&norm2(&blocks[b])));
+        let mut sigma = [[0.0; ROWS]; ROWS];
         for step in 0..3 {
-            let mut sum = DMatrix::zeros(ROWS, ROWS);
-            for &i in &order[..h] {
-                sum += &blocks[i] * blocks[i].transpose();
-            }
             let dof: f64 = order[..h].iter().map(|&i| share[i]).sum();
-            sigma = sum / (dof * consistency);
+            sigma = scaled(&outer_sum(order[..h].iter().map(|&i| &blocks[i])), 1.0 / (dof * consistency));
             if step == 2 {
                 break;
             }
-            let Some(chol) = sigma.clone().cholesky() else { break };
-            let d: Vec<f64> = blocks.iter().map(|b| b.dot(&chol.solve(b))).collect();
+            let Some(d) = mahalanobis_all(&sigma, blocks) else { break };
             order.sort_by(|&a, &b| d[a].total_cmp(&d[b]));
         }
         // the reweighting step (RMCD): every pose within the 97.5 % ellipsoid of that
@@ -169,64 +263,70 @@ impl ResidualCovariance {
             used[i] = true;
         }
         let (mut count, mut consistency) = (h, consistency);
-        if let Some(chol) = sigma.clone().cholesky() {
-            let q975 = crate::stats::chi2_isf(0.025, k);
-            let inside: Vec<bool> = blocks.iter().map(|b| b.dot(&chol.solve(b)) <= q975).collect();
+        if let Some(d) = mahalanobis_all(&sigma, blocks) {
+            let inside: Vec<bool> = d.iter().map(|d| *d <= q975).collect();
             let c = inside.iter().filter(|x| **x).count();
             if c >= h {
-                let mut sum = DMatrix::zeros(ROWS, ROWS);
-                let mut dof = 0.0;
-                for ((b, _), sh) in blocks.iter().zip(&inside).zip(share).filter(|((_, i), _)| **i) {
-                    sum += b * b.transpose();
-                    dof += sh;
-                }
-                consistency = crate::stats::chi2_cdf(q975, k + 2.0) / 0.975;
-                sigma = sum / (dof * consistency);
+                let dof: f64 = share.iter().zip(&inside).filter(|(_, i)| **i).map(|(s, _)| s).sum();
+                consistency = consistency975;
+                let sum = outer_sum(blocks.iter().zip(&inside).filter(|(_, i)| **i).map(|(b, _)| b));
+                sigma = scaled(&sum, 1.0 / (dof * consistency));
                 used = inside;
                 count = c;
             }
         }
-        let eig = sigma.clone().symmetric_eigen();
-        if eig.eigenvalues.iter().any(|v| !(*v > 0.0)) {
-            return ResidualCovariance::identity(s2, (n as f64 - 1.0).max(1.0), n);
-        }
-        let root =
-            &eig.eigenvectors * DMatrix::from_diagonal(&eig.eigenvalues.map(f64::sqrt)) * eig.eigenvectors.transpose();
-        ResidualCovariance { sigma, root, dof: count as f64 - 1.0, used, consistency }
+        ResidualCovariance::with_root(sigma, count as f64 - 1.0, used, consistency, s2)
     }
 }
 
 /// Each pose's residual and Jacobian in the diagnostics' components: the weighted
 /// position rows as they are, and the tool-axis residual and Jacobian projected on two
 /// directions across the measured axis (e1 towards base x, e2 = axis x e1), weighted
-/// by the i and j sigmas.
-fn blocks(problem: &Problem, params: &[f64]) -> Vec<(DVector<f64>, DMatrix<f64>)> {
-    let lin = problem.linearise(params);
+/// by the i and j sigmas. The Jacobian comes transposed (m x `ROWS` n), as in
+/// [`Linearised`]: each pose's rows one contiguous block.
+fn blocks(problem: &Problem, lin: &Linearised) -> (Vec<Resid>, DMatrix<f64>) {
     let sigma = problem.sigma;
-    (0..problem.obs.len())
+    let m = problem.n_free();
+    let n = problem.obs.len();
+    let mut res = vec![[0.0; ROWS]; n];
+    let mut jt = DMatrix::zeros(m, ROWS * n);
+    for (i, r) in res.iter_mut().enumerate() {
+        // the pose's six weighted rows, row-major in J' (see `Linearised`)
+        let j6 = |row: usize, c: usize| lin.jt[(c, 6 * i + row)];
+        let y = &problem.obs[i].y;
+        let a = nalgebra::Vector3::new(y[3], y[4], y[5]).normalize();
+        let x = nalgebra::Vector3::x();
+        let e1 = (x - a * x.dot(&a)).try_normalize(1e-9).unwrap_or_else(nalgebra::Vector3::y);
+        let e2 = a.cross(&e1);
+        for k in 0..3 {
+            r[k] = lin.rw[6 * i + k];
+            for c in 0..m {
+                jt[(c, ROWS * i + k)] = j6(k, c);
+            }
+        }
+        // unweighted axis residual and rows, then across the axis, weighted
+        let raw = |k: usize| lin.rw[6 * i + 3 + k] * sigma[3 + k];
+        for (row, (e, s)) in [(e1, sigma[3]), (e2, sigma[4])].into_iter().enumerate() {
+            r[3 + row] = (0..3).map(|k| e[k] * raw(k)).sum::<f64>() / s;
+            for c in 0..m {
+                jt[(c, ROWS * i + 3 + row)] = (0..3).map(|k| e[k] * j6(3 + k, c) * sigma[3 + k]).sum::<f64>() / s;
+            }
+        }
+    }
+    (res, jt)
+}
+
+/// Each pose's hat block `J_i C J_i'` from the transposed stacked Jacobian: one
+/// product `C J'` for all poses, then a k x k block of dot products of contiguous
+/// columns per pose.
+fn hats(jt: &DMatrix<f64>, c: &DMatrix<f64>) -> Vec<Small> {
+    let cj = c * jt;
+    (0..jt.ncols() / ROWS)
         .map(|i| {
-            let j6 = block6(&lin.jt, i);
-            let m = j6.ncols();
-            let y = &problem.obs[i].y;
-            let a = nalgebra::Vector3::new(y[3], y[4], y[5]).normalize();
-            let x = nalgebra::Vector3::x();
-            let e1 = (x - a * x.dot(&a)).try_normalize(1e-9).unwrap_or_else(|| nalgebra::Vector3::y());
-            let e2 = a.cross(&e1);
-            let mut r = DVector::zeros(ROWS);
-            let mut j = DMatrix::zeros(ROWS, m);
-            for k in 0..3 {
-                r[k] = lin.rw[6 * i + k];
-                j.set_row(k, &j6.row(k));
-            }
-            // unweighted axis residual and rows, then across the axis, weighted
-            let raw = |k: usize| lin.rw[6 * i + 3 + k] * sigma[3 + k];
-            for (row, (e, s)) in [(e1, sigma[3]), (e2, sigma[4])].into_iter().enumerate() {
-                r[3 + row] = (0..3).map(|k| e[k] * raw(k)).sum::<f64>() / s;
-                for c in 0..m {
-                    j[(3 + row, c)] = (0..3).map(|k| e[k] * j6[(3 + k, c)] * sigma[3 + k]).sum::<f64>() / s;
-                }
-            }
-            (r, j)
+            std::array::from_fn(|a| {
+                let x = cj.column(ROWS * i + a);
+                std::array::from_fn(|b| x.dot(&jt.column(ROWS * i + b)))
+            })
         })
         .collect()
 }
@@ -237,36 +337,49 @@ fn six(v: [f64; ROWS]) -> [f64; COMPONENTS] {
 }
 
 /// `root (I + sign H) root`: the covariance of a residual with the hat block H.
-fn residual_cov(cov: &ResidualCovariance, h: &DMatrix<f64>, sign: f64) -> DMatrix<f64> {
-    &cov.root * (DMatrix::identity(ROWS, ROWS) + h * sign) * &cov.root
+fn residual_cov(root: &Small, h: &Small, sign: f64) -> Small {
+    let mid: Small = std::array::from_fn(|i| std::array::from_fn(|j| f64::from(u8::from(i == j)) + sign * h[i][j]));
+    let left: Small = std::array::from_fn(|i| std::array::from_fn(|j| (0..ROWS).map(|p| root[i][p] * mid[p][j]).sum()));
+    std::array::from_fn(|i| std::array::from_fn(|j| (0..ROWS).map(|p| left[i][p] * root[p][j]).sum()))
 }
 
 /// The statistics of every pose of `problem`, fitted as `fit`, and the residual
 /// covariance they were judged with: the robust one (to find gross errors that mask
 /// each other), or the ordinary one (for poses from which the gross errors are gone).
 pub fn diagnose_with(problem: &Problem, fit: &FitOutcome, robust: bool) -> (Vec<PoseStats>, ResidualCovariance) {
-    let b = blocks(problem, &fit.params);
-    let rw: Vec<DVector<f64>> = b.iter().map(|x| x.0.clone()).collect();
-    let c = &fit.covariance;
-    let s2 = scale(fit).max(f64::MIN_POSITIVE);
-    let hats: Vec<DMatrix<f64>> = b.iter().map(|(_, j)| j * c * j.transpose()).collect();
-    let share: Vec<f64> = hats.iter().map(|h| (1.0 - h.trace() / ROWS as f64).max(0.05)).collect();
+    diagnose_at(problem, &problem.linearise(&fit.params), &fit.covariance, scale(fit), robust)
+}
+
+/// [`diagnose_with`] from a linearisation of `problem` at the fitted parameters, their
+/// covariance and the residual variance factor `s2` of the fit.
+pub fn diagnose_at(
+    problem: &Problem,
+    lin: &Linearised,
+    covariance: &DMatrix<f64>,
+    s2: f64,
+    robust: bool,
+) -> (Vec<PoseStats>, ResidualCovariance) {
+    let (rw, jt) = blocks(problem, lin);
+    let s2 = s2.max(f64::MIN_POSITIVE);
+    let hats = hats(&jt, covariance);
+    let share: Vec<f64> = hats.iter().map(|h| (1.0 - trace(h) / ROWS as f64).max(0.05)).collect();
     let cov = if robust {
         ResidualCovariance::estimate(&rw, &share, s2)
     } else {
         ResidualCovariance::classical(&rw, &share, s2)
     };
+    let root = small(&cov.root);
     let m = problem.n_free() as f64;
     let stats = (0..problem.obs.len())
         .map(|i| {
             let h = &hats[i];
             let r = &rw[i];
-            let a = residual_cov(&cov, h, -1.0);
+            let a = residual_cov(&root, h, -1.0);
             let Some(e) = solve_spd(&a, r) else {
                 // a pose that alone determines a direction (leverage 1): no statistic
-                return PoseStats { leverage: h.trace(), in_fit: true, ..UNKNOWN };
+                return PoseStats { leverage: trace(h), in_fit: true, ..UNKNOWN };
             };
-            let q = r.dot(&e);
+            let q: f64 = (0..ROWS).map(|k| r[k] * e[k]).sum();
             // externally: the pose itself left out of the covariance it is judged with
             // (Sherman-Morrison), where the estimate used it
             let external = if cov.used[i] {
@@ -276,11 +389,12 @@ pub fn diagnose_with(problem: &Problem, fit: &FitOutcome, robust: bool) -> (Vec<
             } else {
                 q
             };
-            let cook = e.dot(&(h * &e)) / m;
+            let he: Resid = std::array::from_fn(|a| (0..ROWS).map(|b| h[a][b] * e[b]).sum());
+            let cook = (0..ROWS).map(|k| e[k] * he[k]).sum::<f64>() / m;
             let comp =
-                |f: f64| -> [f64; COMPONENTS] { six(std::array::from_fn(|k| r[k] / (a[(k, k)] * f).max(0.0).sqrt())) };
+                |f: f64| -> [f64; COMPONENTS] { six(std::array::from_fn(|k| r[k] / (a[k][k] * f).max(0.0).sqrt())) };
             PoseStats {
-                leverage: h.trace(),
+                leverage: trace(h),
                 internal: q,
                 external,
                 cook,
@@ -307,17 +421,17 @@ pub fn predict(
     let Ok(p) = Problem::new(problem_of.machine, obs, fit.free.clone(), problem_of.sigma) else {
         return Vec::new();
     };
-    let blk = blocks(&p, &fit.params);
-    let c = &fit.covariance;
-    (0..obs.len())
-        .map(|i| {
-            let (r, j) = (&blk[i].0, &blk[i].1);
-            let h = j * c * j.transpose();
-            let b = residual_cov(cov, &h, 1.0);
-            let q = solve_spd(&b, r).map(|e| r.dot(&e)).unwrap_or(f64::NAN);
-            let comp = six(std::array::from_fn(|k| r[k] / b[(k, k)].max(0.0).sqrt()));
+    let (rw, jt) = blocks(&p, &p.linearise(&fit.params));
+    let hats = hats(&jt, &fit.covariance);
+    let root = small(&cov.root);
+    rw.iter()
+        .zip(&hats)
+        .map(|(r, h)| {
+            let b = residual_cov(&root, h, 1.0);
+            let q = Chol::new(&b).map_or(f64::NAN, |c| c.mahalanobis(r));
+            let comp = six(std::array::from_fn(|k| r[k] / b[k][k].max(0.0).sqrt()));
             PoseStats {
-                leverage: h.trace(),
+                leverage: trace(h),
                 internal: q,
                 external: q,
                 cook: f64::NAN,

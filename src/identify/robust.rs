@@ -28,6 +28,10 @@ impl Default for RejectOptions {
     }
 }
 
+/// A pose beyond this multiple of the threshold in the robust fit is set aside before
+/// the search one at a time.
+const FAR: f64 = 2.0;
+
 /// One rejected pose.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Rejection {
@@ -72,6 +76,15 @@ pub fn identify(
     let problem = Problem::new(machine, obs, free.to_vec(), sigma)?;
     // the caller has checked that the poses determine the parameters
     let first = super::solve(&problem, start, opts);
+    // A refit starts next to its solution: the poses change by a few, and with them
+    // the parameters by about a standard deviation. The start's damping (lambda0 of
+    // the diagonal) is meant for a start far away; here it would slow the directions
+    // the correlated parameters leave weakly determined (|rho| to 0.975: eigenvalues
+    // of 1e-3 of the scaled normal matrix) to a few tenths per iteration. Starting
+    // nearly undamped, a refit takes the Gauss-Newton steps (measured: 2-3 instead of
+    // 7 iterations); a step that does not lower chi2 still raises the damping.
+    let warm = FitOptions { lambda0: Some(1e-9), ..opts.clone() };
+    let opts = &warm;
     let mut fit = first.clone();
     let mut kept: Vec<usize> = (0..obs.len()).collect();
     let mut rejected = Vec::new();
@@ -81,18 +94,26 @@ pub fn identify(
     // a pose beyond the threshold), a robust fit first (Cauchy weights per pose) finds
     // them all; those far from it are set aside at once, and the search below goes on
     // from the fit of the rest. A clean session with the right sigmas skips it.
+    // (the diagnosis of the first fit, kept for the search below when it is clean)
+    let mut diagnosed = None;
     let suspicious = reject.enabled
         && (first.reduced_chi2 > 2.0 || {
             let (stats, cov) = diagnostics::diagnose_with(&problem, &first, false);
             let thr = diagnostics::threshold(reject.alpha, obs.len(), cov.dof);
-            stats.iter().any(|s| s.external > thr)
+            let far = stats.iter().any(|s| s.external > thr);
+            diagnosed = Some((stats, cov));
+            far
         });
     if suspicious {
-        let robust = cauchy(&problem, &first, opts);
-        let (stats, cov) = diagnostics::diagnose_with(&problem, &robust, true);
+        let (robust, stats, cov) = cauchy(&problem, &first);
         let thr = diagnostics::threshold(reject.alpha, obs.len(), cov.dof);
+        // set aside at once only what is clearly far (twice the threshold): those are
+        // the errors that mask the rest. A pose near the threshold is left to the
+        // search one at a time with the ordinary covariance, which judges it without
+        // the robust estimate's few % of misreadings (and without a refit to bring it
+        // back when the final fit predicts it well)
         let mut far: Vec<(usize, f64)> =
-            stats.iter().enumerate().filter(|(_, s)| s.external > thr).map(|(i, s)| (i, s.external)).collect();
+            stats.iter().enumerate().filter(|(_, s)| s.external > FAR * thr).map(|(i, s)| (i, s.external)).collect();
         far.sort_by(|a, b| b.1.total_cmp(&a.1));
         if far.len() > most {
             return Err(IdentifyError::TooManyRejected {
@@ -109,7 +130,7 @@ pub fn identify(
             kept.retain(|i| !far.iter().any(|f| f.0 == *i));
             let sub: Vec<Observation> = kept.iter().map(|&i| obs[i].clone()).collect();
             let p = Problem::new(machine, &sub, free.to_vec(), sigma)?;
-            fit = super::solve(&p, &robust.params, opts);
+            fit = super::solve(&p, &robust, opts);
         }
     }
     loop {
@@ -119,7 +140,10 @@ pub fn identify(
         // the gross errors that masked each other, and the rest are taken one at a
         // time; it is unbiased where the robust one reads a few % too many poses as
         // far (measured, identify::tests)
-        let (stats, cov) = diagnostics::diagnose_with(&p, &fit, false);
+        let (stats, cov) = match diagnosed.take() {
+            Some(d) if !suspicious => d,
+            _ => diagnostics::diagnose_with(&p, &fit, false),
+        };
         let thr = diagnostics::threshold(reject.alpha, kept.len(), cov.dof);
         let worst = stats
             .iter()
@@ -171,36 +195,56 @@ pub fn identify(
     }
 }
 
-/// A fit with Cauchy weights per pose (iteratively reweighted least squares from
-/// `start`): a pose whose statistic is q gets the weight 1 / (1 + q / (c^2 k s^2)), with
-/// s^2 a robust scale (the median pose statistic over the chi-square median) and c =
-/// 2.385, Cauchy's constant for 95 % efficiency at the normal.
-fn cauchy(problem: &Problem, start: &FitOutcome, opts: &FitOptions) -> FitOutcome {
+/// A fit with Cauchy weights per pose, as far as the search for gross errors needs it:
+/// a pose whose statistic is q gets the weight 1 / (1 + q / (c^2 k s^2)), with s^2 a
+/// robust scale (the median pose statistic over the chi-square median) and c = 2.385,
+/// Cauchy's constant for 95 % efficiency at the normal. Iteratively reweighted, from
+/// the least-squares fit `start`, in Gauss-Newton steps: each round one linearisation
+/// serves both the pose statistics and the reweighted step (the parameters move by a
+/// small fraction of their range here, where the model is as good as linear). Returns
+/// the statistics of the poses at the robust solution, with the robust residual
+/// covariance.
+fn cauchy(problem: &Problem, start: &FitOutcome) -> (Vec<f64>, Vec<PoseStats>, diagnostics::ResidualCovariance) {
     let k = diagnostics::ROWS as f64;
     let c2k = 2.385f64.powi(2) * k;
     let median_chi2 = crate::stats::chi2_isf(0.5, k);
-    let mut fit = start.clone();
-    // a few rounds: the robust fit only has to tell the gross errors from the rest;
-    // the parameters come from the least-squares fit of the poses kept
-    for _ in 0..2 {
-        let (stats, _) = diagnostics::diagnose_with(problem, &fit, true);
-        let mut q: Vec<f64> = stats.iter().map(|s| if s.internal.is_finite() { s.internal } else { 0.0 }).collect();
-        let w: Vec<f64> = {
-            let mut sorted = q.clone();
-            sorted.sort_by(f64::total_cmp);
-            let s2 = (sorted[sorted.len() / 2] / median_chi2).max(f64::MIN_POSITIVE);
-            q.iter_mut().map(|q| 1.0 / (1.0 + *q / (c2k * s2))).collect()
-        };
-        let weighted = problem.clone().with_pose_weights(w);
-        let next = super::solve(&weighted, &fit.params, opts);
-        let moved =
-            next.identified.iter().zip(&fit.identified).zip(&next.std).all(|((a, b), s)| (a - b).abs() < 0.05 * s);
-        fit = next;
-        if moved {
+    let (mut params, mut covariance) = (start.params.clone(), start.covariance.clone());
+    let mut s2 = diagnostics::scale(start);
+    let dof = (start.n_residuals as f64 - start.free.len() as f64).max(1.0);
+    for _ in 0..3 {
+        let lin = problem.linearise(&params);
+        let (stats, _) = diagnostics::diagnose_at(problem, &lin, &covariance, s2, true);
+        let q: Vec<f64> = stats.iter().map(|s| if s.internal.is_finite() { s.internal } else { 0.0 }).collect();
+        let mut sorted = q.clone();
+        sorted.sort_by(f64::total_cmp);
+        let scale2 = (sorted[sorted.len() / 2] / median_chi2).max(f64::MIN_POSITIVE);
+        // the weighted normal equations from the same linearisation: pose i's rows
+        // scaled by sqrt(w_i)
+        let mut lw = lin;
+        let per = lw.rw.len() / q.len().max(1);
+        for (i, q) in q.iter().enumerate() {
+            let r = (1.0 / (1.0 + q / (c2k * scale2))).sqrt();
+            lw.rw.rows_mut(per * i, per).scale_mut(r);
+            lw.jt.columns_mut(per * i, per).scale_mut(r);
+        }
+        let (h, g, _) = lw.normal_equations();
+        let Some(chol) = h.cholesky() else { break };
+        let step = chol.solve(&g);
+        let inverse = chol.inverse();
+        let still = (0..step.len()).all(|c| step[c].abs() < 0.05 * inverse[(c, c)].max(0.0).sqrt());
+        for (c, &i) in problem.free.iter().enumerate() {
+            params[i] += step[c];
+        }
+        // the weighted chi2 after the step, as the linearisation predicts it
+        s2 = (&lw.rw - lw.jt.transpose() * &step).norm_squared() / dof;
+        covariance = inverse;
+        if still {
             break;
         }
     }
-    fit
+    let lin = problem.linearise(&params);
+    let (stats, cov) = diagnostics::diagnose_at(problem, &lin, &covariance, s2, true);
+    (params, stats, cov)
 }
 
 /// A robust loss for the identification, instead of the rejection: every pose stays,
