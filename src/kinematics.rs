@@ -8,7 +8,7 @@
 //! Only two columns of the suffix products are needed (the position and the z axis),
 //! so the cost is one pass forward and one pass backward over the chain.
 
-use crate::machine::{Field, LinkKind, Machine};
+use crate::machine::{LinkKind, MAX_FIELDS, Machine};
 use nalgebra::{Matrix4, Vector3};
 
 pub type Pose = [f64; 6];
@@ -64,12 +64,12 @@ pub fn hm(d: f64, alpha: f64, beta: f64) -> Matrix4<f64> {
 }
 
 /// Field values of one link in radians and millimetres, in the order of the fields.
-fn link_values(kind: &LinkKind, params: &[f64], q: &[f64]) -> [f64; 4] {
-    let v = |f: &Field| f.value(params, q);
-    match kind {
-        LinkKind::Dh { theta, d, a, alpha } => [v(theta) * DEG, v(d), v(a), v(alpha) * DEG],
-        LinkKind::Hm { d, alpha, beta } => [v(d), v(alpha) * DEG, v(beta) * DEG, 0.0],
+fn link_values(kind: &LinkKind, params: &[f64], q: &[f64]) -> [f64; MAX_FIELDS] {
+    let mut out = [0.0; MAX_FIELDS];
+    for (i, (_, f)) in kind.fields().enumerate() {
+        out[i] = f.value(params, q) * if kind.is_angle(i) { DEG } else { 1.0 };
     }
+    out
 }
 
 /// A rigid frame: rotation columns x, y, z and origin o, in base coordinates.
@@ -96,6 +96,43 @@ impl Frame {
         let z = self.z;
         self.y = y * ca + z * sa;
         self.z = z * ca - y * sa;
+    }
+
+    /// `self * Rot(x,alpha)`.
+    fn rot_x(&mut self, (s, c): (f64, f64)) {
+        let y = self.y * c + self.z * s;
+        self.z = self.z * c - self.y * s;
+        self.y = y;
+    }
+
+    /// `self * Rot(y,beta)`.
+    fn rot_y(&mut self, (s, c): (f64, f64)) {
+        let x = self.x * c - self.z * s;
+        self.z = self.x * s + self.z * c;
+        self.x = x;
+    }
+
+    /// `self * Rot(z,theta)`.
+    fn rot_z(&mut self, (s, c): (f64, f64)) {
+        let x = self.x * c + self.y * s;
+        self.y = self.y * c - self.x * s;
+        self.x = x;
+    }
+
+    /// `self * Rot(x,alpha) Trans(x,a) Rot(z,theta) Trans(z,d)` (modified D-H).
+    fn apply_mdh(&mut self, alpha: (f64, f64), a: f64, theta: (f64, f64), d: f64) {
+        self.rot_x(alpha);
+        self.o += self.x * a;
+        self.rot_z(theta);
+        self.o += self.z * d;
+    }
+
+    /// `self * Trans(x,y,z) Rot(x,rx) Rot(y,ry) Rot(z,rz)`.
+    fn apply_frame(&mut self, t: [f64; 3], rx: (f64, f64), ry: (f64, f64), rz: (f64, f64)) {
+        self.o += self.x * t[0] + self.y * t[1] + self.z * t[2];
+        self.rot_x(rx);
+        self.rot_y(ry);
+        self.rot_z(rz);
     }
 
     /// `self * Trans(z,d) Rot(x,alpha) Rot(y,beta)`.
@@ -137,28 +174,52 @@ impl Frame {
 /// set are computed once, so that a pose costs the joint-driven trig and the link
 /// products. Build one per parameter vector, evaluate many poses.
 pub struct Chain<'a> {
-    machine: &'a Machine,
+    /// Prepared from this machine's links (and valid only for it).
+    machine: std::marker::PhantomData<&'a Machine>,
     links: Vec<PreparedLink>,
 }
 
 struct PreparedLink {
     /// Field values without the joint terms, in radians and millimetres.
-    base: [f64; 4],
+    base: [f64; MAX_FIELDS],
     /// (sin, cos) of `base` for the angle fields.
-    trig: [(f64, f64); 4],
+    trig: [(f64, f64); MAX_FIELDS],
     /// (field index, joint, coefficient in radians or millimetres per joint unit).
     joints: Vec<(usize, usize, f64)>,
     /// The link's frame when no joint moves it.
     fixed: Option<Frame>,
-    dh: bool,
+    kind: Kind,
+    /// Which fields are angles.
+    angle: [bool; MAX_FIELDS],
 }
 
-fn is_angle_field(dh: bool, field: usize) -> bool {
-    if dh { field == 0 || field == 3 } else { field == 1 || field == 2 }
+/// The link type, for the hot loop.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Dh,
+    Hm,
+    Mdh,
+    Frame,
 }
 
-fn apply(f: &mut Frame, dh: bool, v: &[f64; 4], trig: &[(f64, f64); 4]) {
-    if dh { f.apply_dh(trig[0], v[1], v[2], trig[3]) } else { f.apply_hm(v[0], trig[1], trig[2]) }
+impl Kind {
+    fn of(kind: &LinkKind) -> Kind {
+        match kind {
+            LinkKind::Dh { .. } => Kind::Dh,
+            LinkKind::Hm { .. } => Kind::Hm,
+            LinkKind::Mdh { .. } => Kind::Mdh,
+            LinkKind::Frame { .. } => Kind::Frame,
+        }
+    }
+}
+
+fn apply(f: &mut Frame, kind: Kind, v: &[f64; MAX_FIELDS], trig: &[(f64, f64); MAX_FIELDS]) {
+    match kind {
+        Kind::Dh => f.apply_dh(trig[0], v[1], v[2], trig[3]),
+        Kind::Hm => f.apply_hm(v[0], trig[1], trig[2]),
+        Kind::Mdh => f.apply_mdh(trig[0], v[1], trig[2], v[3]),
+        Kind::Frame => f.apply_frame([v[0], v[1], v[2]], trig[3], trig[4], trig[5]),
+    }
 }
 
 impl<'a> Chain<'a> {
@@ -169,27 +230,28 @@ impl<'a> Chain<'a> {
             .iter()
             .map(|link| {
                 let base = link_values(&link.kind, params, &no_joints);
-                let dh = matches!(link.kind, LinkKind::Dh { .. });
-                let mut trig = [(0.0, 1.0); 4];
+                let kind = Kind::of(&link.kind);
+                let angle: [bool; MAX_FIELDS] = std::array::from_fn(|i| link.kind.is_angle(i));
+                let mut trig = [(0.0, 1.0); MAX_FIELDS];
                 for (i, t) in trig.iter_mut().enumerate() {
-                    if is_angle_field(dh, i) {
+                    if angle[i] {
                         *t = base[i].sin_cos();
                     }
                 }
                 let mut joints = Vec::new();
                 for (fi, (_, field)) in link.fields().enumerate() {
-                    let scale = if is_angle_field(dh, fi) { DEG } else { 1.0 };
+                    let scale = if angle[fi] { DEG } else { 1.0 };
                     joints.extend(field.joints.iter().map(|&(j, c)| (fi, j, c * scale)));
                 }
                 let fixed = joints.is_empty().then(|| {
                     let mut f = Frame::identity();
-                    apply(&mut f, dh, &base, &trig);
+                    apply(&mut f, kind, &base, &trig);
                     f
                 });
-                PreparedLink { base, trig, joints, fixed, dh }
+                PreparedLink { base, trig, joints, fixed, kind, angle }
             })
             .collect();
-        Chain { machine, links }
+        Chain { machine: std::marker::PhantomData, links }
     }
 
     /// Apply link `link` at joint values `q` to the frame `f`.
@@ -198,17 +260,23 @@ impl<'a> Chain<'a> {
             *f = f.then(fixed);
             return;
         }
+        let (v, trig) = self.values(link, q);
+        apply(f, link.kind, &v, &trig);
+    }
+
+    /// The link's field values and their (sin, cos) at `q`.
+    fn values(&self, link: &PreparedLink, q: &[f64]) -> ([f64; MAX_FIELDS], [(f64, f64); MAX_FIELDS]) {
         let mut v = link.base;
         let mut trig = link.trig;
         for &(fi, j, c) in &link.joints {
             v[fi] += c * q[j];
         }
         for &(fi, _, _) in &link.joints {
-            if is_angle_field(link.dh, fi) {
+            if link.angle[fi] {
                 trig[fi] = v[fi].sin_cos();
             }
         }
-        apply(f, link.dh, &v, &trig);
+        (v, trig)
     }
 
     fn frame(&self, q: &[f64]) -> Frame {
@@ -272,12 +340,11 @@ impl Columns {
             .links
             .iter()
             .map(|link| {
-                let dh = matches!(link.kind, LinkKind::Dh { .. });
                 link.fields()
                     .enumerate()
                     .filter_map(|(fi, (_, field))| {
                         // angle fields are in degrees in the file, radians in the matrices
-                        let scale = if is_angle_field(dh, fi) { DEG } else { 1.0 };
+                        let scale = if link.kind.is_angle(fi) { DEG } else { 1.0 };
                         let cols: Vec<(usize, f64)> =
                             field.params.iter().filter_map(|&(p, c)| of_param[p].map(|col| (col, c * scale))).collect();
                         (!cols.is_empty()).then_some((fi, cols))
@@ -315,7 +382,6 @@ pub fn pose_and_jacobian(machine: &Machine, params: &[f64], q: &[f64], cols: &Co
 impl Chain<'_> {
     /// Pose and Jacobian at `q`; see [`pose_and_jacobian`].
     pub fn pose_and_jacobian(&self, q: &[f64], cols: &Columns, jac: &mut [f64]) -> Pose {
-        let machine = self.machine;
         let m = cols.count;
         debug_assert_eq!(jac.len(), 6 * m);
         jac.iter_mut().for_each(|x| *x = 0.0);
@@ -326,18 +392,35 @@ impl Chain<'_> {
         // translations t and rotations, and the end gives dp = a x p + b, dz = a x z.
         // a lives in the axis rows of `jac` and b in the position rows meanwhile.
         let mut f = Frame::identity();
-        for (k, link) in machine.links.iter().enumerate() {
+        for (k, prepared) in self.links.iter().enumerate() {
             let before = f;
-            self.advance(&mut f, &self.links[k], q);
+            self.advance(&mut f, prepared, q);
             for (fi, cols) in &cols.active[k] {
-                let motion = match (&link.kind, fi) {
-                    (LinkKind::Dh { .. }, 0) => Motion::Rotate(before.z, before.o),
-                    (LinkKind::Dh { .. }, 1) => Motion::Translate(before.z),
-                    (LinkKind::Dh { .. }, 2) => Motion::Translate(f.x),
-                    (LinkKind::Dh { .. }, _) => Motion::Rotate(f.x, f.o),
-                    (LinkKind::Hm { .. }, 0) => Motion::Translate(before.z),
-                    (LinkKind::Hm { .. }, 1) => Motion::Rotate(before.x, f.o),
-                    (LinkKind::Hm { .. }, _) => Motion::Rotate(f.y, f.o),
+                let motion = match (prepared.kind, fi) {
+                    (Kind::Dh, 0) => Motion::Rotate(before.z, before.o),
+                    (Kind::Dh, 1) => Motion::Translate(before.z),
+                    (Kind::Dh, 2) => Motion::Translate(f.x),
+                    (Kind::Dh, _) => Motion::Rotate(f.x, f.o),
+                    (Kind::Hm, 0) => Motion::Translate(before.z),
+                    (Kind::Hm, 1) => Motion::Rotate(before.x, f.o),
+                    (Kind::Hm, _) => Motion::Rotate(f.y, f.o),
+                    // Rot(x,alpha) about x before, through its origin; Trans(x,a) along
+                    // it; theta and d about and along z after (through the end)
+                    (Kind::Mdh, 0) => Motion::Rotate(before.x, before.o),
+                    (Kind::Mdh, 1) => Motion::Translate(before.x),
+                    (Kind::Mdh, 2) => Motion::Rotate(f.z, f.o),
+                    (Kind::Mdh, _) => Motion::Translate(f.z),
+                    (Kind::Frame, 0) => Motion::Translate(before.x),
+                    (Kind::Frame, 1) => Motion::Translate(before.y),
+                    (Kind::Frame, 2) => Motion::Translate(before.z),
+                    // the rotations turn about the new origin: rx about x before, ry
+                    // about y after Rot(x,rx), rz about z after
+                    (Kind::Frame, 3) => Motion::Rotate(before.x, f.o),
+                    (Kind::Frame, 4) => {
+                        let (s, c) = self.values(prepared, q).1[3];
+                        Motion::Rotate(before.y * c + before.z * s, f.o)
+                    }
+                    (Kind::Frame, _) => Motion::Rotate(f.z, f.o),
                 };
                 let (a, b) = match motion {
                     Motion::Translate(t) => (Vector3::zeros(), t),

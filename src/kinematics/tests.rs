@@ -175,12 +175,32 @@ fn in_place_link_frames_match_the_link_matrices() {
     let mut f = start;
     f.apply_hm(d, t.sin_cos(), al.sin_cos());
     assert!((f.matrix() - start.matrix() * hm(d, t, al)).abs().max() < 1e-12);
+    // modified D-H and the 6-DoF frame, against products of elementary transforms
+    let mut f = start;
+    f.apply_mdh(al.sin_cos(), a, t.sin_cos(), d);
+    let mdh = rot(0, al) * trans([a, 0.0, 0.0]) * rot(2, t) * trans([0.0, 0.0, d]);
+    assert!((f.matrix() - start.matrix() * mdh).abs().max() < 1e-12);
+    let (rx, ry, rz) = (0.3f64, -0.8f64, 2.1f64);
+    let mut f = start;
+    f.apply_frame([d, a, -3.0], rx.sin_cos(), ry.sin_cos(), rz.sin_cos());
+    let frame = trans([d, a, -3.0]) * rot(0, rx) * rot(1, ry) * rot(2, rz);
+    assert!((f.matrix() - start.matrix() * frame).abs().max() < 1e-12);
+}
+
+/// An elementary rotation about axis 0 (x), 1 (y) or 2 (z), as a 4x4 matrix.
+fn rot(axis: usize, angle: f64) -> Matrix4<f64> {
+    let axis = [Vector3::x_axis(), Vector3::y_axis(), Vector3::z_axis()][axis];
+    nalgebra::Rotation3::from_axis_angle(&axis, angle).to_homogeneous()
+}
+
+fn trans(t: [f64; 3]) -> Matrix4<f64> {
+    Matrix4::new_translation(&Vector3::new(t[0], t[1], t[2]))
 }
 
 /// A random serial chain as a machine file: 2-8 joints, prismatic or revolute, each
-/// driving one field of its own D-H or H-M link, every field its own parameter, some
-/// fixed links between them.
-fn random_chain_toml(spec: &[(bool, bool, u8, bool)], values: &[f64]) -> String {
+/// driving one field of its own D-H, H-M, modified D-H or frame link, every field its
+/// own parameter, some fixed links between them.
+fn random_chain_toml(spec: &[(bool, u8, u8, bool)], values: &[f64]) -> String {
     let mut s = String::from("[machine]\nname = \"random\"\n");
     let mut params = String::new();
     let mut links = String::new();
@@ -189,21 +209,25 @@ fn random_chain_toml(spec: &[(bool, bool, u8, bool)], values: &[f64]) -> String 
         let x = v.next().unwrap_or(0.3);
         if unit == "deg" { x * 170.0 } else { x * 400.0 }
     };
-    for (k, &(prismatic, dh, field, fixed_after)) in spec.iter().enumerate() {
+    for (k, &(prismatic, kind, field, fixed_after)) in spec.iter().enumerate() {
         s += &format!(
             "[[joint]]\nname = \"q{k}\"\nkind = \"{}\"\nrange = [-100.0, 100.0]\n",
             if prismatic { "prismatic" } else { "revolute" }
         );
         // (field, unit) of the link; the joint drives one field of its unit
-        let fields: &[(&str, &str)] = if dh {
-            &[("theta", "deg"), ("d", "mm"), ("a", "mm"), ("alpha", "deg")]
-        } else {
-            &[("d", "mm"), ("alpha", "deg"), ("beta", "deg")]
+        let (type_name, fields): (&str, &[(&str, &str)]) = match kind % 4 {
+            0 => ("dh", &[("theta", "deg"), ("d", "mm"), ("a", "mm"), ("alpha", "deg")]),
+            1 => ("hm", &[("d", "mm"), ("alpha", "deg"), ("beta", "deg")]),
+            2 => ("mdh", &[("alpha", "deg"), ("a", "mm"), ("theta", "deg"), ("d", "mm")]),
+            _ => (
+                "frame",
+                &[("x", "mm"), ("y", "mm"), ("z", "mm"), ("rx", "deg"), ("ry", "deg"), ("rz", "deg")],
+            ),
         };
         let want = if prismatic { "mm" } else { "deg" };
         let candidates: Vec<&str> = fields.iter().filter(|f| f.1 == want).map(|f| f.0).collect();
         let driven = candidates[field as usize % candidates.len()];
-        links += &format!("[[link]]\nname = \"l{k}\"\ntype = \"{}\"\n", if dh { "dh" } else { "hm" });
+        links += &format!("[[link]]\nname = \"l{k}\"\ntype = \"{type_name}\"\n");
         for (f, unit) in fields {
             let p = format!("{f}_{k}");
             params += &format!(
@@ -236,7 +260,7 @@ proptest::proptest! {
     /// Jacobian is the derivative of the pose (central differences).
     #[test]
     fn analytic_jacobian_matches_central_differences_on_random_chains(
-        spec in proptest::collection::vec((proptest::bool::ANY, proptest::bool::ANY, 0u8..4, proptest::bool::ANY), 2..=8),
+        spec in proptest::collection::vec((proptest::bool::ANY, 0u8..4, 0u8..4, proptest::bool::ANY), 2..=8),
         values in proptest::collection::vec(-1.0f64..1.0, 8..40),
         q in proptest::collection::vec(-90.0f64..90.0, 8),
     ) {

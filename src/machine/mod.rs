@@ -97,7 +97,37 @@ pub enum LinkKind {
     Dh { theta: Field, d: Field, a: Field, alpha: Field },
     /// Hayati-Mirmirani: `Trans(z,d) Rot(x,alpha) Rot(y,beta)`.
     Hm { d: Field, alpha: Field, beta: Field },
+    /// Modified D-H (Craig): `Rot(x,alpha) Trans(x,a) Rot(z,theta) Trans(z,d)`.
+    Mdh { alpha: Field, a: Field, theta: Field, d: Field },
+    /// A fixed 6-DoF transform (a base or a tool):
+    /// `Trans(x,y,z) Rot(x,rx) Rot(y,ry) Rot(z,rz)` (intrinsic XYZ).
+    Frame { x: Field, y: Field, z: Field, rx: Field, ry: Field, rz: Field },
 }
+
+impl LinkKind {
+    /// The link type's name in machine files.
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            LinkKind::Dh { .. } => "dh",
+            LinkKind::Hm { .. } => "hm",
+            LinkKind::Mdh { .. } => "mdh",
+            LinkKind::Frame { .. } => "frame",
+        }
+    }
+
+    /// Whether field `i` (in the order of [`Link::fields`]) is an angle.
+    pub fn is_angle(&self, i: usize) -> bool {
+        match self {
+            LinkKind::Dh { .. } => i == 0 || i == 3,
+            LinkKind::Hm { .. } => i == 1 || i == 2,
+            LinkKind::Mdh { .. } => i == 0 || i == 2,
+            LinkKind::Frame { .. } => i >= 3,
+        }
+    }
+}
+
+/// The most fields a link has (a frame's six).
+pub const MAX_FIELDS: usize = 6;
 
 #[derive(Debug, Clone)]
 pub struct Link {
@@ -191,6 +221,34 @@ struct RawLink {
     a: Option<String>,
     alpha: Option<String>,
     beta: Option<String>,
+    x: Option<String>,
+    y: Option<String>,
+    z: Option<String>,
+    rx: Option<String>,
+    ry: Option<String>,
+    rz: Option<String>,
+}
+
+impl RawLink {
+    /// The fields given, by name.
+    fn given(&self) -> impl Iterator<Item = &'static str> + '_ {
+        [
+            ("theta", &self.theta),
+            ("d", &self.d),
+            ("a", &self.a),
+            ("alpha", &self.alpha),
+            ("beta", &self.beta),
+            ("x", &self.x),
+            ("y", &self.y),
+            ("z", &self.z),
+            ("rx", &self.rx),
+            ("ry", &self.ry),
+            ("rz", &self.rz),
+        ]
+        .into_iter()
+        .filter(|(_, v)| v.is_some())
+        .map(|(n, _)| n)
+    }
 }
 
 #[derive(Deserialize)]
@@ -279,35 +337,53 @@ impl Machine {
             let name = l.name.clone().unwrap_or_else(|| format!("#{}", idx + 1));
             let ctx = FieldCtx { path: &p, link: &name, symbols: &symbols, params: &params, joints: &joints };
             let kind = match l.kind.as_deref() {
-                Some("dh") => {
-                    if l.beta.is_some() {
-                        return Err(ctx.err("beta", "a D-H link has no beta: use type = \"hm\"".into()));
-                    }
-                    LinkKind::Dh {
-                        theta: ctx.field("theta", &l.theta, Unit::Deg)?,
-                        d: ctx.field("d", &l.d, Unit::Mm)?,
-                        a: ctx.field("a", &l.a, Unit::Mm)?,
-                        alpha: ctx.field("alpha", &l.alpha, Unit::Deg)?,
-                    }
-                }
-                Some("hm") => {
-                    if l.theta.is_some() || l.a.is_some() {
-                        let f = if l.theta.is_some() { "theta" } else { "a" };
+                Some(t @ ("dh" | "hm" | "mdh" | "frame")) => {
+                    let (fields, form): (&[&str], &str) = match t {
+                        "dh" => (&["theta", "d", "a", "alpha"], "Rot(z,theta) Trans(z,d) Trans(x,a) Rot(x,alpha)"),
+                        "hm" => (&["d", "alpha", "beta"], "Trans(z,d) Rot(x,alpha) Rot(y,beta)"),
+                        "mdh" => (&["alpha", "a", "theta", "d"], "Rot(x,alpha) Trans(x,a) Rot(z,theta) Trans(z,d)"),
+                        _ => (&["x", "y", "z", "rx", "ry", "rz"], "Trans(x,y,z) Rot(x,rx) Rot(y,ry) Rot(z,rz)"),
+                    };
+                    if let Some(extra) = l.given().find(|f| !fields.contains(f)) {
                         return Err(ctx.err(
-                            f,
-                            "a Hayati-Mirmirani link is Trans(z,d) Rot(x,alpha) Rot(y,beta): it has only d, alpha, beta".into(),
+                            extra,
+                            format!("a `{t}` link is {form}: it has only the fields {}", fields.join(", ")),
                         ));
                     }
-                    LinkKind::Hm {
-                        d: ctx.field("d", &l.d, Unit::Mm)?,
-                        alpha: ctx.field("alpha", &l.alpha, Unit::Deg)?,
-                        beta: ctx.field("beta", &l.beta, Unit::Deg)?,
+                    let unit = |f: &str| if matches!(f, "theta" | "alpha" | "beta" | "rx" | "ry" | "rz") { Unit::Deg } else { Unit::Mm };
+                    let src = |f: &str| match f {
+                        "theta" => &l.theta,
+                        "d" => &l.d,
+                        "a" => &l.a,
+                        "alpha" => &l.alpha,
+                        "beta" => &l.beta,
+                        "x" => &l.x,
+                        "y" => &l.y,
+                        "z" => &l.z,
+                        "rx" => &l.rx,
+                        "ry" => &l.ry,
+                        _ => &l.rz,
+                    };
+                    let mut v = Vec::with_capacity(fields.len());
+                    for f in fields {
+                        v.push(ctx.field(f, src(f), unit(f))?);
+                    }
+                    let mut v = v.into_iter();
+                    let mut next = || v.next().unwrap_or_default();
+                    match t {
+                        "dh" => LinkKind::Dh { theta: next(), d: next(), a: next(), alpha: next() },
+                        "hm" => LinkKind::Hm { d: next(), alpha: next(), beta: next() },
+                        "mdh" => LinkKind::Mdh { alpha: next(), a: next(), theta: next(), d: next() },
+                        _ => LinkKind::Frame { x: next(), y: next(), z: next(), rx: next(), ry: next(), rz: next() },
                     }
                 }
                 Some(other) => {
-                    return Err(ctx.err("type", format!("`{other}` is unknown: use \"dh\" or \"hm\"")));
+                    return Err(ctx.err(
+                        "type",
+                        format!("`{other}` is unknown: use \"dh\", \"mdh\", \"hm\" or \"frame\""),
+                    ));
                 }
-                None => return Err(ctx.err("type", "missing: add type = \"dh\" or \"hm\"".into())),
+                None => return Err(ctx.err("type", "missing: add type = \"dh\", \"mdh\", \"hm\" or \"frame\"".into())),
             };
             let link = Link { name: name.clone(), kind };
             for (field, f) in link.fields() {
@@ -449,9 +525,26 @@ impl Machine {
 impl Link {
     /// The fields of this link with their names, in the order of the transform.
     pub fn fields(&self) -> impl Iterator<Item = (&'static str, &Field)> {
-        let (all, n): ([(&'static str, &Field); 4], usize) = match &self.kind {
-            LinkKind::Dh { theta, d, a, alpha } => ([("theta", theta), ("d", d), ("a", a), ("alpha", alpha)], 4),
-            LinkKind::Hm { d, alpha, beta } => ([("d", d), ("alpha", alpha), ("beta", beta), ("beta", beta)], 3),
+        self.kind.fields()
+    }
+}
+
+impl LinkKind {
+    /// The fields of this link type with their names, in the order of the transform.
+    pub fn fields(&self) -> impl Iterator<Item = (&'static str, &Field)> {
+        let (all, n): ([(&'static str, &Field); MAX_FIELDS], usize) = match self {
+            LinkKind::Dh { theta, d, a, alpha } => {
+                ([("theta", theta), ("d", d), ("a", a), ("alpha", alpha), ("alpha", alpha), ("alpha", alpha)], 4)
+            }
+            LinkKind::Hm { d, alpha, beta } => {
+                ([("d", d), ("alpha", alpha), ("beta", beta), ("beta", beta), ("beta", beta), ("beta", beta)], 3)
+            }
+            LinkKind::Mdh { alpha, a, theta, d } => {
+                ([("alpha", alpha), ("a", a), ("theta", theta), ("d", d), ("d", d), ("d", d)], 4)
+            }
+            LinkKind::Frame { x, y, z, rx, ry, rz } => {
+                ([("x", x), ("y", y), ("z", z), ("rx", rx), ("ry", ry), ("rz", rz)], 6)
+            }
         };
         all.into_iter().take(n)
     }
