@@ -14,6 +14,9 @@ pub enum Construction {
     FirstJoint,
     /// The paper's: primary axis along the second line (lx for compound5).
     Paper,
+    /// No lines: the poses stay in the tracker's frame and the base frame is
+    /// identified with the model (a `frame` link of the machine carries it).
+    Fit,
 }
 
 impl Construction {
@@ -21,6 +24,7 @@ impl Construction {
         match self {
             Construction::FirstJoint => "first-joint",
             Construction::Paper => "paper",
+            Construction::Fit => "fit",
         }
     }
 
@@ -28,6 +32,9 @@ impl Construction {
         match self {
             Construction::FirstJoint => {
                 "primary axis along the line of the chain's first joint; the second line fixes the plane"
+            }
+            Construction::Fit => {
+                "identified with the model: the poses stay in tracker coordinates and the machine's base frame link carries the transform"
             }
             Construction::Paper => {
                 "the paper's: x along the second line (lx), z = lx x ly; leaves a systematic error when X and Y are not square"

@@ -64,6 +64,10 @@ pub struct Settings {
     pub reject: RejectOptions,
     /// A robust loss instead of the rejection.
     pub loss: Loss,
+    /// Where the identification starts, and the model verification "before" is
+    /// judged (default: the machine's nominal; with a base frame identified with the
+    /// model, the nominal registered onto the poses).
+    pub start: Option<Vec<f64>>,
 }
 
 /// What a user asks of a fit (flags or a pipeline), before the machine is known.
@@ -112,6 +116,7 @@ impl Settings {
             // a robust loss is the alternative to the rejection, not an addition
             reject: RejectOptions { enabled: r.reject.enabled && r.loss == Loss::None, ..r.reject },
             loss: r.loss,
+            start: None,
         })
     }
 }
@@ -193,7 +198,7 @@ pub fn run(
     let verify_idx: Vec<usize> = (0..poses.len()).filter(|&i| poses[i].verify).collect();
     let all_ident = observations(poses, false);
     let verify = observations(poses, true);
-    let nominal = machine.nominal();
+    let nominal = settings.start.clone().unwrap_or_else(|| machine.nominal());
     let problem = Problem::new(machine, &all_ident, settings.free.clone(), settings.sigma)?;
     let identifiability = identify::identifiability::analyse(&problem, &nominal, &settings.lm.identifiability);
     if !identifiability.is_identifiable() {
@@ -223,7 +228,8 @@ pub fn run(
         )?
         .0;
         let (stats, cov) = identify::diagnostics::diagnose_with(&problem, &robust.fit, false);
-        robust.threshold = identify::diagnostics::threshold(settings.reject.alpha, all_ident.len(), cov.dof).sqrt();
+        robust.threshold =
+            identify::diagnostics::threshold(settings.reject.alpha, all_ident.len(), cov.dof, cov.k).sqrt();
         robust.stats = stats;
         robust.covariance = cov;
     }
@@ -233,8 +239,13 @@ pub fn run(
     let rejected: Vec<(usize, Rejection)> = robust.rejected.iter().map(|r| (ident_idx[r.index], r.clone())).collect();
     let kept_problem = Problem::new(machine, &ident, settings.free.clone(), settings.sigma)?;
     let verify_stats = identify::diagnostics::predict(&kept_problem, &fit, &robust.covariance, &verify);
-    let verify_threshold =
-        identify::diagnostics::threshold(settings.reject.alpha, verify.len(), robust.covariance.dof).sqrt();
+    let verify_threshold = identify::diagnostics::threshold(
+        settings.reject.alpha,
+        verify.len(),
+        robust.covariance.dof,
+        robust.covariance.k,
+    )
+    .sqrt();
     let mut stats = vec![identify::diagnostics::UNKNOWN; poses.len()];
     for (k, &i) in ident_idx.iter().enumerate() {
         stats[i] = robust.stats[k];

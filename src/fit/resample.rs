@@ -65,7 +65,7 @@ pub fn cross_validate(
         return Vec::new();
     }
     let fold = fold_assignment(ident.len(), k, settings.seed);
-    let nominal = machine.nominal();
+    let nominal = settings.start.clone().unwrap_or_else(|| machine.nominal());
     (0..k)
         .into_par_iter()
         .map(|f| {

@@ -56,6 +56,17 @@ pub fn fit_staged(
     let frame = ds.frame()?;
     let mut settings = Settings::new(&machine, request)?;
     settings.frame_uncertainty = super::frame_uncertainty::from_frame(&frame, &machine);
+    if frame.construction == crate::dataset::frame_json::Construction::Fit {
+        // the base frame is identified with the model: positions in tracker
+        // coordinates (a table session measures no tool axis), and a start registered
+        // onto the poses
+        settings.sigma = crate::identify::position_only(settings.sigma);
+        let ident: Vec<crate::identify::Observation> =
+            poses.iter().filter(|p| !p.verify).map(|p| p.obs.clone()).collect();
+        let reg = crate::identify::registration::start(&machine, &machine.nominal(), &ident)
+            .map_err(|e| DataError(format!("{}: {e}", shown.display())))?;
+        settings.start = Some(reg.start);
+    }
     let mut inputs: Vec<InputHash> = frame.inputs.clone();
     for name in [dataset::POSES, dataset::MACHINE] {
         inputs.push(dataset::hash(name, &dataset::read_bytes(&ds.path(name), "ingest")?));

@@ -34,6 +34,7 @@ fn settings(m: &Machine, folds: usize, bootstrap: usize, seed: u64) -> Settings 
         lm: Default::default(),
         reject: Default::default(),
         loss: Default::default(),
+        start: None,
     }
 }
 

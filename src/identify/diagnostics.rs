@@ -67,16 +67,18 @@ pub fn scale(fit: &FitOutcome) -> f64 {
 /// per-pose algebra of the diagnostics, without a heap allocation per pose.
 type Small = [[f64; ROWS]; ROWS];
 
-/// The Cholesky factor of a small symmetric positive definite matrix: factored once,
-/// to solve for many right-hand sides (every pose against one covariance).
+/// The Cholesky factor of a small symmetric positive definite matrix (its leading
+/// k x k block): factored once, to solve for many right-hand sides (every pose
+/// against one covariance).
 struct Chol {
     l: Small,
+    k: usize,
 }
 
 impl Chol {
-    fn new(a: &Small) -> Option<Chol> {
+    fn new(a: &Small, k: usize) -> Option<Chol> {
         let mut l = [[0.0; ROWS]; ROWS];
-        for i in 0..ROWS {
+        for i in 0..k {
             for j in 0..=i {
                 let s = a[i][j] - (0..j).map(|p| l[i][p] * l[j][p]).sum::<f64>();
                 if i == j {
@@ -89,46 +91,47 @@ impl Chol {
                 }
             }
         }
-        Some(Chol { l })
+        Some(Chol { l, k })
+    }
+
+    fn forward(&self, b: &[f64; ROWS]) -> [f64; ROWS] {
+        let l = &self.l;
+        let mut y = [0.0; ROWS];
+        for i in 0..self.k {
+            y[i] = (b[i] - (0..i).map(|p| l[i][p] * y[p]).sum::<f64>()) / l[i][i];
+        }
+        y
     }
 
     fn solve(&self, b: &[f64; ROWS]) -> [f64; ROWS] {
-        let l = &self.l;
-        let mut y = [0.0; ROWS];
-        for i in 0..ROWS {
-            y[i] = (b[i] - (0..i).map(|p| l[i][p] * y[p]).sum::<f64>()) / l[i][i];
-        }
+        let (l, k) = (&self.l, self.k);
+        let y = self.forward(b);
         let mut x = [0.0; ROWS];
-        for i in (0..ROWS).rev() {
-            x[i] = (y[i] - (i + 1..ROWS).map(|p| l[p][i] * x[p]).sum::<f64>()) / l[i][i];
+        for i in (0..k).rev() {
+            x[i] = (y[i] - (i + 1..k).map(|p| l[p][i] * x[p]).sum::<f64>()) / l[i][i];
         }
         x
     }
 
-    /// `b' a^-1 b`.
+    /// `b' a^-1 b` = |L^-1 b|^2.
     fn mahalanobis(&self, b: &[f64; ROWS]) -> f64 {
-        // |L^-1 b|^2: the forward substitution alone
-        let l = &self.l;
-        let mut y = [0.0; ROWS];
-        for i in 0..ROWS {
-            y[i] = (b[i] - (0..i).map(|p| l[i][p] * y[p]).sum::<f64>()) / l[i][i];
-        }
-        y.iter().map(|v| v * v).sum()
+        self.forward(b).iter().map(|v| v * v).sum()
     }
 }
 
-/// Solve `a x = b` for a symmetric positive definite `a`, or None.
-fn solve_spd(a: &Small, b: &[f64; ROWS]) -> Option<[f64; ROWS]> {
-    Chol::new(a).map(|c| c.solve(b))
+/// Solve `a x = b` for a symmetric positive definite `a` (k x k), or None.
+fn solve_spd(a: &Small, b: &[f64; ROWS], k: usize) -> Option<[f64; ROWS]> {
+    Chol::new(a, k).map(|c| c.solve(b))
 }
 
 /// The constants of the trimmed estimate for k components: the consistency factor of
 /// the trimmed share, and the chi-square quantile of the 97.5 % reweighting with its
-/// own factor. Quantiles are iterative: computed once.
-fn trim_constants() -> (f64, f64, f64) {
-    static CONSTANTS: std::sync::OnceLock<(f64, f64, f64)> = std::sync::OnceLock::new();
-    *CONSTANTS.get_or_init(|| {
-        let k = ROWS as f64;
+/// own factor. Quantiles are iterative: computed once per k.
+fn trim_constants(k: usize) -> (f64, f64, f64) {
+    static CONSTANTS: [std::sync::OnceLock<(f64, f64, f64)>; ROWS + 1] =
+        [const { std::sync::OnceLock::new() }; ROWS + 1];
+    *CONSTANTS[k.min(ROWS)].get_or_init(|| {
+        let k = k as f64;
         let q = crate::stats::chi2_isf(1.0 - TRIM, k);
         let q975 = crate::stats::chi2_isf(0.025, k);
         (crate::stats::chi2_cdf(q, k + 2.0) / TRIM, q975, crate::stats::chi2_cdf(q975, k + 2.0) / 0.975)
@@ -136,11 +139,17 @@ fn trim_constants() -> (f64, f64, f64) {
 }
 
 fn small(m: &DMatrix<f64>) -> Small {
-    std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)]))
+    std::array::from_fn(|i| std::array::from_fn(|j| if i < m.nrows() && j < m.ncols() { m[(i, j)] } else { 0.0 }))
 }
 
-fn trace(a: &Small) -> f64 {
-    (0..ROWS).map(|i| a[i][i]).sum()
+fn trace(a: &Small, k: usize) -> f64 {
+    (0..k).map(|i| a[i][i]).sum()
+}
+
+/// The components a problem's poses are judged in: the position (3), and the tool axis
+/// across itself (2) where it is measured.
+pub fn components(problem: &Problem) -> usize {
+    if problem.axis_measured() { ROWS } else { 3 }
 }
 
 /// Share of the poses the residual covariance is estimated from: those with the
@@ -167,8 +176,8 @@ fn scaled(a: &Small, f: f64) -> Small {
 }
 
 /// `b' a^-1 b` of every block, or None when `a` is not positive definite.
-fn mahalanobis_all(a: &Small, blocks: &[Resid]) -> Option<Vec<f64>> {
-    Chol::new(a).map(|c| blocks.iter().map(|b| c.mahalanobis(b)).collect())
+fn mahalanobis_all(a: &Small, blocks: &[Resid], k: usize) -> Option<Vec<f64>> {
+    Chol::new(a, k).map(|c| blocks.iter().map(|b| c.mahalanobis(b)).collect())
 }
 
 /// The covariance of a pose's weighted residual, as the poses show it. With the right
@@ -188,57 +197,60 @@ pub struct ResidualCovariance {
     /// own scale).
     pub used: Vec<bool>,
     pub consistency: f64,
+    /// Components per pose (5 with the tool axis, 3 for positions only).
+    pub k: usize,
 }
 
 impl ResidualCovariance {
-    fn identity(s2: f64, dof: f64, n: usize) -> ResidualCovariance {
+    fn identity(s2: f64, dof: f64, n: usize, k: usize) -> ResidualCovariance {
         ResidualCovariance {
-            sigma: DMatrix::identity(ROWS, ROWS) * s2,
-            root: DMatrix::identity(ROWS, ROWS) * s2.sqrt(),
+            sigma: DMatrix::identity(k, k) * s2,
+            root: DMatrix::identity(k, k) * s2.sqrt(),
             dof,
             used: vec![false; n],
             consistency: 1.0,
+            k,
         }
     }
 
     /// With its symmetric square root, or the fit's scale where `sigma` is not
     /// positive definite.
-    fn with_root(sigma: Small, dof: f64, used: Vec<bool>, consistency: f64, s2: f64) -> ResidualCovariance {
+    fn with_root(sigma: Small, dof: f64, used: Vec<bool>, consistency: f64, s2: f64, k: usize) -> ResidualCovariance {
         let n = used.len();
-        let sigma = DMatrix::from_fn(ROWS, ROWS, |i, j| sigma[i][j]);
+        let sigma = DMatrix::from_fn(k, k, |i, j| sigma[i][j]);
         let eig = sigma.clone().symmetric_eigen();
         if eig.eigenvalues.iter().any(|v| !(*v > 0.0)) {
-            return ResidualCovariance::identity(s2, (n as f64 - 1.0).max(1.0), n);
+            return ResidualCovariance::identity(s2, (n as f64 - 1.0).max(1.0), n, k);
         }
         let root =
             &eig.eigenvectors * DMatrix::from_diagonal(&eig.eigenvalues.map(f64::sqrt)) * eig.eigenvectors.transpose();
-        ResidualCovariance { sigma, root, dof, used, consistency }
+        ResidualCovariance { sigma, root, dof, used, consistency, k }
     }
 
     /// The ordinary estimate from every pose: unbiased where there is no gross error
     /// left, but one inflates it for the others (masking).
-    pub fn classical(blocks: &[Resid], share: &[f64], s2: f64) -> ResidualCovariance {
+    pub fn classical(blocks: &[Resid], share: &[f64], s2: f64, k: usize) -> ResidualCovariance {
         let n = blocks.len();
         let dof: f64 = share.iter().sum();
-        if dof < 3.0 * ROWS as f64 {
-            return ResidualCovariance::identity(s2, (n as f64 - 1.0).max(1.0), n);
+        if dof < 3.0 * k as f64 {
+            return ResidualCovariance::identity(s2, (n as f64 - 1.0).max(1.0), n, k);
         }
         let sigma = scaled(&outer_sum(blocks.iter()), 1.0 / dof);
-        ResidualCovariance::with_root(sigma, dof - 1.0, vec![true; n], 1.0, s2)
+        ResidualCovariance::with_root(sigma, dof - 1.0, vec![true; n], 1.0, s2, k)
     }
 
     /// From the weighted residuals of the poses, each pose's block.
     /// `share[i]` is the share of pose i's residual that is error rather than fit,
     /// 1 - trace(H_ii)/k: residuals are smaller than the errors by the hat matrix, and
     /// the covariance estimated here is that of the errors.
-    pub fn estimate(blocks: &[Resid], share: &[f64], s2: f64) -> ResidualCovariance {
+    pub fn estimate(blocks: &[Resid], share: &[f64], s2: f64, k: usize) -> ResidualCovariance {
         let n = blocks.len();
         let h = ((TRIM * n as f64).round() as usize).min(n);
-        if h < 3 * ROWS {
+        if h < 3 * k {
             // too few poses for a covariance of their own: the fit's scale
-            return ResidualCovariance::identity(s2, (n as f64 - 1.0).max(1.0), n);
+            return ResidualCovariance::identity(s2, (n as f64 - 1.0).max(1.0), n, k);
         }
-        let (consistency, q975, consistency975) = trim_constants();
+        let (consistency, q975, consistency975) = trim_constants(k);
         // the poses with the smallest residuals: first in the plain norm, then (a few
         // concentration steps, as in MCD) in the metric of the covariance itself, so
         // that the kept region is the ellipsoid the consistency factor is for
@@ -252,7 +264,7 @@ impl ResidualCovariance {
             if step == 2 {
                 break;
             }
-            let Some(d) = mahalanobis_all(&sigma, blocks) else { break };
+            let Some(d) = mahalanobis_all(&sigma, blocks, k) else { break };
             order.sort_by(|&a, &b| d[a].total_cmp(&d[b]));
         }
         // the reweighting step (RMCD): every pose within the 97.5 % ellipsoid of that
@@ -263,7 +275,7 @@ impl ResidualCovariance {
             used[i] = true;
         }
         let (mut count, mut consistency) = (h, consistency);
-        if let Some(d) = mahalanobis_all(&sigma, blocks) {
+        if let Some(d) = mahalanobis_all(&sigma, blocks, k) {
             let inside: Vec<bool> = d.iter().map(|d| *d <= q975).collect();
             let c = inside.iter().filter(|x| **x).count();
             if c >= h {
@@ -275,7 +287,7 @@ impl ResidualCovariance {
                 count = c;
             }
         }
-        ResidualCovariance::with_root(sigma, count as f64 - 1.0, used, consistency, s2)
+        ResidualCovariance::with_root(sigma, count as f64 - 1.0, used, consistency, s2, k)
     }
 }
 
@@ -288,8 +300,9 @@ fn blocks(problem: &Problem, lin: &Linearised) -> (Vec<Resid>, DMatrix<f64>) {
     let sigma = problem.sigma;
     let m = problem.n_free();
     let n = problem.obs.len();
+    let kk = components(problem);
     let mut res = vec![[0.0; ROWS]; n];
-    let mut jt = DMatrix::zeros(m, ROWS * n);
+    let mut jt = DMatrix::zeros(m, kk * n);
     for (i, r) in res.iter_mut().enumerate() {
         // the pose's six weighted rows, row-major in J' (see `Linearised`)
         let j6 = |row: usize, c: usize| lin.jt[(c, 6 * i + row)];
@@ -301,15 +314,19 @@ fn blocks(problem: &Problem, lin: &Linearised) -> (Vec<Resid>, DMatrix<f64>) {
         for k in 0..3 {
             r[k] = lin.rw[6 * i + k];
             for c in 0..m {
-                jt[(c, ROWS * i + k)] = j6(k, c);
+                jt[(c, kk * i + k)] = j6(k, c);
             }
+        }
+        if kk == 3 {
+            // positions only: the axis is not measured
+            continue;
         }
         // unweighted axis residual and rows, then across the axis, weighted
         let raw = |k: usize| lin.rw[6 * i + 3 + k] * sigma[3 + k];
         for (row, (e, s)) in [(e1, sigma[3]), (e2, sigma[4])].into_iter().enumerate() {
             r[3 + row] = (0..3).map(|k| e[k] * raw(k)).sum::<f64>() / s;
             for c in 0..m {
-                jt[(c, ROWS * i + 3 + row)] = (0..3).map(|k| e[k] * j6(3 + k, c) * sigma[3 + k]).sum::<f64>() / s;
+                jt[(c, kk * i + 3 + row)] = (0..3).map(|k| e[k] * j6(3 + k, c) * sigma[3 + k]).sum::<f64>() / s;
             }
         }
     }
@@ -319,21 +336,24 @@ fn blocks(problem: &Problem, lin: &Linearised) -> (Vec<Resid>, DMatrix<f64>) {
 /// Each pose's hat block `J_i C J_i'` from the transposed stacked Jacobian: one
 /// product `C J'` for all poses, then a k x k block of dot products of contiguous
 /// columns per pose.
-fn hats(jt: &DMatrix<f64>, c: &DMatrix<f64>) -> Vec<Small> {
+fn hats(jt: &DMatrix<f64>, c: &DMatrix<f64>, k: usize) -> Vec<Small> {
     let cj = c * jt;
-    (0..jt.ncols() / ROWS)
+    (0..jt.ncols() / k)
         .map(|i| {
             std::array::from_fn(|a| {
-                let x = cj.column(ROWS * i + a);
-                std::array::from_fn(|b| x.dot(&jt.column(ROWS * i + b)))
+                std::array::from_fn(
+                    |b| {
+                        if a < k && b < k { cj.column(k * i + a).dot(&jt.column(k * i + b)) } else { 0.0 }
+                    },
+                )
             })
         })
         .collect()
 }
 
-/// x y z i' j' k from the diagnostics' five components (k: NaN).
-fn six(v: [f64; ROWS]) -> [f64; COMPONENTS] {
-    [v[0], v[1], v[2], v[3], v[4], f64::NAN]
+/// x y z i' j' k from the diagnostics' k components (the rest: NaN).
+fn six(v: [f64; ROWS], k: usize) -> [f64; COMPONENTS] {
+    std::array::from_fn(|c| if c < k { v[c] } else { f64::NAN })
 }
 
 /// `root (I + sign H) root`: the covariance of a residual with the hat block H.
@@ -359,14 +379,15 @@ pub fn diagnose_at(
     s2: f64,
     robust: bool,
 ) -> (Vec<PoseStats>, ResidualCovariance) {
+    let k = components(problem);
     let (rw, jt) = blocks(problem, lin);
     let s2 = s2.max(f64::MIN_POSITIVE);
-    let hats = hats(&jt, covariance);
-    let share: Vec<f64> = hats.iter().map(|h| (1.0 - trace(h) / ROWS as f64).max(0.05)).collect();
+    let hats = hats(&jt, covariance, k);
+    let share: Vec<f64> = hats.iter().map(|h| (1.0 - trace(h, k) / k as f64).max(0.05)).collect();
     let cov = if robust {
-        ResidualCovariance::estimate(&rw, &share, s2)
+        ResidualCovariance::estimate(&rw, &share, s2, k)
     } else {
-        ResidualCovariance::classical(&rw, &share, s2)
+        ResidualCovariance::classical(&rw, &share, s2, k)
     };
     let root = small(&cov.root);
     let m = problem.n_free() as f64;
@@ -375,11 +396,11 @@ pub fn diagnose_at(
             let h = &hats[i];
             let r = &rw[i];
             let a = residual_cov(&root, h, -1.0);
-            let Some(e) = solve_spd(&a, r) else {
+            let Some(e) = solve_spd(&a, r, k) else {
                 // a pose that alone determines a direction (leverage 1): no statistic
-                return PoseStats { leverage: trace(h), in_fit: true, ..UNKNOWN };
+                return PoseStats { leverage: trace(h, k), in_fit: true, ..UNKNOWN };
             };
-            let q: f64 = (0..ROWS).map(|k| r[k] * e[k]).sum();
+            let q: f64 = (0..k).map(|c| r[c] * e[c]).sum();
             // externally: the pose itself left out of the covariance it is judged with
             // (Sherman-Morrison), where the estimate used it
             let external = if cov.used[i] {
@@ -389,12 +410,12 @@ pub fn diagnose_at(
             } else {
                 q
             };
-            let he: Resid = std::array::from_fn(|a| (0..ROWS).map(|b| h[a][b] * e[b]).sum());
-            let cook = (0..ROWS).map(|k| e[k] * he[k]).sum::<f64>() / m;
+            let he: Resid = std::array::from_fn(|a| (0..k).map(|b| h[a][b] * e[b]).sum());
+            let cook = (0..k).map(|c| e[c] * he[c]).sum::<f64>() / m;
             let comp =
-                |f: f64| -> [f64; COMPONENTS] { six(std::array::from_fn(|k| r[k] / (a[k][k] * f).max(0.0).sqrt())) };
+                |f: f64| -> [f64; COMPONENTS] { six(std::array::from_fn(|c| r[c] / (a[c][c] * f).max(0.0).sqrt()), k) };
             PoseStats {
-                leverage: trace(h),
+                leverage: trace(h, k),
                 internal: q,
                 external,
                 cook,
@@ -421,17 +442,18 @@ pub fn predict(
     let Ok(p) = Problem::new(problem_of.machine, obs, fit.free.clone(), problem_of.sigma) else {
         return Vec::new();
     };
+    let k = components(&p);
     let (rw, jt) = blocks(&p, &p.linearise(&fit.params));
-    let hats = hats(&jt, &fit.covariance);
+    let hats = hats(&jt, &fit.covariance, k);
     let root = small(&cov.root);
     rw.iter()
         .zip(&hats)
         .map(|(r, h)| {
             let b = residual_cov(&root, h, 1.0);
-            let q = Chol::new(&b).map_or(f64::NAN, |c| c.mahalanobis(r));
-            let comp = six(std::array::from_fn(|k| r[k] / b[k][k].max(0.0).sqrt()));
+            let q = Chol::new(&b, k).map_or(f64::NAN, |c| c.mahalanobis(r));
+            let comp = six(std::array::from_fn(|c| r[c] / b[c][c].max(0.0).sqrt()), k);
             PoseStats {
-                leverage: trace(h),
+                leverage: trace(h, k),
                 internal: q,
                 external: q,
                 cook: f64::NAN,
@@ -447,9 +469,9 @@ pub fn predict(
 /// poses (Bonferroni), when the residual covariance it is judged with is estimated
 /// with `dof` degrees of freedom: Hotelling's T^2, `k nu / (nu - k + 1) F(k, nu - k + 1)`
 /// at the tail `alpha / poses`, which tends to the chi-square quantile with k degrees
-/// of freedom as nu grows.
-pub fn threshold(alpha: f64, poses: usize, dof: f64) -> f64 {
-    let k = ROWS as f64;
+/// of freedom as nu grows; k is the components per pose (`ResidualCovariance::k`).
+pub fn threshold(alpha: f64, poses: usize, dof: f64, k: usize) -> f64 {
+    let k = k as f64;
     let nu = dof.max(k + 1.0);
     k * nu / (nu - k + 1.0) * crate::stats::f_isf(alpha / poses.max(1) as f64, k, nu - k + 1.0)
 }

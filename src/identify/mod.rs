@@ -4,6 +4,7 @@
 pub mod diagnostics;
 pub mod identifiability;
 pub mod lm;
+pub mod registration;
 pub mod robust;
 pub mod synthetic;
 
@@ -20,6 +21,22 @@ use nalgebra::{DMatrix, DVector};
 pub struct Observation {
     pub q: Vec<f64>,
     pub y: Pose,
+}
+
+/// Whether sigmas measure the tool axis: an infinite axis sigma (weight zero) says
+/// that the poses measure positions only (points of an SMR, a table of TCPs).
+pub fn axis_measured(sigma: &Sigma) -> bool {
+    sigma[3..].iter().all(|s| s.is_finite())
+}
+
+/// Measured components per pose: 6, or 3 for positions only.
+pub fn rows_measured(sigma: &Sigma) -> usize {
+    if axis_measured(sigma) { 6 } else { 3 }
+}
+
+/// The sigmas of a session that measures positions only: the axis weighs zero.
+pub fn position_only(sigma: Sigma) -> Sigma {
+    [sigma[0], sigma[1], sigma[2], f64::INFINITY, f64::INFINITY, f64::INFINITY]
 }
 
 /// The weighted problem: which parameters are free, the poses, the sigmas.
@@ -43,7 +60,7 @@ pub enum IdentifyError {
     #[error("no poses to identify from: give at least one measured pose")]
     NoPoses,
     #[error(
-        "{needed} residuals are needed to identify {params} parameters, but only {have} were given ({poses} poses of 6 components): measure more poses"
+        "{needed} residuals are needed to identify {params} parameters, but only {have} were given ({poses} poses of 6 components, or 3 for positions only): measure more poses"
     )]
     TooFewPoses { poses: usize, have: usize, needed: usize, params: usize },
     #[error("pose {index} has {got} joint values but machine {machine} has {want} joints")]
@@ -87,7 +104,7 @@ impl<'a> Problem<'a> {
                 return Err(IdentifyError::NonFinite { index });
             }
         }
-        let have = 6 * obs.len();
+        let have = rows_measured(&sigma) * obs.len();
         if have <= free.len() {
             return Err(IdentifyError::TooFewPoses {
                 poses: obs.len(),
@@ -107,8 +124,15 @@ impl<'a> Problem<'a> {
         Ok(Problem { machine, obs, free, sigma, cols, rounding, pose_weights: None })
     }
 
+    /// The residuals that carry a measurement (the degrees of freedom count these):
+    /// six per pose, or three where only positions are measured.
     pub fn n_residuals(&self) -> usize {
-        6 * self.obs.len()
+        rows_measured(&self.sigma) * self.obs.len()
+    }
+
+    /// Whether the poses measure the tool axis (else positions only).
+    pub fn axis_measured(&self) -> bool {
+        axis_measured(&self.sigma)
     }
 
     pub fn n_free(&self) -> usize {
@@ -136,7 +160,9 @@ impl<'a> Problem<'a> {
     }
 
     pub fn linearise(&self, params: &[f64]) -> Linearised {
-        let n = self.n_residuals();
+        // six rows per pose always (an unmeasured axis weighs zero), so that every
+        // pose's block sits at the same place
+        let n = 6 * self.obs.len();
         let m = self.n_free();
         let mut rw = DVector::zeros(n);
         let mut jt = DMatrix::zeros(m, n);

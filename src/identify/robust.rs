@@ -99,14 +99,14 @@ pub fn identify(
     let suspicious = reject.enabled
         && (first.reduced_chi2 > 2.0 || {
             let (stats, cov) = diagnostics::diagnose_with(&problem, &first, false);
-            let thr = diagnostics::threshold(reject.alpha, obs.len(), cov.dof);
+            let thr = diagnostics::threshold(reject.alpha, obs.len(), cov.dof, cov.k);
             let far = stats.iter().any(|s| s.external > thr);
             diagnosed = Some((stats, cov));
             far
         });
     if suspicious {
         let (robust, stats, cov) = cauchy(&problem, &first);
-        let thr = diagnostics::threshold(reject.alpha, obs.len(), cov.dof);
+        let thr = diagnostics::threshold(reject.alpha, obs.len(), cov.dof, cov.k);
         // set aside at once only what is clearly far (twice the threshold): those are
         // the errors that mask the rest. A pose near the threshold is left to the
         // search one at a time with the ordinary covariance, which judges it without
@@ -144,7 +144,7 @@ pub fn identify(
             Some(d) if !suspicious => d,
             _ => diagnostics::diagnose_with(&p, &fit, false),
         };
-        let thr = diagnostics::threshold(reject.alpha, kept.len(), cov.dof);
+        let thr = diagnostics::threshold(reject.alpha, kept.len(), cov.dof, cov.k);
         let worst = stats
             .iter()
             .enumerate()
@@ -171,7 +171,7 @@ pub fn identify(
                 // comes back (the robust fit can misjudge one near the limit)
                 let out: Vec<Observation> = rejected.iter().map(|r| obs[r.index].clone()).collect();
                 let predicted = diagnostics::predict(&p, &fit, &cov, &out);
-                let back_thr = diagnostics::threshold(reject.alpha, obs.len(), cov.dof);
+                let back_thr = diagnostics::threshold(reject.alpha, obs.len(), cov.dof, cov.k);
                 if let Some(b) = predicted.iter().position(|s| s.external <= back_thr) {
                     let r = rejected.remove(b);
                     kept.push(r.index);
@@ -205,7 +205,7 @@ pub fn identify(
 /// the statistics of the poses at the robust solution, with the robust residual
 /// covariance.
 fn cauchy(problem: &Problem, start: &FitOutcome) -> (Vec<f64>, Vec<PoseStats>, diagnostics::ResidualCovariance) {
-    let k = diagnostics::ROWS as f64;
+    let k = diagnostics::components(problem) as f64;
     let c2k = 2.385f64.powi(2) * k;
     let median_chi2 = crate::stats::chi2_isf(0.5, k);
     let (mut params, mut covariance) = (start.params.clone(), start.covariance.clone());

@@ -184,7 +184,8 @@ fn studentized_statistics_follow_their_distributions() {
         let fit = identify(&p, &m.nominal(), &FitOptions::default()).unwrap();
         let (stats, cov) = diagnostics::diagnose_with(&p, &fit, false);
         // the thresholds the rejection uses, at a 5 % and a 0.1 % error per pose
-        let (t5, t01) = (diagnostics::threshold(0.05, 1, cov.dof), diagnostics::threshold(0.001, 1, cov.dof));
+        let (t5, t01) =
+            (diagnostics::threshold(0.05, 1, cov.dof, cov.k), diagnostics::threshold(0.001, 1, cov.dof, cov.k));
         for s in &stats {
             z.extend(s.components[..5].iter().copied());
             q.push(s.internal);

@@ -204,7 +204,8 @@ impl BaseFrame {
             ));
         }
         let (measured, model) = match construction {
-            Construction::FirstJoint => (triad(l1, l2), triad(model_first, model_second)),
+            // (a fit frame never comes here: ingest refuses it for SA sessions)
+            Construction::FirstJoint | Construction::Fit => (triad(l1, l2), triad(model_first, model_second)),
             Construction::Paper => (triad(l2, l1), triad(model_second, model_first)),
         };
         let r = model * measured.transpose();

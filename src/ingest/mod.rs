@@ -7,6 +7,7 @@ pub mod options;
 pub mod sa;
 pub mod session;
 pub mod stage;
+pub mod table_session;
 pub mod tracker_log;
 
 pub use stage::{Summary, ingest_folder, resolve_options};

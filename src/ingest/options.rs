@@ -44,6 +44,8 @@ pub struct IngestOptions {
     pub axes_file: String,
     /// Dwell windows of unattended sessions (tracker log + timed axis log).
     pub tracker: super::tracker_log::TrackerOptions,
+    /// A session given as one table of poses (`[table]` of `dataset.toml`).
+    pub table: Option<super::table_session::TableSpec>,
 }
 
 impl Default for IngestOptions {
@@ -56,6 +58,7 @@ impl Default for IngestOptions {
             verify_fraction: 1.0 / 6.0,
             axes_file: "axes.csv".into(),
             tracker: Default::default(),
+            table: None,
         }
     }
 }

@@ -23,6 +23,8 @@ pub struct DatasetFile {
     pub seed: Option<u64>,
     /// Dwell windows of a tracker-log session.
     pub tracker: Option<tracker_log::TrackerOptions>,
+    /// A session given as one table of poses.
+    pub table: Option<super::table_session::TableSpec>,
 }
 
 /// The session's own settings file.
@@ -97,6 +99,18 @@ pub fn resolve_options(raw: &Path, base: IngestOptions) -> anyhow::Result<Ingest
     }
     if let Some(t) = d.tracker {
         opts.tracker = t;
+    }
+    if let Some(t) = d.table {
+        // a table has no lines to build a frame from
+        if d.frame.is_some_and(|f| f != frame_json::Construction::Fit) {
+            return Err(DataError(format!(
+                "{}: a [table] session has no O / LX / LY points: its frame can only be \"fit\" (identified with the model)",
+                ds.display()
+            ))
+            .into());
+        }
+        opts.construction = frame_json::Construction::Fit;
+        opts.table = Some(t);
     }
     Ok(opts)
 }
@@ -283,6 +297,21 @@ pub fn read_and_ingest(
     machine: &Machine,
     opts: &IngestOptions,
 ) -> anyhow::Result<(Ingested, Vec<InputHash>)> {
+    if let Some(spec) = &opts.table {
+        let path = raw.join(&spec.file);
+        let bytes = std::fs::read(&path)
+            .map_err(|e| DataError(format!("cannot read {}: {}", path.display(), io_reason(&e))))?;
+        let ing = super::table_session::ingest(&bytes, &spec.file, spec, machine)
+            .map_err(|e| DataError(format!("{}: {e}", raw.display())))?;
+        return Ok((ing, vec![dataset::hash(&spec.file, &bytes)]));
+    }
+    if opts.construction == frame_json::Construction::Fit {
+        return Err(DataError(format!(
+            "{}: frame = \"fit\" is for sessions given as a [table] of poses in tracker coordinates; a session of SA exports builds its frame from O, LX and LY (frame = \"first-joint\")",
+            raw.display()
+        ))
+        .into());
+    }
     if raw.join(tracker_log::TRACKER_LOG).exists() {
         return ingest_tracker_session(raw, machine, opts);
     }

@@ -219,10 +219,7 @@ fn random_chain_toml(spec: &[(bool, u8, u8, bool)], values: &[f64]) -> String {
             0 => ("dh", &[("theta", "deg"), ("d", "mm"), ("a", "mm"), ("alpha", "deg")]),
             1 => ("hm", &[("d", "mm"), ("alpha", "deg"), ("beta", "deg")]),
             2 => ("mdh", &[("alpha", "deg"), ("a", "mm"), ("theta", "deg"), ("d", "mm")]),
-            _ => (
-                "frame",
-                &[("x", "mm"), ("y", "mm"), ("z", "mm"), ("rx", "deg"), ("ry", "deg"), ("rz", "deg")],
-            ),
+            _ => ("frame", &[("x", "mm"), ("y", "mm"), ("z", "mm"), ("rx", "deg"), ("ry", "deg"), ("rz", "deg")]),
         };
         let want = if prismatic { "mm" } else { "deg" };
         let candidates: Vec<&str> = fields.iter().filter(|f| f.1 == want).map(|f| f.0).collect();

@@ -7,7 +7,10 @@ use crate::error::{DataError, io_reason};
 use std::path::{Path, PathBuf};
 
 /// (name, TOML text) of every built-in machine.
-pub const BUILTIN: &[(&str, &str)] = &[("compound5", include_str!("../../pipelines/machines/compound5.toml"))];
+pub const BUILTIN: &[(&str, &str)] = &[
+    ("compound5", include_str!("../../pipelines/machines/compound5.toml")),
+    ("ur10", include_str!("../../pipelines/machines/ur10.toml")),
+];
 
 /// The names of the built-in machines, for messages: `compound5, ur10`.
 pub fn names() -> String {

@@ -350,7 +350,9 @@ impl Machine {
                             format!("a `{t}` link is {form}: it has only the fields {}", fields.join(", ")),
                         ));
                     }
-                    let unit = |f: &str| if matches!(f, "theta" | "alpha" | "beta" | "rx" | "ry" | "rz") { Unit::Deg } else { Unit::Mm };
+                    let unit = |f: &str| {
+                        if matches!(f, "theta" | "alpha" | "beta" | "rx" | "ry" | "rz") { Unit::Deg } else { Unit::Mm }
+                    };
                     let src = |f: &str| match f {
                         "theta" => &l.theta,
                         "d" => &l.d,
@@ -378,10 +380,9 @@ impl Machine {
                     }
                 }
                 Some(other) => {
-                    return Err(ctx.err(
-                        "type",
-                        format!("`{other}` is unknown: use \"dh\", \"mdh\", \"hm\" or \"frame\""),
-                    ));
+                    return Err(
+                        ctx.err("type", format!("`{other}` is unknown: use \"dh\", \"mdh\", \"hm\" or \"frame\""))
+                    );
                 }
                 None => return Err(ctx.err("type", "missing: add type = \"dh\", \"mdh\", \"hm\" or \"frame\"".into())),
             };

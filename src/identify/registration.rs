@@ -1,0 +1,88 @@
+//! The start of a base frame identified with the model (`frame = "fit"`): a
+//! closed-form point-set registration (Kabsch / Horn, through the SVD of the
+//! cross-covariance) of the nominal model's TCP positions onto the measured ones.
+//! The transform found is put into the machine's base `frame` link, so that the
+//! identification starts within the model's own error of the solution instead of
+//! metres and radians away (where least squares on rotation angles has other minima).
+
+use super::Observation;
+use crate::kinematics::Chain;
+use crate::machine::{LinkKind, Machine};
+use nalgebra::{Matrix3, Vector3};
+
+/// The rigid transform `y = R p + t` that best maps `p` onto `y` (least squares),
+/// and the rms of what remains.
+pub fn kabsch(p: &[Vector3<f64>], y: &[Vector3<f64>]) -> Option<(Matrix3<f64>, Vector3<f64>, f64)> {
+    if p.len() < 3 || p.len() != y.len() {
+        return None;
+    }
+    let n = p.len() as f64;
+    let pc = p.iter().sum::<Vector3<f64>>() / n;
+    let yc = y.iter().sum::<Vector3<f64>>() / n;
+    let mut h = Matrix3::zeros();
+    for (a, b) in p.iter().zip(y) {
+        h += (a - pc) * (b - yc).transpose();
+    }
+    let svd = h.svd(true, true);
+    let (u, vt) = (svd.u?, svd.v_t?);
+    // a reflection is not a rotation: flip the axis of the smallest singular value
+    let d = (vt.transpose() * u.transpose()).determinant().signum();
+    let r = vt.transpose() * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, d)) * u.transpose();
+    let t = yc - r * pc;
+    let rms = (p.iter().zip(y).map(|(a, b)| (r * a + t - b).norm_squared()).sum::<f64>() / n).sqrt();
+    r.iter().all(|v| v.is_finite()).then_some((r, t, rms))
+}
+
+/// What the registration did, for the report.
+#[derive(Debug, Clone)]
+pub struct Registration {
+    /// Start parameter vector (the nominal with the base frame link's parameters set).
+    pub start: Vec<f64>,
+    /// Rms distance of the nominal model's points from the measured ones after the
+    /// registration (mm): the nominal model's own error.
+    pub rms_mm: f64,
+}
+
+/// Register the nominal model onto `obs` and write the transform into the machine's
+/// base frame link (its first link, of type `frame`, every field one parameter).
+pub fn start(machine: &Machine, params: &[f64], obs: &[Observation]) -> Result<Registration, String> {
+    let need = "frame = \"fit\" identifies the base frame with the model: the machine's first link must be a `frame` link whose fields are parameters (x = \"base_x\", ..., rz = \"base_rz\")";
+    let Some(LinkKind::Frame { x, y, z, rx, ry, rz }) = machine.links.first().map(|l| &l.kind) else {
+        return Err(format!("machine {}: {need}", machine.name));
+    };
+    let fields = [x, y, z, rx, ry, rz];
+    let mut slots = Vec::new();
+    for f in fields {
+        match (f.params.as_slice(), f.joints.is_empty()) {
+            ([(p, c)], true) if *c != 0.0 => slots.push((*p, *c, f.constant)),
+            _ => return Err(format!("machine {}: {need}", machine.name)),
+        }
+    }
+    let chain = Chain::new(machine, params);
+    let (mut p, mut m) = (Vec::new(), Vec::new());
+    for o in obs {
+        let f = chain.pose(&o.q);
+        p.push(Vector3::new(f[0], f[1], f[2]));
+        m.push(Vector3::new(o.y[0], o.y[1], o.y[2]));
+    }
+    let (r, t, rms) = kabsch(&p, &m)
+        .ok_or_else(|| format!("the registration of the base frame needs at least 3 poses ({} given)", obs.len()))?;
+    // the new base: (R, t) after the nominal base
+    let base = &machine.links[0];
+    let b0 = crate::kinematics::Chain::new(&Machine { links: vec![base.clone()], ..machine.clone() }, params)
+        .transform(&vec![0.0; machine.joints.len()]);
+    let r0 = b0.fixed_view::<3, 3>(0, 0).into_owned();
+    let t0 = Vector3::new(b0[(0, 3)], b0[(1, 3)], b0[(2, 3)]);
+    let rn = r * r0;
+    let tn = r * t0 + t;
+    // intrinsic XYZ: R = Rx(a) Ry(b) Rz(c)
+    let b = rn[(0, 2)].clamp(-1.0, 1.0).asin();
+    let a = (-rn[(1, 2)]).atan2(rn[(2, 2)]);
+    let c = (-rn[(0, 1)]).atan2(rn[(0, 0)]);
+    let values = [tn[0], tn[1], tn[2], a.to_degrees(), b.to_degrees(), c.to_degrees()];
+    let mut start = params.to_vec();
+    for ((p, coef, constant), v) in slots.into_iter().zip(values) {
+        start[p] = (v - constant) / coef;
+    }
+    Ok(Registration { start, rms_mm: rms })
+}

@@ -1,0 +1,419 @@
+//! A session given as one table of poses: joint values and the measured TCP per row,
+//! in any CSV layout, described by the `[table]` section of the session's
+//! `dataset.toml`. Read with polars (every cell as text, so that a bad cell is a
+//! reject naming its line and column, not a failed file); decimal comma, any
+//! one-byte separator, UTF-8 or Windows-1252, CRLF and missing cells are handled.
+//!
+//! Such a session has no O / LX / LY points: the positions stay in the tracker's
+//! frame, and the base frame is identified with the model (`frame = "fit"`).
+
+use super::frame::BaseFrame;
+use super::session::{Ingested, PoseRow, Reject, Set};
+use crate::dataset::frame_json::Construction;
+use crate::machine::{JointKind, Machine};
+use polars::prelude::*;
+use rand::seq::SliceRandom;
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+#[derive(Debug, Clone, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TableSpec {
+    /// The CSV file, inside the session folder.
+    pub file: String,
+    #[serde(default = "comma")]
+    pub separator: String,
+    #[serde(default)]
+    pub decimal_comma: bool,
+    /// "utf-8" (default) or "windows-1252".
+    #[serde(default = "utf8")]
+    pub encoding: String,
+    /// Column of the pose id (default: the line number).
+    pub pose: Option<String>,
+    /// Optional column: identify / verify. Else a seeded split by `verify_fraction`.
+    pub set: Option<String>,
+    pub verify_fraction: Option<f64>,
+    /// Seed of that split (default 0).
+    pub seed: Option<u64>,
+    /// Machine joint name = column.
+    pub joints: BTreeMap<String, String>,
+    #[serde(default)]
+    pub units: TableUnits,
+    pub measured: Measured,
+}
+
+fn comma() -> String {
+    ",".into()
+}
+
+fn utf8() -> String {
+    "utf-8".into()
+}
+
+#[derive(Debug, Clone, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TableUnits {
+    /// Unit of revolute joints: "deg" or "rad" (prismatic joints: `position`).
+    #[serde(default = "deg")]
+    pub joints: String,
+    #[serde(default = "mm")]
+    pub position: String,
+    #[serde(default = "deg")]
+    pub orientation: String,
+}
+
+impl Default for TableUnits {
+    fn default() -> Self {
+        TableUnits { joints: deg(), position: mm(), orientation: deg() }
+    }
+}
+
+fn deg() -> String {
+    "deg".into()
+}
+
+fn mm() -> String {
+    "mm".into()
+}
+
+#[derive(Debug, Clone, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Measured {
+    pub position: [String; 3],
+    pub position_std: Option<[String; 3]>,
+    /// Three angles (four columns x y z w for a quaternion).
+    pub orientation: Option<Vec<String>>,
+    /// "XYZ" (upper case: intrinsic), "xyz" (lower case: extrinsic), any order of
+    /// the three axes; or "quaternion-xyzw", "rotvec".
+    pub orientation_convention: Option<String>,
+}
+
+/// Read the table session `spec` from `bytes` (the file's content, named `name`).
+pub fn ingest(bytes: &[u8], name: &str, spec: &TableSpec, machine: &Machine) -> Result<Ingested, String> {
+    let text = decode(bytes, &spec.encoding, name)?;
+    let sep = match spec.separator.as_bytes() {
+        [b] => *b,
+        _ if spec.separator == "\\t" => b'\t',
+        _ => return Err(format!("{name}: separator `{}` must be one character, e.g. \";\"", spec.separator)),
+    };
+    if spec.decimal_comma && sep == b',' {
+        return Err(format!("{name}: a decimal comma needs another separator (separator = \";\")"));
+    }
+    // every column as text: the numbers are parsed here, cell by cell
+    let df = CsvReadOptions::default()
+        .with_has_header(true)
+        .with_infer_schema_length(Some(0))
+        .with_parse_options(CsvParseOptions::default().with_separator(sep).with_truncate_ragged_lines(true))
+        .into_reader_with_file_handle(std::io::Cursor::new(text.as_bytes()))
+        .finish()
+        .map_err(|e| format!("{name}: not a readable CSV with separator `{}`: {e}", spec.separator))?;
+    let col = |c: &str, what: &str| -> Result<Vec<Option<String>>, String> {
+        let s = df.column(c).map_err(|_| {
+            let have: Vec<&str> = df.get_column_names().into_iter().map(|n| n.as_str()).collect();
+            format!("{name}: no column `{c}` ({what}); the header has {}", have.join(", "))
+        })?;
+        let s = s.str().map_err(|_| format!("{name}: column `{c}` is not text"))?;
+        Ok(s.iter().map(|v| v.map(str::to_string)).collect())
+    };
+    let mut joint_cols = Vec::new();
+    for j in &machine.joints {
+        let c = spec.joints.get(&j.name).ok_or_else(|| {
+            format!(
+                "[table.joints] names no column for joint {} of machine {}: add {} = \"<column>\"",
+                j.name, machine.name, j.name
+            )
+        })?;
+        joint_cols.push(col(c, &format!("joint {}", j.name))?);
+    }
+    if let Some(extra) = spec.joints.keys().find(|k| machine.joint_index(k).is_none()) {
+        let names: Vec<&str> = machine.joints.iter().map(|j| j.name.as_str()).collect();
+        return Err(format!(
+            "[table.joints]: machine {} has no joint `{extra}` (it has {})",
+            machine.name,
+            names.join(", ")
+        ));
+    }
+    let angle = match spec.units.joints.as_str() {
+        "deg" => 1.0,
+        "rad" => 180.0 / std::f64::consts::PI,
+        u => return Err(format!("[table.units] joints = \"{u}\" is unknown: use \"deg\" or \"rad\"")),
+    };
+    let length = crate::units::length(&spec.units.position)
+        .ok_or_else(|| {
+            format!("[table.units] position = \"{}\" is unknown: use mm, m, cm, um or in", spec.units.position)
+        })?
+        .mm;
+    let pos: Vec<Vec<Option<String>>> =
+        spec.measured.position.iter().map(|c| col(c, "measured position")).collect::<Result<_, _>>()?;
+    let std: Option<Vec<Vec<Option<String>>>> = match &spec.measured.position_std {
+        Some(cs) => Some(cs.iter().map(|c| col(c, "position std")).collect::<Result<_, _>>()?),
+        None => None,
+    };
+    let orientation = match &spec.measured.orientation {
+        Some(cs) => {
+            let conv = spec.measured.orientation_convention.as_deref().unwrap_or("XYZ");
+            let conv = Convention::parse(conv)?;
+            let want = if conv == Convention::QuaternionXyzw { 4 } else { 3 };
+            if cs.len() != want {
+                return Err(format!(
+                    "[table.measured] orientation names {} columns; this convention needs {want}",
+                    cs.len()
+                ));
+            }
+            let unit = match spec.units.orientation.as_str() {
+                "deg" => std::f64::consts::PI / 180.0,
+                "rad" => 1.0,
+                u => return Err(format!("[table.units] orientation = \"{u}\" is unknown: use \"deg\" or \"rad\"")),
+            };
+            let cols: Vec<Vec<Option<String>>> =
+                cs.iter().map(|c| col(c, "measured orientation")).collect::<Result<_, _>>()?;
+            Some((conv, unit, cols))
+        }
+        None => None,
+    };
+    let ids = match &spec.pose {
+        Some(c) => Some(col(c, "pose id")?),
+        None => None,
+    };
+    let sets = match &spec.set {
+        Some(c) => Some(col(c, "set")?),
+        None => None,
+    };
+
+    let source: Arc<str> = Arc::from(name);
+    let mut poses = Vec::new();
+    let mut rejects = Vec::new();
+    let number = |v: &Option<String>| -> Result<f64, String> {
+        let v = v.as_deref().map(str::trim).unwrap_or("");
+        if v.is_empty() {
+            return Err("is missing".into());
+        }
+        let t = if spec.decimal_comma { v.replace(',', ".") } else { v.to_string() };
+        match t.parse::<f64>() {
+            Ok(x) if x.is_finite() => Ok(x),
+            _ => Err(format!("`{v}` is not a number")),
+        }
+    };
+    for r in 0..df.height() {
+        let line = r + 2;
+        let id = ids.as_ref().and_then(|c| c[r].clone()).unwrap_or_else(|| format!("{line:05}"));
+        let bad = |what: String| Reject { source: name.to_string(), line: Some(line), name: id.clone(), reason: what };
+        let mut q = Vec::with_capacity(machine.joints.len());
+        let mut err = None;
+        for (j, c) in machine.joints.iter().zip(&joint_cols) {
+            match number(&c[r]) {
+                Ok(v) => q.push(if j.kind == JointKind::Revolute { v * angle } else { v * length }),
+                Err(e) => {
+                    err = Some(format!("joint {} ({}) {e}", j.name, spec.joints[&j.name]));
+                    break;
+                }
+            }
+        }
+        let mut xyz = [0.0; 3];
+        if err.is_none() {
+            for k in 0..3 {
+                match number(&pos[k][r]) {
+                    Ok(v) => xyz[k] = v * length,
+                    Err(e) => {
+                        err = Some(format!("position ({}) {e}", spec.measured.position[k]));
+                        break;
+                    }
+                }
+            }
+        }
+        if let (None, Some(s)) = (&err, &std) {
+            for k in 0..3 {
+                if let Err(e) =
+                    number(&s[k][r]).and_then(|v| if v >= 0.0 { Ok(v) } else { Err(format!("{v} is negative")) })
+                {
+                    err = Some(format!("position std {e}"));
+                    break;
+                }
+            }
+        }
+        // the tool axis: the z axis of the measured orientation, where there is one
+        let mut ijk = [0.0, 0.0, 1.0];
+        if let (None, Some((conv, unit, cols))) = (&err, &orientation) {
+            let mut a = [0.0; 4];
+            for (k, c) in cols.iter().enumerate() {
+                match number(&c[r]) {
+                    Ok(v) => a[k] = v,
+                    Err(e) => {
+                        err = Some(format!("orientation {e}"));
+                        break;
+                    }
+                }
+            }
+            if err.is_none() {
+                let z = conv.rotation(a, *unit).column(2).into_owned();
+                ijk = [z[0], z[1], z[2]];
+            }
+        }
+        if let Some(e) = err {
+            rejects.push(bad(e));
+            continue;
+        }
+        let set = match &sets {
+            Some(c) => match c[r].as_deref().map(str::trim) {
+                Some("identify") => Set::Identify,
+                Some("verify") => Set::Verify,
+                other => {
+                    rejects.push(bad(format!("set `{}` is neither identify nor verify", other.unwrap_or(""))));
+                    continue;
+                }
+            },
+            None => Set::Identify,
+        };
+        poses.push(PoseRow {
+            pose: id.as_str().into(),
+            source: source.clone(),
+            line,
+            set,
+            q,
+            xyz,
+            ijk,
+            retract_measured: f64::NAN,
+            retract_commanded: None,
+            env: None,
+        });
+    }
+    if sets.is_none() {
+        // a seeded split, the same for the same file and seed
+        let share = spec.verify_fraction.unwrap_or(1.0 / 3.0);
+        if !(0.0..1.0).contains(&share) {
+            return Err(format!("[table] verify_fraction = {share} must be in [0, 1)"));
+        }
+        let mut order: Vec<usize> = (0..poses.len()).collect();
+        order.shuffle(&mut crate::rng::stream(spec.seed.unwrap_or(0), 0));
+        let n = (share * poses.len() as f64).round() as usize;
+        for &i in &order[..n] {
+            poses[i].set = Set::Verify;
+        }
+    }
+    let mut seen = std::collections::HashSet::new();
+    for p in &poses {
+        if !seen.insert(p.pose.clone()) {
+            return Err(format!("{name}, line {}: pose id `{}` is used twice; ids must be unique", p.line, p.pose));
+        }
+    }
+    if poses.is_empty() {
+        return Err(format!("{name}: no usable pose ({} rows rejected)", rejects.len()));
+    }
+    Ok(Ingested {
+        poses,
+        points: Vec::new(),
+        rejects,
+        frame: BaseFrame {
+            construction: Construction::Fit,
+            origin: [0.0; 3],
+            rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            squareness_deg: f64::NAN,
+            lines: Vec::new(),
+        },
+        unit: "mm".into(),
+        warnings: Vec::new(),
+    })
+}
+
+/// The text of a table in its encoding.
+fn decode(bytes: &[u8], encoding: &str, name: &str) -> Result<String, String> {
+    match encoding.to_ascii_lowercase().as_str() {
+        "utf-8" | "utf8" => {
+            let b = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
+            String::from_utf8(b.to_vec()).map_err(|e| {
+                format!(
+                    "{name}: not UTF-8 (byte {}): set encoding = \"windows-1252\" in [table] if Excel wrote it",
+                    e.utf8_error().valid_up_to()
+                )
+            })
+        }
+        "windows-1252" | "cp1252" | "latin-1" | "iso-8859-1" => Ok(bytes.iter().map(|&b| cp1252(b)).collect()),
+        other => Err(format!("[table] encoding = \"{other}\" is unknown: use \"utf-8\" or \"windows-1252\"")),
+    }
+}
+
+/// A Windows-1252 byte as a char (0x80-0x9F differ from Latin-1).
+fn cp1252(b: u8) -> char {
+    const HIGH: [char; 32] = [
+        '\u{20AC}', '\u{81}', '\u{201A}', '\u{192}', '\u{201E}', '\u{2026}', '\u{2020}', '\u{2021}', '\u{2C6}',
+        '\u{2030}', '\u{160}', '\u{2039}', '\u{152}', '\u{8D}', '\u{17D}', '\u{8F}', '\u{90}', '\u{2018}', '\u{2019}',
+        '\u{201C}', '\u{201D}', '\u{2022}', '\u{2013}', '\u{2014}', '\u{2DC}', '\u{2122}', '\u{161}', '\u{203A}',
+        '\u{153}', '\u{9D}', '\u{17E}', '\u{178}',
+    ];
+    if (0x80..0xA0).contains(&b) { HIGH[(b - 0x80) as usize] } else { b as char }
+}
+
+/// How three angles (or a quaternion, a rotation vector) give a rotation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Convention {
+    /// Euler angles about these axes (0 x, 1 y, 2 z): intrinsic (R = R1 R2 R3) or
+    /// extrinsic (R = R3 R2 R1).
+    Euler {
+        axes: [usize; 3],
+        intrinsic: bool,
+    },
+    QuaternionXyzw,
+    Rotvec,
+}
+
+impl Convention {
+    pub fn parse(s: &str) -> Result<Convention, String> {
+        match s {
+            "quaternion-xyzw" => return Ok(Convention::QuaternionXyzw),
+            "rotvec" => return Ok(Convention::Rotvec),
+            _ => {}
+        }
+        let err = || {
+            format!(
+                "orientation_convention = \"{s}\" is unknown: use three axes, upper case for intrinsic (\"XYZ\", \"ZYX\") or lower case for extrinsic (\"xyz\"), or \"quaternion-xyzw\", \"rotvec\""
+            )
+        };
+        let chars: Vec<char> = s.chars().collect();
+        if chars.len() != 3 {
+            return Err(err());
+        }
+        let upper = chars.iter().all(|c| c.is_ascii_uppercase());
+        let lower = chars.iter().all(|c| c.is_ascii_lowercase());
+        if !(upper || lower) {
+            return Err(err());
+        }
+        let mut axes = [0; 3];
+        for (k, c) in chars.iter().enumerate() {
+            axes[k] = match c.to_ascii_lowercase() {
+                'x' => 0,
+                'y' => 1,
+                'z' => 2,
+                _ => return Err(err()),
+            };
+        }
+        if axes[0] == axes[1] || axes[1] == axes[2] {
+            return Err(err());
+        }
+        Ok(Convention::Euler { axes, intrinsic: upper })
+    }
+
+    /// The rotation of angles `a` (in units of `unit` rad; a quaternion uses all four).
+    pub fn rotation(&self, a: [f64; 4], unit: f64) -> nalgebra::Matrix3<f64> {
+        use nalgebra::{Rotation3, Unit, UnitQuaternion, Vector3};
+        let axis = |k: usize| [Vector3::x_axis(), Vector3::y_axis(), Vector3::z_axis()][k];
+        match *self {
+            Convention::Euler { axes, intrinsic } => {
+                let r: Vec<Rotation3<f64>> =
+                    (0..3).map(|k| Rotation3::from_axis_angle(&axis(axes[k]), a[k] * unit)).collect();
+                let m = if intrinsic { r[0] * r[1] * r[2] } else { r[2] * r[1] * r[0] };
+                m.into_inner()
+            }
+            Convention::QuaternionXyzw => {
+                let q = nalgebra::Quaternion::new(a[3], a[0], a[1], a[2]);
+                UnitQuaternion::from_quaternion(q).to_rotation_matrix().into_inner()
+            }
+            Convention::Rotvec => {
+                let v = Vector3::new(a[0], a[1], a[2]) * unit;
+                match Unit::try_new(v, 1e-15) {
+                    Some(ax) => Rotation3::from_axis_angle(&ax, v.norm()).into_inner(),
+                    None => nalgebra::Matrix3::identity(),
+                }
+            }
+        }
+    }
+}
