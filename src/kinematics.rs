@@ -63,11 +63,12 @@ pub fn hm(d: f64, alpha: f64, beta: f64) -> Matrix4<f64> {
     )
 }
 
-/// Field values of one link in radians and millimetres, in the order of the fields.
-fn link_values(kind: &LinkKind, params: &[f64], q: &[f64]) -> [f64; MAX_FIELDS] {
+/// Field values of one link without the joint terms, in radians and millimetres, in
+/// the order of the fields.
+fn link_values(kind: &LinkKind, params: &[f64]) -> [f64; MAX_FIELDS] {
     let mut out = [0.0; MAX_FIELDS];
     for (i, (_, f)) in kind.fields().enumerate() {
-        out[i] = f.value(params, q) * if kind.is_angle(i) { DEG } else { 1.0 };
+        out[i] = f.static_value(params) * if kind.is_angle(i) { DEG } else { 1.0 };
     }
     out
 }
@@ -176,16 +177,19 @@ impl Frame {
 pub struct Chain<'a> {
     /// Prepared from this machine's links (and valid only for it).
     machine: std::marker::PhantomData<&'a Machine>,
-    links: Vec<PreparedLink>,
+    links: Vec<PreparedLink<'a>>,
 }
 
-struct PreparedLink {
+struct PreparedLink<'a> {
     /// Field values without the joint terms, in radians and millimetres.
     base: [f64; MAX_FIELDS],
     /// (sin, cos) of `base` for the angle fields.
     trig: [(f64, f64); MAX_FIELDS],
     /// (field index, joint, coefficient in radians or millimetres per joint unit).
     joints: Vec<(usize, usize, f64)>,
+    /// (field index, f, factor): the terms that are functions of the joints, the
+    /// factor being the parameter's value (or 1) in radians or millimetres.
+    smooth: Vec<(usize, &'a crate::machine::expr::Node, f64)>,
     /// The link's frame when no joint moves it.
     fixed: Option<Frame>,
     kind: Kind,
@@ -224,12 +228,11 @@ fn apply(f: &mut Frame, kind: Kind, v: &[f64; MAX_FIELDS], trig: &[(f64, f64); M
 
 impl<'a> Chain<'a> {
     pub fn new(machine: &'a Machine, params: &[f64]) -> Chain<'a> {
-        let no_joints = vec![0.0; machine.joints.len()];
         let links = machine
             .links
             .iter()
             .map(|link| {
-                let base = link_values(&link.kind, params, &no_joints);
+                let base = link_values(&link.kind, params);
                 let kind = Kind::of(&link.kind);
                 let angle: [bool; MAX_FIELDS] = std::array::from_fn(|i| link.kind.is_angle(i));
                 let mut trig = [(0.0, 1.0); MAX_FIELDS];
@@ -239,23 +242,25 @@ impl<'a> Chain<'a> {
                     }
                 }
                 let mut joints = Vec::new();
+                let mut smooth = Vec::new();
                 for (fi, (_, field)) in link.fields().enumerate() {
                     let scale = if angle[fi] { DEG } else { 1.0 };
                     joints.extend(field.joints.iter().map(|&(j, c)| (fi, j, c * scale)));
+                    smooth.extend(field.smooth.iter().map(|(p, f)| (fi, f, scale * p.map_or(1.0, |p| params[p]))));
                 }
-                let fixed = joints.is_empty().then(|| {
+                let fixed = (joints.is_empty() && smooth.is_empty()).then(|| {
                     let mut f = Frame::identity();
                     apply(&mut f, kind, &base, &trig);
                     f
                 });
-                PreparedLink { base, trig, joints, fixed, kind, angle }
+                PreparedLink { base, trig, joints, smooth, fixed, kind, angle }
             })
             .collect();
         Chain { machine: std::marker::PhantomData, links }
     }
 
     /// Apply link `link` at joint values `q` to the frame `f`.
-    fn advance(&self, f: &mut Frame, link: &PreparedLink, q: &[f64]) {
+    fn advance(&self, f: &mut Frame, link: &PreparedLink<'_>, q: &[f64]) {
         if let Some(fixed) = &link.fixed {
             *f = f.then(fixed);
             return;
@@ -271,7 +276,10 @@ impl<'a> Chain<'a> {
         for &(fi, j, c) in &link.joints {
             v[fi] += c * q[j];
         }
-        for &(fi, _, _) in &link.joints {
+        for &(fi, f, c) in &link.smooth {
+            v[fi] += c * f.eval(q);
+        }
+        for fi in link.joints.iter().map(|t| t.0).chain(link.smooth.iter().map(|t| t.0)) {
             if link.angle[fi] {
                 trig[fi] = v[fi].sin_cos();
             }
@@ -326,8 +334,9 @@ pub struct Columns {
     pub of_param: Vec<Option<usize>>,
     pub count: usize,
     /// Per link, the fields that carry free parameters: (field index, [(column,
-    /// coefficient in the field's internal unit per parameter unit)]).
-    active: Vec<Vec<(usize, Vec<(usize, f64)>)>>,
+    /// coefficient in the field's internal unit per parameter unit)], [(column, f,
+    /// unit factor)] for the coefficients that are functions of the joints).
+    active: Vec<Vec<ActiveField>>,
 }
 
 impl Columns {
@@ -347,7 +356,12 @@ impl Columns {
                         let scale = if link.kind.is_angle(fi) { DEG } else { 1.0 };
                         let cols: Vec<(usize, f64)> =
                             field.params.iter().filter_map(|&(p, c)| of_param[p].map(|col| (col, c * scale))).collect();
-                        (!cols.is_empty()).then_some((fi, cols))
+                        let smooth: Vec<(usize, crate::machine::expr::Node, f64)> = field
+                            .smooth
+                            .iter()
+                            .filter_map(|(p, f)| p.and_then(|p| of_param[p]).map(|col| (col, f.clone(), scale)))
+                            .collect();
+                        (!cols.is_empty() || !smooth.is_empty()).then_some((fi, cols, smooth))
                     })
                     .collect()
             })
@@ -355,6 +369,8 @@ impl Columns {
         Columns { of_param, count: free.len(), active }
     }
 }
+
+type ActiveField = (usize, Vec<(usize, f64)>, Vec<(usize, crate::machine::expr::Node, f64)>);
 
 /// How a small change of one link field moves the end of the chain: a translation
 /// along an axis, or a rotation about an axis through a point (all in the base frame).
@@ -395,7 +411,7 @@ impl Chain<'_> {
         for (k, prepared) in self.links.iter().enumerate() {
             let before = f;
             self.advance(&mut f, prepared, q);
-            for (fi, cols) in &cols.active[k] {
+            for (fi, cols, smooth) in &cols.active[k] {
                 let motion = match (prepared.kind, fi) {
                     (Kind::Dh, 0) => Motion::Rotate(before.z, before.o),
                     (Kind::Dh, 1) => Motion::Translate(before.z),
@@ -426,7 +442,8 @@ impl Chain<'_> {
                     Motion::Translate(t) => (Vector3::zeros(), t),
                     Motion::Rotate(u, c) => (u, -u.cross(&c)),
                 };
-                for &(col, s) in cols {
+                let coefficients = cols.iter().copied().chain(smooth.iter().map(|(col, f, u)| (*col, u * f.eval(q))));
+                for (col, s) in coefficients {
                     for r in 0..3 {
                         jac[r * m + col] += s * b[r];
                         jac[(3 + r) * m + col] += s * a[r];

@@ -61,31 +61,43 @@ pub fn summary(machine: &Machine, rep: &FitReport, warnings: &[String], dir: &Pa
         f.iterations,
         f.reduced_chi2
     );
+    // with a reduced chi2 far from 1 the std scaled by sqrt(chi2) too: the scatter
+    // the poses show (boot/cov is then against it)
+    let factor = crate::fit::resample::scaled_std_factor(f);
+    let scaled = factor != 1.0;
     s += &format!(
-        "{:<8} {:>5} {:>12} {:>12} {:>10} {:>10}\n",
-        "param", "unit", "nominal", "identified", "std", "boot/cov"
+        "{:<8} {:>5} {:>12} {:>12} {:>10}{} {:>10}\n",
+        "param",
+        "unit",
+        "nominal",
+        "identified",
+        "std",
+        if scaled { format!(" {:>12}", "std*sqrtchi2") } else { String::new() },
+        "boot/cov"
     );
     for (c, &i) in f.free.iter().enumerate() {
         let p = &machine.params[i];
         let ratio = rep.bootstrap.as_ref().map(|b| format!("{:.2}", b.params[c].ratio)).unwrap_or_default();
         s += &format!(
-            "{:<8} {:>5} {:>12.4} {:>12.4} {:>10.5} {:>10}\n",
+            "{:<8} {:>5} {:>12.4} {:>12.4} {:>10.5}{} {:>10}\n",
             p.name,
             p.unit.as_str(),
             p.nominal,
             f.identified[c],
             f.std[c],
+            if scaled { format!(" {:>12.5}", f.std[c] * factor) } else { String::new() },
             ratio
         );
     }
     match &rep.verification {
         Some(t) => {
             s += &format!(
-                "verification on {} poses: position error {:.4} -> {:.4} mm ({}), orientation error {:.3e} -> {:.3e} rad ({})\n",
+                "verification on {} poses: position error {:.4} -> {:.4} mm ({}), {}orientation error {:.3e} -> {:.3e} rad ({})\n",
                 rep.n_verify,
                 t.before.position_mean,
                 t.after.position_mean,
                 change(t.before.position_mean, t.after.position_mean),
+                if rep.axis_fitted { "" } else { "not fitted (positions only): " },
                 t.before.orientation_mean,
                 t.after.orientation_mean,
                 change(t.before.orientation_mean, t.after.orientation_mean),

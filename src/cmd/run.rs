@@ -84,11 +84,12 @@ fn single(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
     println!("fit: {}, reduced chi2 {:.3}", f.termination.describe(), f.reduced_chi2);
     if let Some(t) = &rep.verification {
         println!(
-            "verification on {} poses: position error {:.4} -> {:.4} mm ({}), orientation error {:.3e} -> {:.3e} rad ({})",
+            "verification on {} poses: position error {:.4} -> {:.4} mm ({}), {}orientation error {:.3e} -> {:.3e} rad ({})",
             rep.n_verify,
             t.before.position_mean,
             t.after.position_mean,
             crate::fit::verify::change(t.before.position_mean, t.after.position_mean),
+            if rep.axis_fitted { "" } else { "not fitted (positions only): " },
             t.before.orientation_mean,
             t.after.orientation_mean,
             crate::fit::verify::change(t.before.orientation_mean, t.after.orientation_mean)

@@ -135,6 +135,9 @@ pub fn free_parameters(machine: &Machine, fix: &[String], free: &[String]) -> Re
 #[derive(Debug, Clone)]
 pub struct FitReport {
     pub fit: FitOutcome,
+    /// Whether the tool axis was part of the fit (else positions only; an orientation
+    /// the poses carry is then verified, not fitted).
+    pub axis_fitted: bool,
     /// Std of each free parameter due to the base frame's uncertainty (None when the
     /// frame's uncertainty is not known).
     pub std_frame: Option<Vec<f64>>,
@@ -184,6 +187,30 @@ impl FitReport {
 /// Observations of one set.
 pub fn observations(poses: &[PoseIn], verify: bool) -> Vec<Observation> {
     poses.iter().filter(|p| p.verify == verify).map(|p| p.obs.clone()).collect()
+}
+
+/// `identify = "auto"`: the free set less what the identifiability analysis proposes
+/// to fix, repeated until the poses determine the rest. Returns the free set and the
+/// names fixed.
+pub fn auto_free(
+    machine: &Machine,
+    poses: &[PoseIn],
+    settings: &Settings,
+) -> Result<(Vec<usize>, Vec<String>), IdentifyError> {
+    let all_ident = observations(poses, false);
+    let start = settings.start.clone().unwrap_or_else(|| machine.nominal());
+    let mut free = settings.free.clone();
+    let mut fixed = Vec::new();
+    for _ in 0..machine.params.len() {
+        let problem = Problem::new(machine, &all_ident, free.clone(), settings.sigma)?;
+        let ident = identify::identifiability::analyse(&problem, &start, &settings.lm.identifiability);
+        if ident.is_identifiable() || ident.proposed_fix.is_empty() {
+            break;
+        }
+        free.retain(|&i| !ident.proposed_fix.contains(&machine.params[i].name));
+        fixed.extend(ident.proposed_fix);
+    }
+    Ok((free, fixed))
 }
 
 /// Identify, verify, cross-validate and bootstrap. Progress counts the folds and
@@ -299,6 +326,7 @@ pub fn run(
     let bootstrap = resample::summarise(&replicates, &fit);
     Ok(FitReport {
         fit,
+        axis_fitted: identify::axis_measured(&settings.sigma),
         std_frame,
         identifiability,
         n_identify: ident.len(),

@@ -3,7 +3,7 @@
 //! results are collected in index order: the same for any number of threads.
 
 use super::Settings;
-use super::thresholds::{BOOT_RATIO_RANGE, OVERFIT_RATIO};
+use super::thresholds::{BOOT_RATIO_RANGE, CHI2_RANGE, OVERFIT_RATIO};
 use super::verify::{self, Table4};
 pub use crate::dataset::fit_json::CvAggregate;
 pub use crate::dataset::fit_tables::{FoldResult, Replicate};
@@ -210,6 +210,10 @@ pub fn summarise(replicates: &[Replicate], full: &FitOutcome) -> Option<Bootstra
     }
     let good: Vec<&Replicate> = replicates.iter().filter(|r| r.usable()).collect();
     let failed = replicates.iter().filter(|r| !r.usable()).map(|r| (r.replicate, r.termination.clone())).collect();
+    // Against the covariance scaled by the reduced chi2 when that is far from 1 (real
+    // data whose model error dwarfs the tracker's noise): the bootstrap measures the
+    // scatter the poses show, which the unscaled covariance misses by sqrt(chi2).
+    let scale = scaled_std_factor(full);
     let params = full
         .names
         .iter()
@@ -219,18 +223,25 @@ pub fn summarise(replicates: &[Replicate], full: &FitOutcome) -> Option<Bootstra
             v.sort_by(f64::total_cmp);
             let mean = if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
             let std = verify::std(&v);
-            let ratio = std / full.std[c];
+            let ratio = std / (full.std[c] * scale);
             ParamBootstrap {
                 name: name.clone(),
                 mean,
                 std,
                 ci_low: percentile(&v, 0.025),
                 ci_high: percentile(&v, 0.975),
-                covariance_std: full.std[c],
+                covariance_std: full.std[c] * scale,
                 ratio,
                 flagged: !(ratio >= BOOT_RATIO_RANGE.0 && ratio <= BOOT_RATIO_RANGE.1),
             }
         })
         .collect();
     Some(BootstrapSummary { replicates: replicates.len(), converged: good.len(), failed, params })
+}
+
+/// sqrt(reduced chi2) where it is outside [`CHI2_RANGE`], else 1: the factor of the
+/// covariance std that the report gives beside it ("scaled by the reduced chi2").
+pub fn scaled_std_factor(fit: &FitOutcome) -> f64 {
+    let c = fit.reduced_chi2;
+    if (CHI2_RANGE.0..=CHI2_RANGE.1).contains(&c) || !c.is_finite() { 1.0 } else { c.sqrt() }
 }

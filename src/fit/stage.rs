@@ -71,9 +71,22 @@ pub fn fit_staged(
     for name in [dataset::POSES, dataset::MACHINE] {
         inputs.push(dataset::hash(name, &dataset::read_bytes(&ds.path(name), "ingest")?));
     }
+    let mut auto = Vec::new();
+    if machine.auto_identify {
+        let (free, fixed) = super::auto_free(&machine, &poses, &settings)
+            .map_err(|e| DataError(format!("{}: {e}", shown.display())))?;
+        settings.free = free;
+        if !fixed.is_empty() {
+            auto.push(format!(
+                "identify = \"auto\": {} held at nominal, which these poses cannot separate from the other parameters (the identifiability analysis' proposal)",
+                fixed.join(", ")
+            ));
+        }
+    }
     let report = super::run(&machine, &poses, &settings, progress)
         .map_err(|e| DataError(format!("{}: {e}", shown.display())))?;
-    let warnings = super::warnings::warnings(&machine, &poses, &report);
+    let mut warnings = auto;
+    warnings.extend(super::warnings::warnings(&machine, &poses, &report));
     super::output::write_all(dir, &machine, &poses, &report, &settings, &inputs, &warnings)
         .map_err(|e| e.context(format!("writing the fit to {}", shown.display())))?;
     Ok(Fitted { machine, poses, report, settings, warnings })

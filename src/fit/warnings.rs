@@ -23,7 +23,9 @@ pub fn warnings(machine: &Machine, poses: &[PoseIn], rep: &FitReport) -> Vec<Str
             ("position", "mm", t.before.position_mean, t.after.position_mean),
             ("orientation", "rad", t.before.orientation_mean, t.after.orientation_mean),
         ] {
-            if a > b {
+            // an orientation that was not fitted (positions only) is verified, not
+            // promised
+            if a > b && (what == "position" || rep.axis_fitted) {
                 w.push(format!(
                     "the identified model is WORSE on the verify poses: {what} error {b:.4} -> {a:.4} {unit} ({}); do not use it, look for bad poses or a model error",
                     change(b, a)

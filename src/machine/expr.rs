@@ -1,11 +1,14 @@
-//! Linear expressions of a link field: `"Y + L2"`, `"theta4 + A"`, `"-L4"`, `"90"`,
-//! `"2*L1 - (L3 + 0.5)"`.
+//! Expressions of a link field: `"Y + L2"`, `"theta4 + A"`, `"-L4"`, `"90"`,
+//! `"2*L1 - (L3 + 0.5)"`, and smooth functions of the joints such as
+//! `"theta2 + q2 + c2 * cos(q2) + c23 * cos(q2 + q3)"` (joint compliance under gravity).
 //!
 //! The Jacobian of the chain is the derivative of each link matrix times the
-//! coefficients of its fields, so a field must stay affine in the symbols. The parser
-//! therefore evaluates the expression into `constant + sum(coef * symbol)` and refuses
-//! anything that would make it non-linear (a product of two symbols, a division by a
-//! symbol, a function call).
+//! derivative of its fields by the parameters, so a field must stay linear in the
+//! parameters: `constant(q) + sum(coef_k(q) * p_k)`, each coefficient any function of
+//! the joints. The parser evaluates the expression into that form and refuses anything
+//! non-linear in a parameter (a product of two parameters, a division by one, a
+//! function of one). Trigonometric functions take their argument in degrees, the unit
+//! of revolute joints and angle fields.
 
 use std::collections::BTreeMap;
 
@@ -107,13 +110,15 @@ fn tokenize(src: &str) -> Result<Vec<Token>, String> {
 /// once per level: without a limit a hostile or broken file overflows the stack.
 pub const MAX_DEPTH: usize = 64;
 
-struct Parser {
+struct Parser<'r> {
     tokens: Vec<Token>,
     pos: usize,
     depth: usize,
+    /// The joint index of a symbol, None for a parameter.
+    joint: &'r dyn Fn(&str) -> Option<usize>,
 }
 
-impl Parser {
+impl Parser<'_> {
     fn peek(&self) -> Option<&Token> {
         self.tokens.get(self.pos)
     }
@@ -125,7 +130,7 @@ impl Parser {
     }
 
     // expr := term (('+'|'-') term)*
-    fn expr(&mut self) -> Result<Affine, String> {
+    fn expr(&mut self) -> Result<Lin, String> {
         let mut acc = self.term()?;
         while let Some(Token::Op(op @ ('+' | '-'))) = self.peek().cloned() {
             self.pos += 1;
@@ -136,32 +141,12 @@ impl Parser {
     }
 
     // term := unary (('*'|'/') unary)*
-    fn term(&mut self) -> Result<Affine, String> {
+    fn term(&mut self) -> Result<Lin, String> {
         let mut acc = self.unary()?;
         while let Some(Token::Op(op @ ('*' | '/'))) = self.peek().cloned() {
             self.pos += 1;
             let rhs = self.unary()?;
-            acc = if op == '*' {
-                if rhs.is_constant() {
-                    acc.scale(rhs.constant)
-                } else if acc.is_constant() {
-                    rhs.scale(acc.constant)
-                } else {
-                    return Err("non-linear expression: a product of two symbols \
-                                (a field must be a linear combination of parameters and joints)"
-                        .into());
-                }
-            } else {
-                if !rhs.is_constant() {
-                    return Err("non-linear expression: division by a symbol \
-                                (a field must be a linear combination of parameters and joints)"
-                        .into());
-                }
-                if rhs.constant == 0.0 {
-                    return Err("division by zero".into());
-                }
-                acc.scale(1.0 / rhs.constant)
-            };
+            acc = if op == '*' { acc.mul(rhs)? } else { acc.div(rhs)? };
         }
         Ok(acc)
     }
@@ -175,14 +160,14 @@ impl Parser {
     }
 
     // unary := ('+'|'-') unary | atom
-    fn unary(&mut self) -> Result<Affine, String> {
+    fn unary(&mut self) -> Result<Lin, String> {
         self.enter()?;
         let out = self.unary_inner();
         self.depth -= 1;
         out
     }
 
-    fn unary_inner(&mut self) -> Result<Affine, String> {
+    fn unary_inner(&mut self) -> Result<Lin, String> {
         match self.peek() {
             Some(Token::Op('-')) => {
                 self.pos += 1;
@@ -196,18 +181,27 @@ impl Parser {
         }
     }
 
-    // atom := number | identifier | '(' expr ')'
-    fn atom(&mut self) -> Result<Affine, String> {
+    // atom := number | identifier | function '(' expr ')' | '(' expr ')'
+    fn atom(&mut self) -> Result<Lin, String> {
         match self.next() {
-            Some(Token::Num(v)) => Ok(Affine::constant(v)),
+            Some(Token::Num(v)) => Ok(Lin::constant(v)),
             Some(Token::Ident(name)) => {
                 if let Some(Token::Op('(')) = self.peek() {
-                    return Err(format!(
-                        "non-linear expression: function `{name}(...)` \
-                         (a field must be a linear combination of parameters and joints)"
-                    ));
+                    let f = Func::parse(&name)?;
+                    self.pos += 1;
+                    self.enter()?;
+                    let arg = self.expr();
+                    self.depth -= 1;
+                    let arg = arg?;
+                    return match self.next() {
+                        Some(Token::Op(')')) => arg.call(f, &name),
+                        _ => Err(format!("missing `)` after the argument of `{name}`")),
+                    };
                 }
-                Ok(Affine::symbol(&name))
+                Ok(match (self.joint)(&name) {
+                    Some(j) => Lin::joint(&name, j),
+                    None => Lin::symbol(&name),
+                })
             }
             Some(Token::Op('(')) => {
                 let inner = self.expr()?;
@@ -222,21 +216,241 @@ impl Parser {
     }
 }
 
-/// Parse a field expression into an affine combination of symbols.
-pub fn parse(src: &str) -> Result<Affine, String> {
+/// A smooth function a field may apply to the joints.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Func {
+    Sin,
+    Cos,
+    Tan,
+    Exp,
+    Sqrt,
+}
+
+impl Func {
+    fn parse(name: &str) -> Result<Func, String> {
+        Ok(match name {
+            "sin" => Func::Sin,
+            "cos" => Func::Cos,
+            "tan" => Func::Tan,
+            "exp" => Func::Exp,
+            "sqrt" => Func::Sqrt,
+            _ => return Err(format!("unknown function `{name}(...)`: use sin, cos, tan (of degrees), exp or sqrt")),
+        })
+    }
+
+    fn apply(self, x: f64) -> f64 {
+        const DEG: f64 = std::f64::consts::PI / 180.0;
+        match self {
+            Func::Sin => (x * DEG).sin(),
+            Func::Cos => (x * DEG).cos(),
+            Func::Tan => (x * DEG).tan(),
+            Func::Exp => x.exp(),
+            Func::Sqrt => x.sqrt(),
+        }
+    }
+}
+
+/// A function of the joint values (chain order, mm and deg).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Node {
+    Num(f64),
+    Joint(usize),
+    Add(Box<Node>, Box<Node>),
+    Mul(Box<Node>, Box<Node>),
+    Div(Box<Node>, Box<Node>),
+    Call(Func, Box<Node>),
+}
+
+impl Node {
+    pub fn eval(&self, q: &[f64]) -> f64 {
+        match self {
+            Node::Num(v) => *v,
+            Node::Joint(j) => q.get(*j).copied().unwrap_or(f64::NAN),
+            Node::Add(a, b) => a.eval(q) + b.eval(q),
+            Node::Mul(a, b) => a.eval(q) * b.eval(q),
+            Node::Div(a, b) => a.eval(q) / b.eval(q),
+            Node::Call(f, a) => f.apply(a.eval(q)),
+        }
+    }
+
+    /// The joints the function reads.
+    pub fn joints(&self, out: &mut Vec<usize>) {
+        match self {
+            Node::Num(_) => {}
+            Node::Joint(j) => out.push(*j),
+            Node::Add(a, b) | Node::Mul(a, b) | Node::Div(a, b) => {
+                a.joints(out);
+                b.joints(out);
+            }
+            Node::Call(_, a) => a.joints(out),
+        }
+    }
+
+    fn times(self, c: f64) -> Node {
+        if c == 1.0 { self } else { Node::Mul(Box::new(Node::Num(c)), Box::new(self)) }
+    }
+}
+
+/// A field as parsed: the affine part (constant coefficients of parameters and
+/// joints) and the smooth terms `coef(q) * parameter` (or `f(q)` alone, `None`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lin {
+    pub affine: Affine,
+    pub smooth: Vec<(Option<String>, Node)>,
+    /// Joint symbols of the affine part, by name: their index.
+    joints: BTreeMap<String, usize>,
+}
+
+impl Lin {
+    fn constant(c: f64) -> Lin {
+        Lin { affine: Affine::constant(c), smooth: Vec::new(), joints: BTreeMap::new() }
+    }
+
+    fn symbol(name: &str) -> Lin {
+        Lin { affine: Affine::symbol(name), smooth: Vec::new(), joints: BTreeMap::new() }
+    }
+
+    fn joint(name: &str, j: usize) -> Lin {
+        let mut l = Lin::symbol(name);
+        l.joints.insert(name.to_string(), j);
+        l
+    }
+
+    fn is_constant(&self) -> bool {
+        self.affine.is_constant() && self.smooth.is_empty()
+    }
+
+    fn has_params(&self) -> bool {
+        self.affine.terms.keys().any(|k| !self.joints.contains_key(k)) || self.smooth.iter().any(|(p, _)| p.is_some())
+    }
+
+    /// The whole expression as a function of the joints (it has no parameter).
+    fn node(&self) -> Node {
+        let mut n = Node::Num(self.affine.constant);
+        for (k, c) in &self.affine.terms {
+            let j = Node::Joint(self.joints.get(k).copied().unwrap_or(usize::MAX)).times(*c);
+            n = Node::Add(Box::new(n), Box::new(j));
+        }
+        for (_, m) in &self.smooth {
+            n = Node::Add(Box::new(n), Box::new(m.clone()));
+        }
+        n
+    }
+
+    fn add(mut self, other: Lin, sign: f64) -> Lin {
+        self.affine = self.affine.add(other.affine, sign);
+        self.joints.extend(other.joints);
+        self.smooth.extend(other.smooth.into_iter().map(|(p, n)| (p, n.times(sign))));
+        self
+    }
+
+    fn scale(mut self, c: f64) -> Lin {
+        self.affine = self.affine.scale(c);
+        self.smooth = self.smooth.into_iter().map(|(p, n)| (p, n.times(c))).collect();
+        self
+    }
+
+    /// Every term of `self` times the joint function `n` (or divided by it).
+    fn times_node(self, n: &Node, divide: bool) -> Lin {
+        let op = |m: Node| {
+            if divide {
+                Node::Div(Box::new(m), Box::new(n.clone()))
+            } else {
+                Node::Mul(Box::new(m), Box::new(n.clone()))
+            }
+        };
+        let mut smooth = Vec::new();
+        if self.affine.constant != 0.0 {
+            smooth.push((None, op(Node::Num(self.affine.constant))));
+        }
+        for (k, c) in &self.affine.terms {
+            match self.joints.get(k) {
+                Some(&j) => smooth.push((None, op(Node::Joint(j).times(*c)))),
+                None => smooth.push((Some(k.clone()), op(Node::Num(*c)))),
+            }
+        }
+        smooth.extend(self.smooth.into_iter().map(|(p, m)| (p, op(m))));
+        Lin { affine: Affine::constant(0.0), smooth, joints: BTreeMap::new() }
+    }
+
+    fn mul(self, rhs: Lin) -> Result<Lin, String> {
+        if rhs.is_constant() {
+            let c = rhs.affine.constant;
+            return Ok(self.scale(c));
+        }
+        if self.is_constant() {
+            let c = self.affine.constant;
+            return Ok(rhs.scale(c));
+        }
+        if !self.has_params() {
+            return Ok(rhs.times_node(&self.node(), false));
+        }
+        if !rhs.has_params() {
+            return Ok(self.times_node(&rhs.node(), false));
+        }
+        Err("non-linear expression: a product of two parameters \
+             (a field must be linear in the parameters; functions of the joints are fine)"
+            .into())
+    }
+
+    fn div(self, rhs: Lin) -> Result<Lin, String> {
+        if rhs.has_params() {
+            return Err("non-linear expression: division by a parameter \
+                        (a field must be linear in the parameters)"
+                .into());
+        }
+        if rhs.is_constant() {
+            if rhs.affine.constant == 0.0 {
+                return Err("division by zero".into());
+            }
+            return Ok(self.scale(1.0 / rhs.affine.constant));
+        }
+        Ok(self.times_node(&rhs.node(), true))
+    }
+
+    fn call(self, f: Func, name: &str) -> Result<Lin, String> {
+        if self.has_params() {
+            return Err(format!(
+                "non-linear expression: function `{name}(...)` of a parameter (a field must be linear in the parameters; a function of the joints is fine)"
+            ));
+        }
+        if self.is_constant() {
+            return Ok(Lin::constant(f.apply(self.affine.constant)));
+        }
+        Ok(Lin {
+            affine: Affine::constant(0.0),
+            smooth: vec![(None, Node::Call(f, Box::new(self.node())))],
+            joints: BTreeMap::new(),
+        })
+    }
+}
+
+/// Parse a field expression: linear in the parameters, any smooth function of the
+/// joints; `joint` names the joint symbols (their index), the rest are parameters.
+pub fn parse_linear(src: &str, joint: &dyn Fn(&str) -> Option<usize>) -> Result<Lin, String> {
     if src.trim().is_empty() {
         return Err("empty expression".into());
     }
     let tokens = tokenize(src)?;
-    let mut p = Parser { tokens, pos: 0, depth: 0 };
+    let mut p = Parser { tokens, pos: 0, depth: 0, joint };
     let out = p.expr()?;
     if p.pos < p.tokens.len() {
         return Err(format!("unexpected `{}` after the expression", describe(&p.tokens[p.pos])));
     }
-    if !out.constant.is_finite() || out.terms.values().any(|v| !v.is_finite()) {
+    if !out.affine.constant.is_finite() || out.affine.terms.values().any(|v| !v.is_finite()) {
         return Err("expression is not finite".into());
     }
     Ok(out)
+}
+
+/// Parse a field expression into an affine combination of symbols (every symbol a
+/// parameter: a product of two, or a function, is refused).
+pub fn parse(src: &str) -> Result<Affine, String> {
+    let out = parse_linear(src, &|_| None)?;
+    if !out.smooth.is_empty() {
+        return Err("non-linear expression (a field must be a linear combination of parameters and joints)".into());
+    }
+    Ok(out.affine)
 }
 
 fn describe(t: &Token) -> String {

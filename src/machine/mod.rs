@@ -68,25 +68,49 @@ pub struct Parameter {
     pub identify: bool,
 }
 
-/// A resolved linear field: `constant + sum(coef * param) + sum(coef * joint)`,
-/// in the unit of the field.
+/// A resolved field: `constant + sum(coef * param) + sum(coef * joint)
+/// + sum(f(q) * param) + sum(f(q))`, in the unit of the field: linear in the
+/// parameters, any smooth function of the joints.
 #[derive(Debug, Clone, Default)]
 pub struct Field {
     pub constant: f64,
     pub params: Vec<(usize, f64)>,
     pub joints: Vec<(usize, f64)>,
+    /// Terms whose coefficient is a function of the joints: (parameter, f), or
+    /// (None, f) for a function of the joints alone.
+    pub smooth: Vec<(Option<usize>, expr::Node)>,
 }
 
 impl Field {
     pub fn value(&self, params: &[f64], joints: &[f64]) -> f64 {
+        let mut v = self.static_value(params);
+        for &(j, c) in &self.joints {
+            v += c * joints[j];
+        }
+        for (p, f) in &self.smooth {
+            v += f.eval(joints) * p.map_or(1.0, |p| params[p]);
+        }
+        v
+    }
+
+    /// The value without the joint terms (the part a pose does not change).
+    pub fn static_value(&self, params: &[f64]) -> f64 {
         let mut v = self.constant;
         for &(p, c) in &self.params {
             v += c * params[p];
         }
-        for &(j, c) in &self.joints {
-            v += c * joints[j];
-        }
         v
+    }
+
+    /// Every joint the field reads, in its affine part or in a function.
+    pub fn joints_read(&self) -> Vec<usize> {
+        let mut out: Vec<usize> = self.joints.iter().map(|j| j.0).collect();
+        for (_, f) in &self.smooth {
+            f.joints(&mut out);
+        }
+        out.sort();
+        out.dedup();
+        out
     }
 }
 
@@ -150,6 +174,9 @@ pub struct Machine {
     pub sigma: Sigma,
     /// The definition's text, as read: what a dataset copies and hashes.
     pub text: String,
+    /// `identify = "auto"`: fix what the poses cannot determine (and say so) instead
+    /// of refusing.
+    pub auto_identify: bool,
 }
 
 /// A machine file that cannot be used. The message names the file, the link or
@@ -187,6 +214,9 @@ struct RawHeader {
     name: String,
     #[serde(default)]
     description: String,
+    /// "listed" (default): the parameters marked `identify = true`; "auto": those,
+    /// less what the identifiability analysis finds the poses cannot determine.
+    identify: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -440,7 +470,20 @@ impl Machine {
             return Err(def("[sigma]".into(), "every sigma must be a positive number".into()));
         }
 
+        let auto_identify = match raw.machine.identify.as_deref() {
+            None | Some("listed") => false,
+            Some("auto") => true,
+            Some(other) => {
+                return Err(def(
+                    "[machine]".into(),
+                    format!(
+                        "identify = \"{other}\" is unknown: use \"listed\" (the parameters marked identify = true) or \"auto\""
+                    ),
+                ));
+            }
+        };
         Ok(Machine {
+            auto_identify,
             name: raw.machine.name,
             description: raw.machine.description,
             source: p,
@@ -608,25 +651,43 @@ impl FieldCtx<'_> {
         }
     }
 
+    fn unknown(&self, name: &str, src: &str, sym: &str) -> MachineError {
+        let mut known: Vec<&str> = self.joints.iter().map(|j| j.name.as_str()).collect();
+        known.extend(self.params.iter().map(|p| p.name.as_str()));
+        self.err(
+            name,
+            format!(
+                "`{src}`: unknown symbol `{sym}`: define it as a [[parameter]] or [[joint]] (known: {})",
+                known.join(" ")
+            ),
+        )
+    }
+
     fn field(&self, name: &str, src: &Option<String>, unit: Unit) -> Result<Field, MachineError> {
         let src = src.as_deref().ok_or_else(|| {
             self.err(name, format!("missing: give {} as an expression, e.g. {name} = \"0\"", unit.what()))
         })?;
-        let affine = expr::parse(src).map_err(|m| self.err(name, format!("`{}`: {m}", shorten(src))))?;
-        let mut field = Field { constant: affine.constant, ..Field::default() };
-        for (sym, coef) in affine.terms {
+        let joint = |s: &str| match self.symbols.get(s) {
+            Some(Symbol::Joint(j, _)) => Some(*j),
+            _ => None,
+        };
+        let lin = expr::parse_linear(src, &joint).map_err(|m| self.err(name, format!("`{}`: {m}", shorten(src))))?;
+        let mut field = Field { constant: lin.affine.constant, ..Field::default() };
+        for (sym, f) in lin.smooth {
+            // a coefficient that is a function of the joints has the unit of the
+            // field over that function's: not checked
+            let p = match sym {
+                None => None,
+                Some(sym) => match self.symbols.get(&sym) {
+                    Some(&Symbol::Param(p, _)) => Some(p),
+                    _ => return Err(self.unknown(name, src, &sym)),
+                },
+            };
+            field.smooth.push((p, f));
+        }
+        for (sym, coef) in lin.affine.terms {
             match self.symbols.get(&sym) {
-                None => {
-                    let mut known: Vec<&str> = self.joints.iter().map(|j| j.name.as_str()).collect();
-                    known.extend(self.params.iter().map(|p| p.name.as_str()));
-                    return Err(self.err(
-                        name,
-                        format!(
-                            "`{src}`: unknown symbol `{sym}`: define it as a [[parameter]] or [[joint]] (known: {})",
-                            known.join(" ")
-                        ),
-                    ));
-                }
+                None => return Err(self.unknown(name, src, &sym)),
                 Some(&Symbol::Joint(j, u)) | Some(&Symbol::Param(j, u)) if u != unit => {
                     let (kind, sname) = match self.symbols[&sym] {
                         Symbol::Joint(..) => ("joint", &self.joints[j].name),
