@@ -231,7 +231,17 @@ fn random_chain_toml(spec: &[(bool, u8, u8, bool)], values: &[f64]) -> String {
                 "[[parameter]]\nname = \"{p}\"\nunit = \"{unit}\"\nnominal = {}\nidentify = true\n",
                 next(unit)
             );
-            let joint = if *f == driven { format!(" + q{k}") } else { String::new() };
+            // the driven field also carries a parameter times a function of the joint
+            // and a function of the joint alone (compliance-like terms)
+            let joint = if *f == driven {
+                params += &format!(
+                    "[[parameter]]\nname = \"c{k}\"\nunit = \"{unit}\"\nnominal = {}\nidentify = true\n",
+                    0.01 * next(unit)
+                );
+                format!(" + q{k} + c{k} * cos(q{k} + 10) + 0.001 * q{k} * sin(q{k})")
+            } else {
+                String::new()
+            };
             links += &format!("{f} = \"{p}{joint}\"\n");
         }
         if fixed_after {

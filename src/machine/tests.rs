@@ -101,8 +101,23 @@ fn joint_used_twice_is_refused() {
 
 #[test]
 fn non_linear_expression_is_refused() {
-    expect_err(&SMALL.replace("a = \"L\"", "a = \"L * X\""), &["link \"arm\"", "field `a`", "non-linear"]);
-    expect_err(&SMALL.replace("theta = \"A\"", "theta = \"sin(A)\""), &["field `theta`", "non-linear"]);
+    // not linear in the parameters: a product, a quotient or a function of them
+    expect_err(&SMALL.replace("a = \"L\"", "a = \"L * t\""), &["link \"arm\"", "field `a`", "non-linear"]);
+    expect_err(&SMALL.replace("a = \"L\"", "a = \"L / t\""), &["field `a`", "division by a parameter"]);
+    expect_err(&SMALL.replace("theta = \"A\"", "theta = \"A + sin(t)\""), &["field `theta`", "non-linear"]);
+    expect_err(&SMALL.replace("theta = \"A\"", "theta = \"A + cot(A)\""), &["field `theta`", "unknown function"]);
+}
+
+#[test]
+fn fields_may_be_smooth_functions_of_the_joints() {
+    // a parameter times a function of the joints, and a function of the joints alone
+    let m = load(&SMALL.replace("a = \"L\"", "a = \"L * cos(A) + 2 * sin(A + 30) + X * X / 100\"")).unwrap();
+    let arm = &m.links[1];
+    let (_, a) = arm.fields().find(|(n, _)| *n == "a").unwrap();
+    let (q, p) = ([7.0, 20.0], m.nominal());
+    let want = 50.0 * 20f64.to_radians().cos() + 2.0 * 50f64.to_radians().sin() + 0.49;
+    assert!((a.value(&p, &q) - want).abs() < 1e-12, "{} vs {want}", a.value(&p, &q));
+    assert_eq!(a.joints_read(), vec![0, 1]);
 }
 
 #[test]

@@ -1,0 +1,179 @@
+//! Any serial chain, its base frame identified with the model: noise-free simulated
+//! sessions of a 6R robot with base and tool (ur10), of a chain with compliance terms
+//! (ur10-compliance), of a modified D-H chain, and of compound5 with a base frame
+//! link, measured in tracker coordinates (positions only) and started from the
+//! Kabsch registration of a perturbed nominal model, are recovered exactly.
+
+use meta::identify::{self, FitOptions, Problem, registration};
+use meta::machine::Machine;
+use meta::simulate::{model_frame_observations, random_joints};
+use std::path::Path;
+
+fn load(name: &str) -> Machine {
+    Machine::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/machines").join(name)).unwrap()
+}
+
+/// A modified D-H 4R arm with a base frame and a tool offset.
+const MDH: &str = r#"
+[machine]
+name = "mdh4"
+identify = "auto"
+[[joint]]
+name = "q1"
+kind = "revolute"
+range = [-170.0, 170.0]
+[[joint]]
+name = "q2"
+kind = "revolute"
+range = [-120.0, 120.0]
+[[joint]]
+name = "q3"
+kind = "revolute"
+range = [-150.0, 150.0]
+[[joint]]
+name = "q4"
+kind = "revolute"
+range = [-180.0, 180.0]
+"#;
+
+fn mdh_machine() -> Machine {
+    let mut s = MDH.to_string();
+    let mut par = |n: &str, unit: &str, v: f64| {
+        s += &format!("[[parameter]]\nname = \"{n}\"\nunit = \"{unit}\"\nnominal = {v}\nidentify = true\n");
+    };
+    for (n, u) in [("bx", "mm"), ("by", "mm"), ("bz", "mm"), ("brx", "deg"), ("bry", "deg"), ("brz", "deg")] {
+        par(n, u, 0.0);
+    }
+    let geo = [(0.0, 0.0, 300.0), (-90.0, 50.0, 0.0), (0.0, 400.0, 0.0), (-90.0, 30.0, 350.0)];
+    for (k, (alpha, a, d)) in geo.iter().enumerate() {
+        par(&format!("alpha{k}"), "deg", *alpha);
+        par(&format!("a{k}"), "mm", *a);
+        par(&format!("theta{k}"), "deg", 0.0);
+        par(&format!("d{k}"), "mm", *d);
+    }
+    for (n, v) in [("tx", 10.0), ("ty", -5.0), ("tz", 120.0)] {
+        par(n, "mm", v);
+    }
+    s += "[[link]]\nname = \"base\"\ntype = \"frame\"\nx = \"bx\"\ny = \"by\"\nz = \"bz\"\nrx = \"brx\"\nry = \"bry\"\nrz = \"brz\"\n";
+    for k in 0..4 {
+        s += &format!(
+            "[[link]]\nname = \"l{k}\"\ntype = \"mdh\"\nalpha = \"alpha{k}\"\na = \"a{k}\"\ntheta = \"theta{k} + q{}\"\nd = \"d{k}\"\n",
+            k + 1
+        );
+    }
+    s += "[[link]]\nname = \"tool\"\ntype = \"frame\"\nx = \"tx\"\ny = \"ty\"\nz = \"tz\"\nrx = \"0\"\nry = \"0\"\nrz = \"0\"\n";
+    Machine::from_toml(&s, Path::new("mdh4.toml")).unwrap()
+}
+
+/// compound5 behind a base frame link: the tracker's frame, identified.
+fn compound5_in_tracker() -> Machine {
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/machines/compound5.toml"))
+        .unwrap();
+    let mut s = text.replace("name = \"compound5\"", "name = \"compound5-fit\"");
+    let first = s.find("[[link]]").unwrap();
+    let mut base = String::new();
+    for (n, u) in [("bx", "mm"), ("by", "mm"), ("bz", "mm"), ("brx", "deg"), ("bry", "deg"), ("brz", "deg")] {
+        base += &format!("[[parameter]]\nname = \"{n}\"\nunit = \"{u}\"\nnominal = 0.0\nidentify = true\n\n");
+    }
+    base += "[[link]]\nname = \"base\"\ntype = \"frame\"\nx = \"bx\"\ny = \"by\"\nz = \"bz\"\nrx = \"brx\"\nry = \"bry\"\nrz = \"brz\"\n\n";
+    s.insert_str(first, &base);
+    Machine::from_toml(&s, Path::new("compound5-fit.toml")).unwrap()
+}
+
+/// Truth: nominal with every identified parameter moved, the base a few metres away
+/// at an arbitrary rotation; the fit starts from nominal registered onto the poses.
+fn recovers(m: &Machine, seed: u64, axis: bool) {
+    let free = m.identified();
+    let mut truth = m.nominal();
+    let mut rng = meta::rng::stream(seed, 7);
+    use rand::Rng;
+    for &i in &free {
+        let p = &m.params[i];
+        let big = p.name.starts_with('b');
+        truth[i] += match (p.unit, big) {
+            (meta::machine::Unit::Mm, true) => rng.random_range(-3000.0..3000.0),
+            (meta::machine::Unit::Deg, true) => rng.random_range(-170.0..170.0),
+            (meta::machine::Unit::Mm, false) => rng.random_range(-0.5..0.5),
+            (meta::machine::Unit::Deg, false) => rng.random_range(-0.05..0.05),
+        };
+    }
+    // the base's ry is kept away from +-90 (the intrinsic XYZ angles' singularity)
+    if let Some(i) = m.param_index("bry").or(m.param_index("base_ry")) {
+        truth[i] = truth[i].clamp(-60.0, 60.0);
+    }
+    let strokes: Vec<(f64, f64)> = m.joints.iter().map(|j| j.measure).collect();
+    let qs = random_joints(&strokes, 60, &mut meta::rng::stream(seed, 1));
+    let obs = model_frame_observations(m, &truth, &qs, None, &mut meta::rng::stream(seed, 2));
+    let sigma = if axis { m.sigma } else { identify::position_only(m.sigma) };
+    let reg = registration::start(m, &m.nominal(), &obs).unwrap();
+    // what the poses cannot tell apart is held (as identify = "auto" does), at its
+    // truth; the truth changes with it, so the analysis is repeated on its poses
+    let (mut free, mut held): (Vec<usize>, Vec<String>) = (free, Vec::new());
+    let mut obs;
+    let mut start = reg.start.clone();
+    loop {
+        for (i, p) in m.params.iter().enumerate() {
+            if held.contains(&p.name) {
+                truth[i] = m.nominal()[i];
+                start[i] = truth[i];
+            }
+        }
+        obs = model_frame_observations(m, &truth, &qs, None, &mut meta::rng::stream(seed, 2));
+        let problem = Problem::new(m, &obs, free.clone(), sigma).unwrap();
+        let ident = identify::identifiability::analyse(&problem, &start, &Default::default());
+        if ident.is_identifiable() {
+            break;
+        }
+        assert!(!ident.proposed_fix.is_empty(), "{}: {}", m.name, ident.refusal());
+        free.retain(|&i| !ident.proposed_fix.contains(&m.params[i].name));
+        held.extend(ident.proposed_fix);
+    }
+    let problem = Problem::new(m, &obs, free, sigma).unwrap();
+    let fit = identify::identify(&problem, &start, &FitOptions::default()).unwrap();
+    assert!(fit.converged(), "{}: {:?}", m.name, fit.termination);
+    let chain = meta::kinematics::Chain::new(m, &fit.params);
+    let worst = obs
+        .iter()
+        .map(|o| {
+            let p = chain.pose(&o.q);
+            ((p[0] - o.y[0]).powi(2) + (p[1] - o.y[1]).powi(2) + (p[2] - o.y[2]).powi(2)).sqrt()
+        })
+        .fold(0.0f64, f64::max);
+    assert!(worst < 1e-6, "{} seed {seed}: worst position residual {worst:.3e} mm", m.name);
+    for (c, &i) in fit.free.iter().enumerate() {
+        let scale = if m.params[i].unit == meta::machine::Unit::Deg { 1e-7 } else { 1e-6 };
+        assert!(
+            (fit.identified[c] - truth[i]).abs() < scale * truth[i].abs().max(1.0),
+            "{} seed {seed}: {} identified {} truth {}",
+            m.name,
+            m.params[i].name,
+            fit.identified[c],
+            truth[i]
+        );
+    }
+}
+
+#[test]
+fn a_6r_robot_with_base_and_tool_is_recovered_exactly() {
+    for seed in 1..4 {
+        recovers(&load("ur10.toml"), seed, false);
+    }
+}
+
+#[test]
+fn a_chain_with_compliance_terms_is_recovered_exactly() {
+    recovers(&load("ur10-compliance.toml"), 5, false);
+}
+
+#[test]
+fn a_modified_dh_chain_is_recovered_exactly() {
+    for seed in 1..3 {
+        recovers(&mdh_machine(), seed, false);
+    }
+}
+
+#[test]
+fn compound5_with_its_frame_identified_is_recovered_exactly() {
+    // with its tool axis measured (P and P'), as a machine tool is
+    recovers(&compound5_in_tracker(), 3, true);
+}
