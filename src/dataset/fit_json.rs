@@ -108,7 +108,8 @@ pub struct FitSettingsJson {
     pub folds: usize,
     pub bootstrap: usize,
     pub seed: u64,
-    /// x y z (mm), i j k (rad).
+    /// x y z (mm), i j k (rad); null: not measured (positions only).
+    #[serde(deserialize_with = "super::json::sigmas")]
     pub sigma: [f64; 6],
     pub frame_uncertainty: Option<FrameUncertainty>,
 }

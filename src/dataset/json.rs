@@ -55,6 +55,12 @@ pub fn six_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 6], D::Error>
     Ok(v.map(|x| x.unwrap_or(f64::NAN)))
 }
 
+/// Sigmas, where `null` is a component not measured (an infinite sigma: weight zero).
+pub fn sigmas<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 6], D::Error> {
+    let v = <[Option<f64>; 6]>::deserialize(d)?;
+    Ok(v.map(|x| x.unwrap_or(f64::INFINITY)))
+}
+
 pub fn pairs_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<(f64, f64)>, D::Error> {
     Ok(Vec::<(Option<f64>, Option<f64>)>::deserialize(d)?
         .into_iter()

@@ -14,7 +14,7 @@ pub fn warnings(machine: &Machine, poses: &[PoseIn], rep: &FitReport) -> Vec<Str
     }
     if !(CHI2_RANGE.0..=CHI2_RANGE.1).contains(&f.reduced_chi2) {
         w.push(format!(
-            "reduced chi2 is {:.3}, far from 1: the sigmas do not describe the measurement noise (or the model misses an error); the stds are scaled by a wrong factor",
+            "reduced chi2 is {:.3}, far from 1: the sigmas do not describe the measurement noise (or the model misses an error); the stds are scaled by a wrong factor (meta fit shows them scaled by sqrt(chi2) too, and the bootstrap is judged against those)",
             f.reduced_chi2
         ));
     }

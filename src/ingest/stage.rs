@@ -217,6 +217,17 @@ pub struct Summary {
 impl Summary {
     /// One line: what was ingested.
     pub fn line(&self, raw: &Path, out: &Path) -> String {
+        if self.construction == frame_json::Construction::Fit {
+            return format!(
+                "ingested {}: {} poses ({} identify, {} verify), {} rejected; frame fit (in tracker coordinates: the base frame is identified with the model) -> {}",
+                raw.display(),
+                self.poses,
+                self.identify,
+                self.verify,
+                self.rejects.len(),
+                out.display()
+            );
+        }
         format!(
             "ingested {}: {} poses ({} identify, {} verify), {} rejected; frame {} (squareness {:+.4} deg, straightness {}) -> {}",
             raw.display(),

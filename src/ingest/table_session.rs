@@ -417,3 +417,121 @@ impl Convention {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    fn root() -> &'static Path {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+    }
+
+    /// The real Series B table and its dataset.toml's [table].
+    fn real() -> (Vec<u8>, TableSpec, Machine) {
+        let dir = root().join("data/raw/ur10-ipa-b");
+        #[derive(serde::Deserialize)]
+        struct File {
+            table: TableSpec,
+        }
+        let text = std::fs::read_to_string(dir.join("dataset.toml")).unwrap();
+        let spec = toml::from_str::<File>(&text.replace("frame = \"fit\"", "")).unwrap().table;
+        let bytes = std::fs::read(dir.join(&spec.file)).unwrap();
+        let m = Machine::load(&root().join("pipelines/machines/ur10.toml")).unwrap();
+        (bytes, spec, m)
+    }
+
+    /// The text of the real file with line `line` (1-based) changed by `f`.
+    fn edited(bytes: &[u8], line: usize, f: impl Fn(&str) -> String) -> Vec<u8> {
+        let text = String::from_utf8(bytes.to_vec()).unwrap();
+        let lines: Vec<String> =
+            text.split("\r\n").enumerate().map(|(i, l)| if i + 1 == line { f(l) } else { l.to_string() }).collect();
+        lines.join("\r\n").into_bytes()
+    }
+
+    #[test]
+    fn the_real_table_reads_whole() {
+        let (bytes, spec, m) = real();
+        let ing = ingest(&bytes, &spec.file, &spec, &m).unwrap();
+        assert_eq!(ing.poses.len(), 1495);
+        assert!(ing.rejects.is_empty(), "{:?}", ing.rejects.first());
+        let first = &ing.poses[0];
+        // the joints in rad, read with a decimal comma, in degrees here
+        assert!((first.q[0] - (-3.14159f64).to_degrees()).abs() < 1e-9);
+        assert_eq!(first.xyz, [383.76294, -3240.8734, 201.93157]);
+        assert_eq!(first.line, 2);
+        let verify = ing.poses.iter().filter(|p| p.set == Set::Verify).count();
+        assert_eq!(verify, (0.33f64 * 1495.0).round() as usize);
+        // the split is the seed's: the same twice
+        let again = ingest(&bytes, &spec.file, &spec, &m).unwrap();
+        assert!(ing.poses.iter().zip(&again.poses).all(|(a, b)| a.set == b.set));
+    }
+
+    #[test]
+    fn a_missing_column_is_an_error_naming_it() {
+        let (bytes, spec, m) = real();
+        let broken = edited(&bytes, 1, |l| l.replace("elbow_joint", "elbow"));
+        let e = ingest(&broken, &spec.file, &spec, &m).unwrap_err();
+        assert!(e.contains("no column `elbow_joint`") && e.contains("joint q3"), "{e}");
+    }
+
+    #[test]
+    fn text_in_a_number_and_a_short_row_are_rejects_and_the_rest_goes_on() {
+        let (bytes, spec, m) = real();
+        let broken = edited(&bytes, 10, |l| l.replacen("21,86750031;", "21,86750031;abc", 1));
+        let broken = edited(&broken, 20, |l| l.split(';').take(9).collect::<Vec<_>>().join(";"));
+        let ing = ingest(&broken, &spec.file, &spec, &m).unwrap();
+        assert_eq!(ing.poses.len(), 1493);
+        assert_eq!(ing.rejects.len(), 2, "{:?}", ing.rejects);
+        assert_eq!(ing.rejects[0].line, Some(10));
+        assert!(ing.rejects[0].reason.contains("is not a number"), "{}", ing.rejects[0].reason);
+        assert_eq!(ing.rejects[1].line, Some(20));
+        assert!(ing.rejects[1].reason.contains("is missing"), "{}", ing.rejects[1].reason);
+    }
+
+    #[test]
+    fn an_unknown_orientation_convention_is_an_error() {
+        let (bytes, mut spec, m) = real();
+        spec.measured.orientation_convention = Some("XYX'".into());
+        let e = ingest(&bytes, &spec.file, &spec, &m).unwrap_err();
+        assert!(e.contains("orientation_convention") && e.contains("intrinsic"), "{e}");
+        spec.measured.orientation_convention = Some("XXY".into());
+        assert!(ingest(&bytes, &spec.file, &spec, &m).is_err());
+    }
+
+    #[test]
+    fn windows_1252_is_read_when_said_and_explained_when_not() {
+        let (_, mut spec, m) = real();
+        // a header with a degree sign in Windows-1252 (0xB0), semicolons, decimal commas
+        let mut bytes = b"shoulder_pan_joint;shoulder_lift_joint;elbow_joint;wrist_1_joint;wrist_2_joint;wrist_3_joint;T \xB0C;measurement_x;measurement_y;measurement_z\r\n".to_vec();
+        bytes.extend_from_slice(b"0,1;0,2;0,3;0,4;0,5;0,6;21,5;1,5;2,5;3,5\r\n");
+        spec.measured.orientation = None;
+        spec.measured.position_std = None;
+        let e = ingest(&bytes, "t.csv", &spec, &m).unwrap_err();
+        assert!(e.contains("not UTF-8") && e.contains("windows-1252"), "{e}");
+        spec.encoding = "windows-1252".into();
+        let ing = ingest(&bytes, "t.csv", &spec, &m).unwrap();
+        assert_eq!(ing.poses[0].xyz, [1.5, 2.5, 3.5]);
+    }
+
+    #[test]
+    fn conventions_give_the_rotations_they_name() {
+        let (a, b, c) = (10.0f64, -20.0f64, 30.0f64);
+        let r = |axis: usize, x: f64| {
+            let ax = [nalgebra::Vector3::x_axis(), nalgebra::Vector3::y_axis(), nalgebra::Vector3::z_axis()][axis];
+            nalgebra::Rotation3::from_axis_angle(&ax, x.to_radians()).into_inner()
+        };
+        let deg = std::f64::consts::PI / 180.0;
+        let xyz = Convention::parse("XYZ").unwrap().rotation([a, b, c, 0.0], deg);
+        assert!((xyz - r(0, a) * r(1, b) * r(2, c)).abs().max() < 1e-12);
+        let ext = Convention::parse("xyz").unwrap().rotation([a, b, c, 0.0], deg);
+        assert!((ext - r(2, c) * r(1, b) * r(0, a)).abs().max() < 1e-12);
+        let zyx = Convention::parse("ZYX").unwrap().rotation([c, b, a, 0.0], deg);
+        assert!((zyx - r(2, c) * r(1, b) * r(0, a)).abs().max() < 1e-12);
+        let s = (0.5f64).sqrt();
+        let q = Convention::parse("quaternion-xyzw").unwrap().rotation([0.0, 0.0, s, s], 1.0);
+        assert!((q - r(2, 90.0)).abs().max() < 1e-12);
+        let v = Convention::parse("rotvec").unwrap().rotation([0.0, 90.0, 0.0, 0.0], deg);
+        assert!((v - r(1, 90.0)).abs().max() < 1e-12);
+    }
+}

@@ -66,11 +66,13 @@ pub fn blocks(d: &Dataset) -> Vec<Block> {
     if let Some(v) = &fit.verification {
         let (pb, pa) = (v.before.position_mean, v.after.position_mean);
         let (ob, oa) = (v.before.orientation_mean, v.after.orientation_mean);
+        let fitted = crate::identify::axis_measured(&fit.settings.sigma);
         summary.push(format!(
-            "Verification position error {} -> {} mm ({}), orientation error {} -> {} rad ({}).",
+            "Verification position error {} -> {} mm ({}), {}orientation error {} -> {} rad ({}).",
             num(pb, 4),
             num(pa, 4),
             change(pb, pa),
+            if fitted { "" } else { "not fitted (positions only): " },
             num(ob, 4),
             num(oa, 4),
             change(ob, oa)

@@ -1,0 +1,44 @@
+//! The real UR10 (Series B of the ipa-robot-accuracy data set, data/raw/ur10-ipa-b):
+//! ingested from its table of poses, fitted with the base frame identified with the
+//! model, the committed figures reproduced (README, "A real robot").
+
+use assert_cmd::Command;
+use predicates::prelude::*;
+
+fn meta() -> Command {
+    let mut c = Command::cargo_bin("meta").unwrap();
+    c.current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+fn fit(machine: &str) -> String {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ur10");
+    meta()
+        .args(["ingest", "data/raw/ur10-ipa-b", "--machine", machine, "--out"])
+        .arg(&out)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("1495 poses (1002 identify, 493 verify), 0 rejected; frame fit"));
+    let done = meta().arg("fit").arg(&out).args(["--folds", "0", "--bootstrap", "0"]).assert().success();
+    String::from_utf8_lossy(&done.get_output().stdout).into_owned()
+}
+
+#[test]
+fn the_geometric_model_verifies_within_0_45_mm_on_the_held_out_third() {
+    let out = fit("ur10");
+    assert!(out.contains("identified 23 parameters from 1000 poses: converged"), "{out}");
+    assert!(out.contains("position error 1.0235 -> 0.4007 mm"), "{out}");
+    assert!(out.contains("not fitted (positions only)"), "{out}");
+    assert!(out.contains("d5, a5 held at nominal"), "{out}");
+    // the reduced chi2 is far from 1 (model error >> the tracker's noise): the std
+    // scaled by it is shown
+    assert!(out.contains("std*sqrtchi2"), "{out}");
+}
+
+#[test]
+fn gravity_compliance_terms_bring_it_within_0_38_mm() {
+    let out = fit("pipelines/machines/ur10-compliance.toml");
+    assert!(out.contains("identified 26 parameters from 1000 poses: converged"), "{out}");
+    assert!(out.contains("position error 1.0235 -> 0.3681 mm"), "{out}");
+}
