@@ -53,6 +53,35 @@ fn bench(c: &mut Criterion) {
                 .len()
         })
     });
+    // the real UR10 of Series B: 1002 poses (the identify share), 23 parameters,
+    // positions only, from the nominal registered onto the poses (issue 15's target:
+    // under 50 ms)
+    let ur10 = Machine::load(Path::new("pipelines/machines/ur10.toml")).unwrap();
+    let dir = Path::new("data/raw/ur10-ipa-b");
+    #[derive(serde::Deserialize)]
+    struct DatasetToml {
+        table: meta::ingest::table_session::TableSpec,
+    }
+    let text = std::fs::read_to_string(dir.join("dataset.toml")).unwrap();
+    let spec = toml::from_str::<DatasetToml>(&text.replace("frame = \"fit\"", "")).unwrap().table;
+    let bytes = std::fs::read(dir.join(&spec.file)).unwrap();
+    let ing = meta::ingest::table_session::ingest(&bytes, &spec.file, &spec, &ur10).unwrap();
+    let obs: Vec<identify::Observation> = ing
+        .poses
+        .iter()
+        .filter(|p| p.set == meta::dataset::Set::Identify)
+        .map(|p| identify::Observation { q: p.q.clone(), y: p.y() })
+        .collect();
+    let start = identify::registration::start(&ur10, &ur10.nominal(), &obs).unwrap().start;
+    let free: Vec<usize> =
+        ur10.identified().into_iter().filter(|&i| !["d5", "a5"].contains(&ur10.params[i].name.as_str())).collect();
+    let sigma = identify::position_only(ur10.sigma);
+    let problem10 = Problem::new(&ur10, &obs, free, sigma).unwrap();
+    let fit10 = identify::solve(&problem10, &start, &opts);
+    eprintln!("ur10: {} poses, {} iterations, {:?}", obs.len(), fit10.iterations, fit10.termination);
+    c.bench_function("identify_ur10_series_b_1002_poses_23_params", |b| {
+        b.iter(|| identify::solve(black_box(&problem10), black_box(&start), &opts))
+    });
     c.bench_function("identifiability_100_poses", |b| {
         b.iter(|| identify::identifiability::analyse(black_box(&problem), &m.nominal(), &opts.identifiability))
     });

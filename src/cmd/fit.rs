@@ -63,7 +63,7 @@ pub fn summary(machine: &Machine, rep: &FitReport, warnings: &[String], dir: &Pa
     );
     // with a reduced chi2 far from 1 the std scaled by sqrt(chi2) too: the scatter
     // the poses show (boot/cov is then against it)
-    let factor = crate::fit::resample::scaled_std_factor(f);
+    let factor = rep.std_scale;
     let scaled = factor != 1.0;
     s += &format!(
         "{:<8} {:>5} {:>12} {:>12} {:>10}{} {:>10}\n",

@@ -138,6 +138,9 @@ pub struct FitReport {
     /// Whether the tool axis was part of the fit (else positions only; an orientation
     /// the poses carry is then verified, not fitted).
     pub axis_fitted: bool,
+    /// sqrt(reduced chi2) where that is far from 1 in a least-squares fit, else 1: the
+    /// factor of the std that the scatter of the poses shows (`resample::scaled_std_factor`).
+    pub std_scale: f64,
     /// Std of each free parameter due to the base frame's uncertainty (None when the
     /// frame's uncertainty is not known).
     pub std_frame: Option<Vec<f64>>,
@@ -323,10 +326,12 @@ pub fn run(
     let cv = resample::aggregate(&folds, &in_sample);
     let replicates = resample::bootstrap(machine, &ident, &fit, settings, progress);
     progress.done();
-    let bootstrap = resample::summarise(&replicates, &fit);
+    let bootstrap = resample::summarise(&replicates, &fit, settings.loss == Loss::None);
+    let std_scale = if settings.loss == Loss::None { resample::scaled_std_factor(&fit) } else { 1.0 };
     Ok(FitReport {
         fit,
         axis_fitted: identify::axis_measured(&settings.sigma),
+        std_scale,
         std_frame,
         identifiability,
         n_identify: ident.len(),

@@ -204,7 +204,10 @@ pub fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo])
 }
 
-pub fn summarise(replicates: &[Replicate], full: &FitOutcome) -> Option<BootstrapSummary> {
+/// `scaled`: judge the bootstrap against the covariance scaled by the reduced chi2
+/// where that is far from 1 (least squares; a robust loss's sandwich covariance has
+/// the poses' scatter in it already).
+pub fn summarise(replicates: &[Replicate], full: &FitOutcome, scaled: bool) -> Option<BootstrapSummary> {
     if replicates.is_empty() {
         return None;
     }
@@ -213,7 +216,7 @@ pub fn summarise(replicates: &[Replicate], full: &FitOutcome) -> Option<Bootstra
     // Against the covariance scaled by the reduced chi2 when that is far from 1 (real
     // data whose model error dwarfs the tracker's noise): the bootstrap measures the
     // scatter the poses show, which the unscaled covariance misses by sqrt(chi2).
-    let scale = scaled_std_factor(full);
+    let scale = if scaled { scaled_std_factor(full) } else { 1.0 };
     let params = full
         .names
         .iter()
