@@ -1,9 +1,11 @@
-//! Inverse kinematics of a five-axis model: the joint values that put the tool tip at
-//! a position and the tool axis along a direction (position exactly, the axis as two
-//! angles), by damped Newton from a start (the nominal solution).
+//! Inverse kinematics of a model with five joints or more: the joint values that put
+//! the tool tip at a position and the tool axis along a direction (position exactly,
+//! the axis as two angles), by damped Newton from a start (the nominal solution). With
+//! more than five joints (a 6R robot) the five conditions leave a freedom (the turn
+//! about the tool axis): the damped step takes the smallest change from the start.
 
 use crate::kinematics::{Chain, Pose};
-use nalgebra::{SMatrix, SVector, Vector3};
+use nalgebra::{Dyn, OMatrix, SMatrix, SVector, U5, Vector3};
 
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct IkOptions {
@@ -86,10 +88,14 @@ fn residual(f: &Pose, target: &Pose, u: &Vector3<f64>, v: &Vector3<f64>) -> SVec
     )
 }
 
-/// Solve for a five-joint chain. `target` is `[x y z i j k]` (the axis need not be unit).
+/// The fewest joints that can set a position and a tool axis.
+pub const MIN_JOINTS: usize = 5;
+
+/// Solve for a chain of at least [`MIN_JOINTS`] joints. `target` is `[x y z i j k]`
+/// (the axis need not be unit).
 pub fn solve(chain: &Chain, target: &Pose, start: &[f64], opts: &IkOptions) -> Result<IkSolution, IkFailure> {
     let n = start.len();
-    if n != 5 {
+    if n < MIN_JOINTS {
         return Err(IkFailure::NonFinite);
     }
     let t_axis = Vector3::new(target[3], target[4], target[5]);
@@ -111,27 +117,31 @@ pub fn solve(chain: &Chain, target: &Pose, start: &[f64], opts: &IkOptions) -> R
     };
     while !done(&f) && iterations < opts.max_iterations {
         iterations += 1;
-        let mut j = SMatrix::<f64, 5, 5>::zeros();
+        let mut j = OMatrix::<f64, U5, Dyn>::zeros(n);
         let mut qh = q.clone();
-        for c in 0..5 {
+        for c in 0..n {
             qh[c] = q[c] + opts.step;
             let rc = residual(&chain.pose(&qh), &target, &u, &v);
             qh[c] = q[c];
             j.set_column(c, &((rc - r) / opts.step));
         }
-        let jtj = j.transpose() * j;
-        let g = j.transpose() * r;
+        // the damped minimum-norm step J' (J J' + lambda D)^-1 (-r): the five
+        // conditions in the row space of J, so that with more than five joints the
+        // freedom left (the turn about the tool axis) is not moved (for five joints
+        // it is the Newton step itself); J J' is 5 x 5 for any number of joints
+        let jjt: SMatrix<f64, 5, 5> = &j * j.transpose();
         let mut accepted = false;
         for _ in 0..12 {
-            let mut a = jtj;
+            let mut a = jjt;
             for d in 0..5 {
-                a[(d, d)] += lambda * jtj[(d, d)].max(1e-12);
+                a[(d, d)] += lambda * jjt[(d, d)].max(1e-12);
             }
-            let Some(step) = a.lu().solve(&(-g)) else {
+            let Some(y) = a.lu().solve(&(-r)) else {
                 lambda *= 10.0;
                 continue;
             };
-            let qn: Vec<f64> = (0..5).map(|c| q[c] + step[c]).collect();
+            let step = j.transpose() * y;
+            let qn: Vec<f64> = (0..n).map(|c| q[c] + step[c]).collect();
             let fnew = chain.pose(&qn);
             let rn = residual(&fnew, &target, &u, &v);
             if rn.iter().all(|x| x.is_finite()) && rn.norm() < r.norm() {

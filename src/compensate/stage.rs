@@ -120,17 +120,30 @@ pub fn compensate_dataset(
     let ds = Dataset::new(dir);
     progress.stage(&format!("compensate {}", targets.display()));
     let machine = ds.machine(explicit)?;
-    if machine.joints.len() != 5 {
+    if machine.joints.len() < super::ik::MIN_JOINTS {
         return Err(DataError(format!(
-            "machine {} has {} joints: compensation is for five-axis machines (position and tool axis)",
+            "machine {} has {} joints: compensation sets a position and a tool axis, which takes at least {}",
             machine.name,
-            machine.joints.len()
+            machine.joints.len(),
+            super::ik::MIN_JOINTS
         ))
         .into());
     }
     grid_nodes(grid, machine.joints.len()).map_err(crate::error::UsageError)?;
     let identified = identified_params(&ds, &machine)?;
-    let nominal = machine.nominal();
+    let mut nominal = machine.nominal();
+    if ds.frame()?.construction == crate::dataset::frame_json::Construction::Fit {
+        // the base frame identified with the model is where the session measured
+        // from, not an error of the machine: the nominal model stands there too, and
+        // the targets are in that frame
+        if let Some(base) = machine.links.first() {
+            for (_, f) in base.fields() {
+                for &(p, _) in &f.params {
+                    nominal[p] = identified[p];
+                }
+            }
+        }
+    }
     let targets = super::targets::read(targets, &machine)?;
     let opts = IkOptions::default();
     let rows = super::compensate(&machine, &nominal, &identified, &targets, &opts);

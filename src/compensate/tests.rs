@@ -85,3 +85,43 @@ fn the_grid_covers_every_combination() {
     assert_eq!(g[0], vec![0.0, -2.0, 5.0]);
     assert_eq!(g[8], vec![1.0, 2.0, 5.0]);
 }
+
+#[test]
+fn a_6r_robot_round_trips_too() {
+    // the UR10: six joints for position and tool axis (the turn about the axis free);
+    // its commands are corrected so that the true machine goes where the nominal
+    // model says the commands go (from the commands: a robot's inverse kinematics has
+    // several branches, and the corrected one is the commanded one)
+    let m = Machine::from_toml(include_str!("../../pipelines/machines/ur10.toml"), Path::new("ur10.toml")).unwrap();
+    let mut truth = m.nominal();
+    let mut rng = crate::rng::stream(4, 0);
+    use rand::Rng;
+    for i in m.identified() {
+        truth[i] +=
+            if m.params[i].unit == crate::machine::Unit::Deg { 0.05 } else { 0.5 } * rng.random_range(-1.0..1.0);
+    }
+    // away from the UR's singularities (elbow stretched: q3 = 0; wrist: q5 = 0),
+    // where no program of a robot goes
+    let strokes = [(-60.0, 60.0), (-150.0, -30.0), (20.0, 140.0), (-60.0, 60.0), (20.0, 140.0), (-60.0, 60.0)];
+    let program = random_joints(&strokes, 200, &mut crate::rng::stream(4, 1));
+    let out = compensate(&m, &m.nominal(), &truth, &Targets::Commands(program.clone()), &Default::default());
+    let (nominal, real) = (Chain::new(&m, &m.nominal()), Chain::new(&m, &truth));
+    let mut ok = 0;
+    for (c, q) in out.iter().zip(&program) {
+        match &c.status {
+            Status::Ok => ok += 1,
+            // next to a singularity (the wrist centre over joint 1's axis) the damped
+            // steps crawl: reported, never a wrong command (measured: 1 of 200)
+            Status::Unreachable(why) => {
+                assert!(why.contains("unreachable"), "{why}");
+                continue;
+            }
+            other => panic!("{q:?}: {other:?}"),
+        }
+        let (p, a) = ik::pose_errors(&real.pose(&c.corrected), &nominal.pose(q));
+        assert!(p < 1e-6 && a < 1e-9, "round trip {p} mm {a} rad");
+        // the smallest change: the correction stays near the command
+        assert!(c.corrected.iter().zip(q).all(|(a, b)| (a - b).abs() < 5.0), "{:?} from {q:?}", c.corrected);
+    }
+    assert!(ok >= 198, "{ok} of 200 commands compensated");
+}
