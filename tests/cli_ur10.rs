@@ -28,9 +28,10 @@ fn fit(machine: &str) -> String {
 fn the_geometric_model_verifies_within_0_45_mm_on_the_held_out_third() {
     let out = fit("ur10");
     assert!(out.contains("identified 23 parameters from 1000 poses: converged"), "{out}");
-    assert!(out.contains("position error 1.0235 -> 0.4007 mm"), "{out}");
+    assert!(out.contains("position error 1.0235 -> 0.3984 mm"), "{out}");
     assert!(out.contains("not fitted (positions only)"), "{out}");
-    assert!(out.contains("d5, a5 held at nominal"), "{out}");
+    // one of each pair (a5, theta5) and (d5, alpha5): the same model either way
+    assert!(out.contains("identify = \"auto\": ") && out.contains("held at nominal"), "{out}");
     // the reduced chi2 is far from 1 (model error >> the tracker's noise): the std
     // scaled by it is shown
     assert!(out.contains("std*sqrtchi2"), "{out}");
@@ -40,5 +41,5 @@ fn the_geometric_model_verifies_within_0_45_mm_on_the_held_out_third() {
 fn gravity_compliance_terms_bring_it_within_0_38_mm() {
     let out = fit("pipelines/machines/ur10-compliance.toml");
     assert!(out.contains("identified 26 parameters from 1000 poses: converged"), "{out}");
-    assert!(out.contains("position error 1.0235 -> 0.3681 mm"), "{out}");
+    assert!(out.contains("position error 1.0235 -> 0.3678 mm"), "{out}");
 }

@@ -44,7 +44,7 @@ impl From<crate::dataset::PoseRow> for PoseIn {
             verify: r.set == crate::dataset::Set::Verify,
             source: r.source.to_string(),
             line: r.line,
-            obs: Observation { y: r.y(), q: r.q },
+            obs: Observation { y: r.y(), std: r.std, q: r.q },
         }
     }
 }

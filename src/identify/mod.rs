@@ -21,6 +21,22 @@ use nalgebra::{DMatrix, DVector};
 pub struct Observation {
     pub q: Vec<f64>,
     pub y: Pose,
+    /// The measurement's own std of x y z (mm), where the data gives one (a tracker's
+    /// averaging): it adds in quadrature to the sigmas, which stand for the rest of
+    /// the measurement's error.
+    pub std: Option<[f64; 3]>,
+}
+
+impl Observation {
+    /// The sigmas of this observation's components.
+    pub fn sigma(&self, sigma: &Sigma) -> Sigma {
+        match self.std {
+            None => *sigma,
+            Some(s) => {
+                std::array::from_fn(|r| if r < 3 { (sigma[r] * sigma[r] + s[r] * s[r]).sqrt() } else { sigma[r] })
+            }
+        }
+    }
 }
 
 /// Whether sigmas measure the tool axis: an infinite axis sigma (weight zero) says
@@ -100,7 +116,7 @@ impl<'a> Problem<'a> {
                     machine: machine.name.clone(),
                 });
             }
-            if o.q.iter().chain(o.y.iter()).any(|v| !v.is_finite()) {
+            if o.q.iter().chain(o.y.iter()).chain(o.std.iter().flatten()).any(|v| !v.is_finite()) {
                 return Err(IdentifyError::NonFinite { index });
             }
         }
@@ -119,7 +135,10 @@ impl<'a> Problem<'a> {
         // chain's products): 16 ulp of the magnitude, weighted
         let rounding = obs
             .iter()
-            .flat_map(|o| (0..6).map(move |r| 16.0 * f64::EPSILON * o.y[r].abs().max(1.0) / sigma[r]))
+            .flat_map(|o| {
+                let s = o.sigma(&sigma);
+                (0..6).map(move |r| 16.0 * f64::EPSILON * o.y[r].abs().max(1.0) / s[r])
+            })
             .collect();
         Ok(Problem { machine, obs, free, sigma, cols, rounding, pose_weights: None })
     }
@@ -167,8 +186,9 @@ impl<'a> Problem<'a> {
         let mut rw = DVector::zeros(n);
         let mut jt = DMatrix::zeros(m, n);
         let chain = Chain::new(self.machine, params);
-        let w = self.sigma.map(|s| 1.0 / s);
+        let w0 = self.sigma.map(|s| 1.0 / s);
         for (i, (o, block)) in self.obs.iter().zip(jt.as_mut_slice().chunks_exact_mut(6 * m)).enumerate() {
+            let w = if o.std.is_some() { o.sigma(&self.sigma).map(|s| 1.0 / s) } else { w0 };
             // columns 6i..6i+6 of J' are the rows of this pose's Jacobian, row-major
             let f = chain.pose_and_jacobian(&o.q, &self.cols, block);
             let pw = self.pose_weights.as_ref().map_or(1.0, |p| p[i].sqrt());

@@ -157,12 +157,12 @@ fn a_fit_that_cannot_converge_says_why() {
 #[test]
 fn bad_problems_are_errors_not_panics() {
     let m = compound5();
-    let obs = vec![Observation { q: vec![0.0; 5], y: [0.0, 0.0, 0.0, 0.0, 0.0, 1.0] }];
+    let obs = vec![Observation { q: vec![0.0; 5], y: [0.0, 0.0, 0.0, 0.0, 0.0, 1.0], std: None }];
     assert!(matches!(Problem::new(&m, &obs, m.identified(), m.sigma), Err(IdentifyError::TooFewPoses { .. })));
     assert!(matches!(Problem::new(&m, &[], m.identified(), m.sigma), Err(IdentifyError::NoPoses)));
-    let bad = vec![Observation { q: vec![0.0; 4], y: [0.0; 6] }; 10];
+    let bad = vec![Observation { q: vec![0.0; 4], y: [0.0; 6], std: None }; 10];
     assert!(matches!(Problem::new(&m, &bad, m.identified(), m.sigma), Err(IdentifyError::JointCount { .. })));
-    let nan = vec![Observation { q: vec![f64::NAN; 5], y: [0.0; 6] }; 10];
+    let nan = vec![Observation { q: vec![f64::NAN; 5], y: [0.0; 6], std: None }; 10];
     assert!(matches!(Problem::new(&m, &nan, m.identified(), m.sigma), Err(IdentifyError::NonFinite { .. })));
     assert!(matches!(Problem::new(&m, &nan, vec![], m.sigma), Err(IdentifyError::NothingFree)));
 }
@@ -208,4 +208,22 @@ fn studentized_statistics_follow_their_distributions() {
     let (n, o5, o01) = (q.len() as f64, over5 as f64, over01 as f64);
     assert!((o5 / n - 0.05).abs() < 0.01, "share above the 5 % threshold: {}", o5 / n);
     assert!(o01 / n < 0.003, "share above the 0.1 % threshold: {}", o01 / n);
+}
+
+#[test]
+fn a_point_std_adds_to_the_sigmas_in_quadrature() {
+    let m = Machine::load(Path::new("pipelines/machines/compound5.toml")).unwrap();
+    let q = vec![-100.0, -50.0, -20.0, 1.0, -2.0];
+    let f = crate::kinematics::pose(&m, &m.nominal(), &q);
+    let y = [f[0] + 0.1, f[1] + 0.1, f[2] + 0.1, f[3], f[4], f[5]];
+    let plain = vec![Observation { q: q.clone(), y, std: None }; 20];
+    let with = vec![Observation { q, y, std: Some([0.04, 0.0, 0.12]) }; 20];
+    let lin = |obs: &[Observation]| Problem::new(&m, obs, m.identified(), m.sigma).unwrap().linearise(&m.nominal());
+    let (a, b) = (lin(&plain), lin(&with));
+    for (r, s) in [(0usize, 0.04f64), (1, 0.0), (2, 0.12)] {
+        let want = a.rw[r] * m.sigma[r] / (m.sigma[r] * m.sigma[r] + s * s).sqrt();
+        assert!((b.rw[r] - want).abs() < 1e-12, "row {r}: {} vs {want}", b.rw[r]);
+    }
+    // the axis rows keep the machine's sigmas
+    assert_eq!(a.rw[3], b.rw[3]);
 }

@@ -478,6 +478,7 @@ pub fn ingest(
                 retract_measured: measured,
                 retract_commanded: row.retract,
                 env: None,
+                std: None,
             },
         ))
     };

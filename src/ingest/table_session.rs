@@ -221,15 +221,19 @@ pub fn ingest(bytes: &[u8], name: &str, spec: &TableSpec, machine: &Machine) -> 
                 }
             }
         }
+        let mut point_std = None;
         if let (None, Some(s)) = (&err, &std) {
+            let mut v3 = [0.0; 3];
             for k in 0..3 {
-                if let Err(e) =
-                    number(&s[k][r]).and_then(|v| if v >= 0.0 { Ok(v) } else { Err(format!("{v} is negative")) })
-                {
-                    err = Some(format!("position std {e}"));
-                    break;
+                match number(&s[k][r]).and_then(|v| if v >= 0.0 { Ok(v) } else { Err(format!("{v} is negative")) }) {
+                    Ok(v) => v3[k] = v * length,
+                    Err(e) => {
+                        err = Some(format!("position std {e}"));
+                        break;
+                    }
                 }
             }
+            point_std = Some(v3);
         }
         // the tool axis: the z axis of the measured orientation, where there is one
         let mut ijk = [0.0, 0.0, 1.0];
@@ -275,6 +279,7 @@ pub fn ingest(bytes: &[u8], name: &str, spec: &TableSpec, machine: &Machine) -> 
             retract_measured: f64::NAN,
             retract_commanded: None,
             env: None,
+            std: point_std,
         });
     }
     if sets.is_none() {

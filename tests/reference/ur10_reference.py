@@ -114,3 +114,13 @@ print('corr ang vs std_rx', np.corrcoef(ang,S[:,0])[0,1].round(3), 'vs std_ry', 
 G=A[:,1:7]; 
 same=np.all(np.abs(np.diff(G,axis=0))<1e-9,axis=1)
 print('rows sharing the goal of the previous row', same.sum())
+# --- weights: the point std alone, and added in quadrature to the machine's sigma
+Sd=A[:,[h['measurement_std_x'],h['measurement_std_y'],h['measurement_std_z']]]
+for label,sig in [('point std',Sd),('sqrt(std^2+0.02^2)',np.sqrt(Sd**2+0.02**2))]:
+    def resw(xf,idx):
+        x=x0.copy(); x[free]=xf
+        return ((fk(x,Q[idx])-P[idx])/sig[idx]).ravel()
+    s3=least_squares(lambda xf: resw(xf,I), x0[free], method='lm', xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    x=x0.copy(); x[free]=s3.x
+    e=np.linalg.norm(fk(x,Q[V])-P[V],axis=1)
+    print('weighted by',label,': verify mean', e.mean(), 'reduced chi2', (s3.fun**2).sum()/(len(s3.fun)-25))
