@@ -31,6 +31,7 @@ fn settings(m: &Machine, bootstrap: usize) -> Settings {
         lm: Default::default(),
         reject: Default::default(),
         loss: Default::default(),
+        start: None,
     }
 }
 
