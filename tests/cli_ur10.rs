@@ -12,7 +12,10 @@ fn meta() -> Command {
 }
 
 fn fit(machine: &str) -> String {
-    let dir = tempfile::tempdir().unwrap();
+    fit_in(&tempfile::tempdir().unwrap(), machine)
+}
+
+fn fit_in(dir: &tempfile::TempDir, machine: &str) -> String {
     let out = dir.path().join("ur10");
     meta()
         .args(["ingest", "data/raw/ur10-ipa-b", "--machine", machine, "--out"])
@@ -42,4 +45,16 @@ fn gravity_compliance_terms_bring_it_within_0_38_mm() {
     let out = fit("pipelines/machines/ur10-compliance.toml");
     assert!(out.contains("identified 26 parameters from 1000 poses: converged"), "{out}");
     assert!(out.contains("position error 1.0235 -> 0.3678 mm"), "{out}");
+}
+
+#[test]
+fn the_report_shows_the_registration_in_place_of_the_lines() {
+    let dir = tempfile::tempdir().unwrap();
+    fit_in(&dir, "ur10");
+    let out = dir.path().join("report");
+    meta().arg("report").arg(dir.path().join("ur10")).arg("--out").arg(&out).assert().success();
+    let svg = std::fs::read_to_string(out.join("figures/base_frame.svg")).unwrap();
+    assert!(svg.contains("the nominal model registered onto the identify poses, rms 1.0"), "base_frame.svg");
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("not fitted (positions only)"), "{md}");
 }

@@ -65,7 +65,7 @@ pub fn all() -> Vec<Figure> {
         ),
         f(
             "base_frame",
-            "Base frame: deviation of each axis line's points from its fitted line",
+            "Base frame: each axis line's straightness, or the registration of a fitted frame",
             (1200, 520),
             BaseFrame,
         ),
@@ -331,10 +331,34 @@ fn ys_mid(v: &[f64]) -> f64 {
     0.5 * (r.start + r.end)
 }
 
+/// A frame identified with the model has no lines: what the fit started from is the
+/// nominal model registered onto the poses (Kabsch), and its error per pose is the
+/// nominal model's own ("before" in the residuals).
+fn registration<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &Dataset) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let err: Vec<f64> =
+        d.residuals.iter().filter(|r| !r.verify).map(|r| crate::dataset::fit_tables::norms(&r.before).0).collect();
+    let rms = (err.iter().map(|e| e * e).sum::<f64>() / err.len().max(1) as f64).sqrt();
+    index_chart(
+        root,
+        &format!(
+            "frame fit: the nominal model registered onto the identify poses, rms {rms:.4} mm (then identified with the model)"
+        ),
+        "position error of the registered nominal (mm)",
+        &[("identify poses", IDENTIFY, err)],
+        false,
+    )
+}
+
 fn base_frame<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &Dataset) -> DrawResult
 where
     DB::ErrorType: 'static,
 {
+    if d.frame.construction == crate::dataset::frame_json::Construction::Fit || d.frame.lines.is_empty() {
+        return registration(root, d);
+    }
     let lines = &d.frame.lines;
     let n = lines.len().max(1);
     for (area, line) in root.split_evenly((1, n)).iter().zip(lines) {
