@@ -177,3 +177,33 @@ fn compound5_with_its_frame_identified_is_recovered_exactly() {
     // with its tool axis measured (P and P'), as a machine tool is
     recovers(&compound5_in_tracker(), 3, true);
 }
+
+#[test]
+fn the_registration_starts_the_base_and_the_tool_offset() {
+    // the geometry nominal, the base metres away and the tool 160 mm from its nominal:
+    // base and tool come out of the closed-form registration alone
+    let m = load("ur10.toml");
+    let mut truth = m.nominal();
+    for (name, v) in [
+        ("base_x", 812.0),
+        ("base_y", -3400.0),
+        ("base_z", 640.0),
+        ("base_rx", 12.0),
+        ("base_ry", -25.0),
+        ("base_rz", 140.0),
+        ("tool_x", 30.0),
+        ("tool_y", -20.0),
+        ("tool_z", 250.0),
+    ] {
+        truth[m.param_index(name).unwrap()] = v;
+    }
+    let strokes: Vec<(f64, f64)> = m.joints.iter().map(|j| j.measure).collect();
+    let qs = random_joints(&strokes, 50, &mut meta::rng::stream(9, 1));
+    let obs = model_frame_observations(&m, &truth, &qs, None, &mut meta::rng::stream(9, 2));
+    let reg = registration::start(&m, &m.nominal(), &obs).unwrap();
+    assert!(reg.rms_mm < 1e-6, "rms {}", reg.rms_mm);
+    for name in ["base_x", "base_y", "base_z", "base_rx", "base_ry", "base_rz", "tool_x", "tool_y", "tool_z"] {
+        let i = m.param_index(name).unwrap();
+        assert!((reg.start[i] - truth[i]).abs() < 1e-6, "{name}: {} vs {}", reg.start[i], truth[i]);
+    }
+}

@@ -31,7 +31,7 @@ fn fit_in(dir: &tempfile::TempDir, machine: &str) -> String {
 fn the_geometric_model_verifies_within_0_45_mm_on_the_held_out_third() {
     let out = fit("ur10");
     assert!(out.contains("identified 23 parameters from 1000 poses: converged"), "{out}");
-    assert!(out.contains("position error 1.0235 -> 0.3984 mm"), "{out}");
+    assert!(out.contains("position error 1.0248 -> 0.3984 mm"), "{out}");
     assert!(out.contains("not fitted (positions only)"), "{out}");
     // one of each pair (a5, theta5) and (d5, alpha5): the same model either way
     assert!(out.contains("identify = \"auto\": ") && out.contains("held at nominal"), "{out}");
@@ -44,7 +44,7 @@ fn the_geometric_model_verifies_within_0_45_mm_on_the_held_out_third() {
 fn gravity_compliance_terms_bring_it_within_0_38_mm() {
     let out = fit("pipelines/machines/ur10-compliance.toml");
     assert!(out.contains("identified 26 parameters from 1000 poses: converged"), "{out}");
-    assert!(out.contains("position error 1.0235 -> 0.3678 mm"), "{out}");
+    assert!(out.contains("position error 1.0248 -> 0.3678 mm"), "{out}");
 }
 
 #[test]

@@ -44,8 +44,62 @@ pub struct Registration {
 }
 
 /// Register the nominal model onto `obs` and write the transform into the machine's
-/// base frame link (its first link, of type `frame`, every field one parameter).
+/// base frame link (its first link, of type `frame`, every field one parameter). Where
+/// the last link is a `frame` whose translation is three identified parameters (a tool
+/// offset), the offset is started the same way: given the base, the point
+/// `o_i + R_i t` of the frame before it is linear in t (least squares, closed form),
+/// and the base is registered again with it.
 pub fn start(machine: &Machine, params: &[f64], obs: &[Observation]) -> Result<Registration, String> {
+    let mut reg = register_base(machine, params, obs)?;
+    let Some(tool) = tool_slots(machine) else { return Ok(reg) };
+    // alternating, until the rms stops falling (at most 100 rounds): each step is
+    // least squares, so none raises it; a tool 160 mm off its nominal ends within
+    // 1e-6 mm (tests/any_chain.rs)
+    let before = Machine { links: machine.links[..machine.links.len() - 1].to_vec(), ..machine.clone() };
+    for _ in 0..100 {
+        let chain = Chain::new(&before, &reg.start);
+        let mut t = Vector3::zeros();
+        for o in obs {
+            let f = chain.transform(&o.q);
+            let r = f.fixed_view::<3, 3>(0, 0).into_owned();
+            let origin = Vector3::new(f[(0, 3)], f[(1, 3)], f[(2, 3)]);
+            t += r.transpose() * (Vector3::new(o.y[0], o.y[1], o.y[2]) - origin);
+        }
+        t /= obs.len().max(1) as f64;
+        let mut p = reg.start.clone();
+        for ((i, coef, constant), v) in tool.iter().zip([t.x, t.y, t.z]) {
+            p[*i] = (v - constant) / coef;
+        }
+        let next = register_base(machine, &p, obs)?;
+        if !(next.rms_mm < reg.rms_mm) {
+            break;
+        }
+        let gain = reg.rms_mm - next.rms_mm;
+        reg = next;
+        if gain < 1e-12 * (1.0 + reg.rms_mm) {
+            break;
+        }
+    }
+    Ok(reg)
+}
+
+/// (parameter, coefficient, constant) of the tool frame's x, y, z, when each is one
+/// identified parameter.
+fn tool_slots(machine: &Machine) -> Option<Vec<(usize, f64, f64)>> {
+    if machine.links.len() < 2 {
+        return None;
+    }
+    let Some(LinkKind::Frame { x, y, z, .. }) = machine.links.last().map(|l| &l.kind) else { return None };
+    [x, y, z]
+        .iter()
+        .map(|f| match (f.params.as_slice(), f.joints.is_empty() && f.smooth.is_empty()) {
+            ([(p, c)], true) if *c != 0.0 && machine.params[*p].identify => Some((*p, *c, f.constant)),
+            _ => None,
+        })
+        .collect()
+}
+
+fn register_base(machine: &Machine, params: &[f64], obs: &[Observation]) -> Result<Registration, String> {
     let need = "frame = \"fit\" identifies the base frame with the model: the machine's first link must be a `frame` link whose fields are parameters (x = \"base_x\", ..., rz = \"base_rz\")";
     let Some(LinkKind::Frame { x, y, z, rx, ry, rz }) = machine.links.first().map(|l| &l.kind) else {
         return Err(format!("machine {}: {need}", machine.name));
@@ -53,7 +107,7 @@ pub fn start(machine: &Machine, params: &[f64], obs: &[Observation]) -> Result<R
     let fields = [x, y, z, rx, ry, rz];
     let mut slots = Vec::new();
     for f in fields {
-        match (f.params.as_slice(), f.joints.is_empty()) {
+        match (f.params.as_slice(), f.joints.is_empty() && f.smooth.is_empty()) {
             ([(p, c)], true) if *c != 0.0 => slots.push((*p, *c, f.constant)),
             _ => return Err(format!("machine {}: {need}", machine.name)),
         }
