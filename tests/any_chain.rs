@@ -36,14 +36,25 @@ kind = "revolute"
 range = [-180.0, 180.0]
 "#;
 
+/// An identified parameter, as a machine file declares it.
+fn parameter(name: &str, unit: &str, nominal: f64) -> String {
+    format!("[[parameter]]\nname = \"{name}\"\nunit = \"{unit}\"\nnominal = {nominal}\nidentify = true\n\n")
+}
+
+/// The parameters of a base frame (bx .. brz, nominal 0).
+fn base_parameters() -> String {
+    [("bx", "mm"), ("by", "mm"), ("bz", "mm"), ("brx", "deg"), ("bry", "deg"), ("brz", "deg")]
+        .iter()
+        .map(|(n, u)| parameter(n, u, 0.0))
+        .collect()
+}
+
+/// The base frame link the tracker's frame is identified in.
+const BASE_LINK: &str = "[[link]]\nname = \"base\"\ntype = \"frame\"\nx = \"bx\"\ny = \"by\"\nz = \"bz\"\nrx = \"brx\"\nry = \"bry\"\nrz = \"brz\"\n\n";
+
 fn mdh_machine() -> Machine {
-    let mut s = MDH.to_string();
-    let mut par = |n: &str, unit: &str, v: f64| {
-        s += &format!("[[parameter]]\nname = \"{n}\"\nunit = \"{unit}\"\nnominal = {v}\nidentify = true\n");
-    };
-    for (n, u) in [("bx", "mm"), ("by", "mm"), ("bz", "mm"), ("brx", "deg"), ("bry", "deg"), ("brz", "deg")] {
-        par(n, u, 0.0);
-    }
+    let mut s = MDH.to_string() + &base_parameters();
+    let mut par = |n: &str, unit: &str, v: f64| s += &parameter(n, unit, v);
     let geo = [(0.0, 0.0, 300.0), (-90.0, 50.0, 0.0), (0.0, 400.0, 0.0), (-90.0, 30.0, 350.0)];
     for (k, (alpha, a, d)) in geo.iter().enumerate() {
         par(&format!("alpha{k}"), "deg", *alpha);
@@ -54,7 +65,7 @@ fn mdh_machine() -> Machine {
     for (n, v) in [("tx", 10.0), ("ty", -5.0), ("tz", 120.0)] {
         par(n, "mm", v);
     }
-    s += "[[link]]\nname = \"base\"\ntype = \"frame\"\nx = \"bx\"\ny = \"by\"\nz = \"bz\"\nrx = \"brx\"\nry = \"bry\"\nrz = \"brz\"\n";
+    s += BASE_LINK;
     for k in 0..4 {
         s += &format!(
             "[[link]]\nname = \"l{k}\"\ntype = \"mdh\"\nalpha = \"alpha{k}\"\na = \"a{k}\"\ntheta = \"theta{k} + q{}\"\nd = \"d{k}\"\n",
@@ -71,12 +82,7 @@ fn compound5_in_tracker() -> Machine {
         .unwrap();
     let mut s = text.replace("name = \"compound5\"", "name = \"compound5-fit\"");
     let first = s.find("[[link]]").unwrap();
-    let mut base = String::new();
-    for (n, u) in [("bx", "mm"), ("by", "mm"), ("bz", "mm"), ("brx", "deg"), ("bry", "deg"), ("brz", "deg")] {
-        base += &format!("[[parameter]]\nname = \"{n}\"\nunit = \"{u}\"\nnominal = 0.0\nidentify = true\n\n");
-    }
-    base += "[[link]]\nname = \"base\"\ntype = \"frame\"\nx = \"bx\"\ny = \"by\"\nz = \"bz\"\nrx = \"brx\"\nry = \"bry\"\nrz = \"brz\"\n\n";
-    s.insert_str(first, &base);
+    s.insert_str(first, &(base_parameters() + BASE_LINK));
     Machine::from_toml(&s, Path::new("compound5-fit.toml")).unwrap()
 }
 

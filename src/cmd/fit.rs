@@ -97,7 +97,7 @@ pub fn summary(machine: &Machine, rep: &FitReport, warnings: &[String], dir: &Pa
                 t.before.position_mean,
                 t.after.position_mean,
                 change(t.before.position_mean, t.after.position_mean),
-                if rep.axis_fitted { "" } else { "not fitted (positions only): " },
+                crate::fit::verify::orientation_note(rep.axis_fitted),
                 t.before.orientation_mean,
                 t.after.orientation_mean,
                 change(t.before.orientation_mean, t.after.orientation_mean),

@@ -89,7 +89,7 @@ fn single(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
             t.before.position_mean,
             t.after.position_mean,
             crate::fit::verify::change(t.before.position_mean, t.after.position_mean),
-            if rep.axis_fitted { "" } else { "not fitted (positions only): " },
+            crate::fit::verify::orientation_note(rep.axis_fitted),
             t.before.orientation_mean,
             t.after.orientation_mean,
             crate::fit::verify::change(t.before.orientation_mean, t.after.orientation_mean)

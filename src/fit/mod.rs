@@ -324,10 +324,10 @@ pub fn run(
     progress.start("folds and bootstrap", (settings.folds + settings.bootstrap) as u64);
     let folds = resample::cross_validate(machine, &ident, settings, progress);
     let cv = resample::aggregate(&folds, &in_sample);
+    let std_scale = if settings.loss == Loss::None { resample::scaled_std_factor(&fit) } else { 1.0 };
     let replicates = resample::bootstrap(machine, &ident, &fit, settings, progress);
     progress.done();
-    let bootstrap = resample::summarise(&replicates, &fit, settings.loss == Loss::None);
-    let std_scale = if settings.loss == Loss::None { resample::scaled_std_factor(&fit) } else { 1.0 };
+    let bootstrap = resample::summarise(&replicates, &fit, std_scale);
     Ok(FitReport {
         fit,
         axis_fitted: identify::axis_measured(&settings.sigma),

@@ -204,10 +204,10 @@ pub fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo])
 }
 
-/// `scaled`: judge the bootstrap against the covariance scaled by the reduced chi2
-/// where that is far from 1 (least squares; a robust loss's sandwich covariance has
-/// the poses' scatter in it already).
-pub fn summarise(replicates: &[Replicate], full: &FitOutcome, scaled: bool) -> Option<BootstrapSummary> {
+/// `scale`: the factor of the covariance std the bootstrap is judged against
+/// ([`FitReport::std_scale`](super::FitReport): sqrt(chi2) where that is far from 1
+/// in least squares; 1 for a robust loss, whose sandwich has the scatter already).
+pub fn summarise(replicates: &[Replicate], full: &FitOutcome, scale: f64) -> Option<BootstrapSummary> {
     if replicates.is_empty() {
         return None;
     }
@@ -216,7 +216,6 @@ pub fn summarise(replicates: &[Replicate], full: &FitOutcome, scaled: bool) -> O
     // Against the covariance scaled by the reduced chi2 when that is far from 1 (real
     // data whose model error dwarfs the tracker's noise): the bootstrap measures the
     // scatter the poses show, which the unscaled covariance misses by sqrt(chi2).
-    let scale = if scaled { scaled_std_factor(full) } else { 1.0 };
     let params = full
         .names
         .iter()

@@ -102,7 +102,7 @@ fn failed_replicates_are_recorded_with_their_reason() {
     let reps = resample::bootstrap(&m, &tiny, &rep.fit, &s, &crate::progress::Silent);
     assert_eq!(reps.len(), 20);
     assert!(reps.iter().all(|r| r.termination.starts_with("error: ") && r.values.iter().all(|v| v.is_nan())));
-    let summary = resample::summarise(&reps, &rep.fit, true).unwrap();
+    let summary = resample::summarise(&reps, &rep.fit, rep.std_scale).unwrap();
     assert_eq!((summary.converged, summary.failed.len()), (0, 20));
 }
 

@@ -148,3 +148,9 @@ mod tests {
         assert!(s.position_mean.is_nan() && s.range[0].is_nan());
     }
 }
+
+/// What the verification sentence says before the orientation error when the tool axis
+/// was not fitted (positions only: it is verified, not promised).
+pub fn orientation_note(axis_fitted: bool) -> &'static str {
+    if axis_fitted { "" } else { "not fitted (positions only): " }
+}

@@ -7,7 +7,7 @@
 
 use super::Observation;
 use crate::kinematics::Chain;
-use crate::machine::{LinkKind, Machine};
+use crate::machine::{Field, LinkKind, Machine};
 use nalgebra::{Matrix3, Vector3};
 
 /// The rigid transform `y = R p + t` that best maps `p` onto `y` (least squares),
@@ -83,20 +83,22 @@ pub fn start(machine: &Machine, params: &[f64], obs: &[Observation]) -> Result<R
     Ok(reg)
 }
 
-/// (parameter, coefficient, constant) of the tool frame's x, y, z, when each is one
-/// identified parameter.
+/// (parameter, coefficient, constant) of a field that is `constant + coef * p`, one
+/// parameter and nothing else: the value such a field must take sets p.
+fn one_parameter(f: &Field) -> Option<(usize, f64, f64)> {
+    match (f.params.as_slice(), f.joints.is_empty() && f.smooth.is_empty()) {
+        ([(p, c)], true) if *c != 0.0 => Some((*p, *c, f.constant)),
+        _ => None,
+    }
+}
+
+/// The tool frame's x, y, z, when each is one identified parameter.
 fn tool_slots(machine: &Machine) -> Option<Vec<(usize, f64, f64)>> {
     if machine.links.len() < 2 {
         return None;
     }
     let Some(LinkKind::Frame { x, y, z, .. }) = machine.links.last().map(|l| &l.kind) else { return None };
-    [x, y, z]
-        .iter()
-        .map(|f| match (f.params.as_slice(), f.joints.is_empty() && f.smooth.is_empty()) {
-            ([(p, c)], true) if *c != 0.0 && machine.params[*p].identify => Some((*p, *c, f.constant)),
-            _ => None,
-        })
-        .collect()
+    [x, y, z].iter().map(|f| one_parameter(f).filter(|(p, _, _)| machine.params[*p].identify)).collect()
 }
 
 fn register_base(machine: &Machine, params: &[f64], obs: &[Observation]) -> Result<Registration, String> {
@@ -104,14 +106,11 @@ fn register_base(machine: &Machine, params: &[f64], obs: &[Observation]) -> Resu
     let Some(LinkKind::Frame { x, y, z, rx, ry, rz }) = machine.links.first().map(|l| &l.kind) else {
         return Err(format!("machine {}: {need}", machine.name));
     };
-    let fields = [x, y, z, rx, ry, rz];
-    let mut slots = Vec::new();
-    for f in fields {
-        match (f.params.as_slice(), f.joints.is_empty() && f.smooth.is_empty()) {
-            ([(p, c)], true) if *c != 0.0 => slots.push((*p, *c, f.constant)),
-            _ => return Err(format!("machine {}: {need}", machine.name)),
-        }
-    }
+    let slots: Vec<(usize, f64, f64)> = [x, y, z, rx, ry, rz]
+        .into_iter()
+        .map(one_parameter)
+        .collect::<Option<_>>()
+        .ok_or_else(|| format!("machine {}: {need}", machine.name))?;
     let chain = Chain::new(machine, params);
     let (mut p, mut m) = (Vec::new(), Vec::new());
     for o in obs {

@@ -72,7 +72,7 @@ pub fn blocks(d: &Dataset) -> Vec<Block> {
             num(pb, 4),
             num(pa, 4),
             change(pb, pa),
-            if fitted { "" } else { "not fitted (positions only): " },
+            crate::fit::verify::orientation_note(fitted),
             num(ob, 4),
             num(oa, 4),
             change(ob, oa)
