@@ -9,7 +9,9 @@
 //! so the cost is one pass forward and one pass backward over the chain.
 
 use crate::machine::{LinkKind, MAX_FIELDS, Machine};
-use nalgebra::{Matrix4, Vector3};
+use nalgebra::{Matrix3, Matrix4, Vector3};
+
+pub mod so3;
 
 pub type Pose = [f64; 6];
 
@@ -168,6 +170,10 @@ impl Frame {
     fn pose(&self) -> Pose {
         [self.o.x, self.o.y, self.o.z, self.z.x, self.z.y, self.z.z]
     }
+
+    fn rotation(&self) -> Matrix3<f64> {
+        Matrix3::from_columns(&[self.x, self.y, self.z])
+    }
 }
 
 /// The chain prepared for one parameter vector: the links that no joint moves are
@@ -303,6 +309,12 @@ impl<'a> Chain<'a> {
     pub fn pose(&self, q: &[f64]) -> Pose {
         self.frame(q).pose()
     }
+
+    /// The pose and the tool's rotation matrix (its columns the tool x, y, z axes).
+    pub fn pose_and_rotation(&self, q: &[f64]) -> (Pose, Matrix3<f64>) {
+        let f = self.frame(q);
+        (f.pose(), f.rotation())
+    }
 }
 
 /// Chain transform T_0n for the full parameter vector and the joint values.
@@ -398,6 +410,17 @@ pub fn pose_and_jacobian(machine: &Machine, params: &[f64], q: &[f64], cols: &Co
 impl Chain<'_> {
     /// Pose and Jacobian at `q`; see [`pose_and_jacobian`].
     pub fn pose_and_jacobian(&self, q: &[f64], cols: &Columns, jac: &mut [f64]) -> Pose {
+        self.jacobian(q, cols, jac, false).0
+    }
+
+    /// Pose, tool rotation and Jacobian with the angular velocity of the tool (base
+    /// frame, rad per parameter unit) in rows 3..6 in place of the axis' derivative:
+    /// what a measured orientation (a 6-DoF probe) is fitted with.
+    pub fn pose_and_angular_jacobian(&self, q: &[f64], cols: &Columns, jac: &mut [f64]) -> (Pose, Matrix3<f64>) {
+        self.jacobian(q, cols, jac, true)
+    }
+
+    fn jacobian(&self, q: &[f64], cols: &Columns, jac: &mut [f64], angular: bool) -> (Pose, Matrix3<f64>) {
         let m = cols.count;
         debug_assert_eq!(jac.len(), 6 * m);
         jac.iter_mut().for_each(|x| *x = 0.0);
@@ -459,10 +482,12 @@ impl Chain<'_> {
             let dz = a.cross(&z);
             for r in 0..3 {
                 jac[r * m + col] += dp[r];
-                jac[(3 + r) * m + col] = dz[r];
+                if !angular {
+                    jac[(3 + r) * m + col] = dz[r];
+                }
             }
         }
-        pose
+        (pose, f.rotation())
     }
 }
 

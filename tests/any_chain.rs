@@ -1,7 +1,8 @@
 //! Any serial chain, its base frame identified with the model: noise-free simulated
 //! sessions of a 6R robot with base and tool (ur10), of a chain with compliance terms
 //! (ur10-compliance), of a modified D-H chain, and of compound5 with a base frame
-//! link, measured in tracker coordinates (positions only) and started from the
+//! link, measured in tracker coordinates (positions, a tool axis, or a 6-DoF probe's
+//! orientation) and started from the
 //! Kabsch registration of a perturbed nominal model, are recovered exactly.
 
 use meta::identify::{self, FitOptions, Problem, registration};
@@ -76,26 +77,51 @@ fn mdh_machine() -> Machine {
     Machine::from_toml(&s, Path::new("mdh4.toml")).unwrap()
 }
 
-/// compound5 behind a base frame link: the tracker's frame, identified.
+/// compound5 behind a base frame link (the tracker's frame, identified), as
+/// `frame = "fit"` gives it; at a zero base, the same kinematics as compound5.
 fn compound5_in_tracker() -> Machine {
-    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/machines/compound5.toml"))
-        .unwrap();
-    let mut s = text.replace("name = \"compound5\"", "name = \"compound5-fit\"");
-    let first = s.find("[[link]]").unwrap();
-    s.insert_str(first, &(base_parameters() + BASE_LINK));
-    Machine::from_toml(&s, Path::new("compound5-fit.toml")).unwrap()
+    let m = load("compound5.toml");
+    let f = meta::machine::tracker_frame::with_base_frame(&m).unwrap();
+    let q = vec![-120.0, 80.0, -30.0, 4.0, -7.0];
+    let (a, b) = (meta::kinematics::pose(&m, &m.nominal(), &q), meta::kinematics::pose(&f, &f.nominal(), &q));
+    assert!(a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-12), "{a:?} vs {b:?}");
+    f
+}
+
+/// What the simulated poses measure.
+#[derive(Clone, Copy, PartialEq)]
+enum Measures {
+    Positions,
+    /// Position and tool axis (P and P').
+    Axis,
+    /// Position and orientation (a 6-DoF probe): rotation-vector residuals.
+    Pose6,
+}
+
+/// The observations of `truth`, with the orientation as a rotation vector where the
+/// poses measure it.
+fn observe(m: &Machine, truth: &[f64], qs: &[Vec<f64>], seed: u64, measures: Measures) -> Vec<identify::Observation> {
+    let mut obs = model_frame_observations(m, truth, qs, None, &mut meta::rng::stream(seed, 2));
+    if measures == Measures::Pose6 {
+        let chain = meta::kinematics::Chain::new(m, truth);
+        for o in &mut obs {
+            let v = meta::kinematics::so3::log(&chain.pose_and_rotation(&o.q).1);
+            o.rot = Some([v[0], v[1], v[2]]);
+        }
+    }
+    obs
 }
 
 /// Truth: nominal with every identified parameter moved, the base a few metres away
 /// at an arbitrary rotation; the fit starts from nominal registered onto the poses.
-fn recovers(m: &Machine, seed: u64, axis: bool) {
+fn recovers(m: &Machine, seed: u64, measures: Measures) {
     let free = m.identified();
     let mut truth = m.nominal();
     let mut rng = meta::rng::stream(seed, 7);
     use rand::Rng;
     for &i in &free {
         let p = &m.params[i];
-        let big = p.name.starts_with('b');
+        let big = p.name.starts_with("base_") || ["bx", "by", "bz", "brx", "bry", "brz"].contains(&p.name.as_str());
         truth[i] += match (p.unit, big) {
             (meta::machine::Unit::Mm, true) => rng.random_range(-3000.0..3000.0),
             (meta::machine::Unit::Deg, true) => rng.random_range(-170.0..170.0),
@@ -103,14 +129,20 @@ fn recovers(m: &Machine, seed: u64, axis: bool) {
             (meta::machine::Unit::Deg, false) => rng.random_range(-0.05..0.05),
         };
     }
-    // the base's ry is kept away from +-90 (the intrinsic XYZ angles' singularity)
+    // the base's ry is kept away from +-90 (the intrinsic XYZ angles' singularity);
+    // a probe's rotation on the flange is anything
     if let Some(i) = m.param_index("bry").or(m.param_index("base_ry")) {
         truth[i] = truth[i].clamp(-60.0, 60.0);
     }
+    for (name, v) in [("tool_rx", 35.0), ("tool_ry", -50.0), ("tool_rz", 120.0)] {
+        if let Some(i) = m.param_index(name) {
+            truth[i] = v;
+        }
+    }
     let strokes: Vec<(f64, f64)> = m.joints.iter().map(|j| j.measure).collect();
     let qs = random_joints(&strokes, 60, &mut meta::rng::stream(seed, 1));
-    let obs = model_frame_observations(m, &truth, &qs, None, &mut meta::rng::stream(seed, 2));
-    let sigma = if axis { m.sigma } else { identify::position_only(m.sigma) };
+    let obs = observe(m, &truth, &qs, seed, measures);
+    let sigma = if measures == Measures::Positions { identify::position_only(m.sigma) } else { m.sigma };
     let reg = registration::start(m, &m.nominal(), &obs).unwrap();
     // what the poses cannot tell apart is held (as identify = "auto" does), at its
     // truth; the truth changes with it, so the analysis is repeated on its poses
@@ -124,7 +156,7 @@ fn recovers(m: &Machine, seed: u64, axis: bool) {
                 start[i] = truth[i];
             }
         }
-        obs = model_frame_observations(m, &truth, &qs, None, &mut meta::rng::stream(seed, 2));
+        obs = observe(m, &truth, &qs, seed, measures);
         let problem = Problem::new(m, &obs, free.clone(), sigma).unwrap();
         let ident = identify::identifiability::analyse(&problem, &start, &Default::default());
         if ident.is_identifiable() {
@@ -146,6 +178,11 @@ fn recovers(m: &Machine, seed: u64, axis: bool) {
         })
         .fold(0.0f64, f64::max);
     assert!(worst < 1e-6, "{} seed {seed}: worst position residual {worst:.3e} mm", m.name);
+    if measures == Measures::Pose6 {
+        let angle: f64 =
+            identify::residuals(m, &fit.params, &obs).iter().map(|r| identify::error_norms(r).1).fold(0.0, f64::max);
+        assert!(angle < 1e-9, "{} seed {seed}: worst rotation residual {angle:.3e} rad", m.name);
+    }
     for (c, &i) in fit.free.iter().enumerate() {
         let scale = if m.params[i].unit == meta::machine::Unit::Deg { 1e-7 } else { 1e-6 };
         assert!(
@@ -162,26 +199,35 @@ fn recovers(m: &Machine, seed: u64, axis: bool) {
 #[test]
 fn a_6r_robot_with_base_and_tool_is_recovered_exactly() {
     for seed in 1..4 {
-        recovers(&load("ur10.toml"), seed, false);
+        recovers(&load("ur10.toml"), seed, Measures::Positions);
+    }
+}
+
+#[test]
+fn a_6r_robot_measured_with_a_6dof_probe_is_recovered_with_its_probe_rotation() {
+    // rotation-vector residuals; the probe's rotation on the flange (35, -50, 120 deg)
+    // comes from the registration's chordal mean, then the fit
+    for seed in 1..3 {
+        recovers(&load("ur10.toml"), seed, Measures::Pose6);
     }
 }
 
 #[test]
 fn a_chain_with_compliance_terms_is_recovered_exactly() {
-    recovers(&load("ur10-compliance.toml"), 5, false);
+    recovers(&load("ur10-compliance.toml"), 5, Measures::Positions);
 }
 
 #[test]
 fn a_modified_dh_chain_is_recovered_exactly() {
     for seed in 1..3 {
-        recovers(&mdh_machine(), seed, false);
+        recovers(&mdh_machine(), seed, Measures::Positions);
     }
 }
 
 #[test]
 fn compound5_with_its_frame_identified_is_recovered_exactly() {
     // with its tool axis measured (P and P'), as a machine tool is
-    recovers(&compound5_in_tracker(), 3, true);
+    recovers(&compound5_in_tracker(), 3, Measures::Axis);
 }
 
 #[test]

@@ -50,6 +50,40 @@ fn demo_fit_reaches_the_simulations_figures() {
 }
 
 #[test]
+fn the_frame_fitted_with_the_model_verifies_as_the_first_joint_frame_does() {
+    // --frame fit: the poses stay in the tracker's coordinates, a base frame link is
+    // added to compound5 and identified with it; the sigmas along the machine's axes
+    // are weighed along the registered base axes (else the reduced chi2 is 1.56)
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    meta()
+        .args(["ingest", "data/raw/demo", "--frame", "fit", "--out"])
+        .arg(&out)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("frame fit (in tracker coordinates"))
+        .stderr(predicate::str::contains("one was added (base_x .. base_rz"));
+    meta()
+        .arg("fit")
+        .arg(&out)
+        .args(["--folds", "0", "--bootstrap", "0"])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("identified 18 parameters from 100 poses: converged"))
+        .stdout(predicate::str::contains("position error 0.1536 -> 0.0948 mm"))
+        // the chain's own 16 keep their meaning: the base frame's redundant part is held
+        .stdout(predicate::str::contains("base_x, base_y, base_z, base_ry held at the start"));
+    let fit: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("fit.json")).unwrap()).unwrap();
+    let red = fit["reduced_chi2"].as_f64().unwrap();
+    assert!((0.9..1.1).contains(&red), "reduced chi2 {red}");
+    // the frame's share is in the covariance: std_frame is zero
+    let path = out.join("params.parquet");
+    let params = meta::table::read_parquet(&path).unwrap();
+    let std_frame = meta::table::f64_column(&params, "std_frame", &path).unwrap();
+    assert_eq!(std_frame, vec![0.0; 18]);
+}
+
+#[test]
 fn outputs_are_the_same_for_one_or_two_threads_and_on_a_rerun() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demo");

@@ -34,10 +34,41 @@ fn the_geometric_model_verifies_within_0_45_mm_on_the_held_out_third() {
     assert!(out.contains("position error 1.0248 -> 0.3984 mm"), "{out}");
     assert!(out.contains("not fitted (positions only)"), "{out}");
     // one of each pair (a5, theta5) and (d5, alpha5): the same model either way
-    assert!(out.contains("identify = \"auto\": ") && out.contains("held at nominal"), "{out}");
+    assert!(
+        out.contains("identify = \"auto\": ") && out.contains("held at the start (nominal, the base frame registered)"),
+        "{out}"
+    );
     // the reduced chi2 is far from 1 (model error >> the tracker's noise): the std
     // scaled by it is shown
     assert!(out.contains("std*sqrtchi2"), "{out}");
+}
+
+#[test]
+fn the_t_mac_orientation_fitted_as_6_dof_residuals_verifies_within_its_noise() {
+    // the same table with its orientation fitted (rotation-vector residuals): the probe's
+    // rotation on the flange is identified, the positions verify as well as before, and
+    // no verify pose is off by more than 0.2 deg
+    let dir = tempfile::tempdir().unwrap();
+    let raw = dir.path().join("raw");
+    std::fs::create_dir(&raw).unwrap();
+    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/raw/ur10-ipa-b");
+    for f in ["measurements_joint_configurations.csv", "dataset.toml"] {
+        std::fs::copy(src.join(f), raw.join(f)).unwrap();
+    }
+    let toml = std::fs::read_to_string(raw.join("dataset.toml")).unwrap();
+    std::fs::write(raw.join("dataset.toml"), toml.replace("fit_orientation = false", "fit_orientation = true"))
+        .unwrap();
+    let out = dir.path().join("ur10");
+    meta().arg("ingest").arg(&raw).args(["--machine", "ur10", "--out"]).arg(&out).assert().success();
+    let done = meta().arg("fit").arg(&out).args(["--folds", "0", "--bootstrap", "0"]).assert().success();
+    let text = String::from_utf8_lossy(&done.get_output().stdout).into_owned();
+    assert!(text.contains("identified 28 parameters from 1000 poses: converged"), "{text}");
+    assert!(text.contains("position error 1.0248 -> 0.3985 mm"), "{text}");
+    assert!(text.contains("orientation error 1.387e-3 -> 8.290e-4 rad"), "{text}");
+    assert!(!text.contains("not fitted"), "{text}");
+    let fit: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("fit.json")).unwrap()).unwrap();
+    let worst = fit["verification"]["after"]["orientation_max"].as_f64().unwrap();
+    assert!(worst < 0.2f64.to_radians(), "worst verify orientation {worst} rad");
 }
 
 #[test]

@@ -69,6 +69,9 @@ pub struct PoseRow {
     pub env: Option<[f64; 3]>,
     /// The measurement's own std of x y z (mm), where the data gives one.
     pub std: Option<[f64; 3]>,
+    /// The measured orientation as a rotation vector (rad, base frame), where a 6-DoF
+    /// probe measures it and the session fits it.
+    pub rot: Option<[f64; 3]>,
 }
 
 impl PoseRow {
@@ -109,6 +112,8 @@ pub const POSE_COLUMNS: [&str; 7] = ["x", "y", "z", "i", "j", "k", "retract_meas
 pub const ENV_COLUMNS: [&str; 3] = ["temperature_c", "pressure_hpa", "humidity_pct"];
 /// The measurement's own std per component (mm; null where the data has none).
 pub const STD_COLUMNS: [&str; 3] = ["std_x", "std_y", "std_z"];
+/// The measured orientation as a rotation vector (rad; null where none is measured).
+pub const ROT_COLUMNS: [&str; 3] = ["rot_x", "rot_y", "rot_z"];
 pub const POINT_COORDS: [&str; 6] = ["tracker_x", "tracker_y", "tracker_z", "base_x", "base_y", "base_z"];
 
 // The frames are built column by column in one pass over the rows: a million rows
@@ -157,6 +162,10 @@ pub fn poses_frame(machine: &Machine, p: &[PoseRow]) -> PolarsResult<DataFrame> 
         let v: Vec<Option<f64>> = p.iter().map(|r| r.std.map(|e| e[k])).collect();
         cols.push(Column::new((*name).into(), v));
     }
+    for (k, name) in ROT_COLUMNS.iter().enumerate() {
+        let v: Vec<Option<f64>> = p.iter().map(|r| r.rot.map(|e| e[k])).collect();
+        cols.push(Column::new((*name).into(), v));
+    }
     DataFrame::new(n, cols)
 }
 
@@ -174,12 +183,16 @@ pub fn read_poses(path: &Path, machine: &Machine) -> anyhow::Result<Vec<PoseRow>
     let lines = table::f64_column(&df, "line", path)?;
     let env: Vec<Vec<f64>> =
         ENV_COLUMNS.iter().map(|c| table::f64_column(&df, c, path)).collect::<anyhow::Result<_>>()?;
-    // (datasets ingested before the std columns have none)
-    let std: Vec<Vec<f64>> = if df.column(STD_COLUMNS[0]).is_ok() {
-        STD_COLUMNS.iter().map(|c| table::f64_column(&df, c, path)).collect::<anyhow::Result<_>>()?
-    } else {
-        vec![vec![f64::NAN; pose.len()]; 3]
+    // (datasets ingested before the std and rotation columns have none)
+    let optional = |names: [&str; 3]| -> anyhow::Result<Vec<Vec<f64>>> {
+        if df.column(names[0]).is_ok() {
+            names.iter().map(|c| table::f64_column(&df, c, path)).collect()
+        } else {
+            Ok(vec![vec![f64::NAN; pose.len()]; 3])
+        }
     };
+    let std = optional(STD_COLUMNS)?;
+    let rot = optional(ROT_COLUMNS)?;
     let mut out = Vec::with_capacity(pose.len());
     for (r, (name, set)) in pose.into_iter().zip(set).enumerate() {
         let set = match set.as_str() {
@@ -206,6 +219,7 @@ pub fn read_poses(path: &Path, machine: &Machine) -> anyhow::Result<Vec<PoseRow>
             retract_commanded: commanded[r].is_finite().then_some(commanded[r]),
             env: env.iter().any(|c| c[r].is_finite()).then(|| [env[0][r], env[1][r], env[2][r]]),
             std: std.iter().all(|c| c[r].is_finite()).then(|| [std[0][r], std[1][r], std[2][r]]),
+            rot: rot.iter().all(|c| c[r].is_finite()).then(|| [rot[0][r], rot[1][r], rot[2][r]]),
         };
         if row.q.iter().chain(row.y().iter()).any(|v| !v.is_finite()) {
             return Err(DataError(format!(

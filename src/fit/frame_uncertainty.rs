@@ -21,7 +21,8 @@ pub use crate::dataset::fit_json::FrameUncertainty;
 /// From `frame.json`: the lines' straightness and stroke, and which one is primary.
 /// None when the frame has no two lines with three points or more.
 pub fn from_frame(frame: &FrameJson, machine: &Machine) -> Option<FrameUncertainty> {
-    if frame.lines.len() != 2 {
+    // a frame identified with the model is in the fit's covariance already
+    if frame.lines.len() != 2 || frame.construction == Construction::Fit {
         return None;
     }
     let mut per_line = Vec::new();

@@ -44,7 +44,7 @@ impl From<crate::dataset::PoseRow> for PoseIn {
             verify: r.set == crate::dataset::Set::Verify,
             source: r.source.to_string(),
             line: r.line,
-            obs: Observation { y: r.y(), std: r.std, q: r.q },
+            obs: Observation { y: r.y(), std: r.std, rot: r.rot, axes: None, q: r.q },
         }
     }
 }
@@ -204,9 +204,17 @@ pub fn auto_free(
     let start = settings.start.clone().unwrap_or_else(|| machine.nominal());
     let mut free = settings.free.clone();
     let mut fixed = Vec::new();
+    // a base frame that frame = "fit" added is held before the chain's parameters it
+    // makes redundant: those keep their meaning (as with a frame from O, LX and LY)
+    let hold_first = crate::machine::tracker_frame::added_parameters(machine);
     for _ in 0..machine.params.len() {
         let problem = Problem::new(machine, &all_ident, free.clone(), settings.sigma)?;
-        let ident = identify::identifiability::analyse(&problem, &start, &settings.lm.identifiability);
+        let ident = identify::identifiability::analyse_holding_first(
+            &problem,
+            &start,
+            &settings.lm.identifiability,
+            &hold_first,
+        );
         if ident.is_identifiable() || ident.proposed_fix.is_empty() {
             break;
         }

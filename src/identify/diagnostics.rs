@@ -25,9 +25,12 @@ use nalgebra::DMatrix;
 /// the tool axis in the plane across it (2). A unit axis has two degrees of freedom:
 /// its third component (k, along the axis itself for the small tilts of a machine
 /// tool) carries no information of its own, and its noise depends on the tilt, so the
-/// statistics use the two components across the measured axis instead.
-pub const ROWS: usize = 5;
-/// Components reported per pose: x y z i j k (k NaN: see [`ROWS`]).
+/// statistics use the two components across the measured axis instead. A measured
+/// orientation (a 6-DoF probe) has three, its rotation vector; positions only, none.
+/// `ROWS` is the most a pose has: the arrays are that size, the count is
+/// [`components`].
+pub const ROWS: usize = 6;
+/// Components reported per pose: x y z i j k (k NaN with a tool axis: see [`ROWS`]).
 pub const COMPONENTS: usize = 6;
 
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -147,9 +150,15 @@ fn trace(a: &Small, k: usize) -> f64 {
 }
 
 /// The components a problem's poses are judged in: the position (3), and the tool axis
-/// across itself (2) where it is measured.
+/// across itself (2) where it is measured, or the orientation's rotation vector (3).
 pub fn components(problem: &Problem) -> usize {
-    if problem.axis_measured() { ROWS } else { 3 }
+    if problem.rotation_measured() {
+        6
+    } else if problem.axis_measured() {
+        5
+    } else {
+        3
+    }
 }
 
 /// Share of the poses the residual covariance is estimated from: those with the
@@ -307,7 +316,9 @@ fn blocks(problem: &Problem, lin: &Linearised) -> (Vec<Resid>, DMatrix<f64>) {
         // the pose's six weighted rows, row-major in J' (see `Linearised`)
         let j6 = |row: usize, c: usize| lin.jt[(c, 6 * i + row)];
         let y = &problem.obs[i].y;
+        // the measured axis in the components the residual is in (see Observation::axes)
         let a = nalgebra::Vector3::new(y[3], y[4], y[5]).normalize();
+        let a = problem.obs[i].axes.map_or(a, |m| m.transpose() * a);
         let x = nalgebra::Vector3::x();
         let e1 = (x - a * x.dot(&a)).try_normalize(1e-9).unwrap_or_else(nalgebra::Vector3::y);
         let e2 = a.cross(&e1);
@@ -319,6 +330,16 @@ fn blocks(problem: &Problem, lin: &Linearised) -> (Vec<Resid>, DMatrix<f64>) {
         }
         if kk == 3 {
             // positions only: the axis is not measured
+            continue;
+        }
+        if kk == 6 {
+            // a measured orientation: its rotation vector as it is
+            for k in 3..6 {
+                r[k] = lin.rw[6 * i + k];
+                for c in 0..m {
+                    jt[(c, kk * i + k)] = j6(k, c);
+                }
+            }
             continue;
         }
         // unweighted axis residual and rows, then across the axis, weighted

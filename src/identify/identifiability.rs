@@ -164,12 +164,25 @@ fn analyse_jw(jw: &DMatrix<f64>, names: &[String], poses: usize, opts: &Identifi
 
 /// Column order of QR with column pivoting on `jw` with unit-norm columns:
 /// most independent first.
-fn pivot_order(jw: &DMatrix<f64>) -> Vec<usize> {
+fn pivot_order(jw: &DMatrix<f64>, hold_first: &[bool]) -> Vec<usize> {
     let mut scaled = jw.clone();
+    // a column of rounding only (a parameter the measurement cannot see, e.g. a tool
+    // rotation with positions only: its u x (p - c) cancels to ulps of p) is zero, not
+    // a unit column of noise that the pivoting would put first
+    let biggest = jw.column_iter().map(|c| c.norm()).fold(0.0, f64::max);
     for mut c in scaled.column_iter_mut() {
         let norm = c.norm();
-        if norm > 0.0 {
+        if norm > 1e-10 * biggest {
             c /= norm;
+        } else {
+            c.fill(0.0);
+        }
+    }
+    // the columns to hold first count a hundredth: the pivoting takes every other
+    // column that is independent to 1 % before them, so they are the ones left over
+    for (mut c, &h) in scaled.column_iter_mut().zip(hold_first) {
+        if h {
+            c *= 0.01;
         }
     }
     let m = scaled.ncols();
@@ -186,8 +199,22 @@ fn select_columns(jw: &DMatrix<f64>, keep: &[usize]) -> DMatrix<f64> {
 
 /// Analyse the problem's free parameters at `params`.
 pub fn analyse(problem: &Problem, params: &[f64], opts: &IdentifiabilityOptions) -> Identifiability {
+    analyse_holding_first(problem, params, opts, &[])
+}
+
+/// [`analyse`], its proposal holding the parameters named in `hold_first` before
+/// the others where either would do (a base frame added to carry the tracker's
+/// coordinates, rather than the chain's own parameters it makes redundant).
+pub fn analyse_holding_first(
+    problem: &Problem,
+    params: &[f64],
+    opts: &IdentifiabilityOptions,
+    hold_first: &[String],
+) -> Identifiability {
     let lin = problem.linearise(params);
-    analyse_matrix(&lin.jw(), &problem.names(), problem.obs.len(), opts)
+    let names = problem.names();
+    let hold: Vec<bool> = names.iter().map(|n| hold_first.contains(n)).collect();
+    analyse_matrix_holding(&lin.jw(), &names, problem.obs.len(), opts, &hold)
 }
 
 /// Analyse a weighted Jacobian directly (columns named by `names`).
@@ -197,11 +224,21 @@ pub fn analyse_matrix(
     poses: usize,
     opts: &IdentifiabilityOptions,
 ) -> Identifiability {
+    analyse_matrix_holding(jw, names, poses, opts, &vec![false; names.len()])
+}
+
+fn analyse_matrix_holding(
+    jw: &DMatrix<f64>,
+    names: &[String],
+    poses: usize,
+    opts: &IdentifiabilityOptions,
+    hold_first: &[bool],
+) -> Identifiability {
     let mut report = analyse_jw(jw, names, poses, opts);
     if report.is_identifiable() {
         return report;
     }
-    let order = pivot_order(jw);
+    let order = pivot_order(jw, hold_first);
     let m = names.len();
     // Propose the last k pivots; grow k until the rest is determined.
     for k in report.undetermined.len()..m {

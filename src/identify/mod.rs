@@ -25,6 +25,15 @@ pub struct Observation {
     /// averaging): it adds in quadrature to the sigmas, which stand for the rest of
     /// the measurement's error.
     pub std: Option<[f64; 3]>,
+    /// The measured orientation as a rotation vector (rad, base frame), where a 6-DoF
+    /// probe measures one: rows 3..6 of the residual are then `log(R_model' R_measured)`
+    /// (rad, tool frame) in place of the tool axis, weighted by the i j k sigmas.
+    pub rot: Option<[f64; 3]>,
+    /// The base frame's axes (columns) in the coordinates of `y`, where `y` is not in
+    /// the base frame (a frame identified with the model leaves it in the tracker's):
+    /// the sigmas are along the machine's axes, so the position and tool-axis
+    /// residuals are weighed in their components along these.
+    pub axes: Option<nalgebra::Matrix3<f64>>,
 }
 
 impl Observation {
@@ -33,6 +42,12 @@ impl Observation {
         match self.std {
             None => *sigma,
             Some(s) => {
+                // the point's std is in the coordinates of y: along the sigmas' axes,
+                // the diagonal of its rotated covariance
+                let s: [f64; 3] = match self.axes {
+                    None => s,
+                    Some(a) => std::array::from_fn(|k| (0..3).map(|j| (a[(j, k)] * s[j]).powi(2)).sum::<f64>().sqrt()),
+                };
                 std::array::from_fn(|r| if r < 3 { (sigma[r] * sigma[r] + s[r] * s[r]).sqrt() } else { sigma[r] })
             }
         }
@@ -69,6 +84,9 @@ pub struct Problem<'a> {
     rounding: Vec<f64>,
     /// Weight of each pose on top of the sigmas (1 unless a robust loss reweights).
     pose_weights: Option<Vec<f64>>,
+    /// Whether rows 3..6 are the rotation residual (every pose measures its
+    /// orientation and the sigmas weigh it) rather than the tool axis.
+    rotation: bool,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -83,6 +101,10 @@ pub enum IdentifyError {
     JointCount { index: usize, got: usize, want: usize, machine: String },
     #[error("pose {index} has a value that is not a finite number")]
     NonFinite { index: usize },
+    #[error(
+        "{with} of {poses} poses measure an orientation and the others do not: measure it on every pose, or on none (drop the orientation columns)"
+    )]
+    MixedOrientation { with: usize, poses: usize },
     #[error("no parameter is free: mark at least one `identify = true` in the machine file")]
     NothingFree,
     #[error("{}", .0.refusal())]
@@ -116,10 +138,21 @@ impl<'a> Problem<'a> {
                     machine: machine.name.clone(),
                 });
             }
-            if o.q.iter().chain(o.y.iter()).chain(o.std.iter().flatten()).any(|v| !v.is_finite()) {
+            if o.q
+                .iter()
+                .chain(o.y.iter())
+                .chain(o.std.iter().flatten())
+                .chain(o.rot.iter().flatten())
+                .any(|v| !v.is_finite())
+            {
                 return Err(IdentifyError::NonFinite { index });
             }
         }
+        let with = obs.iter().filter(|o| o.rot.is_some()).count();
+        if with != 0 && with != obs.len() {
+            return Err(IdentifyError::MixedOrientation { with, poses: obs.len() });
+        }
+        let rotation = with == obs.len() && axis_measured(&sigma);
         let have = rows_measured(&sigma) * obs.len();
         if have <= free.len() {
             return Err(IdentifyError::TooFewPoses {
@@ -140,7 +173,7 @@ impl<'a> Problem<'a> {
                 (0..6).map(move |r| 16.0 * f64::EPSILON * o.y[r].abs().max(1.0) / s[r])
             })
             .collect();
-        Ok(Problem { machine, obs, free, sigma, cols, rounding, pose_weights: None })
+        Ok(Problem { machine, obs, free, sigma, cols, rounding, pose_weights: None, rotation })
     }
 
     /// The residuals that carry a measurement (the degrees of freedom count these):
@@ -152,6 +185,11 @@ impl<'a> Problem<'a> {
     /// Whether the poses measure the tool axis (else positions only).
     pub fn axis_measured(&self) -> bool {
         axis_measured(&self.sigma)
+    }
+
+    /// Whether rows 3..6 are the orientation's rotation vector (a 6-DoF probe).
+    pub fn rotation_measured(&self) -> bool {
+        self.rotation
     }
 
     pub fn n_free(&self) -> usize {
@@ -190,15 +228,66 @@ impl<'a> Problem<'a> {
         for (i, (o, block)) in self.obs.iter().zip(jt.as_mut_slice().chunks_exact_mut(6 * m)).enumerate() {
             let w = if o.std.is_some() { o.sigma(&self.sigma).map(|s| 1.0 / s) } else { w0 };
             // columns 6i..6i+6 of J' are the rows of this pose's Jacobian, row-major
-            let f = chain.pose_and_jacobian(&o.q, &self.cols, block);
             let pw = self.pose_weights.as_ref().map_or(1.0, |p| p[i].sqrt());
+            let r6 = if let (true, Some(rot)) = (self.rotation, o.rot) {
+                let (f, rm) = chain.pose_and_angular_jacobian(&o.q, &self.cols, block);
+                rotation_rows(&f, &rm, &o.y, &rot, block, m)
+            } else {
+                let f = chain.pose_and_jacobian(&o.q, &self.cols, block);
+                std::array::from_fn(|r| o.y[r] - f[r])
+            };
+            let r6 = match o.axes {
+                Some(a) => along_axes(&a, r6, block, m, !self.rotation),
+                None => r6,
+            };
             for (r, row) in block.chunks_exact_mut(m).enumerate() {
-                rw[6 * i + r] = (o.y[r] - f[r]) * w[r] * pw;
+                rw[6 * i + r] = r6[r] * w[r] * pw;
                 row.iter_mut().for_each(|v| *v *= w[r] * pw);
             }
         }
         Linearised { rw, jt }
     }
+}
+
+/// The residual of a pose that measures its orientation: the position difference, and
+/// `log(R_model' R_measured)`; the angular velocity rows 3..6 of `block` become that
+/// residual's derivative `J_l^-1 R_model' w` (see [`crate::kinematics::so3`]).
+fn rotation_rows(f: &Pose, rm: &nalgebra::Matrix3<f64>, y: &Pose, rot: &[f64; 3], block: &mut [f64], m: usize) -> Pose {
+    use crate::kinematics::so3;
+    let measured = so3::exp(&nalgebra::Vector3::from(*rot));
+    let phi = so3::log(&(rm.transpose() * measured));
+    let d = so3::left_jacobian_inverse(&phi) * rm.transpose();
+    for c in 0..m {
+        let w = nalgebra::Vector3::new(block[3 * m + c], block[4 * m + c], block[5 * m + c]);
+        let v = d * w;
+        for r in 0..3 {
+            block[(3 + r) * m + c] = v[r];
+        }
+    }
+    [y[0] - f[0], y[1] - f[1], y[2] - f[2], phi[0], phi[1], phi[2]]
+}
+
+/// A residual and its Jacobian rows in their components along `axes` (`axes' r`): the
+/// position, and the tool axis where `axis` (not a rotation vector, which is in the
+/// tool's frame already). `axes` is constant, so the Jacobian stays exact.
+fn along_axes(axes: &nalgebra::Matrix3<f64>, r: Pose, block: &mut [f64], m: usize, axis: bool) -> Pose {
+    let t = axes.transpose();
+    let mut out = r;
+    for start in if axis { &[0usize, 3][..] } else { &[0usize][..] } {
+        let v = t * nalgebra::Vector3::new(r[*start], r[start + 1], r[start + 2]);
+        out[*start..start + 3].copy_from_slice(v.as_slice());
+        for c in 0..m {
+            let col = t * nalgebra::Vector3::new(
+                block[start * m + c],
+                block[(start + 1) * m + c],
+                block[(start + 2) * m + c],
+            );
+            for k in 0..3 {
+                block[(start + k) * m + c] = col[k];
+            }
+        }
+    }
+    out
 }
 
 /// The kinematic problem as the generic solver sees it: the free parameters, the
@@ -300,13 +389,22 @@ pub fn identify(problem: &Problem, start: &[f64], opts: &FitOptions) -> Result<F
 #[cfg(test)]
 mod tests;
 
-/// Unweighted residuals `y - F(params)` per pose (mm, and unit-vector components).
+/// Unweighted residuals `y - F(params)` per pose (mm, and unit-vector components; for
+/// a pose that measures its orientation, the rotation vector `log(R_model' R_measured)`
+/// in rad in place of the axis).
 pub fn residuals(machine: &Machine, params: &[f64], obs: &[Observation]) -> Vec<Pose> {
+    use crate::kinematics::so3;
     let chain = Chain::new(machine, params);
     obs.iter()
         .map(|o| {
-            let f = chain.pose(&o.q);
-            std::array::from_fn(|r| o.y[r] - f[r])
+            let (f, rm) = chain.pose_and_rotation(&o.q);
+            match o.rot {
+                Some(rot) => {
+                    let phi = so3::log(&(rm.transpose() * so3::exp(&nalgebra::Vector3::from(rot))));
+                    [o.y[0] - f[0], o.y[1] - f[1], o.y[2] - f[2], phi[0], phi[1], phi[2]]
+                }
+                None => std::array::from_fn(|r| o.y[r] - f[r]),
+            }
         })
         .collect()
 }

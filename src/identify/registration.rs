@@ -80,7 +80,66 @@ pub fn start(machine: &Machine, params: &[f64], obs: &[Observation]) -> Result<R
             break;
         }
     }
+    register_tool_rotation(machine, &mut reg.start, obs);
     Ok(reg)
+}
+
+/// Where every pose measures its orientation and the tool frame's rotations are
+/// identified parameters (a 6-DoF probe on the flange at an unknown angle), start them
+/// at the rotation that best maps the frame before the tool onto the measured
+/// orientations: the chordal mean of `R_before_i' R_measured_i`, projected onto SO(3).
+fn register_tool_rotation(machine: &Machine, params: &mut [f64], obs: &[Observation]) {
+    let Some(LinkKind::Frame { rx, ry, rz, .. }) = machine.links.last().map(|l| &l.kind) else { return };
+    let Some(slots) = [rx, ry, rz]
+        .iter()
+        .map(|f| one_parameter(f).filter(|(p, _, _)| machine.params[*p].identify))
+        .collect::<Option<Vec<_>>>()
+    else {
+        return;
+    };
+    if machine.links.len() < 2 || obs.is_empty() || obs.iter().any(|o| o.rot.is_none()) {
+        return;
+    }
+    let before = Machine { links: machine.links[..machine.links.len() - 1].to_vec(), ..machine.clone() };
+    let chain = Chain::new(&before, params);
+    let mut sum = Matrix3::zeros();
+    for o in obs {
+        let f = chain.transform(&o.q);
+        let r = f.fixed_view::<3, 3>(0, 0).into_owned();
+        let y = crate::kinematics::so3::exp(&Vector3::from(o.rot.unwrap_or_default()));
+        sum += r.transpose() * y;
+    }
+    let Some(mean) = nearest_rotation(&sum) else { return };
+    for ((p, coef, constant), v) in slots.into_iter().zip(xyz_intrinsic_deg(&mean)) {
+        params[p] = (v - constant) / coef;
+    }
+}
+
+/// The rotation nearest to `m` (Frobenius), through its SVD.
+fn nearest_rotation(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    let svd = m.svd(true, true);
+    let (u, vt) = (svd.u?, svd.v_t?);
+    let d = (u * vt).determinant().signum();
+    let r = u * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, d)) * vt;
+    r.iter().all(|v| v.is_finite()).then_some(r)
+}
+
+/// The intrinsic XYZ angles (deg) of `R = Rx(a) Ry(b) Rz(c)`, the rotation fields of a
+/// `frame` link.
+fn xyz_intrinsic_deg(r: &Matrix3<f64>) -> [f64; 3] {
+    let b = r[(0, 2)].clamp(-1.0, 1.0).asin();
+    let a = (-r[(1, 2)]).atan2(r[(2, 2)]);
+    let c = (-r[(0, 1)]).atan2(r[(0, 0)]);
+    [a.to_degrees(), b.to_degrees(), c.to_degrees()]
+}
+
+/// The base frame link's axes (columns, in the measurement's coordinates) at `params`:
+/// what [`super::Observation::axes`] weighs residuals along.
+pub fn base_axes(machine: &Machine, params: &[f64]) -> Option<Matrix3<f64>> {
+    let base = machine.links.first()?;
+    let m = Machine { links: vec![base.clone()], ..machine.clone() };
+    let t = Chain::new(&m, params).transform(&vec![0.0; machine.joints.len()]);
+    Some(t.fixed_view::<3, 3>(0, 0).into_owned())
 }
 
 /// (parameter, coefficient, constant) of a field that is `constant + coef * p`, one
@@ -128,11 +187,8 @@ fn register_base(machine: &Machine, params: &[f64], obs: &[Observation]) -> Resu
     let t0 = Vector3::new(b0[(0, 3)], b0[(1, 3)], b0[(2, 3)]);
     let rn = r * r0;
     let tn = r * t0 + t;
-    // intrinsic XYZ: R = Rx(a) Ry(b) Rz(c)
-    let b = rn[(0, 2)].clamp(-1.0, 1.0).asin();
-    let a = (-rn[(1, 2)]).atan2(rn[(2, 2)]);
-    let c = (-rn[(0, 1)]).atan2(rn[(0, 0)]);
-    let values = [tn[0], tn[1], tn[2], a.to_degrees(), b.to_degrees(), c.to_degrees()];
+    let [a, b, c] = xyz_intrinsic_deg(&rn);
+    let values = [tn[0], tn[1], tn[2], a, b, c];
     let mut start = params.to_vec();
     for ((p, coef, constant), v) in slots.into_iter().zip(values) {
         start[p] = (v - constant) / coef;

@@ -157,12 +157,13 @@ fn a_fit_that_cannot_converge_says_why() {
 #[test]
 fn bad_problems_are_errors_not_panics() {
     let m = compound5();
-    let obs = vec![Observation { q: vec![0.0; 5], y: [0.0, 0.0, 0.0, 0.0, 0.0, 1.0], std: None }];
+    let obs =
+        vec![Observation { q: vec![0.0; 5], y: [0.0, 0.0, 0.0, 0.0, 0.0, 1.0], std: None, rot: None, axes: None }];
     assert!(matches!(Problem::new(&m, &obs, m.identified(), m.sigma), Err(IdentifyError::TooFewPoses { .. })));
     assert!(matches!(Problem::new(&m, &[], m.identified(), m.sigma), Err(IdentifyError::NoPoses)));
-    let bad = vec![Observation { q: vec![0.0; 4], y: [0.0; 6], std: None }; 10];
+    let bad = vec![Observation { q: vec![0.0; 4], y: [0.0; 6], std: None, rot: None, axes: None }; 10];
     assert!(matches!(Problem::new(&m, &bad, m.identified(), m.sigma), Err(IdentifyError::JointCount { .. })));
-    let nan = vec![Observation { q: vec![f64::NAN; 5], y: [0.0; 6], std: None }; 10];
+    let nan = vec![Observation { q: vec![f64::NAN; 5], y: [0.0; 6], std: None, rot: None, axes: None }; 10];
     assert!(matches!(Problem::new(&m, &nan, m.identified(), m.sigma), Err(IdentifyError::NonFinite { .. })));
     assert!(matches!(Problem::new(&m, &nan, vec![], m.sigma), Err(IdentifyError::NothingFree)));
 }
@@ -216,8 +217,8 @@ fn a_point_std_adds_to_the_sigmas_in_quadrature() {
     let q = vec![-100.0, -50.0, -20.0, 1.0, -2.0];
     let f = crate::kinematics::pose(&m, &m.nominal(), &q);
     let y = [f[0] + 0.1, f[1] + 0.1, f[2] + 0.1, f[3], f[4], f[5]];
-    let plain = vec![Observation { q: q.clone(), y, std: None }; 20];
-    let with = vec![Observation { q, y, std: Some([0.04, 0.0, 0.12]) }; 20];
+    let plain = vec![Observation { q: q.clone(), y, std: None, rot: None, axes: None }; 20];
+    let with = vec![Observation { q, y, std: Some([0.04, 0.0, 0.12]), rot: None, axes: None }; 20];
     let lin = |obs: &[Observation]| Problem::new(&m, obs, m.identified(), m.sigma).unwrap().linearise(&m.nominal());
     let (a, b) = (lin(&plain), lin(&with));
     for (r, s) in [(0usize, 0.04f64), (1, 0.0), (2, 0.12)] {
@@ -226,4 +227,92 @@ fn a_point_std_adds_to_the_sigmas_in_quadrature() {
     }
     // the axis rows keep the machine's sigmas
     assert_eq!(a.rw[3], b.rw[3]);
+}
+
+#[test]
+fn the_rotation_residuals_jacobian_is_the_numeric_derivative() {
+    // a measured orientation off the model by about 0.3 rad, so that the inverse left
+    // Jacobian is far from the identity; central differences of the weighted residual
+    let m = compound5();
+    let p0 = table3(&m);
+    let qs = poses(&m, 8, 3);
+    let chain = crate::kinematics::Chain::new(&m, &m.nominal());
+    let obs: Vec<Observation> = qs
+        .iter()
+        .map(|q| {
+            let (f, r) = chain.pose_and_rotation(q);
+            let turn = crate::kinematics::so3::exp(&nalgebra::Vector3::new(0.2, -0.15, 0.17));
+            let v = crate::kinematics::so3::log(&(r * turn));
+            Observation { q: q.clone(), y: f, std: None, rot: Some([v[0], v[1], v[2]]), axes: None }
+        })
+        .collect();
+    let problem = Problem::new(&m, &obs, m.identified(), m.sigma).unwrap();
+    assert!(problem.rotation_measured());
+    jacobian_is_numeric(&problem, &p0);
+    // the residual is the rotation vector: 0.3 rad is what the measurement was turned by
+    let angle: f64 = residuals(&m, &m.nominal(), &obs).iter().map(|r| error_norms(r).1).fold(0.0, f64::max);
+    assert!((angle - nalgebra::Vector3::new(0.2f64, -0.15, 0.17).norm()).abs() < 1e-9, "{angle}");
+}
+
+#[test]
+fn residuals_weighed_along_the_base_axes_keep_an_exact_jacobian() {
+    // poses in a tracker's coordinates, the sigmas along the machine's axes
+    let m = compound5();
+    let r = crate::kinematics::so3::exp(&nalgebra::Vector3::new(0.3, -0.2, 2.1));
+    let qs = poses(&m, 8, 4);
+    let base = model_frame_observations(&m, &table3(&m), &qs, None, &mut crate::rng::stream(4, 1));
+    let obs: Vec<Observation> = base
+        .iter()
+        .map(|o| {
+            let p = r * nalgebra::Vector3::new(o.y[0], o.y[1], o.y[2]);
+            let a = r * nalgebra::Vector3::new(o.y[3], o.y[4], o.y[5]);
+            Observation { y: [p.x, p.y, p.z, a.x, a.y, a.z], axes: Some(r), ..o.clone() }
+        })
+        .collect();
+    let problem = Problem::new(&m, &obs, m.identified(), m.sigma).unwrap();
+    jacobian_is_numeric(&problem, &m.nominal());
+    // the weighted position residual is the base-frame one: r' (y - F)
+    let lin = problem.linearise(&m.nominal());
+    let f = crate::kinematics::pose(&m, &m.nominal(), &obs[0].q);
+    let d = r.transpose() * nalgebra::Vector3::new(obs[0].y[0] - f[0], obs[0].y[1] - f[1], obs[0].y[2] - f[2]);
+    for k in 0..3 {
+        assert!((lin.rw[k] - d[k] / m.sigma[k]).abs() < 1e-9 * (1.0 + lin.rw[k].abs()), "row {k}");
+    }
+}
+
+/// Central differences of the weighted residual against the Jacobian.
+fn jacobian_is_numeric(problem: &Problem, p0: &[f64]) {
+    let m = problem.machine;
+    let lin = problem.linearise(p0);
+    let free = problem.free.clone();
+    for (c, &i) in free.iter().enumerate() {
+        let h = 1e-5;
+        let at = |d: f64| {
+            let mut p = p0.to_vec();
+            p[i] += d;
+            problem.linearise(&p).rw
+        };
+        // rw = W (y - F): its derivative is -W dF/dp, the Jacobian's column
+        let numeric = (at(h) - at(-h)) / (2.0 * h);
+        for row in 0..lin.rw.len() {
+            let analytic = lin.jt[(c, row)];
+            let tol = 1e-5 * (1.0 + analytic.abs());
+            assert!(
+                (numeric[row] + analytic).abs() < tol,
+                "{} row {row}: numeric {} analytic {analytic}",
+                m.params[i].name,
+                -numeric[row]
+            );
+        }
+    }
+}
+
+#[test]
+fn poses_with_and_without_an_orientation_are_refused_together() {
+    let m = compound5();
+    let q = vec![0.0; 5];
+    let mut obs = vec![Observation { q, y: [0.0, 0.0, 0.0, 0.0, 0.0, 1.0], std: None, rot: None, axes: None }; 10];
+    obs[3].rot = Some([0.0; 3]);
+    let e = Problem::new(&m, &obs, m.identified(), m.sigma).unwrap_err();
+    assert!(e.to_string().contains("1 of 10 poses measure an orientation"), "{e}");
 }

@@ -204,11 +204,15 @@ impl BaseFrame {
             ));
         }
         let (measured, model) = match construction {
-            // (a fit frame never comes here: ingest refuses it for SA sessions)
             Construction::FirstJoint | Construction::Fit => (triad(l1, l2), triad(model_first, model_second)),
             Construction::Paper => (triad(l2, l1), triad(model_second, model_first)),
         };
-        let r = model * measured.transpose();
+        // a fitted frame keeps the poses in the tracker's coordinates (the model's
+        // base frame link carries the transform); the lines stay for the record
+        let (origin, r) = match construction {
+            Construction::Fit => (Vector3::zeros(), Matrix3::identity()),
+            _ => (origin, model * measured.transpose()),
+        };
         let measured_angle = l1.dot(&l2).clamp(-1.0, 1.0).acos();
         let model_angle = model_first.dot(&model_second).clamp(-1.0, 1.0).acos();
         Ok(BaseFrame {

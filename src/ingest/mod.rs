@@ -41,7 +41,11 @@ pub type FastSet<K> = std::collections::HashSet<K, foldhash::fast::FixedState>;
 
 /// The poses of one set as observations for the identification.
 pub fn observations(poses: &[session::PoseRow], set: axes::Set) -> Vec<Observation> {
-    poses.iter().filter(|p| p.set == set).map(|p| Observation { q: p.q.clone(), y: p.y(), std: None }).collect()
+    poses
+        .iter()
+        .filter(|p| p.set == set)
+        .map(|p| Observation { q: p.q.clone(), y: p.y(), std: None, rot: None, axes: None })
+        .collect()
 }
 
 #[cfg(test)]

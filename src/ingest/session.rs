@@ -479,6 +479,7 @@ pub fn ingest(
                 retract_commanded: row.retract,
                 env: None,
                 std: None,
+                rot: None,
             },
         ))
     };

@@ -316,13 +316,6 @@ pub fn read_and_ingest(
             .map_err(|e| DataError(format!("{}: {e}", raw.display())))?;
         return Ok((ing, vec![dataset::hash(&spec.file, &bytes)]));
     }
-    if opts.construction == frame_json::Construction::Fit {
-        return Err(DataError(format!(
-            "{}: frame = \"fit\" is for sessions given as a [table] of poses in tracker coordinates; a session of SA exports builds its frame from O, LX and LY (frame = \"first-joint\")",
-            raw.display()
-        ))
-        .into());
-    }
     if raw.join(tracker_log::TRACKER_LOG).exists() {
         return ingest_tracker_session(raw, machine, opts);
     }
@@ -359,7 +352,25 @@ pub fn ingest_into(
     progress: &dyn Progress,
 ) -> anyhow::Result<Summary> {
     progress.stage(&format!("ingest {}", raw.display()));
-    let (ing, inputs) = read_and_ingest(raw, machine, opts)?;
+    // a frame identified with the model needs a base frame link to carry it: a machine
+    // tool's file has none (its frame comes from O, LX and LY), so one is added
+    let with_frame;
+    let added =
+        opts.construction == frame_json::Construction::Fit && !crate::machine::tracker_frame::has_base_frame(machine);
+    let machine = if added {
+        with_frame = crate::machine::tracker_frame::with_base_frame(machine)
+            .map_err(|e| DataError(format!("{}: {e}", raw.display())))?;
+        &with_frame
+    } else {
+        machine
+    };
+    let (mut ing, inputs) = read_and_ingest(raw, machine, opts)?;
+    if added {
+        ing.warnings.push(format!(
+            "frame fit: machine {} has no base frame link; one was added (base_x .. base_rz, identified with the model, identify = \"auto\"), and the dataset's machine.toml has it",
+            machine.name
+        ));
+    }
     write_all(dir, machine, &ing, opts, &inputs)?;
     let verify = ing.poses.iter().filter(|p| p.set == dataset::Set::Verify).count();
     Ok(Summary {

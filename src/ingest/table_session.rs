@@ -86,6 +86,9 @@ pub struct Measured {
     /// "XYZ" (upper case: intrinsic), "xyz" (lower case: extrinsic), any order of
     /// the three axes; or "quaternion-xyzw", "rotvec".
     pub orientation_convention: Option<String>,
+    /// Whether the fit uses the measured orientation (6-DoF residuals; default true).
+    /// False keeps it out of the fit, for a probe whose orientation is not trusted.
+    pub fit_orientation: Option<bool>,
 }
 
 /// Read the table session `spec` from `bytes` (the file's content, named `name`).
@@ -235,8 +238,10 @@ pub fn ingest(bytes: &[u8], name: &str, spec: &TableSpec, machine: &Machine) -> 
             }
             point_std = Some(v3);
         }
-        // the tool axis: the z axis of the measured orientation, where there is one
+        // the tool axis: the z axis of the measured orientation, where there is one;
+        // and the orientation itself as a rotation vector, where it is fitted
         let mut ijk = [0.0, 0.0, 1.0];
+        let mut rot = None;
         if let (None, Some((conv, unit, cols))) = (&err, &orientation) {
             let mut a = [0.0; 4];
             for (k, c) in cols.iter().enumerate() {
@@ -249,8 +254,12 @@ pub fn ingest(bytes: &[u8], name: &str, spec: &TableSpec, machine: &Machine) -> 
                 }
             }
             if err.is_none() {
-                let z = conv.rotation(a, *unit).column(2).into_owned();
-                ijk = [z[0], z[1], z[2]];
+                let m = conv.rotation(a, *unit);
+                ijk = [m[(0, 2)], m[(1, 2)], m[(2, 2)]];
+                if spec.measured.fit_orientation.unwrap_or(true) {
+                    let v = crate::kinematics::so3::log(&m);
+                    rot = Some([v[0], v[1], v[2]]);
+                }
             }
         }
         if let Some(e) = err {
@@ -280,6 +289,7 @@ pub fn ingest(bytes: &[u8], name: &str, spec: &TableSpec, machine: &Machine) -> 
             retract_commanded: None,
             env: None,
             std: point_std,
+            rot,
         });
     }
     if sets.is_none() {
@@ -517,6 +527,35 @@ mod tests {
         spec.encoding = "windows-1252".into();
         let ing = ingest(&bytes, "t.csv", &spec, &m).unwrap();
         assert_eq!(ing.poses[0].xyz, [1.5, 2.5, 3.5]);
+    }
+
+    #[test]
+    fn a_fitted_orientation_is_kept_as_its_rotation_vector() {
+        // the real file's dataset.toml keeps its orientation out of the fit; by default
+        // the orientation is fitted and kept, with its z axis as the tool axis
+        let (bytes, mut spec, m) = real();
+        let ing = ingest(&bytes, &spec.file, &spec, &m).unwrap();
+        assert!(ing.poses.iter().all(|p| p.rot.is_none()));
+        spec.measured.fit_orientation = None;
+        let ing = ingest(&bytes, &spec.file, &spec, &m).unwrap();
+        let p = &ing.poses[0];
+        let rot = p.rot.expect("the orientation is fitted by default");
+        let r = crate::kinematics::so3::exp(&nalgebra::Vector3::from(rot));
+        let z = [r[(0, 2)], r[(1, 2)], r[(2, 2)]];
+        assert!(z.iter().zip(p.ijk).all(|(a, b)| (a - b).abs() < 1e-12), "{z:?} vs {:?}", p.ijk);
+        // the first row's angles, intrinsic XYZ in degrees, give the same rotation
+        let text = String::from_utf8(bytes).unwrap();
+        let header: Vec<&str> = text.lines().next().unwrap().split(';').collect();
+        let row: Vec<&str> = text.lines().nth(1).unwrap().split(';').collect();
+        let angle = |name: &str| -> f64 {
+            let k = header.iter().position(|h| h.trim() == name).unwrap();
+            row[k].trim().replace(',', ".").parse().unwrap()
+        };
+        let want = Convention::parse("XYZ").unwrap().rotation(
+            [angle("measurement_rx"), angle("measurement_ry"), angle("measurement_rz"), 0.0],
+            std::f64::consts::PI / 180.0,
+        );
+        assert!((want - r).abs().max() < 1e-12);
     }
 
     #[test]

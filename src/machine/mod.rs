@@ -8,6 +8,7 @@
 
 pub mod builtin;
 pub mod expr;
+pub mod tracker_frame;
 
 use serde::Deserialize;
 use std::collections::{BTreeMap, HashMap};

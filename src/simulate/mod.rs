@@ -219,7 +219,13 @@ pub fn observations_known_frame(session: &Session, placement: &Placement, set: &
             let tip = back(&find(&tp.id, Role::Tip)?.tracker);
             let ret = back(&find(&tp.id, Role::Retracted)?.tracker);
             let axis = (ret - tip).normalize();
-            Some(Observation { q: tp.q.clone(), y: [tip.x, tip.y, tip.z, axis.x, axis.y, axis.z], std: None })
+            Some(Observation {
+                q: tp.q.clone(),
+                y: [tip.x, tip.y, tip.z, axis.x, axis.y, axis.z],
+                std: None,
+                rot: None,
+                axes: None,
+            })
         })
         .collect()
 }

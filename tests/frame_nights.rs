@@ -1,0 +1,87 @@
+//! The base frame from O, LX and LY (`first-joint`) against the frame identified with
+//! the model (`--frame fit`) over simulated nights of one machine whose geometry never
+//! changes: each night a new session (new noise, the same truth and tracker), ingested
+//! both ways and fitted. Per parameter, the night-to-night scatter of the identified
+//! value is compared with the std each way reports (first-joint: the covariance std
+//! and the frame's first-order share combined, `std_total`; fit: the covariance std,
+//! the frame being part of the model). A chart that judges nights by that std needs the
+//! ratio near 1. The long run (`cargo test --release --test frame_nights -- --ignored
+//! --nocapture`) prints the table quoted in the README; the short one checks the fitted
+//! frame's ratios on 12 nights.
+
+use assert_cmd::Command;
+use std::path::Path;
+
+fn meta(dir: &Path) -> Command {
+    let mut c = Command::cargo_bin("meta").unwrap();
+    c.current_dir(dir);
+    c
+}
+
+/// (parameter, identified value, std used) of one fitted dataset.
+fn params(dir: &Path, first_joint: bool) -> Vec<(String, f64, f64)> {
+    let path = dir.join("params.parquet");
+    let df = meta::table::read_parquet(&path).unwrap();
+    let names = meta::table::str_column(&df, "name", &path).unwrap();
+    let value = meta::table::f64_column(&df, "identified", &path).unwrap();
+    let std = meta::table::f64_column(&df, if first_joint { "std_total" } else { "std" }, &path).unwrap();
+    names.into_iter().zip(value).zip(std).map(|((n, v), s)| (n, v, s)).collect()
+}
+
+/// Per parameter: (name, scatter over the nights / mean std), for each construction.
+fn nights(n: u64) -> [Vec<(String, f64)>; 2] {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().unwrap();
+    let mut runs: [Vec<Vec<(String, f64, f64)>>; 2] = [Vec::new(), Vec::new()];
+    for night in 0..n {
+        let raw = dir.path().join(format!("raw{night}"));
+        meta(root)
+            .args(["simulate", "--truth", "pipelines/table3-truth.toml", "--seed"])
+            .arg((101 + night).to_string())
+            .arg("--out")
+            .arg(&raw)
+            .assert()
+            .success();
+        for (k, frame) in ["first-joint", "fit"].iter().enumerate() {
+            let out = dir.path().join(format!("{frame}{night}"));
+            meta(root).arg("ingest").arg(&raw).args(["--frame", frame, "--out"]).arg(&out).assert().success();
+            meta(root).arg("fit").arg(&out).args(["--folds", "0", "--bootstrap", "0"]).assert().success();
+            runs[k].push(params(&out, k == 0));
+        }
+    }
+    runs.map(|r| {
+        r[0].iter()
+            .enumerate()
+            .map(|(c, (name, _, _))| {
+                let v: Vec<f64> = r.iter().map(|p| p[c].1).collect();
+                let mean = v.iter().sum::<f64>() / v.len() as f64;
+                let scatter = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() as f64 - 1.0)).sqrt();
+                let std = r.iter().map(|p| p[c].2).sum::<f64>() / r.len() as f64;
+                (name.clone(), scatter / std)
+            })
+            .collect()
+    })
+}
+
+#[test]
+fn the_fitted_frames_std_describes_the_night_to_night_scatter() {
+    // 12 nights: the ratio of a sample std to the true one is within 0.55..1.45 for 11
+    // degrees of freedom in 99.8 % of cases; 18 parameters, one may fall outside
+    let [_, fit] = nights(12);
+    let outside: Vec<&(String, f64)> = fit.iter().filter(|(_, r)| !(0.55..1.45).contains(r)).collect();
+    assert!(outside.len() <= 1, "scatter/std outside 0.55..1.45: {outside:?} of {fit:?}");
+}
+
+#[test]
+#[ignore = "40 simulated nights, both frame constructions: run with --ignored --nocapture"]
+fn first_joint_against_fit_over_40_nights() {
+    let [fj, fit] = nights(40);
+    println!("| parameter | first-joint scatter / std_total | fit scatter / std |");
+    println!("|---|---|---|");
+    let names: Vec<&String> = fit.iter().map(|(n, _)| n).collect();
+    for n in names {
+        let a = fj.iter().find(|(m, _)| m == n).map_or("-".to_string(), |(_, r)| format!("{r:.2}"));
+        let b = fit.iter().find(|(m, _)| m == n).map_or("-".to_string(), |(_, r)| format!("{r:.2}"));
+        println!("| {n} | {a} | {b} |");
+    }
+}
