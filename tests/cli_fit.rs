@@ -71,8 +71,10 @@ fn the_frame_fitted_with_the_model_verifies_as_the_first_joint_frame_does() {
         .success()
         .stdout(predicate::str::contains("identified 18 parameters from 100 poses: converged"))
         .stdout(predicate::str::contains("position error 0.1536 -> 0.0948 mm"))
-        // the chain's own 16 keep their meaning: the base frame's redundant part is held
-        .stdout(predicate::str::contains("base_x, base_y, base_z, base_ry held at the start"));
+        // the base frame stays free, and what it makes redundant in the chain is held at
+        // nominal (a constant: a base parameter held at each night's registered start
+        // would move the chain's parameters with that night's noise)
+        .stdout(predicate::str::contains("theta1, theta4, alpha5, theta5 held at the start"));
     let fit: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("fit.json")).unwrap()).unwrap();
     let red = fit["reduced_chi2"].as_f64().unwrap();
     assert!((0.9..1.1).contains(&red), "reduced chi2 {red}");

@@ -7,7 +7,7 @@
 //! the frame being part of the model). A chart that judges nights by that std needs the
 //! ratio near 1. The long run (`cargo test --release --test frame_nights -- --ignored
 //! --nocapture`) prints the table quoted in the README; the short one checks the fitted
-//! frame's ratios on 12 nights.
+//! frame's ratios on 20 nights.
 
 use assert_cmd::Command;
 use std::path::Path;
@@ -65,11 +65,16 @@ fn nights(n: u64) -> [Vec<(String, f64)>; 2] {
 
 #[test]
 fn the_fitted_frames_std_describes_the_night_to_night_scatter() {
-    // 12 nights: the ratio of a sample std to the true one is within 0.55..1.45 for 11
-    // degrees of freedom in 99.8 % of cases; 18 parameters, one may fall outside
-    let [_, fit] = nights(12);
-    let outside: Vec<&(String, f64)> = fit.iter().filter(|(_, r)| !(0.55..1.45).contains(r)).collect();
-    assert!(outside.len() <= 1, "scatter/std outside 0.55..1.45: {outside:?} of {fit:?}");
+    // 20 nights: a sample std over 19 degrees of freedom is within 0.53..1.54 of the
+    // true one in 99.9 % of cases, and alpha3's std is 0.73 of its scatter with either
+    // frame (40 nights, README): so 0.4..1.7 each, and the 18 ratios' median near 1
+    let [_, fit] = nights(20);
+    let outside: Vec<&(String, f64)> = fit.iter().filter(|(_, r)| !(0.4..1.7).contains(r)).collect();
+    assert!(outside.is_empty(), "scatter/std outside 0.4..1.7: {outside:?} of {fit:?}");
+    let mut r: Vec<f64> = fit.iter().map(|(_, r)| *r).collect();
+    r.sort_by(f64::total_cmp);
+    let median = r[r.len() / 2];
+    assert!((0.85..1.2).contains(&median), "median scatter/std {median} of {fit:?}");
 }
 
 #[test]

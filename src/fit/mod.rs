@@ -204,17 +204,12 @@ pub fn auto_free(
     let start = settings.start.clone().unwrap_or_else(|| machine.nominal());
     let mut free = settings.free.clone();
     let mut fixed = Vec::new();
-    // a base frame that frame = "fit" added is held before the chain's parameters it
-    // makes redundant: those keep their meaning (as with a frame from O, LX and LY)
-    let hold_first = crate::machine::tracker_frame::added_parameters(machine);
+    // a base frame that frame = "fit" added stays free: the chain's parameters it makes
+    // redundant are held, at nominal (see `analyse_keeping`)
+    let keep = crate::machine::tracker_frame::added_parameters(machine);
     for _ in 0..machine.params.len() {
         let problem = Problem::new(machine, &all_ident, free.clone(), settings.sigma)?;
-        let ident = identify::identifiability::analyse_holding_first(
-            &problem,
-            &start,
-            &settings.lm.identifiability,
-            &hold_first,
-        );
+        let ident = identify::identifiability::analyse_keeping(&problem, &start, &settings.lm.identifiability, &keep);
         if ident.is_identifiable() || ident.proposed_fix.is_empty() {
             break;
         }

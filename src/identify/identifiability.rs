@@ -164,7 +164,7 @@ fn analyse_jw(jw: &DMatrix<f64>, names: &[String], poses: usize, opts: &Identifi
 
 /// Column order of QR with column pivoting on `jw` with unit-norm columns:
 /// most independent first.
-fn pivot_order(jw: &DMatrix<f64>, hold_first: &[bool]) -> Vec<usize> {
+fn pivot_order(jw: &DMatrix<f64>, keep: &[bool]) -> Vec<usize> {
     let mut scaled = jw.clone();
     // a column of rounding only (a parameter the measurement cannot see, e.g. a tool
     // rotation with positions only: its u x (p - c) cancels to ulps of p) is zero, not
@@ -178,11 +178,11 @@ fn pivot_order(jw: &DMatrix<f64>, hold_first: &[bool]) -> Vec<usize> {
             c.fill(0.0);
         }
     }
-    // the columns to hold first count a hundredth: the pivoting takes every other
-    // column that is independent to 1 % before them, so they are the ones left over
-    for (mut c, &h) in scaled.column_iter_mut().zip(hold_first) {
-        if h {
-            c *= 0.01;
+    // the columns to keep count a hundredfold: the pivoting takes them before any
+    // other column that is not 100 times more independent, so the others are left over
+    for (mut c, &k) in scaled.column_iter_mut().zip(keep) {
+        if k {
+            c *= 100.0;
         }
     }
     let m = scaled.ncols();
@@ -199,22 +199,25 @@ fn select_columns(jw: &DMatrix<f64>, keep: &[usize]) -> DMatrix<f64> {
 
 /// Analyse the problem's free parameters at `params`.
 pub fn analyse(problem: &Problem, params: &[f64], opts: &IdentifiabilityOptions) -> Identifiability {
-    analyse_holding_first(problem, params, opts, &[])
+    analyse_keeping(problem, params, opts, &[])
 }
 
-/// [`analyse`], its proposal holding the parameters named in `hold_first` before
-/// the others where either would do (a base frame added to carry the tracker's
-/// coordinates, rather than the chain's own parameters it makes redundant).
-pub fn analyse_holding_first(
+/// [`analyse`], its proposal holding the others before the parameters named in
+/// `keep` where either would do: a base frame added to carry the tracker's coordinates
+/// stays free, and what it makes redundant is the chain's own parameters, held at
+/// their nominal values. (Held base parameters would sit at each session's registered
+/// start, which moves with the session's noise: the chain's parameters would absorb
+/// that, night after night, beyond their std.)
+pub fn analyse_keeping(
     problem: &Problem,
     params: &[f64],
     opts: &IdentifiabilityOptions,
-    hold_first: &[String],
+    keep: &[String],
 ) -> Identifiability {
     let lin = problem.linearise(params);
     let names = problem.names();
-    let hold: Vec<bool> = names.iter().map(|n| hold_first.contains(n)).collect();
-    analyse_matrix_holding(&lin.jw(), &names, problem.obs.len(), opts, &hold)
+    let keep: Vec<bool> = names.iter().map(|n| keep.contains(n)).collect();
+    analyse_matrix_keeping(&lin.jw(), &names, problem.obs.len(), opts, &keep)
 }
 
 /// Analyse a weighted Jacobian directly (columns named by `names`).
@@ -224,21 +227,21 @@ pub fn analyse_matrix(
     poses: usize,
     opts: &IdentifiabilityOptions,
 ) -> Identifiability {
-    analyse_matrix_holding(jw, names, poses, opts, &vec![false; names.len()])
+    analyse_matrix_keeping(jw, names, poses, opts, &vec![false; names.len()])
 }
 
-fn analyse_matrix_holding(
+fn analyse_matrix_keeping(
     jw: &DMatrix<f64>,
     names: &[String],
     poses: usize,
     opts: &IdentifiabilityOptions,
-    hold_first: &[bool],
+    keep: &[bool],
 ) -> Identifiability {
     let mut report = analyse_jw(jw, names, poses, opts);
     if report.is_identifiable() {
         return report;
     }
-    let order = pivot_order(jw, hold_first);
+    let order = pivot_order(jw, keep);
     let m = names.len();
     // Propose the last k pivots; grow k until the rest is determined.
     for k in report.undetermined.len()..m {
