@@ -83,7 +83,8 @@ fn first_joint_against_fit_over_40_nights() {
     let [fj, fit] = nights(40);
     println!("| parameter | first-joint scatter / std_total | fit scatter / std |");
     println!("|---|---|---|");
-    let names: Vec<&String> = fit.iter().map(|(n, _)| n).collect();
+    let mut names: Vec<&String> = fit.iter().map(|(n, _)| n).collect();
+    names.extend(fj.iter().map(|(n, _)| n).filter(|n| !fit.iter().any(|(m, _)| m == *n)));
     for n in names {
         let a = fj.iter().find(|(m, _)| m == n).map_or("-".to_string(), |(_, r)| format!("{r:.2}"));
         let b = fit.iter().find(|(m, _)| m == n).map_or("-".to_string(), |(_, r)| format!("{r:.2}"));
