@@ -73,8 +73,11 @@ fn bench(c: &mut Criterion) {
         .map(|p| identify::Observation { q: p.q.clone(), y: p.y(), std: None, rot: None, axes: None })
         .collect();
     let start = identify::registration::start(&ur10, &ur10.nominal(), &obs).unwrap().start;
-    let free: Vec<usize> =
-        ur10.identified().into_iter().filter(|&i| !["d5", "a5"].contains(&ur10.params[i].name.as_str())).collect();
+    let free: Vec<usize> = ur10
+        .identified()
+        .into_iter()
+        .filter(|&i| !["d5", "a5", "tool_rx", "tool_ry", "tool_rz"].contains(&ur10.params[i].name.as_str()))
+        .collect();
     let sigma = identify::position_only(ur10.sigma);
     let problem10 = Problem::new(&ur10, &obs, free, sigma).unwrap();
     let fit10 = identify::solve(&problem10, &start, &opts);
