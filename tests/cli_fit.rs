@@ -75,6 +75,14 @@ fn the_frame_fitted_with_the_model_verifies_as_the_first_joint_frame_does() {
         // nominal (a constant: a base parameter held at each night's registered start
         // would move the chain's parameters with that night's noise)
         .stdout(predicate::str::contains("theta1, theta4, alpha5, theta5 held at the start"));
+    // the machine it was ingested with is still accepted (a pipeline names it)
+    meta()
+        .arg("fit")
+        .arg(&out)
+        .args(["--machine", "compound5", "--folds", "0", "--bootstrap", "0"])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("identified 18 parameters"));
     let fit: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("fit.json")).unwrap()).unwrap();
     let red = fit["reduced_chi2"].as_f64().unwrap();
     assert!((0.9..1.1).contains(&red), "reduced chi2 {red}");

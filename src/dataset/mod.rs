@@ -140,6 +140,14 @@ impl Dataset {
         match explicit {
             None => Ok(copy),
             Some(m) if m.hash() == frame.machine.blake3 => Ok(m.clone()),
+            // a frame identified with the model added a base frame link to it at ingest
+            Some(m)
+                if frame.construction == frame_json::Construction::Fit
+                    && crate::machine::tracker_frame::with_base_frame(m)
+                        .is_ok_and(|w| w.hash() == frame.machine.blake3) =>
+            {
+                Ok(copy)
+            }
             Some(m) => Err(DataError(format!(
                 "{} was ingested with machine `{}` ({}), but --machine is `{}` ({}, from {}): leave out --machine to use the recorded one, or ingest the session again with the new machine",
                 self.dir.display(),
