@@ -12,6 +12,7 @@ pub mod drift;
 pub mod history;
 pub mod lock;
 pub mod report;
+pub mod spc;
 
 pub use crate::error::Locked;
 use crate::machine::Machine;
