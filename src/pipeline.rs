@@ -82,17 +82,30 @@ pub enum Mode {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Drift {
-    /// The first this many sessions set each parameter's control limits.
+    /// The first this many sessions (after screening) are the in-control reference.
     pub baseline: usize,
-    /// Limits at mean +- this many combined sigmas.
-    pub limit_sigmas: f64,
+    /// In-control average run length: at most one false alarm in this many nights,
+    /// shared by the shift and trend charts.
+    pub arl0: f64,
+    /// "frozen" (default): the reference, once estimated, is kept in the processed
+    /// root's reference.json and judges every later session; "recompute": estimated
+    /// again from the history on every run.
+    pub reference: ReferenceMode,
     /// A session with more poses rejected as gross errors than this is flagged.
     pub max_rejected: usize,
 }
 
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReferenceMode {
+    #[default]
+    Frozen,
+    Recompute,
+}
+
 impl Default for Drift {
     fn default() -> Self {
-        Drift { baseline: 5, limit_sigmas: 3.0, max_rejected: 3 }
+        Drift { baseline: 10, arl0: 365.0, reference: ReferenceMode::Frozen, max_rejected: 3 }
     }
 }
 
@@ -129,9 +142,9 @@ impl Pipeline {
             ))
             .into());
         }
-        if p.drift.baseline < 2 || !(p.drift.limit_sigmas > 0.0) {
+        if p.drift.baseline < 3 || !(p.drift.arl0 >= 10.0) {
             return Err(DataError(format!(
-                "{}: [drift] needs baseline >= 2 sessions and limit_sigmas > 0",
+                "{}: [drift] needs baseline >= 3 sessions (default 10) and arl0 >= 10 nights (default 365)",
                 path.display()
             ))
             .into());

@@ -53,8 +53,10 @@ folds = 5
 bootstrap = 200
 
 [drift]
-baseline = 5
-limit_sigmas = 3.0
+# the first `baseline` sessions are the in-control reference; at most one false
+# alarm in `arl0` nights
+baseline = 10
+arl0 = 365
 "#
     );
     let cron = format!(

@@ -100,14 +100,30 @@ fn ten_nights_flag_the_drift_on_night_7_and_a_rerun_does_nothing() {
         .assert()
         .code(4)
         .stdout(predicate::str::contains("4 sessions processed, 6 already done"))
-        .stdout(predicate::str::contains("DRIFT: 2026-12-07: L4 left its control limits"));
+        .stdout(predicate::str::contains("DRIFT (shift): 2026-12-07: T2 "))
+        .stdout(predicate::str::contains("behind it: L4"));
     let f = flags(root);
     assert!(f.contains(&("2026-12-07".into(), "L4".into())), "{f:?}");
     assert!(f.iter().all(|(s, _)| s.as_str() >= "2026-12-07"), "nothing flagged before night 7: {f:?}");
     assert_eq!(history(root).height(), 10 * 16);
     let drift = std::fs::read_to_string(root.join("reports/drift/drift.md")).unwrap();
-    assert!(drift.contains("| 2026-12-07 | L4 (mm) |"), "{drift}");
+    assert!(drift.contains("| 2026-12-07 | shift |") && drift.contains("L4 (+"), "{drift}");
     assert!(root.join("reports/drift/figures/drift_L4.png").exists());
+    assert!(
+        root.join("reports/drift/figures/t2.svg").exists() && root.join("reports/drift/figures/mewma.png").exists()
+    );
+    // the reference is frozen beside the history, and the history says what judged
+    let reference = std::fs::read_to_string(root.join("processed/reference.json")).unwrap();
+    assert!(reference.contains("\"arl0\": 365.0"), "{reference}");
+    let h = history(root);
+    let alarm = h.column("alarm").unwrap().str().unwrap().clone();
+    let judged_by = h.column("reference").unwrap().str().unwrap().clone();
+    assert_eq!(alarm.get(0), Some("baseline"));
+    let last = h.height() - 1;
+    assert_eq!(judged_by.get(last), Some("2026-12-01..2026-12-05"));
+    for c in ["t2", "t2_limit", "mewma", "mewma_limit", "contribution", "z", "ewma"] {
+        assert!(h.column(c).unwrap().f64().unwrap().get(last).is_some_and(f64::is_finite), "{c}");
+    }
     // rerun: nothing new
     let before = std::fs::read(root.join("processed/history.parquet")).unwrap();
     meta()
@@ -127,6 +143,46 @@ fn ten_nights_flag_the_drift_on_night_7_and_a_rerun_does_nothing() {
         .success()
         .stdout(predicate::str::contains("10 sessions"));
     assert!(root.join("machine-report/drift/drift.html").exists());
+}
+
+#[test]
+fn a_rebaseline_after_maintenance_starts_a_new_reference_and_keeps_the_old() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path();
+    let pipeline = nightly_pipeline(root);
+    for n in 1..=6 {
+        night(root, n, 0.0);
+    }
+    meta().arg("run").arg(&pipeline).assert().code(0);
+    // a maintenance moves L4 by 0.5 mm (many of its std): from night 7 on, that is the
+    // machine; the run that knows says so
+    for n in 7..=12 {
+        night(root, n, 0.5);
+    }
+    meta()
+        .arg("run")
+        .arg(&pipeline)
+        .args(["--rebaseline", "2026-12-07"])
+        .assert()
+        .code(0)
+        .stdout(predicate::str::contains("re-baseline: a new in-control reference starts at session 2026-12-07"))
+        .stdout(predicate::str::contains("6 sessions processed"));
+    let h = history(root);
+    let s = h.column("session").unwrap().str().unwrap().clone();
+    let judged_by = h.column("reference").unwrap().str().unwrap().clone();
+    let of = |session: &str| {
+        (0..h.height()).find(|&i| s.get(i) == Some(session)).and_then(|i| judged_by.get(i)).unwrap().to_string()
+    };
+    assert_eq!(of("2026-12-06"), "2026-12-01..2026-12-05");
+    assert_eq!(of("2026-12-08"), "baseline from 2026-12-07");
+    assert_eq!(of("2026-12-12"), "2026-12-07..2026-12-11");
+    assert!(root.join("processed/reference-2026-12-01__2026-12-05.json").exists());
+    // a rerun keeps the frozen reference
+    let before = std::fs::read(root.join("processed/reference.json")).unwrap();
+    meta().arg("run").arg(&pipeline).assert().code(0).stdout(predicate::str::contains("0 sessions processed"));
+    assert_eq!(std::fs::read(root.join("processed/reference.json")).unwrap(), before);
+    // --rebaseline is for nightly pipelines
+    meta().args(["run", "pipelines/demo.toml", "--rebaseline", "x"]).assert().code(2);
 }
 
 #[test]

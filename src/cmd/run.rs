@@ -10,8 +10,8 @@ use std::path::PathBuf;
 #[derive(clap::Args, Debug)]
 #[command(
     after_help = "Exit codes: 0 all good; 1 failure (I/O, internal); 2 wrong usage; 3 data error (a bad input file, \
-a session that could not be processed); 4 drift alarm (a parameter left its control limits in a session processed by \
-this run); 5 another run holds the lock."
+a session that could not be processed); 4 drift alarm (a session processed by this run is out of control: a shift or a \
+trend of its parameters against the in-control reference); 5 another run holds the lock."
 )]
 pub struct Args {
     /// Pipeline file; default: pipelines/demo.toml (the source checkout's demo), else
@@ -32,6 +32,10 @@ pub struct Args {
     pub folds: Option<usize>,
     #[arg(long)]
     pub bootstrap: Option<usize>,
+    /// After a documented maintenance: start a new in-control reference at this
+    /// session (nightly pipelines); the sessions from it on are its baseline.
+    #[arg(long, value_name = "SESSION")]
+    pub rebaseline: Option<String>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<Outcome> {
@@ -49,6 +53,18 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
     };
     let p = Pipeline::load(&path)?.resolve(&overrides);
     let machine = p.load_machine()?;
+    if let Some(s) = &args.rebaseline {
+        if p.mode != Mode::Nightly {
+            return Err(crate::error::UsageError(format!(
+                "--rebaseline is for nightly pipelines; {} is mode = \"{}\"",
+                path.display(),
+                if p.mode == Mode::Single { "single" } else { "sessions" }
+            ))
+            .into());
+        }
+        crate::nightly::drift::rebaseline(&p.processed_dir(), s)?;
+        println!("re-baseline: a new in-control reference starts at session {s}");
+    }
     match p.mode {
         Mode::Single => single(&p, &machine),
         Mode::Sessions | Mode::Nightly => nightly(&p, &machine),
@@ -117,8 +133,14 @@ fn nightly(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
     for (s, e) in &out.failed {
         println!("failed: {s}: {e}");
     }
-    for (s, q) in &out.flagged {
-        println!("DRIFT: {s}: {q} left its control limits");
+    for v in &out.alarms {
+        let (what, stat) = match v.alarm {
+            crate::nightly::spc::Alarm::Trend => {
+                ("trend", format!("MEWMA {:.1} (limit {:.1})", v.mewma, v.mewma_limit))
+            }
+            _ => ("shift", format!("T2 {:.1} (limit {:.1})", v.t2, v.t2_limit)),
+        };
+        println!("DRIFT ({what}): {}: {stat}; behind it: {}", v.session, v.named.join(", "));
     }
     for (s, n) in &out.too_many_rejected {
         println!(
@@ -133,7 +155,7 @@ fn nightly(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
     if p.mode == Mode::Nightly {
         println!("drift report: {}", p.reports_dir().join("drift/drift.md").display());
     }
-    Ok(if !out.flagged.is_empty() || !out.too_many_rejected.is_empty() {
+    Ok(if !out.alarms.is_empty() || !out.too_many_rejected.is_empty() {
         Outcome::Drift
     } else if !out.failed.is_empty() {
         Outcome::SessionsFailed

@@ -34,6 +34,9 @@ pub const FRAME: &str = "frame.json";
 pub const MACHINE: &str = "machine.toml";
 pub const PARAMS: &str = "params.parquet";
 pub const CORRELATION: &str = "correlation.parquet";
+/// The free parameters' covariance with the base frame's share (the fit's own in
+/// `fit.json` terms, plus the frame's), a column per parameter.
+pub const COVARIANCE: &str = "covariance.parquet";
 pub const RESIDUALS: &str = "residuals.parquet";
 pub const CV: &str = "cv.parquet";
 pub const BOOTSTRAP: &str = "bootstrap.parquet";
@@ -49,7 +52,7 @@ pub const COMPENSATION_GRID: &str = "compensation_grid.csv";
 /// The files ingest writes, in the order it writes them (`frame.json` last).
 pub const INGEST_FILES: [&str; 5] = [POSES, POINTS, REJECTS, MACHINE, FRAME];
 /// The files fit writes beside them (`fit.json` last: it is the fit's commit point).
-pub const FIT_FILES: [&str; 6] = [PARAMS, CORRELATION, RESIDUALS, CV, BOOTSTRAP, FIT];
+pub const FIT_FILES: [&str; 7] = [PARAMS, CORRELATION, COVARIANCE, RESIDUALS, CV, BOOTSTRAP, FIT];
 
 /// Which machine a dataset was ingested with.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

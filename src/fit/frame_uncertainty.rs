@@ -54,14 +54,16 @@ pub fn from_frame(frame: &FrameJson, machine: &Machine) -> Option<FrameUncertain
     })
 }
 
-/// Standard deviation of each free parameter due to the frame's uncertainty.
+/// Covariance of the free parameters due to the frame's uncertainty: a frame rotation
+/// moves several parameters together (theta1, alpha5 and alpha6 for compound5), so the
+/// whole matrix matters to a chart of all of them, not only its diagonal.
 pub fn propagate(
     machine: &Machine,
     obs: &[Observation],
     fit: &FitOutcome,
     sigma: [f64; 6],
     fu: &FrameUncertainty,
-) -> Option<Vec<f64>> {
+) -> Option<DMatrix<f64>> {
     let problem = Problem::new(machine, obs, fit.free.clone(), sigma).ok()?;
     let lin = problem.linearise(&fit.params);
     let m = fit.free.len();
@@ -97,6 +99,5 @@ pub fn propagate(
     }
     let rc = fu.rotation_cov;
     let sr = DMatrix::from_fn(3, 3, |r, c| rc[r][c]);
-    let cov = &g_rot * sr * g_rot.transpose() + &g_org * g_org.transpose() * fu.origin_std_mm.powi(2);
-    Some((0..m).map(|i| cov[(i, i)].max(0.0).sqrt()).collect())
+    Some(&g_rot * sr * g_rot.transpose() + &g_org * g_org.transpose() * fu.origin_std_mm.powi(2))
 }

@@ -144,6 +144,8 @@ pub struct FitReport {
     /// Std of each free parameter due to the base frame's uncertainty (None when the
     /// frame's uncertainty is not known).
     pub std_frame: Option<Vec<f64>>,
+    /// The frame's covariance of the free parameters (its diagonal: `std_frame`).
+    pub frame_covariance: Option<nalgebra::DMatrix<f64>>,
     pub identifiability: Identifiability,
     pub n_identify: usize,
     pub n_verify: usize,
@@ -176,6 +178,15 @@ pub struct FitReport {
 }
 
 impl FitReport {
+    /// The covariance of the free parameters with the frame's added: what one
+    /// session's values scatter by around the truth (`total_std` is its diagonal).
+    pub fn total_covariance(&self) -> nalgebra::DMatrix<f64> {
+        match &self.frame_covariance {
+            Some(f) => &self.fit.covariance + f,
+            None => self.fit.covariance.clone(),
+        }
+    }
+
     /// The covariance std and the frame's, combined (the covariance std alone when the
     /// frame's uncertainty is not known).
     pub fn total_std(&self, c: usize) -> f64 {
@@ -290,10 +301,12 @@ pub fn run(
     }
     let flagged_verify: Vec<usize> =
         verify_idx.iter().copied().filter(|&i| stats[i].external.sqrt() > verify_threshold).collect();
-    let std_frame = settings
+    let frame_covariance = settings
         .frame_uncertainty
         .as_ref()
         .and_then(|fu| frame_uncertainty::propagate(machine, &ident, &fit, settings.sigma, fu));
+    let std_frame =
+        frame_covariance.as_ref().map(|c| (0..c.nrows()).map(|i| c[(i, i)].max(0.0).sqrt()).collect::<Vec<f64>>());
 
     let all: Vec<Observation> = poses.iter().map(|p| p.obs.clone()).collect();
     let residuals_before = identify::residuals(machine, &nominal, &all);
@@ -336,6 +349,7 @@ pub fn run(
         axis_fitted: identify::axis_measured(&settings.sigma),
         std_scale,
         std_frame,
+        frame_covariance,
         identifiability,
         n_identify: ident.len(),
         n_verify: verify.len(),

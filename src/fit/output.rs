@@ -182,6 +182,9 @@ pub fn write_all(
         &dir.join(dataset::CORRELATION),
         &mut fit_tables::correlation_frame(names, &correlation_rows(rep))?,
     )?;
+    let total = rep.total_covariance();
+    let rows: Vec<Vec<f64>> = (0..total.nrows()).map(|i| total.row(i).iter().copied().collect()).collect();
+    table::write_parquet(&dir.join(dataset::COVARIANCE), &mut fit_tables::correlation_frame(names, &rows)?)?;
     table::write_parquet(&dir.join(dataset::RESIDUALS), &mut fit_tables::residuals_frame(&residual_rows(poses, rep))?)?;
     table::write_parquet(&dir.join(dataset::CV), &mut fit_tables::cv_frame(&rep.folds)?)?;
     table::write_parquet(&dir.join(dataset::BOOTSTRAP), &mut fit_tables::bootstrap_frame(names, &rep.replicates)?)?;

@@ -152,7 +152,8 @@ fn frame_uncertainty_propagates_as_a_refit_of_rotated_poses_says() {
         rotation_cov: [[0.0; 3], [0.0; 3], [0.0, 0.0, theta * theta]],
         origin_std_mm: 0.0,
     };
-    let sf = frame_uncertainty::propagate(&m, &ident, &fit, m.sigma, &fu).unwrap();
+    let cov = frame_uncertainty::propagate(&m, &ident, &fit, m.sigma, &fu).unwrap();
+    let sf: Vec<f64> = (0..cov.nrows()).map(|i| cov[(i, i)].sqrt()).collect();
     let mut checked = 0;
     for (k, name) in fit.names.iter().enumerate() {
         let numeric = (refit.identified[k] - fit.identified[k]).abs() / delta * theta;

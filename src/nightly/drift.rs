@@ -1,87 +1,259 @@
-//! Drift of each parameter across nightly sessions: control limits from a baseline
-//! window (the first N sessions), mean +- k combined sigma, and a flag when a later
-//! session's value leaves them.
+//! Drift of a machine across nightly sessions: the in-control reference of its
+//! parameters (phase I, estimated from the first `baseline` sessions and frozen in
+//! `reference.json`), and each later session judged by the charts of [`super::spc`].
 //!
-//! The combined sigma is the spread expected of one new session around the baseline
-//! mean: the larger of the baseline's session-to-session spread and the sessions' own
-//! std (covariance and base frame, `std_total`), inflated by sqrt(1 + 1/N) for the uncertainty of the mean itself.
-//! With pure measurement noise and N = 5 the limits sit at about 3.3 std, so a shift
-//! of 5 std is flagged about 19 times in 20 and a false alarm is about 1 in 1000 per
-//! parameter and session.
+//! `reference.json` is derived from the history alone (the baseline sessions' values
+//! and std, and their fits' correlations), so that a run killed after writing it and
+//! before committing the history rebuilds the same one. A re-baseline after a
+//! documented maintenance (`meta run --rebaseline <session>`) writes a pending
+//! reference that starts at that session; the old one is kept beside it.
 
-use super::history::Row;
+use super::history::{self, Row};
+use super::spc::{self, Alarm, Reference};
+use crate::pipeline::{Pipeline, ReferenceMode};
+use std::path::Path;
 
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Limits {
-    pub mean: f64,
-    pub combined_sigma: f64,
-    pub lower: f64,
-    pub upper: f64,
+pub const REFERENCE_NAME: &str = "reference.json";
+
+/// What `reference.json` holds: the first session of the baseline, and the reference
+/// once estimated (None while the baseline is not complete).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Stored {
+    pub start: Option<String>,
+    /// Why the baseline starts there (a re-baseline's note).
+    pub note: String,
+    pub reference: Option<Reference>,
 }
 
-/// Limits of `parameter` from the first `baseline` sessions of `history`, or None
-/// while there are fewer.
-pub fn limits(history: &[Row], parameter: &str, baseline: usize, k: f64) -> Option<Limits> {
-    let sessions = super::history::sessions(history);
-    if sessions.len() < baseline {
-        return None;
-    }
-    let base = &sessions[..baseline];
-    let rows: Vec<&Row> =
-        history.iter().filter(|r| r.parameter == parameter && base.contains(&r.session.as_str())).collect();
-    if rows.len() < 2 {
-        return None;
-    }
-    let n = rows.len() as f64;
-    let mean = rows.iter().map(|r| r.identified).sum::<f64>() / n;
-    let between = (rows.iter().map(|r| (r.identified - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
-    let within = (rows.iter().map(|r| r.std_total * r.std_total).sum::<f64>() / n).sqrt();
-    let combined_sigma = between.max(within) * (1.0 + 1.0 / n).sqrt();
-    Some(Limits { mean, combined_sigma, lower: mean - k * combined_sigma, upper: mean + k * combined_sigma })
-}
-
-pub fn outside(value: f64, l: &Limits) -> bool {
-    !(value >= l.lower && value <= l.upper)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn row(session: &str, v: f64, std: f64) -> Row {
-        Row {
-            machine: "m".into(),
-            session: session.into(),
-            key: String::new(),
-            time_ms: 0,
-            parameter: "L1".into(),
-            unit: "mm".into(),
-            identified: v,
-            std,
-            std_total: std,
-            flagged: false,
-            lower: f64::NAN,
-            upper: f64::NAN,
-            verify_position_before: 0.0,
-            verify_position_after: 0.0,
-            verify_orientation_after: 0.0,
-            reduced_chi2: 1.0,
-            temperature: None,
-            written_by: String::new(),
-            rejected: 0,
+impl Stored {
+    /// The reference's name in the history: its baseline's first and last session.
+    pub fn id(&self) -> String {
+        match &self.reference {
+            Some(r) => format!("{}..{}", r.sessions.first().map_or("", |s| s), r.sessions.last().map_or("", |s| s)),
+            None => format!("baseline from {}", self.start.as_deref().unwrap_or("the first session")),
         }
     }
+}
 
-    #[test]
-    fn limits_come_from_the_baseline_only() {
-        let mut h: Vec<Row> = (0..4).map(|i| row(&format!("n{i}"), 10.0 + 0.01 * i as f64, 0.1)).collect();
-        assert!(limits(&h, "L1", 5, 3.0).is_none(), "baseline not complete");
-        h.push(row("n4", 10.0, 0.1));
-        let l = limits(&h, "L1", 5, 3.0).unwrap();
-        // spread 0.016 < std 0.1: the std rules, inflated by sqrt(1.2)
-        assert!((l.combined_sigma - 0.1 * 1.2f64.sqrt()).abs() < 1e-12);
-        h.push(row("n5", 99.0, 0.1));
-        assert_eq!(limits(&h, "L1", 5, 3.0).unwrap(), l, "later sessions do not move the limits");
-        assert!(outside(10.0 + 0.5, &l) && !outside(10.0 + 0.3, &l) && outside(f64::NAN, &l));
+fn read(root: &Path) -> anyhow::Result<Option<Stored>> {
+    let path = root.join(REFERENCE_NAME);
+    if !path.exists() {
+        return Ok(None);
+    }
+    let bytes = std::fs::read(&path)?;
+    serde_json::from_slice(&bytes).map(Some).map_err(|e| {
+        crate::error::DataError(format!(
+            "{}: {e}: delete it to estimate the reference again from the history, or restore it",
+            path.display()
+        ))
+        .into()
+    })
+}
+
+fn write(root: &Path, s: &Stored) -> anyhow::Result<()> {
+    crate::atomic::write(&root.join(REFERENCE_NAME), serde_json::to_string_pretty(s)?.as_bytes())?;
+    Ok(())
+}
+
+/// Start a new baseline at `session` (after a documented maintenance): the current
+/// reference is kept as `reference-<its id>.json`, and the sessions from `session` on
+/// build the next one.
+pub fn rebaseline(root: &Path, session: &str) -> anyhow::Result<()> {
+    std::fs::create_dir_all(root)?;
+    if let Some(old) = read(root)? {
+        let id: String =
+            old.id().chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' }).collect();
+        crate::atomic::write(
+            &root.join(format!("reference-{id}.json")),
+            serde_json::to_string_pretty(&old)?.as_bytes(),
+        )?;
+    }
+    write(
+        root,
+        &Stored { start: Some(session.to_string()), note: format!("re-baseline at {session}"), reference: None },
+    )
+}
+
+/// The sessions of the history from `start` on, in order.
+fn sessions_from<'a>(hist: &'a [Row], start: Option<&str>) -> Vec<&'a str> {
+    history::sessions(hist).into_iter().filter(|s| start.is_none_or(|t| *s >= t)).collect()
+}
+
+/// The reference that judges sessions now: the frozen one, or estimated from the
+/// history when its baseline is complete (and then frozen). None while it is not.
+pub fn reference(root: &Path, hist: &[Row], p: &Pipeline) -> anyhow::Result<Stored> {
+    let stored = read(root)?;
+    let start = stored.as_ref().and_then(|s| s.start.clone());
+    let note = stored.as_ref().map(|s| s.note.clone()).unwrap_or_default();
+    if let (Some(s), ReferenceMode::Frozen) = (&stored, p.drift.reference) {
+        if s.reference.is_some() {
+            return Ok(s.clone());
+        }
+    }
+    let sessions = sessions_from(hist, start.as_deref());
+    let mut out = Stored { start, note, reference: None };
+    if sessions.len() >= p.drift.baseline {
+        let base = &sessions[..p.drift.baseline];
+        out.reference = Some(estimate(hist, base, &p.processed_dir(), p)?);
+        write(root, &out)?;
+    } else if stored.as_ref() != Some(&out) && stored.is_some() {
+        write(root, &out)?;
+    }
+    Ok(out)
+}
+
+/// Values of `names` for `session`, or None where the session lacks one.
+fn values(hist: &[Row], session: &str, names: &[String]) -> Option<Vec<f64>> {
+    names
+        .iter()
+        .map(|n| hist.iter().find(|r| r.session == session && r.parameter == *n).map(|r| r.identified))
+        .collect()
+}
+
+fn estimate(hist: &[Row], base: &[&str], processed: &Path, p: &Pipeline) -> anyhow::Result<Reference> {
+    let names: Vec<String> = hist.iter().filter(|r| r.session == base[0]).map(|r| r.parameter.clone()).collect();
+    let mut sessions = Vec::new();
+    for s in base {
+        let v = values(hist, s, &names).ok_or_else(|| {
+            crate::error::DataError(format!(
+                "baseline session {s} does not identify the same parameters as {}: keep the machine file and --fix the same over the baseline",
+                base[0]
+            ))
+        })?;
+        sessions.push((s.to_string(), v));
+    }
+    // the model covariance: the sessions' mean covariance with the frame's share
+    // (covariance.parquet); where a session has none, its std_total with its fit's
+    // correlation, or the identity correlation
+    let k = names.len();
+    let mut sum = vec![vec![0.0; k]; k];
+    let mut found = 0usize;
+    for s in base {
+        let path = processed.join(s).join(crate::dataset::COVARIANCE);
+        if let Ok(c) = crate::dataset::fit_tables::read_correlation(&path, &names) {
+            if c.iter().flatten().all(|v| v.is_finite()) {
+                for i in 0..k {
+                    for j in 0..k {
+                        sum[i][j] += c[i][j];
+                    }
+                }
+                found += 1;
+            }
+        }
+    }
+    if found == base.len() {
+        let model: Vec<Vec<f64>> = sum.iter().map(|r| r.iter().map(|v| v / found as f64).collect()).collect();
+        return spc::reference(&names, &sessions, &model, p.drift.arl0, p.seed)
+            .map_err(|e| crate::error::DataError(e.to_string()).into());
+    }
+    let std: Vec<f64> = names
+        .iter()
+        .map(|n| {
+            let v: Vec<f64> = hist
+                .iter()
+                .filter(|r| r.parameter == *n && base.contains(&r.session.as_str()))
+                .map(|r| r.std_total)
+                .collect();
+            (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt()
+        })
+        .collect();
+    let mut rho = vec![vec![0.0; k]; k];
+    let mut count = 0.0;
+    for s in base {
+        let path = processed.join(s).join(crate::dataset::CORRELATION);
+        if let Ok(r) = crate::dataset::fit_tables::read_correlation(&path, &names) {
+            if r.iter().flatten().all(|v| v.is_finite()) {
+                for i in 0..k {
+                    for j in 0..k {
+                        rho[i][j] += r[i][j];
+                    }
+                }
+                count += 1.0;
+            }
+        }
+    }
+    let model: Vec<Vec<f64>> = (0..k)
+        .map(|i| {
+            (0..k)
+                .map(|j| {
+                    let r = if count > 0.0 { rho[i][j] / count } else { f64::from(u8::from(i == j)) };
+                    r * std[i] * std[j]
+                })
+                .collect()
+        })
+        .collect();
+    spc::reference(&names, &sessions, &model, p.drift.arl0, p.seed)
+        .map_err(|e| crate::error::DataError(e.to_string()).into())
+}
+
+/// A session's verdict.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Verdict {
+    pub session: String,
+    pub alarm: Alarm,
+    pub named: Vec<String>,
+    pub t2: f64,
+    pub t2_limit: f64,
+    pub mewma: f64,
+    pub mewma_limit: f64,
+}
+
+/// Judge `session` (in `hist` already) against `stored`, filling its rows' chart
+/// columns. The charts run over the sessions after the reference's baseline, in
+/// order, up to this one. A session of the baseline is marked so.
+pub fn judge_session(hist: &mut [Row], stored: &Stored, session: &str) -> Option<Verdict> {
+    let id = stored.id();
+    let Some(r) = &stored.reference else {
+        mark(hist, session, "baseline", &id);
+        return None;
+    };
+    if r.sessions.iter().any(|s| s == session) || r.screened.iter().any(|s| s == session) {
+        let what = if r.screened.iter().any(|s| s == session) { "screened" } else { "baseline" };
+        mark(hist, session, what, &id);
+        return None;
+    }
+    let last = r.sessions.iter().chain(&r.screened).max().cloned().unwrap_or_default();
+    let after: Vec<&str> =
+        history::sessions(hist).into_iter().filter(|s| *s > last.as_str() && *s <= session).collect();
+    let xs: Option<Vec<Vec<f64>>> = after.iter().map(|s| values(hist, s, &r.names)).collect();
+    let Some(judged) = xs.and_then(|xs| spc::judge(r, &xs)) else {
+        mark(hist, session, "none", &format!("{id} (not judged: other parameters than the reference's)"));
+        return None;
+    };
+    let j = judged.last()?;
+    let sd: Vec<f64> = (0..r.names.len()).map(|i| r.covariance[i][i].sqrt()).collect();
+    let inflate = (1.0 + 1.0 / r.sessions.len() as f64).sqrt();
+    for row in hist.iter_mut().filter(|x| x.session == session) {
+        row.t2 = j.t2;
+        row.t2_limit = r.limits.t2;
+        row.mewma = j.mewma;
+        row.mewma_limit = r.limits.mewma;
+        row.alarm = j.alarm.as_str().into();
+        row.reference = id.clone();
+        if let Some(c) = r.names.iter().position(|n| *n == row.parameter) {
+            row.z = j.z[c];
+            row.ewma = j.ewma[c];
+            row.contribution = j.contribution[c];
+            // the per-parameter shift chart's limits, in the parameter's unit
+            row.lower = r.mean[c] - r.limits.z * sd[c] * inflate;
+            row.upper = r.mean[c] + r.limits.z * sd[c] * inflate;
+            row.flagged = j.named.contains(&row.parameter);
+        }
+    }
+    Some(Verdict {
+        session: session.into(),
+        alarm: j.alarm,
+        named: j.named.clone(),
+        t2: j.t2,
+        t2_limit: r.limits.t2,
+        mewma: j.mewma,
+        mewma_limit: r.limits.mewma,
+    })
+}
+
+fn mark(hist: &mut [Row], session: &str, alarm: &str, reference: &str) {
+    for row in hist.iter_mut().filter(|x| x.session == session) {
+        row.alarm = alarm.into();
+        row.reference = reference.into();
     }
 }

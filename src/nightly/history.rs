@@ -36,6 +36,22 @@ pub struct Row {
     pub written_by: String,
     /// Identify poses the fit rejected as gross errors in this session.
     pub rejected: u32,
+    /// The session's charts (the same on each of its rows; NaN in the baseline):
+    /// Hotelling T^2 and the MEWMA against the reference, with their limits.
+    pub t2: f64,
+    pub t2_limit: f64,
+    pub mewma: f64,
+    pub mewma_limit: f64,
+    /// "none", "shift" or "trend" ("baseline" for a session of the reference).
+    pub alarm: String,
+    /// The reference that judged the session (its baseline sessions), or the baseline
+    /// it belongs to.
+    pub reference: String,
+    /// This parameter's deviation in reference stds, its EWMA (standardised), and its
+    /// MYT contribution to T^2 (how much T^2 falls without it).
+    pub z: f64,
+    pub ewma: f64,
+    pub contribution: f64,
 }
 
 pub fn read(path: &Path) -> anyhow::Result<Vec<Row>> {
@@ -58,6 +74,12 @@ pub fn read(path: &Path) -> anyhow::Result<Vec<Row>> {
     // histories of meta before this column say nothing of who wrote them
     let written_by = s("written_by").unwrap_or_else(|_| vec!["unknown".into(); df.height()]);
     let rejected = f("rejected").unwrap_or_else(|_| vec![0.0; df.height()]);
+    // histories from before the multivariate charts have none of their columns
+    let nan = |n: &str| f(n).unwrap_or_else(|_| vec![f64::NAN; df.height()]);
+    let (t2, t2_limit, mewma, mewma_limit) = (nan("t2"), nan("t2_limit"), nan("mewma"), nan("mewma_limit"));
+    let (z, ewma, contribution) = (nan("z"), nan("ewma"), nan("contribution"));
+    let alarm = s("alarm").unwrap_or_else(|_| vec![String::new(); df.height()]);
+    let reference = s("reference").unwrap_or_else(|_| vec![String::new(); df.height()]);
     let (vpb, vpa, voa, red, temp) = (
         f("verify_position_before")?,
         f("verify_position_after")?,
@@ -86,6 +108,15 @@ pub fn read(path: &Path) -> anyhow::Result<Vec<Row>> {
             temperature: temp[r].is_finite().then_some(temp[r]),
             written_by: written_by[r].clone(),
             rejected: if rejected[r].is_finite() { rejected[r] as u32 } else { 0 },
+            t2: t2[r],
+            t2_limit: t2_limit[r],
+            mewma: mewma[r],
+            mewma_limit: mewma_limit[r],
+            alarm: alarm[r].clone(),
+            reference: reference[r].clone(),
+            z: z[r],
+            ewma: ewma[r],
+            contribution: contribution[r],
         })
         .collect())
 }
@@ -117,6 +148,15 @@ pub fn frame(rows: &[Row]) -> PolarsResult<DataFrame> {
             Column::new("key".into(), s(|r| &r.key)),
             Column::new("written_by".into(), s(|r| &r.written_by)),
             Column::new("rejected".into(), rows.iter().map(|r| r.rejected).collect::<Vec<_>>()),
+            Column::new("t2".into(), f(|r| r.t2)),
+            Column::new("t2_limit".into(), f(|r| r.t2_limit)),
+            Column::new("mewma".into(), f(|r| r.mewma)),
+            Column::new("mewma_limit".into(), f(|r| r.mewma_limit)),
+            Column::new("alarm".into(), s(|r| &r.alarm)),
+            Column::new("reference".into(), s(|r| &r.reference)),
+            Column::new("z".into(), f(|r| r.z)),
+            Column::new("ewma".into(), f(|r| r.ewma)),
+            Column::new("contribution".into(), f(|r| r.contribution)),
         ],
     )
 }

@@ -35,8 +35,8 @@ pub struct Outcome {
     pub skipped: Vec<String>,
     /// Sessions that could not be processed, with the error.
     pub failed: Vec<(String, String)>,
-    /// (session, parameter) flagged in this run.
-    pub flagged: Vec<(String, String)>,
+    /// Sessions of this run that raised a drift alarm (shift or trend).
+    pub alarms: Vec<drift::Verdict>,
     /// (session, poses rejected) of sessions with more rejected poses than the
     /// pipeline allows (`[drift] max_rejected`).
     pub too_many_rejected: Vec<(String, u32)>,
@@ -206,6 +206,15 @@ fn process_session(
             temperature,
             written_by: crate::version::long(),
             rejected: rep.rejected.len() as u32,
+            t2: f64::NAN,
+            t2_limit: f64::NAN,
+            mewma: f64::NAN,
+            mewma_limit: f64::NAN,
+            alarm: String::new(),
+            reference: String::new(),
+            z: f64::NAN,
+            ewma: f64::NAN,
+            contribution: f64::NAN,
         })
         .collect())
 }
@@ -243,27 +252,22 @@ pub fn run(p: &Pipeline, machine: &Machine, progress: &dyn Progress) -> anyhow::
             Err(e) => {
                 out.failed.push((name, crate::error::chain_message(&e)));
             }
-            Ok(mut rows) => {
+            Ok(rows) => {
                 // a session processed before with other inputs is replaced
                 hist.retain(|r| r.session != name);
-                let in_baseline = !drift_on || history::sessions(&hist).len() < p.drift.baseline;
-                for r in &mut rows {
-                    if let (false, Some(l)) =
-                        (in_baseline, drift::limits(&hist, &r.parameter, p.drift.baseline, p.drift.limit_sigmas))
-                    {
-                        r.lower = l.lower;
-                        r.upper = l.upper;
-                        r.flagged = drift::outside(r.identified, &l);
-                        if r.flagged {
-                            out.flagged.push((name.clone(), r.parameter.clone()));
-                        }
-                    }
-                }
                 let rejected = rows.first().map_or(0, |r| r.rejected);
                 if drift_on && rejected as usize > p.drift.max_rejected {
                     out.too_many_rejected.push((name.clone(), rejected));
                 }
                 hist.extend(rows);
+                if drift_on {
+                    let stored = drift::reference(&root, &hist, p)?;
+                    if let Some(v) = drift::judge_session(&mut hist, &stored, &name) {
+                        if v.alarm != spc::Alarm::None {
+                            out.alarms.push(v);
+                        }
+                    }
+                }
                 history::write(&hist_path, &hist)?;
                 out.processed.push(name);
             }

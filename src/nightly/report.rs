@@ -1,8 +1,8 @@
-//! The drift report of a nightly machine: a trend figure per flagged parameter (value
-//! per session with its 2 sigma bar and the control limits), an overview of every
-//! parameter in units of its combined sigma, and the table of flags.
+//! The drift report of a nightly machine: the T^2 and MEWMA charts with their limits,
+//! the table of alarms with the parameters behind each, and a trend figure per
+//! parameter named in an alarm (value per session with its 2 sigma bar, its EWMA
+//! line and its shift chart's limits).
 
-use super::drift;
 use super::history::{self, Row};
 use crate::pipeline::Pipeline;
 use crate::report::page::{self, Block};
@@ -13,22 +13,20 @@ use std::path::Path;
 
 type DrawResult = Result<(), Box<dyn std::error::Error>>;
 
-fn trend<DB: DrawingBackend>(
-    area: &DrawingArea<DB, Shift>,
-    rows: &[&Row],
-    sessions: &[&str],
-    l: Option<drift::Limits>,
-) -> DrawResult
+fn trend<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, rows: &[&Row], sessions: &[&str]) -> DrawResult
 where
     DB::ErrorType: 'static,
 {
     let p = rows.first().map(|r| (r.parameter.clone(), r.unit.clone())).unwrap_or_default();
     let x_of = |s: &str| sessions.iter().position(|t| *t == s).unwrap_or(0) as f64;
+    let limits: Vec<(f64, f64, f64)> = rows
+        .iter()
+        .filter(|r| r.lower.is_finite() && r.upper.is_finite())
+        .map(|r| (x_of(&r.session), r.lower, r.upper))
+        .collect();
     let mut ys: Vec<f64> =
         rows.iter().flat_map(|r| [r.identified - 2.0 * r.std_total, r.identified + 2.0 * r.std_total]).collect();
-    if let Some(l) = l {
-        ys.extend([l.lower, l.upper]);
-    }
+    ys.extend(limits.iter().flat_map(|l| [l.1, l.2]));
     let yr = figures::span(ys);
     let yr = yr.start..yr.end + 0.3 * (yr.end - yr.start);
     let n = sessions.len();
@@ -47,24 +45,35 @@ where
         .y_desc(format!("identified {} ({})", p.0, p.1))
         .label_style(("sans-serif", 12))
         .draw()?;
-    if let Some(l) = l {
-        for (v, label) in [(l.upper, "control limits (baseline mean +- 3 combined sigma)"), (l.lower, "")] {
+    if let (Some(first), Some(last)) = (limits.first(), limits.last()) {
+        for (k, label) in [(1usize, "shift chart limits (this parameter)"), (2, "")] {
+            let pick = |l: &(f64, f64, f64)| if k == 1 { l.1 } else { l.2 };
             let s = chart.draw_series(std::iter::once(PathElement::new(
-                vec![(-0.5, v), (n as f64 - 0.5, v)],
+                vec![(first.0 - 0.5, pick(first)), (last.0 + 0.5, pick(last))],
                 RED.stroke_width(2),
             )))?;
             if !label.is_empty() {
                 s.label(label).legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], RED.stroke_width(2)));
             }
         }
-        chart
-            .draw_series(std::iter::once(PathElement::new(
-                vec![(-0.5, l.mean), (n as f64 - 0.5, l.mean)],
-                BLACK.mix(0.5),
-            )))?
-            .label("baseline mean")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], BLACK.mix(0.5)));
     }
+    // the EWMA of the values (lambda of the trend charts), from the first session on
+    let mut e = f64::NAN;
+    let line: Vec<(f64, f64)> = rows
+        .iter()
+        .map(|r| {
+            e = if e.is_finite() {
+                super::spc::LAMBDA * r.identified + (1.0 - super::spc::LAMBDA) * e
+            } else {
+                r.identified
+            };
+            (x_of(&r.session), e)
+        })
+        .collect();
+    chart
+        .draw_series(std::iter::once(PathElement::new(line, GREEN.stroke_width(2))))?
+        .label(format!("EWMA (lambda {})", super::spc::LAMBDA))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], GREEN.stroke_width(2)));
     chart
         .draw_series(rows.iter().map(|r| {
             let x = x_of(&r.session);
@@ -85,10 +94,61 @@ where
                 .filter(|r| r.flagged)
                 .map(|r| Circle::new((x_of(&r.session), r.identified), 9, RED.stroke_width(3))),
         )?
-        .label("flagged")
+        .label("named in an alarm")
         .legend(|(x, y)| Circle::new((x, y), 6, RED.stroke_width(2)));
     chart
         .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .draw()?;
+    Ok(())
+}
+
+/// A chart statistic per session (T^2 or MEWMA) with its limit, log scale.
+fn chart<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    first: &[&Row],
+    sessions: &[&str],
+    pick: fn(&Row) -> (f64, f64),
+    title: &str,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let n = sessions.len();
+    let names: Vec<String> = sessions.iter().map(|s| s.to_string()).collect();
+    let pts: Vec<(f64, f64, f64, bool)> = first
+        .iter()
+        .enumerate()
+        .filter_map(|(i, r)| {
+            let (v, l) = pick(r);
+            (v.is_finite() && l.is_finite()).then_some((i as f64, v.max(1e-3), l, r.alarm != "none"))
+        })
+        .collect();
+    let top = pts.iter().map(|p| p.1.max(p.2)).fold(1.0f64, f64::max) * 2.0;
+    let mut c = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 18))
+        .margin(10)
+        .x_label_area_size(60)
+        .y_label_area_size(80)
+        .build_cartesian_2d(-0.5..(n as f64 - 0.5).max(0.5), (0.1f64..top).log_scale())?;
+    c.configure_mesh()
+        .x_labels(n.max(1))
+        .x_label_formatter(&|x| figures::category_label(&names, *x))
+        .x_desc("session")
+        .label_style(("sans-serif", 12))
+        .draw()?;
+    c.draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.2)), RED.stroke_width(2)))?
+        .label("limit")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], RED.stroke_width(2)));
+    c.draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), BLUE.stroke_width(1)))?;
+    c.draw_series(pts.iter().map(|p| Circle::new((p.0, p.1), 4, BLUE.filled())))?
+        .label("session")
+        .legend(|(x, y)| Circle::new((x, y), 4, BLUE.filled()));
+    c.draw_series(pts.iter().filter(|p| p.3 && p.1 > p.2).map(|p| Circle::new((p.0, p.1), 9, RED.stroke_width(3))))?;
+    c.configure_series_labels()
         .position(SeriesLabelPosition::UpperLeft)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
@@ -110,30 +170,42 @@ pub fn write(out: &Path, hist: &[Row], p: &Pipeline) -> anyhow::Result<()> {
     let flagged_params: Vec<&str> =
         params.iter().copied().filter(|q| hist.iter().any(|r| r.parameter == *q && r.flagged)).collect();
     let machine = hist.first().map(|r| r.machine.as_str()).unwrap_or("?");
+    // the first row of each session carries its session-wide columns
+    let first: Vec<&Row> = sessions.iter().filter_map(|s| hist.iter().find(|r| r.session == *s)).collect();
     let mut b = vec![Block::Heading(1, format!("Drift report: {machine}"))];
+    let reference = first.iter().rev().find(|r| !r.reference.is_empty()).map_or("none yet", |r| r.reference.as_str());
     b.push(Block::Para(format!(
-        "{} sessions processed. Control limits: the first {} sessions' mean +- {} combined sigma (the larger of their session-to-session spread and their own std, times sqrt(1 + 1/N)).",
+        "{} sessions processed. The in-control reference (the latest: {reference}) is the mean and session-to-session covariance of the first {} sessions (outliers among them screened out), shrunk toward the fits' covariance. Each later session is judged by Hotelling T2 and a chart per parameter (a shift), a MEWMA and an EWMA per parameter (a trend), with limits calibrated by simulation for at most one false alarm in {} nights.",
         sessions.len(),
         p.drift.baseline,
-        p.drift.limit_sigmas
+        p.drift.arl0
     )));
-    let flags: Vec<&Row> = hist.iter().filter(|r| r.flagged).collect();
-    b.push(Block::Heading(2, "Flags".into()));
-    if flags.is_empty() {
-        b.push(Block::Para("No parameter has left its control limits.".into()));
+    b.push(Block::Figure("t2".into(), "Hotelling T2 per session against its limit".into()));
+    b.push(Block::Figure("mewma".into(), "MEWMA per session against its limit".into()));
+    let alarms: Vec<&&Row> = first.iter().filter(|r| r.alarm == "shift" || r.alarm == "trend").collect();
+    b.push(Block::Heading(2, "Alarms".into()));
+    if alarms.is_empty() {
+        b.push(Block::Para("No session is out of control.".into()));
     } else {
         b.push(Block::Table(
-            ["session", "parameter", "identified", "std", "lower limit", "upper limit"].map(String::from).to_vec(),
-            flags
+            ["session", "alarm", "T2 (limit)", "MEWMA (limit)", "behind it (z, EWMA)", "reference"]
+                .map(String::from)
+                .to_vec(),
+            alarms
                 .iter()
                 .map(|r| {
+                    let named: Vec<String> = hist
+                        .iter()
+                        .filter(|x| x.session == r.session && x.flagged)
+                        .map(|x| format!("{} ({:+.1}, {:+.1})", x.parameter, x.z, x.ewma))
+                        .collect();
                     vec![
                         r.session.clone(),
-                        format!("{} ({})", r.parameter, r.unit),
-                        format!("{:.5}", r.identified),
-                        format!("{:.5}", r.std),
-                        format!("{:.5}", r.lower),
-                        format!("{:.5}", r.upper),
+                        r.alarm.clone(),
+                        format!("{:.1} ({:.1})", r.t2, r.t2_limit),
+                        format!("{:.1} ({:.1})", r.mewma, r.mewma_limit),
+                        named.join(", "),
+                        r.reference.clone(),
                     ]
                 })
                 .collect(),
@@ -141,26 +213,28 @@ pub fn write(out: &Path, hist: &[Row], p: &Pipeline) -> anyhow::Result<()> {
     }
     b.push(Block::Heading(2, "Sessions".into()));
     b.push(Block::Table(
-        ["session", "verification position error after (mm)", "reduced chi2", "flagged"].map(String::from).to_vec(),
-        sessions
+        ["session", "verification position error after (mm)", "reduced chi2", "judged", "named"]
+            .map(String::from)
+            .to_vec(),
+        first
             .iter()
-            .map(|s| {
-                let rows: Vec<&Row> = hist.iter().filter(|r| r.session == *s).collect();
-                let first = rows[0];
-                let fl: Vec<&str> = rows.iter().filter(|r| r.flagged).map(|r| r.parameter.as_str()).collect();
+            .map(|r| {
+                let fl: Vec<&str> =
+                    hist.iter().filter(|x| x.session == r.session && x.flagged).map(|x| x.parameter.as_str()).collect();
                 vec![
-                    s.to_string(),
-                    format!("{:.4}", first.verify_position_after),
-                    format!("{:.3}", first.reduced_chi2),
+                    r.session.clone(),
+                    format!("{:.4}", r.verify_position_after),
+                    format!("{:.3}", r.reduced_chi2),
+                    r.alarm.clone(),
                     fl.join(", "),
                 ]
             })
             .collect(),
     ));
     if !flagged_params.is_empty() {
-        b.push(Block::Heading(2, "Trends of the flagged parameters".into()));
+        b.push(Block::Heading(2, "Trends of the parameters named in alarms".into()));
         for q in &flagged_params {
-            b.push(Block::Figure(format!("drift_{q}"), format!("{q} per session with its control limits")));
+            b.push(Block::Figure(format!("drift_{q}"), format!("{q} per session, its EWMA and its limits")));
         }
     }
     let blocks = b;
@@ -169,15 +243,19 @@ pub fn write(out: &Path, hist: &[Row], p: &Pipeline) -> anyhow::Result<()> {
         std::fs::create_dir_all(&figs)?;
         for q in &flagged_params {
             let rows: Vec<&Row> = hist.iter().filter(|r| r.parameter == *q).collect();
-            let l = drift::limits(hist, q, p.drift.baseline, p.drift.limit_sigmas);
-            figures::render(
-                &figs,
-                &format!("drift_{q}"),
-                (1200, 520),
-                None,
-                &|a| trend(a, &rows, &sessions, l),
-                &|a| trend(a, &rows, &sessions, l),
-            )?;
+            figures::render(&figs, &format!("drift_{q}"), (1200, 520), None, &|a| trend(a, &rows, &sessions), &|a| {
+                trend(a, &rows, &sessions)
+            })?;
+        }
+        let t2 = |r: &Row| (r.t2, r.t2_limit);
+        let mewma = |r: &Row| (r.mewma, r.mewma_limit);
+        for (stem, pick, title) in [
+            ("t2", t2 as fn(&Row) -> (f64, f64), "Hotelling T2 (shift)"),
+            ("mewma", mewma as fn(&Row) -> (f64, f64), "MEWMA (trend)"),
+        ] {
+            figures::render(&figs, stem, (1200, 420), None, &|a| chart(a, &first, &sessions, pick, title), &|a| {
+                chart(a, &first, &sessions, pick, title)
+            })?;
         }
         crate::atomic::write(&dir.join("drift.md"), page::markdown(&blocks).as_bytes())?;
         let svg_of = |stem: &str| std::fs::read_to_string(figs.join(format!("{stem}.svg"))).ok();

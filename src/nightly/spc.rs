@@ -85,7 +85,8 @@ fn mat(v: &[Vec<f64>]) -> DMatrix<f64> {
     DMatrix::from_fn(p, p, |i, j| v[i][j])
 }
 
-fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
+/// A matrix as rows (what a reference stores and takes).
+pub fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
     (0..m.nrows()).map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect()).collect()
 }
 
@@ -330,8 +331,33 @@ fn name(names: &[String], alarm: Alarm, l: &Limits, z: &[f64], ewma: &[f64], con
     over.into_iter().map(|i| names[i].clone()).collect()
 }
 
+/// A covariance of 16 parameters like compound5's, for tests and benchmarks: stds over
+/// three decades, a factor model with two pairs correlated to |rho| near 0.98.
+pub fn example_covariance(seed: u64) -> DMatrix<f64> {
+    use rand::Rng;
+    let p = 16;
+    let mut rng = crate::rng::stream(seed, 99);
+    let mut f = DMatrix::<f64>::zeros(p, 3);
+    for i in 0..p {
+        for k in 0..3 {
+            f[(i, k)] = rng.random_range(-1.0..1.0);
+        }
+    }
+    // pairs (0, 1) and (5, 9) nearly collinear
+    for k in 0..3 {
+        f[(1, k)] = f[(0, k)];
+        f[(9, k)] = -f[(5, k)];
+    }
+    let mut r = &f * f.transpose();
+    for i in 0..p {
+        r[(i, i)] += if i == 1 || i == 9 { 0.05 } else { 0.6 };
+    }
+    let d: Vec<f64> = (0..p).map(|i| 10f64.powf(-3.0 + 3.0 * i as f64 / p as f64) / r[(i, i)].sqrt()).collect();
+    DMatrix::from_fn(p, p, |i, j| r[(i, j)] * d[i] * d[j])
+}
+
 /// A draw from N(0, L L').
-fn draw(l: &DMatrix<f64>, rng: &mut rand_chacha::ChaCha8Rng) -> DVector<f64> {
+pub fn draw(l: &DMatrix<f64>, rng: &mut rand_chacha::ChaCha8Rng) -> DVector<f64> {
     let u = DVector::from_fn(l.nrows(), |_, _| StandardNormal.sample(rng));
     l * u
 }

@@ -1,32 +1,11 @@
 //! The charts' in-control false-alarm rate and detection delays, measured by
-//! simulation over many seeds (short runs here; `first_false_alarms_over_long_runs`
-//! and the bench `drift` run the long ones).
+//! simulation over many seeds (short runs here; `tests/drift_charts.rs -- --ignored`
+//! runs the long ones and prints the figures the README quotes).
 
 use super::*;
-use rand::Rng;
 
-/// 16 parameters like compound5's: stds over three decades, a few pairs correlated up
-/// to |rho| = 0.975 (a factor model).
 pub(crate) fn truth(seed: u64) -> DMatrix<f64> {
-    let p = 16;
-    let mut rng = crate::rng::stream(seed, 99);
-    let mut f = DMatrix::<f64>::zeros(p, 3);
-    for i in 0..p {
-        for k in 0..3 {
-            f[(i, k)] = rng.random_range(-1.0..1.0);
-        }
-    }
-    // pairs (0, 1) and (5, 9) nearly collinear
-    for k in 0..3 {
-        f[(1, k)] = f[(0, k)] * 1.0;
-        f[(9, k)] = -f[(5, k)];
-    }
-    let mut r = &f * f.transpose();
-    for i in 0..p {
-        r[(i, i)] += if i == 1 || i == 9 { 0.05 } else { 0.6 };
-    }
-    let d: Vec<f64> = (0..p).map(|i| 10f64.powf(-3.0 + 3.0 * i as f64 / p as f64) / r[(i, i)].sqrt()).collect();
-    DMatrix::from_fn(p, p, |i, j| r[(i, j)] * d[i] * d[j])
+    example_covariance(seed)
 }
 
 fn names(p: usize) -> Vec<String> {
@@ -140,7 +119,6 @@ fn a_ramp_of_0_1_sigma_a_night_is_found_within_25_nights_and_a_1_sigma_step_with
     // limit (measured: about 66 nights); 40 sessions halve that error
     let (step10, ramp10) = delays(10, 6);
     let (step40, _) = delays(40, 6);
-    eprintln!("delays: baseline 10: step {step10:.1}, ramp {ramp10:.1}; baseline 40: step {step40:.1}");
     assert!(ramp10 <= 25.0, "0.1 sigma a night: {ramp10:.1} nights on average");
     assert!(step40 < step10, "a longer baseline finds a 1 sigma step sooner: {step40:.1} vs {step10:.1}");
 }
