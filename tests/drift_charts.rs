@@ -4,29 +4,8 @@
 //! baseline sessions, steps and ramps in units of a parameter's session-to-session std.
 //! The short versions of each check run in `cargo test` (src/nightly/spc/tests.rs).
 
-use meta::nightly::spc::{self, Alarm, Judgement, Reference};
-use nalgebra::{DMatrix, DVector};
-
-fn reference_of(sigma: &DMatrix<f64>, n: usize, seed: u64) -> (Reference, DMatrix<f64>) {
-    let l = sigma.clone().cholesky().unwrap().l();
-    let mut rng = meta::rng::stream(seed, 1);
-    let base: Vec<(String, Vec<f64>)> =
-        (0..n).map(|i| (format!("b{i}"), spc::draw(&l, &mut rng).iter().copied().collect())).collect();
-    let names: Vec<String> = (0..sigma.nrows()).map(|i| format!("p{i}")).collect();
-    (spc::reference(&names, &base, &spc::rows(sigma), 365.0, seed).unwrap(), l)
-}
-
-fn nights(
-    r: &Reference,
-    l: &DMatrix<f64>,
-    count: usize,
-    seed: u64,
-    shift: impl Fn(usize) -> DVector<f64>,
-) -> Vec<Judgement> {
-    let mut rng = meta::rng::stream(seed, 2);
-    let xs: Vec<Vec<f64>> = (0..count).map(|t| (spc::draw(l, &mut rng) + shift(t)).iter().copied().collect()).collect();
-    spc::judge(r, &xs).unwrap()
-}
+use meta::nightly::spc::{self, Alarm, Judgement};
+use nalgebra::DVector;
 
 fn first_alarm(j: &[Judgement]) -> Option<usize> {
     j.iter().position(|x| x.alarm != Alarm::None)
@@ -45,12 +24,12 @@ fn false_alarms_and_detection_delays() {
     let (mut first, mut within3, mut named, mut trials) = (0usize, 0usize, 0usize, 0usize);
     let (mut step1, mut ramp, mut delays) = (0usize, 0usize, 0usize);
     for seed in 0..20u64 {
-        let (r, l) = reference_of(&sigma, 10, 1000 + seed);
-        let quiet = nights(&r, &l, 3650, 2000 + seed, |_| DVector::zeros(16));
+        let (r, l) = spc::simulated_reference(&sigma, 10, 1000 + seed).unwrap();
+        let quiet = spc::simulated_nights(&r, &l, 3650, 2000 + seed, |_| DVector::zeros(16));
         alarms += quiet.iter().filter(|x| x.alarm != Alarm::None).count();
         total += quiet.len();
         for k in 0..16 {
-            let j = nights(&r, &l, 3, 3000 + 16 * seed + k as u64, |_| unit(k, 5.0));
+            let j = spc::simulated_nights(&r, &l, 3, 3000 + 16 * seed + k as u64, |_| unit(k, 5.0));
             trials += 1;
             first += usize::from(j[0].alarm != Alarm::None);
             if let Some(i) = first_alarm(&j) {
@@ -60,10 +39,12 @@ fn false_alarms_and_detection_delays() {
                     j[i].named.first().is_some_and(|n| *n == format!("p{k}") || *n == format!("p{partner}")),
                 );
             }
-            step1 +=
-                first_alarm(&nights(&r, &l, 200, 4000 + 16 * seed + k as u64, |_| unit(k, 1.0))).map_or(200, |i| i + 1);
-            ramp += first_alarm(&nights(&r, &l, 200, 5000 + 16 * seed + k as u64, |t| unit(k, 0.1 * (t + 1) as f64)))
+            step1 += first_alarm(&spc::simulated_nights(&r, &l, 200, 4000 + 16 * seed + k as u64, |_| unit(k, 1.0)))
                 .map_or(200, |i| i + 1);
+            ramp += first_alarm(&spc::simulated_nights(&r, &l, 200, 5000 + 16 * seed + k as u64, |t| {
+                unit(k, 0.1 * (t + 1) as f64)
+            }))
+            .map_or(200, |i| i + 1);
             delays += 1;
         }
     }

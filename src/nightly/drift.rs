@@ -126,24 +126,9 @@ fn estimate(hist: &[Row], base: &[&str], processed: &Path, p: &Pipeline) -> anyh
     // (covariance.parquet); where a session has none, its std_total with its fit's
     // correlation, or the identity correlation
     let k = names.len();
-    let mut sum = vec![vec![0.0; k]; k];
-    let mut found = 0usize;
-    for s in base {
-        let path = processed.join(s).join(crate::dataset::COVARIANCE);
-        if let Ok(c) = crate::dataset::fit_tables::read_correlation(&path, &names) {
-            if c.iter().flatten().all(|v| v.is_finite()) {
-                for i in 0..k {
-                    for j in 0..k {
-                        sum[i][j] += c[i][j];
-                    }
-                }
-                found += 1;
-            }
-        }
-    }
+    let (sum, found) = mean_matrix(processed, base, crate::dataset::COVARIANCE, &names);
     if found == base.len() {
-        let model: Vec<Vec<f64>> = sum.iter().map(|r| r.iter().map(|v| v / found as f64).collect()).collect();
-        return spc::reference(&names, &sessions, &model, p.drift.arl0, p.seed)
+        return spc::reference(&names, &sessions, &sum, p.drift.arl0, p.seed)
             .map_err(|e| crate::error::DataError(e.to_string()).into());
     }
     let std: Vec<f64> = names
@@ -157,26 +142,12 @@ fn estimate(hist: &[Row], base: &[&str], processed: &Path, p: &Pipeline) -> anyh
             (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt()
         })
         .collect();
-    let mut rho = vec![vec![0.0; k]; k];
-    let mut count = 0.0;
-    for s in base {
-        let path = processed.join(s).join(crate::dataset::CORRELATION);
-        if let Ok(r) = crate::dataset::fit_tables::read_correlation(&path, &names) {
-            if r.iter().flatten().all(|v| v.is_finite()) {
-                for i in 0..k {
-                    for j in 0..k {
-                        rho[i][j] += r[i][j];
-                    }
-                }
-                count += 1.0;
-            }
-        }
-    }
+    let (rho, count) = mean_matrix(processed, base, crate::dataset::CORRELATION, &names);
     let model: Vec<Vec<f64>> = (0..k)
         .map(|i| {
             (0..k)
                 .map(|j| {
-                    let r = if count > 0.0 { rho[i][j] / count } else { f64::from(u8::from(i == j)) };
+                    let r = if count > 0 { rho[i][j] } else { f64::from(u8::from(i == j)) };
                     r * std[i] * std[j]
                 })
                 .collect()
@@ -184,6 +155,25 @@ fn estimate(hist: &[Row], base: &[&str], processed: &Path, p: &Pipeline) -> anyh
         .collect();
     spc::reference(&names, &sessions, &model, p.drift.arl0, p.seed)
         .map_err(|e| crate::error::DataError(e.to_string()).into())
+}
+
+/// The mean of a square table (`file`, a column per name) over the sessions that have
+/// it whole, and how many do.
+fn mean_matrix(processed: &Path, sessions: &[&str], file: &str, names: &[String]) -> (Vec<Vec<f64>>, usize) {
+    let k = names.len();
+    let mut sum = vec![vec![0.0; k]; k];
+    let mut found = 0usize;
+    for s in sessions {
+        let path = processed.join(s).join(file);
+        if let Ok(c) = crate::dataset::fit_tables::read_correlation(&path, names) {
+            if c.iter().flatten().all(|v| v.is_finite()) {
+                sum.iter_mut().flatten().zip(c.iter().flatten()).for_each(|(a, b)| *a += b);
+                found += 1;
+            }
+        }
+    }
+    sum.iter_mut().flatten().for_each(|v| *v /= found.max(1) as f64);
+    (sum, found)
 }
 
 /// A session's verdict.

@@ -96,14 +96,7 @@ where
         )?
         .label("named in an alarm")
         .legend(|(x, y)| Circle::new((x, y), 6, RED.stroke_width(2)));
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .draw()?;
-    Ok(())
+    figures::legend(&mut chart)
 }
 
 /// A chart statistic per session (T^2 or MEWMA) with its limit, log scale.
@@ -148,13 +141,7 @@ where
         .label("session")
         .legend(|(x, y)| Circle::new((x, y), 4, BLUE.filled()));
     c.draw_series(pts.iter().filter(|p| p.3 && p.1 > p.2).map(|p| Circle::new((p.0, p.1), 9, RED.stroke_width(3))))?;
-    c.configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .draw()?;
-    Ok(())
+    figures::legend(&mut c)
 }
 
 /// Write the drift report of `hist` into `out` (replaced whole).

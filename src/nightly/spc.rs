@@ -356,6 +356,31 @@ pub fn example_covariance(seed: u64) -> DMatrix<f64> {
     DMatrix::from_fn(p, p, |i, j| r[(i, j)] * d[i] * d[j])
 }
 
+/// For tests and benchmarks: a reference from `n` baseline draws of N(0, sigma) (the
+/// model covariance the truth), and the Cholesky factor to draw nights with.
+pub fn simulated_reference(sigma: &DMatrix<f64>, n: usize, seed: u64) -> Option<(Reference, DMatrix<f64>)> {
+    let l = sigma.clone().cholesky()?.l();
+    let mut rng = crate::rng::stream(seed, 1);
+    let base: Vec<(String, Vec<f64>)> =
+        (0..n).map(|i| (format!("b{i}"), draw(&l, &mut rng).iter().copied().collect())).collect();
+    let names: Vec<String> = (0..sigma.nrows()).map(|i| format!("p{i}")).collect();
+    Some((reference(&names, &base, &rows(sigma), 365.0, seed).ok()?, l))
+}
+
+/// For tests and benchmarks: `count` nights of N(0, L L') plus `shift(t)` (t from 0),
+/// judged against `r`.
+pub fn simulated_nights(
+    r: &Reference,
+    l: &DMatrix<f64>,
+    count: usize,
+    seed: u64,
+    shift: impl Fn(usize) -> DVector<f64>,
+) -> Vec<Judgement> {
+    let mut rng = crate::rng::stream(seed, 2);
+    let xs: Vec<Vec<f64>> = (0..count).map(|t| (draw(l, &mut rng) + shift(t)).iter().copied().collect()).collect();
+    judge(r, &xs).unwrap_or_default()
+}
+
 /// A draw from N(0, L L').
 pub fn draw(l: &DMatrix<f64>, rng: &mut rand_chacha::ChaCha8Rng) -> DVector<f64> {
     let u = DVector::from_fn(l.nrows(), |_, _| StandardNormal.sample(rng));

@@ -12,27 +12,8 @@ fn names(p: usize) -> Vec<String> {
     (0..p).map(|i| format!("p{i}")).collect()
 }
 
-/// A reference from `n` baseline draws of N(mu, sigma), the model covariance the truth.
 pub(crate) fn reference_of(sigma: &DMatrix<f64>, n: usize, seed: u64) -> (Reference, DMatrix<f64>) {
-    let l = sigma.clone().cholesky().unwrap().l();
-    let mut rng = crate::rng::stream(seed, 1);
-    let base: Vec<(String, Vec<f64>)> =
-        (0..n).map(|i| (format!("b{i}"), draw(&l, &mut rng).iter().copied().collect())).collect();
-    let r = reference(&names(sigma.nrows()), &base, &rows(sigma), 365.0, seed).unwrap();
-    (r, l)
-}
-
-/// Nights of N(0, sigma) plus `shift(t)` (t from 0), judged against `r`.
-fn nights(
-    r: &Reference,
-    l: &DMatrix<f64>,
-    count: usize,
-    seed: u64,
-    shift: impl Fn(usize) -> DVector<f64>,
-) -> Vec<Judgement> {
-    let mut rng = crate::rng::stream(seed, 2);
-    let xs: Vec<Vec<f64>> = (0..count).map(|t| (draw(l, &mut rng) + shift(t)).iter().copied().collect()).collect();
-    judge(r, &xs).unwrap()
+    simulated_reference(sigma, n, seed).unwrap()
 }
 
 #[test]
@@ -43,8 +24,10 @@ fn in_control_nights_alarm_at_most_once_a_year() {
     let mut alarms = 0;
     for seed in 0..12 {
         let (r, l) = reference_of(&sigma, 10, 100 + seed);
-        alarms +=
-            nights(&r, &l, 365, 200 + seed, |_| DVector::zeros(16)).iter().filter(|j| j.alarm != Alarm::None).count();
+        alarms += simulated_nights(&r, &l, 365, 200 + seed, |_| DVector::zeros(16))
+            .iter()
+            .filter(|j| j.alarm != Alarm::None)
+            .count();
     }
     assert!(alarms <= 22, "{alarms} alarms in 12 x 365 in-control nights");
 }
@@ -57,7 +40,7 @@ fn a_step_of_5_sigma_is_flagged_on_its_first_night_and_named() {
         let (r, l) = reference_of(&sigma, 10, 300 + seed);
         for k in 0..16 {
             let step = 5.0 * sigma[(k, k)].sqrt();
-            let j = nights(&r, &l, 3, 400 + 16 * seed + k as u64, |_| {
+            let j = simulated_nights(&r, &l, 3, 400 + 16 * seed + k as u64, |_| {
                 let mut v = DVector::zeros(16);
                 v[k] = step;
                 v
@@ -87,7 +70,7 @@ fn a_step_of_5_sigma_is_flagged_on_its_first_night_and_named() {
 
 /// Nights until the first alarm (capped at `cap`).
 fn delay(r: &Reference, l: &DMatrix<f64>, seed: u64, cap: usize, shift: impl Fn(usize) -> DVector<f64>) -> usize {
-    nights(r, l, cap, seed, shift).iter().position(|j| j.alarm != Alarm::None).map_or(cap, |i| i + 1)
+    simulated_nights(r, l, cap, seed, shift).iter().position(|j| j.alarm != Alarm::None).map_or(cap, |i| i + 1)
 }
 
 /// Mean nights to the first alarm of a 1 sigma step and of a 0.1 sigma a night ramp in
