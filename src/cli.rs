@@ -6,7 +6,7 @@
 //! - 2: wrong usage (bad flags, bad flag values)
 //! - 3: data error: an input file or definition cannot be used (the message names
 //!   the file, the line and what to do)
-//! - 4: drift alarm: a nightly run flagged a parameter outside its control limits
+//! - 4: drift alarm: a session of a nightly run is out of control (a shift or a trend)
 //! - 5: another `meta run` holds the lock of the processed root
 
 use crate::cmd::{self, Outcome};

@@ -92,11 +92,11 @@ fn the_report_shows_the_registration_in_place_of_the_lines() {
 
 #[test]
 fn nightly_runs_take_a_table_session_too() {
-    // three nights of the same table: processed, fitted with the frame identified,
+    // four nights of the same table: processed, fitted with the frame identified,
     // and judged for drift (none: the nights are the same measurement)
     let dir = tempfile::tempdir().unwrap();
     let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/raw/ur10-ipa-b");
-    for night in ["2026-12-01", "2026-12-02", "2026-12-03"] {
+    for night in ["2026-12-01", "2026-12-02", "2026-12-03", "2026-12-04"] {
         let to = dir.path().join("raw").join(night);
         std::fs::create_dir_all(&to).unwrap();
         for f in ["dataset.toml", "measurements_joint_configurations.csv"] {
@@ -106,7 +106,7 @@ fn nightly_runs_take_a_table_session_too() {
     let pipeline = dir.path().join("nightly.toml");
     std::fs::write(
         &pipeline,
-        "mode = \"nightly\"\nmachine = \"ur10\"\nraw = \"raw\"\nprocessed = \"processed\"\nreports = \"reports\"\nfolds = 0\nbootstrap = 0\nframe = \"fit\"\n[drift]\nbaseline = 2\n",
+        "mode = \"nightly\"\nmachine = \"ur10\"\nraw = \"raw\"\nprocessed = \"processed\"\nreports = \"reports\"\nfolds = 0\nbootstrap = 0\nframe = \"fit\"\n[drift]\nbaseline = 3\n",
     )
     .unwrap();
     meta()
@@ -114,6 +114,8 @@ fn nightly_runs_take_a_table_session_too() {
         .arg(&pipeline)
         .assert()
         .success()
-        .stdout(predicate::str::contains("3 sessions processed, 0 already done, 0 failed"));
+        .stdout(predicate::str::contains("4 sessions processed, 0 already done, 0 failed"))
+        .stdout(predicate::str::contains("DRIFT").not());
     assert!(dir.path().join("processed/history.parquet").exists());
+    assert!(dir.path().join("processed/reference.json").exists());
 }
