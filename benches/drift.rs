@@ -1,9 +1,10 @@
 //! The nightly drift charts: estimating a reference (with its limits' calibration by
 //! simulation, once per reference) and judging a year of nights against it.
 
-use criterion::{Criterion, black_box, criterion_group, criterion_main};
+use criterion::{Criterion, criterion_group, criterion_main};
 use meta::nightly::spc;
 use rand::Rng;
+use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
     // 16 parameters with stds over three decades and correlated pairs
@@ -32,6 +33,37 @@ fn bench(c: &mut Criterion) {
     let r = spc::reference(&names, &base, &cov, 365.0, 0).unwrap();
     let year: Vec<Vec<f64>> = (0..365).map(|_| draw(&mut rng)).collect();
     c.bench_function("drift_judge_365_nights_16_params", |b| b.iter(|| spc::judge(black_box(&r), &year).unwrap()));
+    // what `meta run` does for a year of new sessions: each judged, as it is
+    // committed, against the history before it (a history of 375 x 16 rows)
+    let mut hist = Vec::new();
+    let sessions: Vec<String> = (0..375).map(|i| format!("2026-{:03}", i)).collect();
+    for (i, s) in sessions.iter().enumerate() {
+        let v = if i < 10 { base[i].1.clone() } else { year[i - 10].clone() };
+        for (k, n) in names.iter().enumerate() {
+            hist.push(row(s, n, v[k], cov[k][k].sqrt()));
+        }
+    }
+    let mut r10 = r.clone();
+    r10.sessions = sessions[..10].to_vec();
+    let stored = meta::nightly::drift::Stored { start: None, note: String::new(), reference: Some(r10) };
+    c.bench_function("drift_meta_run_judges_a_year_of_sessions_one_by_one", |b| {
+        b.iter(|| {
+            for s in &sessions[10..] {
+                black_box(meta::nightly::drift::judge_session(&mut hist, &stored, s));
+            }
+        })
+    });
+}
+
+fn row(session: &str, parameter: &str, identified: f64, std: f64) -> meta::nightly::history::Row {
+    meta::nightly::history::Row {
+        session: session.into(),
+        parameter: parameter.into(),
+        identified,
+        std,
+        std_total: std,
+        ..Default::default()
+    }
 }
 
 criterion_group! {

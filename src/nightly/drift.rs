@@ -203,9 +203,17 @@ pub fn judge_session(hist: &mut [Row], stored: &Stored, session: &str) -> Option
         return None;
     }
     let last = r.sessions.iter().chain(&r.screened).max().cloned().unwrap_or_default();
-    let after: Vec<&str> =
-        history::sessions(hist).into_iter().filter(|s| *s > last.as_str() && *s <= session).collect();
-    let xs: Option<Vec<Vec<f64>>> = after.iter().map(|s| values(hist, s, &r.names)).collect();
+    // one pass over the history: a run that processes a year of sessions judges each
+    // against all before it
+    let mut by_session: std::collections::HashMap<&str, std::collections::HashMap<&str, f64>> =
+        std::collections::HashMap::new();
+    for row in hist.iter().filter(|x| x.session.as_str() > last.as_str() && x.session.as_str() <= session) {
+        by_session.entry(row.session.as_str()).or_default().insert(row.parameter.as_str(), row.identified);
+    }
+    let mut after: Vec<&str> = by_session.keys().copied().collect();
+    after.sort_unstable();
+    let xs: Option<Vec<Vec<f64>>> =
+        after.iter().map(|s| r.names.iter().map(|n| by_session[s].get(n.as_str()).copied()).collect()).collect();
     let Some(judged) = xs.and_then(|xs| spc::judge(r, &xs)) else {
         mark(hist, session, "none", &format!("{id} (not judged: other parameters than the reference's)"));
         return None;

@@ -54,6 +54,42 @@ pub struct Row {
     pub contribution: f64,
 }
 
+impl Default for Row {
+    /// A row with no values: the limits and the charts unset (NaN), not judged.
+    fn default() -> Row {
+        Row {
+            machine: String::new(),
+            session: String::new(),
+            key: String::new(),
+            time_ms: 0,
+            parameter: String::new(),
+            unit: String::new(),
+            identified: f64::NAN,
+            std: f64::NAN,
+            std_total: f64::NAN,
+            flagged: false,
+            lower: f64::NAN,
+            upper: f64::NAN,
+            verify_position_before: f64::NAN,
+            verify_position_after: f64::NAN,
+            verify_orientation_after: f64::NAN,
+            reduced_chi2: f64::NAN,
+            temperature: None,
+            written_by: String::new(),
+            rejected: 0,
+            t2: f64::NAN,
+            t2_limit: f64::NAN,
+            mewma: f64::NAN,
+            mewma_limit: f64::NAN,
+            alarm: String::new(),
+            reference: String::new(),
+            z: f64::NAN,
+            ewma: f64::NAN,
+            contribution: f64::NAN,
+        }
+    }
+}
+
 pub fn read(path: &Path) -> anyhow::Result<Vec<Row>> {
     if !path.exists() {
         return Ok(Vec::new());

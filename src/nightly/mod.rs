@@ -196,9 +196,6 @@ fn process_session(
             identified: rep.fit.identified[c],
             std: rep.fit.std[c],
             std_total: rep.total_std(c),
-            flagged: false,
-            lower: f64::NAN,
-            upper: f64::NAN,
             verify_position_before: v.map_or(f64::NAN, |t| t.before.position_mean),
             verify_position_after: v.map_or(f64::NAN, |t| t.after.position_mean),
             verify_orientation_after: v.map_or(f64::NAN, |t| t.after.orientation_mean),
@@ -206,15 +203,7 @@ fn process_session(
             temperature,
             written_by: crate::version::long(),
             rejected: rep.rejected.len() as u32,
-            t2: f64::NAN,
-            t2_limit: f64::NAN,
-            mewma: f64::NAN,
-            mewma_limit: f64::NAN,
-            alarm: String::new(),
-            reference: String::new(),
-            z: f64::NAN,
-            ewma: f64::NAN,
-            contribution: f64::NAN,
+            ..Row::default()
         })
         .collect())
 }
