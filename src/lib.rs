@@ -26,6 +26,7 @@ pub mod kinematics;
 pub mod machine;
 pub mod nightly;
 pub mod pipeline;
+pub mod plan;
 pub mod progress;
 pub mod project;
 pub mod report;

@@ -14,7 +14,7 @@ const LAYERS: &[&[&str]] = &[
     &["kinematics"],
     &["identify"],
     &["dataset", "simulate"],
-    &["ingest", "fit", "compensate"],
+    &["ingest", "fit", "compensate", "plan"],
     &["report"],
     &["pipeline"],
     &["project"],
