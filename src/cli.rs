@@ -53,6 +53,9 @@ pub enum Command {
     Fit(cmd::fit::Args),
     /// Figures (PNG, SVG) and one page (report.md, report.html) of a fitted dataset.
     Report(cmd::report::Args),
+    /// Plan the calibration poses: the fewest for the parameters' std, sequenced, as
+    /// an axes.csv (plan.csv) and plan.json.
+    Plan(cmd::plan::Args),
     /// Run a pipeline: ingest, fit and report (default pipelines/demo.toml); nightly
     /// pipelines process every new session and track drift.
     Run(cmd::run::Args),
@@ -103,6 +106,7 @@ pub fn main() -> ExitCode {
         Command::Init(args) => cmd::init::run(args),
         Command::Machines(args) => cmd::machines::run(args),
         Command::Fit(args) => cmd::fit::run(args),
+        Command::Plan(args) => cmd::plan::run(args),
         Command::Report(args) => cmd::report::run(args),
         Command::Run(args) => cmd::run::run(args),
         Command::Simulate(args) => cmd::simulate::run(args),

@@ -10,6 +10,7 @@ pub mod fit;
 pub mod ingest;
 pub mod init;
 pub mod machines;
+pub mod plan;
 pub mod progress;
 pub mod report;
 pub mod run;
@@ -112,6 +113,26 @@ pub fn parse_open_share(s: &str) -> Result<f64, String> {
 }
 
 /// Parse `NAME=LO:HI`.
+/// The machine's measuring strokes with `--stroke NAME=LO:HI` overrides, each inside
+/// its joint's range.
+pub fn strokes(machine: &crate::machine::Machine, given: &[(String, f64, f64)]) -> anyhow::Result<Vec<(f64, f64)>> {
+    let mut strokes: Vec<(f64, f64)> = machine.joints.iter().map(|j| j.measure).collect();
+    for (name, lo, hi) in given {
+        let j = machine.joint_index(name).ok_or_else(|| {
+            crate::error::DataError(format!("--stroke {name}=...: machine {} has no joint {name}", machine.name))
+        })?;
+        let (min, max) = machine.joints[j].range;
+        if *lo < min || *hi > max {
+            return Err(crate::error::DataError(format!(
+                "--stroke {name}={lo}:{hi} leaves the joint's range {min}:{max}"
+            ))
+            .into());
+        }
+        strokes[j] = (*lo, *hi);
+    }
+    Ok(strokes)
+}
+
 pub fn parse_stroke(s: &str) -> Result<(String, f64, f64), String> {
     let (name, range) = s.split_once('=').ok_or("expected NAME=LO:HI, e.g. X=-280:0")?;
     let (lo, hi) = range.split_once(':').ok_or("expected NAME=LO:HI, e.g. X=-280:0")?;

@@ -123,17 +123,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         placement.translation_mm = t;
     }
     let noise_mm = args.noise;
-    let mut strokes: Vec<(f64, f64)> = machine.joints.iter().map(|j| j.measure).collect();
-    for (name, lo, hi) in &args.stroke {
-        let j = machine
-            .joint_index(name)
-            .ok_or_else(|| DataError(format!("--stroke {name}=...: machine {} has no joint {name}", machine.name)))?;
-        let (min, max) = machine.joints[j].range;
-        if *lo < min || *hi > max {
-            return Err(DataError(format!("--stroke {name}={lo}:{hi} leaves the joint's range {min}:{max}")).into());
-        }
-        strokes[j] = (*lo, *hi);
-    }
+    let strokes = super::strokes(&machine, &args.stroke)?;
     let spec = SimSpec {
         truth: truth.clone(),
         placement,

@@ -13,6 +13,8 @@
 //! `O(k m^2)`, not a refactorisation. The default criterion is minimax relative std:
 //! the largest ratio of a parameter's predicted std to its target.
 
+pub mod sequence;
+
 use crate::identify::{Observation, Problem};
 use crate::machine::{Machine, Sigma};
 use nalgebra::{DMatrix, DVector};
@@ -76,7 +78,28 @@ fn update(p: &DMatrix<f64>, j: &DMatrix<f64>, sign: f64) -> Option<DMatrix<f64>>
     Some(p - &pj * si * pj.transpose())
 }
 
-/// The best candidate to add to `p` (not in `taken`) and the covariance with it.
+/// The criterion after adding block `j` to covariance `p`, from the rank-k terms alone
+/// (`pj = P J'`, `S = I + J P J'`): the diagonal of `P' = P - pj S^-1 pj'` for minimax
+/// and A, and `log det P' = log det P - log det S` for D (`logdet` is log det P).
+fn score_after(p: &DMatrix<f64>, j: &DMatrix<f64>, target: &[f64], criterion: Criterion, logdet: f64) -> Option<f64> {
+    let pj = p * j.transpose();
+    let s = DMatrix::identity(j.nrows(), j.nrows()) + j * &pj;
+    if criterion == Criterion::D {
+        let c = s.cholesky()?;
+        return Some(logdet - c.l().diagonal().iter().map(|v| 2.0 * v.ln()).sum::<f64>());
+    }
+    let si = s.try_inverse()?;
+    let w = &pj * si;
+    let diag = (0..p.nrows()).map(|r| p[(r, r)] - w.row(r).dot(&pj.row(r)));
+    Some(match criterion {
+        Criterion::Minimax => diag.zip(target).map(|(v, t)| v.max(0.0).sqrt() / t).fold(0.0, f64::max),
+        _ => diag.zip(target).map(|(v, t)| v / (t * t)).sum(),
+    })
+}
+
+/// The best candidate to add to `p` (not in `taken`), the covariance with it and its
+/// score. Candidates are scored from their rank-k terms; only the winner's covariance
+/// is formed.
 fn best_addition(
     p: &DMatrix<f64>,
     blocks: &[DMatrix<f64>],
@@ -84,16 +107,14 @@ fn best_addition(
     target: &[f64],
     criterion: Criterion,
 ) -> Option<(usize, DMatrix<f64>, f64)> {
-    (0..blocks.len())
+    let logdet = if criterion == Criterion::D { score(p, target, Criterion::D) } else { 0.0 };
+    let (i, s) = (0..blocks.len())
         .into_par_iter()
         .filter(|&i| !taken[i])
-        .filter_map(|i| {
-            let q = update(p, &blocks[i], 1.0)?;
-            let s = score(&q, target, criterion);
-            s.is_finite().then_some((i, q, s))
-        })
+        .filter_map(|i| score_after(p, &blocks[i], target, criterion, logdet).filter(|s| s.is_finite()).map(|s| (i, s)))
         // ties go to the lower index: the result does not depend on the thread count
-        .min_by(|a, b| a.2.total_cmp(&b.2).then(a.0.cmp(&b.0)))
+        .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)))?;
+    Some((i, update(p, &blocks[i], 1.0)?, s))
 }
 
 /// A plan: the chosen candidates (in the order chosen), its criterion, and how many
