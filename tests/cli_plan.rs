@@ -38,6 +38,25 @@ fn a_plan_beats_random_poses_and_is_an_axes_csv() {
         .assert()
         .success();
     assert_eq!(std::fs::read(again.join("plan.csv")).unwrap(), csv.as_bytes());
+    // the plan is measured: simulate learns --poses, and the session ingests and fits
+    let raw = dir.path().join("session");
+    meta()
+        .args(["simulate", "--truth", "pipelines/table3-truth.toml", "--poses"])
+        .arg(out.join("plan.csv"))
+        .arg("--out")
+        .arg(&raw)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("(40 identify + 10 verify poses"));
+    let processed = dir.path().join("processed");
+    meta().arg("ingest").arg(&raw).arg("--out").arg(&processed).assert().success();
+    meta()
+        .arg("fit")
+        .arg(&processed)
+        .args(["--folds", "0", "--bootstrap", "0"])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("identified 16 parameters from 40 poses: converged"));
 }
 
 #[test]

@@ -24,6 +24,10 @@ pub struct Args {
     /// Number of verification poses.
     #[arg(long, default_value_t = 20)]
     pub verify: usize,
+    /// Measure these poses (an axes.csv, e.g. the plan.csv of `meta plan`) in place
+    /// of random ones; --identify and --verify are then ignored.
+    #[arg(long, value_name = "CSV")]
+    pub poses: Option<PathBuf>,
     /// Point noise, 1 sigma in mm: one value (isotropic) or x,y,z along the base axes.
     #[arg(long, default_value = "0.03,0.07,0.05", value_parser = super::parse_noise)]
     pub noise: [f64; 3],
@@ -134,6 +138,10 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         strokes,
         line_points: args.line_points,
         seed: args.seed,
+        given: match &args.poses {
+            Some(path) => given_poses(path, &machine)?,
+            None => Vec::new(),
+        },
     };
     let dialect = Dialect {
         separator: args.separator,
@@ -162,8 +170,8 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
     println!(
         "wrote {} ({} identify + {} verify poses, {} points) to {}",
         machine.name,
-        args.identify,
-        args.verify,
+        session.poses.iter().filter(|p| p.set == "identify").count(),
+        session.poses.iter().filter(|p| p.set == "verify").count(),
         session.points.len(),
         args.out.display()
     );
@@ -206,4 +214,21 @@ fn print_fit(machine: &Machine, k: &simulate::output::KnownFrameFit, truth: &[f6
             "verification on {n} poses: position error {pb:.4} -> {pa:.4} mm, orientation error {ob:.3e} -> {oa:.3e} rad"
         );
     }
+}
+
+/// The poses of an axes.csv (a plan): id, joint values, and whether it identifies (a
+/// row without a set identifies). A bad file stops with its line; bad rows likewise,
+/// since a plan is measured whole.
+fn given_poses(path: &Path, machine: &crate::machine::Machine) -> anyhow::Result<Vec<(String, Vec<f64>, bool)>> {
+    let file = std::fs::File::open(path)
+        .map_err(|e| DataError(format!("cannot read {}: {}", path.display(), crate::error::io_reason(&e))))?;
+    let log =
+        crate::ingest::axes::parse(file, &path.display().to_string(), machine).map_err(|e| DataError(e.to_string()))?;
+    if let Some(b) = log.bad_lines.first() {
+        return Err(DataError(format!("{}, line {}: {}: fix the plan", path.display(), b.line, b.reason)).into());
+    }
+    if log.rows.is_empty() {
+        return Err(DataError(format!("{}: no poses", path.display())).into());
+    }
+    Ok(log.rows.into_iter().map(|r| (r.id.to_string(), r.q, r.set != Some(crate::dataset::Set::Verify))).collect())
 }

@@ -30,6 +30,7 @@ fn spec(m: &Machine, truth: Vec<f64>, noise: f64) -> SimSpec {
         strokes: m.joints.iter().map(|j| j.measure).collect(),
         line_points: 10,
         seed: 9,
+        given: Vec::new(),
     }
 }
 

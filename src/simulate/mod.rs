@@ -104,6 +104,9 @@ pub struct SimSpec {
     pub strokes: Vec<(f64, f64)>,
     pub line_points: usize,
     pub seed: u64,
+    /// Poses given (a plan: id, joint values, identify or not) in place of random
+    /// ones; `n_identify` and `n_verify` are then ignored.
+    pub given: Vec<(String, Vec<f64>, bool)>,
 }
 
 impl SimSpec {
@@ -121,6 +124,7 @@ impl SimSpec {
             strokes: machine.joints.iter().map(|j| j.measure).collect(),
             line_points: 10,
             seed,
+            given: Vec::new(),
         }
     }
 }
@@ -186,12 +190,19 @@ pub fn simulate(machine: &Machine, spec: &SimSpec) -> Session {
     }
 
     let total = spec.n_identify + spec.n_verify;
-    let qs = random_joints(&spec.strokes, total, &mut pose_rng);
     let width = total.to_string().len().max(3);
+    let drawn: Vec<(String, Vec<f64>, bool)> = if spec.given.is_empty() {
+        random_joints(&spec.strokes, total, &mut pose_rng)
+            .into_iter()
+            .enumerate()
+            .map(|(i, q)| (format!("{:0width$}", i + 1), q, i < spec.n_identify))
+            .collect()
+    } else {
+        spec.given.clone()
+    };
     let mut poses = Vec::new();
-    for (i, q) in qs.into_iter().enumerate() {
-        let id = format!("{:0width$}", i + 1);
-        let set = if i < spec.n_identify { "identify" } else { "verify" };
+    for (id, q, identify) in drawn {
+        let set = if identify { "identify" } else { "verify" };
         let (p, z) = tcp(&q);
         let tip = measure(p, &mut noise_rng);
         let retracted = measure(p + z * spec.retract_mm, &mut noise_rng);

@@ -17,6 +17,7 @@ fn spec(m: &Machine) -> SimSpec {
         strokes: m.joints.iter().map(|j| j.measure).collect(),
         line_points: 8,
         seed: 3,
+        given: Vec::new(),
     }
 }
 
