@@ -23,6 +23,7 @@ fn session() -> (String, String) {
         strokes: m.joints.iter().map(|j| j.measure).collect(),
         line_points: 5,
         seed: 1,
+        given: Vec::new(),
     };
     let s = simulate::simulate(&m, &sp);
     let files = sa_writer::render(&m, &s, &Dialect::default());
