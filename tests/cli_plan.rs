@@ -60,6 +60,24 @@ fn a_plan_beats_random_poses_and_is_an_axes_csv() {
 }
 
 #[test]
+fn the_ur10_is_planned_for_positions_only_holding_what_positions_cannot_see() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ur10");
+    meta()
+        .args(["plan", "--machine", "ur10", "--poses", "60", "--positions-only", "--candidates", "2000", "--out"])
+        .arg(&out)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("planned 60 poses of ur10"))
+        .stdout(predicate::str::contains("tool_rx, tool_ry, tool_rz held at nominal"));
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("plan.json")).unwrap()).unwrap();
+    assert!(json["planned_max_ratio"].as_f64().unwrap() < json["random_max_ratio"].as_f64().unwrap());
+    // positions only: no retraction in the plan
+    let csv = std::fs::read_to_string(out.join("plan.csv")).unwrap();
+    assert!(csv.lines().nth(1).unwrap().ends_with(",,identify"), "{}", csv.lines().nth(1).unwrap());
+}
+
+#[test]
 fn bad_plans_are_clear_errors() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("p");

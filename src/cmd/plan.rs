@@ -47,6 +47,9 @@ pub struct Args {
     /// measures its tool axis.
     #[arg(long, default_value_t = 150.0)]
     pub retract: f64,
+    /// Plan for positions only (an SMR, a table of TCPs): the tool axis is not measured.
+    #[arg(long)]
+    pub positions_only: bool,
     /// Output folder (plan.csv, plan.json).
     #[arg(long)]
     pub out: PathBuf,
@@ -88,8 +91,15 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         .into());
     }
     let cands = plan::halton(&strokes, count, (args.seed as usize).wrapping_mul(7919) % 1_000_000);
-    let free = machine.identified();
-    let b = plan::blocks(&machine, &free, machine.sigma, &cands)
+    let sigma = if args.positions_only { crate::identify::position_only(machine.sigma) } else { machine.sigma };
+    let mut free = machine.identified();
+    let mut held = Vec::new();
+    if machine.auto_identify {
+        // what the poses cannot determine is held, as the fit holds it (from the
+        // first 500 candidates: the analysis only needs them to span the strokes)
+        (free, held) = plan::auto_free(&machine, &free, sigma, &cands[..count.min(500)]);
+    }
+    let b = plan::blocks(&machine, &free, sigma, &cands)
         .ok_or_else(|| DataError(format!("machine {}: no parameter is identified", machine.name)))?;
     // the target: N random candidates' std (seeded), which a plan must beat
     let mut rng = crate::rng::stream(args.seed, crate::rng::streams::POSES);
@@ -127,7 +137,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
     let order = plan::sequence::sequence(&qs, &speeds);
     let planned_time = plan::sequence::travel_time(&qs, &order, &speeds);
     let given_time = plan::sequence::travel_time(&qs, &(0..qs.len()).collect::<Vec<_>>(), &speeds);
-    let axis = crate::identify::axis_measured(&machine.sigma);
+    let axis = crate::identify::axis_measured(&sigma);
     let mut csv = String::from("pose");
     for j in &machine.joints {
         csv += &format!(",{}[{}]", j.name, if j.kind == crate::machine::JointKind::Prismatic { "mm" } else { "deg" });
@@ -152,6 +162,8 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         "seed": args.seed,
         "target": format!("the predicted std of {RANDOM_REFERENCE} random candidates"),
         "parameters": names,
+        "held": held,
+        "positions_only": args.positions_only,
         "target_std": target,
         "planned_std": planned_std,
         "random_std": random_std,
@@ -173,6 +185,9 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         ratio(&planned_std),
         random_std.as_deref().map_or("not determined".to_string(), |s| format!("{:.3}", ratio(s)))
     );
+    if !held.is_empty() {
+        println!("identify = \"auto\": {} held at nominal, which these strokes cannot separate", held.join(", "));
+    }
     println!("sequenced: axis travel {planned_time:.0} s, against {given_time:.0} s in the order chosen");
     println!("wrote plan.csv ({n} identify + {} verify poses) and plan.json to {}", verify.len(), args.out.display());
     Ok(Outcome::Done)

@@ -45,6 +45,26 @@ pub fn blocks(machine: &Machine, free: &[usize], sigma: Sigma, qs: &[Vec<f64>]) 
     Some((0..qs.len()).map(|i| DMatrix::from_fn(rows.len(), m, |r, c| lin.jt[(c, 6 * i + rows[r])])).collect())
 }
 
+/// `identify = "auto"` for a plan: the free parameters less what the identifiability
+/// analysis of the candidates proposes to hold (as the fit does), and those held.
+pub fn auto_free(machine: &Machine, free: &[usize], sigma: Sigma, qs: &[Vec<f64>]) -> (Vec<usize>, Vec<String>) {
+    let nominal = machine.nominal();
+    let chain = crate::kinematics::Chain::new(machine, &nominal);
+    let obs: Vec<Observation> =
+        qs.iter().map(|q| Observation { q: q.clone(), y: chain.pose(q), std: None, rot: None, axes: None }).collect();
+    let (mut free, mut held) = (free.to_vec(), Vec::new());
+    for _ in 0..machine.params.len() {
+        let Ok(problem) = Problem::new(machine, &obs, free.clone(), sigma) else { break };
+        let ident = crate::identify::identifiability::analyse(&problem, &nominal, &Default::default());
+        if ident.is_identifiable() || ident.proposed_fix.is_empty() {
+            break;
+        }
+        free.retain(|&i| !ident.proposed_fix.contains(&machine.params[i].name));
+        held.extend(ident.proposed_fix);
+    }
+    (free, held)
+}
+
 /// Information `sum J_i' J_i` of the poses `chosen`.
 pub fn information(blocks: &[DMatrix<f64>], chosen: &[usize]) -> DMatrix<f64> {
     let m = blocks.first().map_or(0, |b| b.ncols());
