@@ -140,7 +140,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
     let axis = crate::identify::axis_measured(&sigma);
     let mut csv = String::from("pose");
     for j in &machine.joints {
-        csv += &format!(",{}[{}]", j.name, if j.kind == crate::machine::JointKind::Prismatic { "mm" } else { "deg" });
+        csv += &format!(",{}[{}]", j.name, j.kind.unit().as_str());
     }
     csv += ",retract[mm],set\n";
     let retract = if axis { format!("{:.4}", args.retract) } else { String::new() };

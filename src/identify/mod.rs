@@ -249,14 +249,18 @@ impl<'a> Problem<'a> {
     }
 }
 
+/// `log(R_model' R_measured)` (rad, tool frame) of a measured rotation vector `rot`.
+fn rotation_residual(rm: &nalgebra::Matrix3<f64>, rot: &[f64; 3]) -> nalgebra::Vector3<f64> {
+    use crate::kinematics::so3;
+    so3::log(&(rm.transpose() * so3::exp(&nalgebra::Vector3::from(*rot))))
+}
+
 /// The residual of a pose that measures its orientation: the position difference, and
 /// `log(R_model' R_measured)`; the angular velocity rows 3..6 of `block` become that
 /// residual's derivative `J_l^-1 R_model' w` (see [`crate::kinematics::so3`]).
 fn rotation_rows(f: &Pose, rm: &nalgebra::Matrix3<f64>, y: &Pose, rot: &[f64; 3], block: &mut [f64], m: usize) -> Pose {
-    use crate::kinematics::so3;
-    let measured = so3::exp(&nalgebra::Vector3::from(*rot));
-    let phi = so3::log(&(rm.transpose() * measured));
-    let d = so3::left_jacobian_inverse(&phi) * rm.transpose();
+    let phi = rotation_residual(rm, rot);
+    let d = crate::kinematics::so3::left_jacobian_inverse(&phi) * rm.transpose();
     for c in 0..m {
         let w = nalgebra::Vector3::new(block[3 * m + c], block[4 * m + c], block[5 * m + c]);
         let v = d * w;
@@ -393,14 +397,13 @@ mod tests;
 /// a pose that measures its orientation, the rotation vector `log(R_model' R_measured)`
 /// in rad in place of the axis).
 pub fn residuals(machine: &Machine, params: &[f64], obs: &[Observation]) -> Vec<Pose> {
-    use crate::kinematics::so3;
     let chain = Chain::new(machine, params);
     obs.iter()
         .map(|o| {
             let (f, rm) = chain.pose_and_rotation(&o.q);
             match o.rot {
                 Some(rot) => {
-                    let phi = so3::log(&(rm.transpose() * so3::exp(&nalgebra::Vector3::from(rot))));
+                    let phi = rotation_residual(&rm, &rot);
                     [o.y[0] - f[0], o.y[1] - f[1], o.y[2] - f[2], phi[0], phi[1], phi[2]]
                 }
                 None => std::array::from_fn(|r| o.y[r] - f[r]),

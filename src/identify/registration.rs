@@ -136,10 +136,14 @@ fn xyz_intrinsic_deg(r: &Matrix3<f64>) -> [f64; 3] {
 /// The base frame link's axes (columns, in the measurement's coordinates) at `params`:
 /// what [`super::Observation::axes`] weighs residuals along.
 pub fn base_axes(machine: &Machine, params: &[f64]) -> Option<Matrix3<f64>> {
+    base_transform(machine, params).map(|t| t.fixed_view::<3, 3>(0, 0).into_owned())
+}
+
+/// The transform of the machine's first link alone at `params`.
+fn base_transform(machine: &Machine, params: &[f64]) -> Option<nalgebra::Matrix4<f64>> {
     let base = machine.links.first()?;
     let m = Machine { links: vec![base.clone()], ..machine.clone() };
-    let t = Chain::new(&m, params).transform(&vec![0.0; machine.joints.len()]);
-    Some(t.fixed_view::<3, 3>(0, 0).into_owned())
+    Some(Chain::new(&m, params).transform(&vec![0.0; machine.joints.len()]))
 }
 
 /// (parameter, coefficient, constant) of a field that is `constant + coef * p`, one
@@ -180,9 +184,7 @@ fn register_base(machine: &Machine, params: &[f64], obs: &[Observation]) -> Resu
     let (r, t, rms) = kabsch(&p, &m)
         .ok_or_else(|| format!("the registration of the base frame needs at least 3 poses ({} given)", obs.len()))?;
     // the new base: (R, t) after the nominal base
-    let base = &machine.links[0];
-    let b0 = crate::kinematics::Chain::new(&Machine { links: vec![base.clone()], ..machine.clone() }, params)
-        .transform(&vec![0.0; machine.joints.len()]);
+    let b0 = base_transform(machine, params).ok_or_else(|| format!("machine {}: {need}", machine.name))?;
     let r0 = b0.fixed_view::<3, 3>(0, 0).into_owned();
     let t0 = Vector3::new(b0[(0, 3)], b0[(1, 3)], b0[(2, 3)]);
     let rn = r * r0;

@@ -229,6 +229,9 @@ pub fn run(p: &Pipeline, machine: &Machine, progress: &dyn Progress) -> anyhow::
     let machine_bytes = machine.text.as_bytes();
     let hist_path = root.join(history::HISTORY_NAME);
     let mut hist = history::read(&hist_path)?;
+    // the reference, once it is estimated, judges the rest of the run: estimating it
+    // (its limits' calibration) once per run, not once per session
+    let mut stored: Option<drift::Stored> = None;
     for dir in session_dirs(&p.raw)? {
         let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         let key = session_key(&dir, p, machine_bytes)?;
@@ -250,8 +253,11 @@ pub fn run(p: &Pipeline, machine: &Machine, progress: &dyn Progress) -> anyhow::
                 }
                 hist.extend(rows);
                 if drift_on {
-                    let stored = drift::reference(&root, &hist, p)?;
-                    if let Some(v) = drift::judge_session(&mut hist, &stored, &name) {
+                    if stored.as_ref().is_none_or(|s| s.reference.is_none()) {
+                        stored = Some(drift::reference(&root, &hist, p)?);
+                    }
+                    let Some(s) = &stored else { continue };
+                    if let Some(v) = drift::judge_session(&mut hist, s, &name) {
                         if v.alarm != spc::Alarm::None {
                             out.alarms.push(v);
                         }

@@ -32,12 +32,17 @@ pub enum Criterion {
     A,
 }
 
+/// The candidates measured exactly by the nominal model: what their Jacobians and
+/// their identifiability are taken at.
+fn nominal_observations(machine: &Machine, nominal: &[f64], qs: &[Vec<f64>]) -> Vec<Observation> {
+    let chain = crate::kinematics::Chain::new(machine, nominal);
+    qs.iter().map(|q| Observation { q: q.clone(), y: chain.pose(q), std: None, rot: None, axes: None }).collect()
+}
+
 /// The weighted Jacobian block of each candidate pose (rows x free parameters).
 pub fn blocks(machine: &Machine, free: &[usize], sigma: Sigma, qs: &[Vec<f64>]) -> Option<Vec<DMatrix<f64>>> {
     let nominal = machine.nominal();
-    let chain = crate::kinematics::Chain::new(machine, &nominal);
-    let obs: Vec<Observation> =
-        qs.iter().map(|q| Observation { q: q.clone(), y: chain.pose(q), std: None, rot: None, axes: None }).collect();
+    let obs = nominal_observations(machine, &nominal, qs);
     let problem = Problem::new(machine, &obs, free.to_vec(), sigma).ok()?;
     let lin = problem.linearise(&nominal);
     let m = free.len();
@@ -49,9 +54,7 @@ pub fn blocks(machine: &Machine, free: &[usize], sigma: Sigma, qs: &[Vec<f64>]) 
 /// analysis of the candidates proposes to hold (as the fit does), and those held.
 pub fn auto_free(machine: &Machine, free: &[usize], sigma: Sigma, qs: &[Vec<f64>]) -> (Vec<usize>, Vec<String>) {
     let nominal = machine.nominal();
-    let chain = crate::kinematics::Chain::new(machine, &nominal);
-    let obs: Vec<Observation> =
-        qs.iter().map(|q| Observation { q: q.clone(), y: chain.pose(q), std: None, rot: None, axes: None }).collect();
+    let obs = nominal_observations(machine, &nominal, qs);
     let (mut free, mut held) = (free.to_vec(), Vec::new());
     for _ in 0..machine.params.len() {
         let Ok(problem) = Problem::new(machine, &obs, free.clone(), sigma) else { break };

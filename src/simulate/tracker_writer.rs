@@ -5,7 +5,7 @@
 //! machine's), and the beam breaks now and then.
 
 use super::{Role, Session};
-use crate::machine::{JointKind, Machine};
+use crate::machine::Machine;
 use crate::time::format_stamp as format_time;
 use nalgebra::Vector3;
 use rand::Rng;
@@ -69,7 +69,7 @@ pub fn render(
     let mut axes = String::from("time,pose,event");
     for &j in &order {
         let jt = &machine.joints[j];
-        let _ = write!(axes, ",{}[{}]", jt.name, if jt.kind == JointKind::Prismatic { "mm" } else { "deg" });
+        let _ = write!(axes, ",{}[{}]", jt.name, jt.kind.unit().as_str());
     }
     axes.push('\n');
     let mut log = String::from("time,x[mm],y[mm],z[mm],ux[mm],uy[mm],uz[mm],temp[C],pressure[hPa],humidity[%]\n");
