@@ -4,8 +4,9 @@
 //! both ways and fitted. Per parameter, the night-to-night scatter of the identified
 //! value is compared with the std each way reports (first-joint: the covariance std
 //! and the frame's first-order share combined, `std_total`; fit: the covariance std,
-//! the frame being part of the model). A chart that judges nights by that std needs the
-//! ratio near 1. The long run (`cargo test --release --test frame_nights -- --ignored
+//! the frame being part of the model), and with the cluster std of each
+//! (`std_cluster`, the nightly charts' model). A chart that judges nights by that std
+//! needs the ratio near 1. The long run (`cargo test --release --test frame_nights -- --ignored
 //! --nocapture`) prints the table quoted in the README; the short one checks the fitted
 //! frame's ratios on 20 nights.
 
@@ -18,26 +19,27 @@ fn meta(dir: &Path) -> Command {
     c
 }
 
-/// (parameter, identified value, std used) of one fitted dataset.
-fn params(dir: &Path, first_joint: bool) -> Vec<(String, f64, f64)> {
+/// (parameter, identified value, std of `column`) of one fitted dataset.
+fn params(dir: &Path, column: &str) -> Vec<(String, f64, f64)> {
     let path = dir.join("params.parquet");
     let df = meta::table::read_parquet(&path).unwrap();
     let names = meta::table::str_column(&df, "name", &path).unwrap();
     let value = meta::table::f64_column(&df, "identified", &path).unwrap();
-    let std = meta::table::f64_column(&df, if first_joint { "std_total" } else { "std" }, &path).unwrap();
+    let std = meta::table::f64_column(&df, column, &path).unwrap();
     names.into_iter().zip(value).zip(std).map(|((n, v), s)| (n, v, s)).collect()
 }
 
-/// Per parameter: (name, scatter over the nights / mean std), for each construction.
-fn nights(n: u64) -> [Vec<(String, f64)>; 2] {
+/// Per parameter: (name, scatter over the nights / rms std), for first-joint with
+/// `std_total`, fit with `std`, first-joint and fit with `std_cluster`.
+fn nights(n: u64, first_seed: u64) -> [Vec<(String, f64)>; 4] {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = tempfile::tempdir().unwrap();
-    let mut runs: [Vec<Vec<(String, f64, f64)>>; 2] = [Vec::new(), Vec::new()];
+    let mut runs: [Vec<Vec<(String, f64, f64)>>; 4] = Default::default();
     for night in 0..n {
         let raw = dir.path().join(format!("raw{night}"));
         meta(root)
             .args(["simulate", "--truth", "pipelines/table3-truth.toml", "--seed"])
-            .arg((101 + night).to_string())
+            .arg((first_seed + night).to_string())
             .arg("--out")
             .arg(&raw)
             .assert()
@@ -46,7 +48,8 @@ fn nights(n: u64) -> [Vec<(String, f64)>; 2] {
             let out = dir.path().join(format!("{frame}{night}"));
             meta(root).arg("ingest").arg(&raw).args(["--frame", frame, "--out"]).arg(&out).assert().success();
             meta(root).arg("fit").arg(&out).args(["--folds", "0", "--bootstrap", "0"]).assert().success();
-            runs[k].push(params(&out, k == 0));
+            runs[k].push(params(&out, if k == 0 { "std_total" } else { "std" }));
+            runs[k + 2].push(params(&out, "std_cluster"));
         }
     }
     runs.map(|r| {
@@ -56,7 +59,8 @@ fn nights(n: u64) -> [Vec<(String, f64)>; 2] {
                 let v: Vec<f64> = r.iter().map(|p| p[c].1).collect();
                 let mean = v.iter().sum::<f64>() / v.len() as f64;
                 let scatter = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() as f64 - 1.0)).sqrt();
-                let std = r.iter().map(|p| p[c].2).sum::<f64>() / r.len() as f64;
+                // the rms: the scatter's variance against the mean variance
+                let std = (r.iter().map(|p| p[c].2 * p[c].2).sum::<f64>() / r.len() as f64).sqrt();
                 (name.clone(), scatter / std)
             })
             .collect()
@@ -64,30 +68,38 @@ fn nights(n: u64) -> [Vec<(String, f64)>; 2] {
 }
 
 #[test]
-fn the_fitted_frames_std_describes_the_night_to_night_scatter() {
+fn the_fitted_frames_cluster_std_describes_the_night_to_night_scatter() {
     // 20 nights: a sample std over 19 degrees of freedom is within 0.53..1.54 of the
-    // true one in 99.9 % of cases, and alpha3's std is 0.73 of its scatter with either
-    // frame (40 nights, README): so 0.4..1.7 each, and the 18 ratios' median near 1
-    let [_, fit] = nights(20);
-    let outside: Vec<&(String, f64)> = fit.iter().filter(|(_, r)| !(0.4..1.7).contains(r)).collect();
-    assert!(outside.is_empty(), "scatter/std outside 0.4..1.7: {outside:?} of {fit:?}");
+    // true one in 99.9 % of cases, so each of the 18 ratios within 0.5..1.6 and their
+    // median near 1. The fit's (J'WJ)^-1 fails this: alpha3's is 1.4 times its scatter
+    // (README), which the 40-night run shows
+    let [_, _, _, fit] = nights(20, 101);
+    let outside: Vec<&(String, f64)> = fit.iter().filter(|(_, r)| !(0.5..1.6).contains(r)).collect();
+    assert!(outside.is_empty(), "scatter/std_cluster outside 0.5..1.6: {outside:?} of {fit:?}");
     let mut r: Vec<f64> = fit.iter().map(|(_, r)| *r).collect();
     r.sort_by(f64::total_cmp);
     let median = r[r.len() / 2];
-    assert!((0.85..1.2).contains(&median), "median scatter/std {median} of {fit:?}");
+    assert!((0.85..1.2).contains(&median), "median scatter/std_cluster {median} of {fit:?}");
 }
 
 #[test]
 #[ignore = "40 simulated nights, both frame constructions: run with --ignored --nocapture"]
 fn first_joint_against_fit_over_40_nights() {
-    let [fj, fit] = nights(40);
-    println!("| parameter | first-joint scatter / std_total | fit scatter / std |");
-    println!("|---|---|---|");
+    // FRAME_NIGHTS_SEED: the first night's seed (101 for the README's table), to see
+    // whether a parameter's ratio is the method's or the draw's
+    let first = std::env::var("FRAME_NIGHTS_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(101);
+    let [fj, fit, fj_cluster, fit_cluster] = nights(40, first);
+    println!(
+        "| parameter | first-joint scatter / std_total | fit scatter / std | first-joint / std_cluster | fit / std_cluster |"
+    );
+    println!("|---|---|---|---|---|");
     let mut names: Vec<&String> = fit.iter().map(|(n, _)| n).collect();
     names.extend(fj.iter().map(|(n, _)| n).filter(|n| !fit.iter().any(|(m, _)| m == *n)));
     for n in names {
         let a = fj.iter().find(|(m, _)| m == n).map_or("-".to_string(), |(_, r)| format!("{r:.2}"));
         let b = fit.iter().find(|(m, _)| m == n).map_or("-".to_string(), |(_, r)| format!("{r:.2}"));
-        println!("| {n} | {a} | {b} |");
+        let c = fj_cluster.iter().find(|(m, _)| m == n).map_or("-".to_string(), |(_, r)| format!("{r:.2}"));
+        let d = fit_cluster.iter().find(|(m, _)| m == n).map_or("-".to_string(), |(_, r)| format!("{r:.2}"));
+        println!("| {n} | {a} | {b} | {c} | {d} |");
     }
 }

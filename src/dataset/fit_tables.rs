@@ -23,6 +23,9 @@ pub struct ParamRow {
     /// What the base frame's uncertainty adds (NaN when not known).
     pub std_frame: f64,
     pub std_total: f64,
+    /// The sandwich std with the poses as clusters and the frame's share (NaN when not
+    /// known): what the poses' own residuals say, whatever the sigmas say.
+    pub std_cluster: f64,
     pub boot_mean: f64,
     pub boot_std: f64,
     pub ci_low: f64,
@@ -120,6 +123,7 @@ pub fn params_frame(rows: &[ParamRow]) -> PolarsResult<DataFrame> {
             f64s("std_pct", f(|r| r.std_pct)),
             f64s("std_frame", f(|r| r.std_frame)),
             f64s("std_total", f(|r| r.std_total)),
+            f64s("std_cluster", f(|r| r.std_cluster)),
             f64s("boot_mean", f(|r| r.boot_mean)),
             f64s("boot_std", f(|r| r.boot_std)),
             f64s("ci_low", f(|r| r.ci_low)),
@@ -140,6 +144,8 @@ pub fn read_params(path: &Path) -> anyhow::Result<Vec<ParamRow>> {
     let (bm, bs, lo, hi, ratio) =
         (col("boot_mean")?, col("boot_std")?, col("ci_low")?, col("ci_high")?, col("boot_std_ratio")?);
     let flagged = col("boot_flagged")?;
+    // a dataset fitted before the column existed
+    let cluster = col("std_cluster").unwrap_or_else(|_| vec![f64::NAN; names.len()]);
     Ok((0..names.len())
         .map(|i| ParamRow {
             name: names[i].clone(),
@@ -151,6 +157,7 @@ pub fn read_params(path: &Path) -> anyhow::Result<Vec<ParamRow>> {
             std_pct: pct[i],
             std_frame: sf[i],
             std_total: st[i],
+            std_cluster: cluster[i],
             boot_mean: bm[i],
             boot_std: bs[i],
             ci_low: lo[i],

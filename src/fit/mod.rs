@@ -146,6 +146,9 @@ pub struct FitReport {
     pub std_frame: Option<Vec<f64>>,
     /// The frame's covariance of the free parameters (its diagonal: `std_frame`).
     pub frame_covariance: Option<nalgebra::DMatrix<f64>>,
+    /// The sandwich covariance with the poses as clusters (`identify::cluster_covariance`;
+    /// a robust loss's own covariance is one already). None with too few poses.
+    pub cluster_covariance: Option<nalgebra::DMatrix<f64>>,
     pub identifiability: Identifiability,
     pub n_identify: usize,
     pub n_verify: usize,
@@ -178,13 +181,24 @@ pub struct FitReport {
 }
 
 impl FitReport {
-    /// The covariance of the free parameters with the frame's added: what one
-    /// session's values scatter by around the truth (`total_std` is its diagonal).
-    pub fn total_covariance(&self) -> nalgebra::DMatrix<f64> {
+    /// What one session's values scatter by around the truth: the cluster covariance
+    /// (the fit's `(J'WJ)^-1` where there is none) with the frame's added. Simulated
+    /// nights show why the cluster one: `(J'WJ)^-1` put alpha3's std at 1.4 times its
+    /// night-to-night scatter, since the tool axis from P and P' shares P's noise
+    /// (tests/frame_nights.rs).
+    pub fn session_covariance(&self) -> nalgebra::DMatrix<f64> {
+        let c = self.cluster_covariance.as_ref().unwrap_or(&self.fit.covariance);
         match &self.frame_covariance {
-            Some(f) => &self.fit.covariance + f,
-            None => self.fit.covariance.clone(),
+            Some(f) => c + f,
+            None => c.clone(),
         }
+    }
+
+    /// The cluster std and the frame's, combined (NaN without a cluster covariance).
+    pub fn cluster_std(&self, c: usize) -> f64 {
+        let Some(k) = &self.cluster_covariance else { return f64::NAN };
+        let f = self.frame_covariance.as_ref().map_or(0.0, |f| f[(c, c)]);
+        (k[(c, c)] + f).max(0.0).sqrt()
     }
 
     /// The covariance std and the frame's, combined (the covariance std alone when the
@@ -305,6 +319,11 @@ pub fn run(
         .frame_uncertainty
         .as_ref()
         .and_then(|fu| frame_uncertainty::propagate(machine, &ident, &fit, settings.sigma, fu));
+    let cluster_covariance = if settings.loss == Loss::None {
+        identify::cluster_covariance(&kept_problem, &fit.params)
+    } else {
+        Some(fit.covariance.clone())
+    };
     let std_frame =
         frame_covariance.as_ref().map(|c| (0..c.nrows()).map(|i| c[(i, i)].max(0.0).sqrt()).collect::<Vec<f64>>());
 
@@ -350,6 +369,7 @@ pub fn run(
         std_scale,
         std_frame,
         frame_covariance,
+        cluster_covariance,
         identifiability,
         n_identify: ident.len(),
         n_verify: verify.len(),

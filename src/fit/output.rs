@@ -29,6 +29,7 @@ pub fn param_rows(machine: &Machine, rep: &FitReport) -> Vec<ParamRow> {
                 std_pct: 100.0 * f.std[c] / f.identified[c].abs(),
                 std_frame: rep.std_frame.as_ref().map(|s| s[c]).unwrap_or(f64::NAN),
                 std_total: rep.total_std(c),
+                std_cluster: rep.cluster_std(c),
                 boot_mean: pick(|b| b.mean),
                 boot_std: pick(|b| b.std),
                 ci_low: pick(|b| b.ci_low),
@@ -182,7 +183,7 @@ pub fn write_all(
         &dir.join(dataset::CORRELATION),
         &mut fit_tables::correlation_frame(names, &correlation_rows(rep))?,
     )?;
-    let total = rep.total_covariance();
+    let total = rep.session_covariance();
     let rows: Vec<Vec<f64>> = (0..total.nrows()).map(|i| total.row(i).iter().copied().collect()).collect();
     table::write_parquet(&dir.join(dataset::COVARIANCE), &mut fit_tables::correlation_frame(names, &rows)?)?;
     table::write_parquet(&dir.join(dataset::RESIDUALS), &mut fit_tables::residuals_frame(&residual_rows(poses, rep))?)?;

@@ -353,6 +353,52 @@ impl FitOutcome {
     }
 }
 
+/// The sandwich covariance `A^-1 B A^-1` of the free parameters with the poses as
+/// clusters: `A = sum w_i J_i' J_i`, `B = sum w_i^2 (J_i' r_i)(J_i' r_i)'` over the
+/// poses' weighted rows (`w` the poses' weights, 1 for least squares). Unlike
+/// `(J'WJ)^-1` it holds whatever the sigmas say of a pose's components and their
+/// correlations: a tool axis derived from the tip P and the retracted P' shares P's
+/// noise, which a diagonal W cannot tell. With `leverage`, each pose's residuals are
+/// first divided by `(I - H_ii)^(1/2)`, `H_ii` its block of the hat matrix (Bell &
+/// McCaffrey's CR2): a fitted pose's residuals are smaller than its noise, the most
+/// for the poses that set a parameter alone. None when `A` is singular.
+pub fn sandwich(problem: &Problem, lin: &lm::Linearised, w: &[f64], leverage: bool) -> Option<DMatrix<f64>> {
+    let m = problem.n_free();
+    let mut a = DMatrix::zeros(m, m);
+    for (i, wi) in w.iter().enumerate().take(problem.obs.len()) {
+        let j = lin.jt.columns(6 * i, 6);
+        a += &j * j.transpose() * *wi;
+    }
+    let ai = lm::spd_inverse(&a)?;
+    let mut b = DMatrix::zeros(m, m);
+    for (i, wi) in w.iter().enumerate().take(problem.obs.len()) {
+        let j = lin.jt.columns(6 * i, 6);
+        let mut r = DVector::from(lin.rw.rows(6 * i, 6));
+        if leverage {
+            let h = j.transpose() * &ai * j * *wi;
+            let e = (DMatrix::identity(6, 6) - h).symmetric_eigen();
+            // a leverage of 1 (the pose alone sets a combination) leaves nothing to
+            // correct from: its residual is 0 whatever the factor
+            let inv_sqrt = e.eigenvalues.map(|v| if v > 1e-9 { 1.0 / v.sqrt() } else { 0.0 });
+            r = &e.eigenvectors * DMatrix::from_diagonal(&inv_sqrt) * e.eigenvectors.transpose() * r;
+        }
+        let jr = &j * r;
+        b += &jr * jr.transpose() * (wi * wi);
+    }
+    Some(&ai * b * &ai)
+}
+
+/// The least-squares fit's sandwich covariance (`sandwich` with unit weights and the
+/// leverage correction). None with no more poses than parameters.
+pub fn cluster_covariance(problem: &Problem, params: &[f64]) -> Option<DMatrix<f64>> {
+    let (n, m) = (problem.obs.len(), problem.n_free());
+    if n <= m {
+        return None;
+    }
+    let lin = problem.linearise(params);
+    sandwich(problem, &lin, &vec![1.0; n], true)
+}
+
 /// Run weighted LM on the kinematic problem from `start` (full parameter vector),
 /// without the identifiability check. Never fails: how it ended is in `termination`.
 pub fn solve(problem: &Problem, start: &[f64], opts: &FitOptions) -> FitOutcome {

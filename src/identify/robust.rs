@@ -322,17 +322,7 @@ pub fn fit_with_loss(
     // the sandwich covariance, from the unweighted problem's rows
     let lin = problem.linearise(&fit.params);
     let m = problem.n_free();
-    let mut a = nalgebra::DMatrix::zeros(m, m);
-    let mut b = nalgebra::DMatrix::zeros(m, m);
-    for (i, wi) in w.iter().enumerate() {
-        let j = lin.jt.columns(6 * i, 6);
-        let r = lin.rw.rows(6 * i, 6);
-        a += &j * j.transpose() * *wi;
-        let jr = &j * r;
-        b += &jr * jr.transpose() * (wi * wi);
-    }
-    if let Some(ai) = super::lm::spd_inverse(&a) {
-        let c = &ai * b * &ai;
+    if let Some(c) = super::sandwich(&problem, &lin, &w, false) {
         let std: Vec<f64> = (0..m).map(|k| c[(k, k)].max(0.0).sqrt()).collect();
         fit.correlation = nalgebra::DMatrix::from_fn(m, m, |i, j| c[(i, j)] / (std[i] * std[j]));
         fit.covariance = c;

@@ -219,8 +219,6 @@ pub fn judge_session(hist: &mut [Row], stored: &Stored, session: &str) -> Option
         return None;
     };
     let j = judged.last()?;
-    let sd: Vec<f64> = (0..r.names.len()).map(|i| r.covariance[i][i].sqrt()).collect();
-    let inflate = (1.0 + 1.0 / r.sessions.len() as f64).sqrt();
     for row in hist.iter_mut().filter(|x| x.session == session) {
         row.t2 = j.t2;
         row.t2_limit = r.limits.t2;
@@ -232,9 +230,10 @@ pub fn judge_session(hist: &mut [Row], stored: &Stored, session: &str) -> Option
             row.z = j.z[c];
             row.ewma = j.ewma[c];
             row.contribution = j.contribution[c];
-            // the per-parameter shift chart's limits, in the parameter's unit
-            row.lower = r.mean[c] - r.limits.z * sd[c] * inflate;
-            row.upper = r.mean[c] + r.limits.z * sd[c] * inflate;
+            // the per-parameter shift chart's limits in the parameter's unit: about
+            // the value the other parameters predict this session
+            row.lower = j.expected[c] - r.limits.z * j.spread[c];
+            row.upper = j.expected[c] + r.limits.z * j.spread[c];
             row.flagged = j.named.contains(&row.parameter);
         }
     }

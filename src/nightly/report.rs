@@ -45,16 +45,16 @@ where
         .y_desc(format!("identified {} ({})", p.0, p.1))
         .label_style(("sans-serif", 12))
         .draw()?;
-    if let (Some(first), Some(last)) = (limits.first(), limits.last()) {
-        for (k, label) in [(1usize, "shift chart limits (this parameter)"), (2, "")] {
-            let pick = |l: &(f64, f64, f64)| if k == 1 { l.1 } else { l.2 };
-            let s = chart.draw_series(std::iter::once(PathElement::new(
-                vec![(first.0 - 0.5, pick(first)), (last.0 + 0.5, pick(last))],
-                RED.stroke_width(2),
-            )))?;
-            if !label.is_empty() {
-                s.label(label).legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], RED.stroke_width(2)));
-            }
+    // the shift chart's limits move with the session: they are about the value the
+    // other parameters predict of this one (a regression-adjusted chart)
+    for (k, label) in [(1usize, "shift chart limits, given the other parameters"), (2, "")] {
+        let path: Vec<(f64, f64)> = limits.iter().map(|l| (l.0, if k == 1 { l.1 } else { l.2 })).collect();
+        if path.is_empty() {
+            break;
+        }
+        let s = chart.draw_series(std::iter::once(PathElement::new(path, RED.stroke_width(2))))?;
+        if !label.is_empty() {
+            s.label(label).legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], RED.stroke_width(2)));
         }
     }
     // the EWMA of the values (lambda of the trend charts), from the first session on

@@ -12,6 +12,11 @@
 //!   Bonferroni share of its budget).
 //! - **Trend charts.** A multivariate EWMA (MEWMA) and an EWMA per parameter, for small
 //!   persistent shifts and slow drift.
+//! - **Per parameter, regression-adjusted** (Hawkins 1991): a parameter's z is its
+//!   deviation from the value the other parameters predict of it, in its conditional
+//!   std, `(S^-1 d)_k / sqrt((S^-1)_kk)`. For a change of one parameter alone this is
+//!   the most powerful statistic; compound5's parameters correlate so strongly that a
+//!   step of one marginal std is 2 to 100 conditional stds for 14 of its 18.
 //! - **Limits.** No distribution fits a T^2 against a shrunk covariance estimated from
 //!   ten sessions, nor an EWMA's maximum over parameters, so every limit is calibrated
 //!   by simulation: baselines drawn from the reference itself, the same estimation
@@ -201,11 +206,18 @@ pub fn reference(
 pub struct Judgement {
     pub t2: f64,
     pub mewma: f64,
-    /// Per parameter: z, standardised EWMA, and the MYT conditional contribution to
-    /// T^2 (how much T^2 falls when the parameter is left out).
+    /// Per parameter: the regression-adjusted z (its deviation from what the other
+    /// parameters predict of it, in its conditional std), its standardised EWMA, and
+    /// the MYT conditional contribution to T^2 (how much T^2 falls when the parameter
+    /// is left out).
     pub z: Vec<f64>,
     pub ewma: Vec<f64>,
     pub contribution: Vec<f64>,
+    /// Per parameter: the value the others predict (reference mean plus regression on
+    /// the others' deviations), and the std of this session's value about it; the
+    /// shift chart's limits are `expected +- limits.z * spread`.
+    pub expected: Vec<f64>,
+    pub spread: Vec<f64>,
     pub alarm: Alarm,
     /// The parameters named behind an alarm, most telling first.
     pub named: Vec<String>,
@@ -232,7 +244,6 @@ impl Alarm {
 struct Charts {
     chol: nalgebra::Cholesky<f64, nalgebra::Dyn>,
     inv_diag: Vec<f64>,
-    sd: Vec<f64>,
     mean: DVector<f64>,
     /// sqrt(1 + 1/n): a new session's deviation from an estimated mean.
     inflate: f64,
@@ -251,7 +262,6 @@ impl Charts {
         let p = cov.nrows();
         Some(Charts {
             inv_diag: (0..p).map(|i| inv[(i, i)]).collect(),
-            sd: (0..p).map(|i| cov[(i, i)].sqrt()).collect(),
             chol,
             mean,
             inflate: (1.0 + 1.0 / n as f64).sqrt(),
@@ -264,12 +274,16 @@ impl Charts {
     }
 
     /// (T^2, max |z|, MEWMA, max |EWMA|) of the next session, and its per-parameter
-    /// z, EWMA and contributions.
-    fn step(&mut self, x: &DVector<f64>) -> ([f64; 4], Vec<f64>, Vec<f64>, Vec<f64>) {
+    /// values.
+    fn step(&mut self, x: &DVector<f64>) -> ([f64; 4], PerParameter) {
         let d = (x - &self.mean) / self.inflate;
         let w = self.chol.solve(&d);
         let t2 = d.dot(&w);
-        let z: Vec<f64> = d.iter().zip(&self.sd).map(|(v, s)| v / s).collect();
+        // regression-adjusted: parameter i's deviation from what the others predict
+        // of it, in its conditional std, (S^-1 d)_i / sqrt((S^-1)_ii); for a shift of
+        // one parameter alone the most powerful statistic, by a factor of
+        // sqrt(S_ii (S^-1)_ii) over the marginal z (4.5 at |rho| = 0.975)
+        let z: Vec<f64> = w.iter().zip(&self.inv_diag).map(|(v, i)| v / i.sqrt()).collect();
         let contribution: Vec<f64> = w.iter().zip(&self.inv_diag).map(|(v, i)| v * v / i).collect();
         self.t += 1;
         let l = self.lambda;
@@ -283,8 +297,20 @@ impl Charts {
         let mewma = self.e.dot(&self.chol.solve(&self.e)) / var;
         let ewma: Vec<f64> = self.z_ewma.iter().map(|v| v / var.sqrt()).collect();
         let max = |v: &[f64]| v.iter().fold(0.0f64, |a, b| a.max(b.abs()));
-        ([t2, max(&z), mewma, max(&ewma)], z, ewma, contribution)
+        let spread: Vec<f64> = self.inv_diag.iter().map(|i| self.inflate / i.sqrt()).collect();
+        let expected: Vec<f64> = (0..x.len()).map(|i| x[i] - self.inflate * w[i] / self.inv_diag[i]).collect();
+        let stats = [t2, max(&z), mewma, max(&ewma)];
+        (stats, PerParameter { z, ewma, contribution, expected, spread })
     }
+}
+
+/// What `Charts::step` finds per parameter (see `Judgement`).
+struct PerParameter {
+    z: Vec<f64>,
+    ewma: Vec<f64>,
+    contribution: Vec<f64>,
+    expected: Vec<f64>,
+    spread: Vec<f64>,
 }
 
 /// Judge `sessions` (in order, the first after the reference) against `r`.
@@ -295,7 +321,7 @@ pub fn judge(r: &Reference, sessions: &[Vec<f64>]) -> Option<Vec<Judgement>> {
         sessions
             .iter()
             .map(|x| {
-                let (s, z, ewma, contribution) = charts.step(&DVector::from_column_slice(x));
+                let (s, v) = charts.step(&DVector::from_column_slice(x));
                 let shift = s[0] > l.t2 || s[1] > l.z;
                 let trend = s[2] > l.mewma || s[3] > l.ewma;
                 let alarm = if shift {
@@ -305,8 +331,9 @@ pub fn judge(r: &Reference, sessions: &[Vec<f64>]) -> Option<Vec<Judgement>> {
                 } else {
                     Alarm::None
                 };
-                let named = name(&r.names, alarm, l, &z, &ewma, &contribution);
-                Judgement { t2: s[0], mewma: s[2], z, ewma, contribution, alarm, named }
+                let named = name(&r.names, alarm, l, &v.z, &v.ewma, &v.contribution);
+                let PerParameter { z, ewma, contribution, expected, spread } = v;
+                Judgement { t2: s[0], mewma: s[2], z, ewma, contribution, expected, spread, alarm, named }
             })
             .collect(),
     )

@@ -138,3 +138,27 @@ fn bad_settings_are_errors() {
     let base: Vec<(String, Vec<f64>)> = (0..5).map(|i| (format!("b{i}"), vec![0.0; 16])).collect();
     assert_eq!(reference(&names(16), &base, &rows(&sigma), 1.0, 0).unwrap_err(), SpcError::Arl0(1.0));
 }
+
+#[test]
+fn a_correlated_parameter_alone_is_judged_by_what_the_others_predict_of_it() {
+    // p1 follows p0 to |rho| near 0.98 (example_covariance): a step of 1 sigma of p1
+    // alone is 1 marginal sd but about sqrt(S_11 (S^-1)_11) (3.2) conditional sds
+    let sigma = truth(7);
+    let (r, l) = reference_of(&sigma, 10, 11);
+    let s = mat(&r.covariance);
+    let inv = s.clone().try_inverse().unwrap();
+    let gain = (s[(1, 1)] * inv[(1, 1)]).sqrt();
+    assert!(gain > 2.5, "p1's gain {gain}");
+    let mut x = DVector::from_column_slice(&r.mean);
+    x[1] += s[(1, 1)].sqrt();
+    let j = judge(&r, &[x.iter().copied().collect()]).unwrap();
+    let inflate = (1.0 + 1.0 / r.sessions.len() as f64).sqrt();
+    assert!((j[0].z[1] - gain / inflate).abs() < 1e-9, "z {} against {}", j[0].z[1], gain / inflate);
+    // the limits in the parameter's unit: z is the distance from the value the others
+    // predict, in the spread
+    for k in 0..16 {
+        let back = (x[k] - j[0].expected[k]) / j[0].spread[k];
+        assert!((back - j[0].z[k]).abs() < 1e-9, "p{k}: {back} against z {}", j[0].z[k]);
+    }
+    let _ = l;
+}
