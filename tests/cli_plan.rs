@@ -23,7 +23,7 @@ fn a_plan_beats_random_poses_and_is_an_axes_csv() {
         .stdout(predicate::str::contains("sequenced: axis travel"));
     let csv = std::fs::read_to_string(out.join("plan.csv")).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
-    assert_eq!(lines[0], "pose,Y[mm],X[mm],Z[mm],A[deg],B[deg],retract[mm],set");
+    assert_eq!(lines[0], "pose,X[mm],Y[mm],Z[mm],A[deg],B[deg],retract[mm],set");
     assert_eq!(lines.iter().filter(|l| l.ends_with(",identify")).count(), 40);
     assert_eq!(lines.iter().filter(|l| l.ends_with(",verify")).count(), 10);
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("plan.json")).unwrap()).unwrap();

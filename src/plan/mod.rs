@@ -13,6 +13,8 @@
 //! `O(k m^2)`, not a refactorisation. The default criterion is minimax relative std:
 //! the largest ratio of a parameter's predicted std to its target.
 
+pub mod build;
+pub mod output;
 pub mod sequence;
 
 use crate::identify::{Observation, Problem};
@@ -50,6 +52,53 @@ pub fn blocks(machine: &Machine, free: &[usize], sigma: Sigma, qs: &[Vec<f64>]) 
     Some((0..qs.len()).map(|i| DMatrix::from_fn(rows.len(), m, |r, c| lin.jt[(c, 6 * i + rows[r])])).collect())
 }
 
+/// The noise covariance of each candidate's weighted rows (rows x rows, in units of
+/// the sigmas) when the tracker measures the tip P and the retracted tip P' with the
+/// position sigmas each and the tool axis is `(P' - P) / |P' - P|`, as `meta
+/// simulate` measures it: the axis rows share P's noise (`-S N / r`) and carry
+/// `2 N S N / r^2`, `N = I - a a'`, not the sigmas `i, j, k` the fit weighs them by.
+/// For positions only, the identity.
+pub fn tip_noise(machine: &Machine, sigma: Sigma, qs: &[Vec<f64>], retract: f64) -> Vec<DMatrix<f64>> {
+    if !crate::identify::axis_measured(&sigma) {
+        return vec![DMatrix::identity(3, 3); qs.len()];
+    }
+    let chain = crate::kinematics::Chain::new(machine, &machine.nominal());
+    let s = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(sigma[0], sigma[1], sigma[2]).map(|v| v * v));
+    let w = DVector::from_iterator(6, sigma.iter().map(|v| 1.0 / v));
+    qs.iter()
+        .map(|q| {
+            let f = chain.pose(q);
+            let a = nalgebra::Vector3::new(f[3], f[4], f[5]);
+            let n = nalgebra::Matrix3::identity() - a * a.transpose();
+            let cross = -(s * n) / retract;
+            let axis = n * s * n * (2.0 / (retract * retract));
+            let mut c = DMatrix::zeros(6, 6);
+            c.view_mut((0, 0), (3, 3)).copy_from(&s);
+            c.view_mut((0, 3), (3, 3)).copy_from(&cross);
+            c.view_mut((3, 0), (3, 3)).copy_from(&cross.transpose());
+            c.view_mut((3, 3), (3, 3)).copy_from(&axis);
+            DMatrix::from_fn(6, 6, |i, j| c[(i, j)] * w[i] * w[j])
+        })
+        .collect()
+}
+
+/// The covariance of the identified parameters from the poses `chosen`, weighed as
+/// the fit weighs them but with each pose's true noise `noise` (`tip_noise`): the
+/// sandwich `H^-1 (sum J_i' C_i J_i) H^-1`, `H = sum J_i' J_i`. None when the poses do
+/// not determine every parameter.
+pub fn predicted_covariance(blocks: &[DMatrix<f64>], noise: &[DMatrix<f64>], chosen: &[usize]) -> Option<DMatrix<f64>> {
+    let hi = information(blocks, chosen).cholesky()?.inverse();
+    let m = hi.nrows();
+    let meat = chosen.iter().fold(DMatrix::zeros(m, m), |a, &i| a + blocks[i].transpose() * &noise[i] * &blocks[i]);
+    Some(&hi * meat * &hi)
+}
+
+/// The predicted std per parameter from `predicted_covariance`.
+pub fn sandwich_std(blocks: &[DMatrix<f64>], noise: &[DMatrix<f64>], chosen: &[usize]) -> Option<Vec<f64>> {
+    let c = predicted_covariance(blocks, noise, chosen)?;
+    Some((0..c.nrows()).map(|i| c[(i, i)].max(0.0).sqrt()).collect())
+}
+
 /// `identify = "auto"` for a plan: the free parameters less what the identifiability
 /// analysis of the candidates proposes to hold (as the fit does), and those held.
 pub fn auto_free(machine: &Machine, free: &[usize], sigma: Sigma, qs: &[Vec<f64>]) -> (Vec<usize>, Vec<String>) {
@@ -66,6 +115,16 @@ pub fn auto_free(machine: &Machine, free: &[usize], sigma: Sigma, qs: &[Vec<f64>
         held.extend(ident.proposed_fix);
     }
     (free, held)
+}
+
+/// Why the candidates `qs` cannot identify the free parameters (the fit's refusal:
+/// which combinations stay undetermined and what to hold), or None when they can.
+pub fn undetermined(machine: &Machine, free: &[usize], sigma: Sigma, qs: &[Vec<f64>]) -> Option<String> {
+    let nominal = machine.nominal();
+    let obs = nominal_observations(machine, &nominal, qs);
+    let problem = Problem::new(machine, &obs, free.to_vec(), sigma).ok()?;
+    let ident = crate::identify::identifiability::analyse(&problem, &nominal, &Default::default());
+    (!ident.is_identifiable()).then(|| ident.refusal())
 }
 
 /// Information `sum J_i' J_i` of the poses `chosen`.
@@ -140,6 +199,32 @@ fn best_addition(
     Some((i, update(p, &blocks[i], 1.0)?, s))
 }
 
+/// The first `n` candidates of the greedy D-optimal sequence: each the largest log det
+/// gain over those before it. Regularised by a prior information of 1e-6 of the
+/// largest candidate's on each parameter, so that the first steps are defined.
+pub fn greedy(blocks: &[DMatrix<f64>], n: usize) -> Option<Vec<usize>> {
+    let m = blocks.first()?.ncols();
+    let scale = blocks.iter().map(|b| b.norm_squared()).fold(0.0, f64::max).max(f64::MIN_POSITIVE);
+    let mut p = DMatrix::identity(m, m) / (1e-6 * scale);
+    let mut taken = vec![false; blocks.len()];
+    let mut chosen = Vec::with_capacity(n);
+    let unit = vec![1.0; m];
+    for _ in 0..n.min(blocks.len()) {
+        let (i, q, _) = best_addition(&p, blocks, &taken, &unit, Criterion::D)?;
+        taken[i] = true;
+        chosen.push(i);
+        p = q;
+    }
+    Some(chosen)
+}
+
+/// The largest ratio of predicted std to target of the poses `chosen` (infinite
+/// when they do not determine every parameter).
+pub fn max_ratio(blocks: &[DMatrix<f64>], chosen: &[usize], target: &[f64]) -> f64 {
+    predicted_std(blocks, chosen)
+        .map_or(f64::INFINITY, |s| s.iter().zip(target).map(|(a, t)| a / t).fold(0.0, f64::max))
+}
+
 /// A plan: the chosen candidates (in the order chosen), its criterion, and how many
 /// exchanges the passes made.
 #[derive(Debug, Clone, PartialEq)]
@@ -158,22 +243,34 @@ pub fn choose(blocks: &[DMatrix<f64>], n: usize, target: &[f64], criterion: Crit
     if n > blocks.len() || m == 0 {
         return None;
     }
-    let scale = blocks.iter().map(|b| b.norm_squared()).fold(0.0, f64::max).max(f64::MIN_POSITIVE);
-    let mut p = DMatrix::identity(m, m) / (1e-6 * scale);
-    let mut taken = vec![false; blocks.len()];
-    let mut chosen = Vec::with_capacity(n);
     // the greedy start is D-optimal whatever the criterion (the largest log det gain):
     // minimax greedily from nothing chases one parameter at a time into a corner the
     // exchanges cannot leave
-    for _ in 0..n {
-        let (i, q, _) = best_addition(&p, blocks, &taken, target, Criterion::D)?;
+    let mut chosen = greedy(blocks, n)?;
+    let mut taken = vec![false; blocks.len()];
+    for &i in &chosen {
         taken[i] = true;
-        chosen.push(i);
-        p = q;
     }
+    let mut exchanges = 0;
+    exchanges += exchange(blocks, &mut chosen, &mut taken, target, criterion, passes)?;
+    let p = information(blocks, &chosen).cholesky()?.inverse();
+    Some(Plan { score: score(&p, target, criterion), chosen, exchanges })
+}
+
+/// Up to `passes` exchange passes over `chosen` for `criterion`: each chosen pose
+/// taken out and the best candidate put in its place, kept when the criterion falls.
+/// Returns the exchanges made.
+fn exchange(
+    blocks: &[DMatrix<f64>],
+    chosen: &mut [usize],
+    taken: &mut [bool],
+    target: &[f64],
+    criterion: Criterion,
+    passes: usize,
+) -> Option<usize> {
     let exact =
         |chosen: &[usize]| -> Option<DMatrix<f64>> { information(blocks, chosen).cholesky().map(|c| c.inverse()) };
-    let mut p = exact(&chosen)?;
+    let mut p = exact(chosen)?;
     let mut best = score(&p, target, criterion);
     let mut exchanges = 0;
     for _ in 0..passes {
@@ -182,7 +279,7 @@ pub fn choose(blocks: &[DMatrix<f64>], n: usize, target: &[f64], criterion: Crit
             let out = chosen[slot];
             let Some(without) = update(&p, &blocks[out], -1.0) else { continue };
             taken[out] = false;
-            match best_addition(&without, blocks, &taken, target, criterion) {
+            match best_addition(&without, blocks, taken, target, criterion) {
                 Some((i, q, s)) if s < best * (1.0 - 1e-9) && i != out => {
                     taken[i] = true;
                     chosen[slot] = i;
@@ -195,13 +292,13 @@ pub fn choose(blocks: &[DMatrix<f64>], n: usize, target: &[f64], criterion: Crit
             }
         }
         // the updates drift by rounding: start each pass from the exact inverse
-        p = exact(&chosen)?;
+        p = exact(chosen)?;
         best = score(&p, target, criterion);
         if !improved {
             break;
         }
     }
-    Some(Plan { chosen, score: best, exchanges })
+    Some(exchanges)
 }
 
 /// Observability indices of an information matrix (weighted, the parameters scaled
@@ -231,6 +328,37 @@ pub fn indices(blocks: &[DMatrix<f64>], chosen: &[usize]) -> Indices {
         o3: lo,
         o4: if hi > 0.0 { lo * lo / hi } else { 0.0 },
     }
+}
+
+/// The grid of the strokes' ends and middles (3^k points for k joints), or of their
+/// ends alone (2^k) where 3^k exceeds `most`, or nothing where 2^k does too. A stroke
+/// that reaches its axis' range end stops `INSET` of the range short of it: there
+/// the fit warns that the axis may behave differently.
+const INSET: f64 = 0.015;
+
+pub fn stroke_grid(strokes: &[(f64, f64)], ranges: &[(f64, f64)], most: usize) -> Vec<Vec<f64>> {
+    let k = strokes.len() as u32;
+    let strokes: Vec<(f64, f64)> = strokes
+        .iter()
+        .zip(ranges)
+        .map(|(&(lo, hi), &(a, b))| (lo.max(a + INSET * (b - a)), hi.min(b - INSET * (b - a))))
+        .collect();
+    let fits = |l: usize| l.checked_pow(k).is_some_and(|n| n <= most);
+    // more levels do not help: with 4 or 5, compound5's 60 poses came out the same
+    let Some(levels) = [3, 2].into_iter().find(|&l| fits(l)) else { return Vec::new() };
+    (0..levels.pow(k))
+        .map(|g| {
+            let mut c = g;
+            strokes
+                .iter()
+                .map(|&(lo, hi)| {
+                    let v = lo + (hi - lo) * (c % levels) as f64 / (levels - 1) as f64;
+                    c /= levels;
+                    v
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// `n` points of the Halton sequence (bases 2, 3, 5, ...) scaled into `strokes`,

@@ -164,6 +164,12 @@ fn sa_file(session: &Session, d: &Dialect, keep: &dyn Fn(Role) -> bool) -> Vec<u
     s.into_bytes()
 }
 
+/// An axes.csv of `rows` as the default dialect writes it (mm, deg, a `set` column):
+/// what `meta plan` writes as plan.csv.
+pub fn axes_csv(machine: &Machine, rows: &[AxisRow]) -> Vec<u8> {
+    axes_file(machine, rows, &Dialect::default())
+}
+
 fn axes_file(machine: &Machine, rows: &[AxisRow], d: &Dialect) -> Vec<u8> {
     let nl = d.line_ending.as_str();
     let order = machine.axis_column_order();

@@ -1,0 +1,210 @@
+//! A plan's files: `plan.csv` (an axes.csv as ingest reads it, written by the
+//! project's axes.csv writer), `plan.parquet` (the same rows with their order),
+//! `plan.json` (the criterion, predicted stds, indices, the curve) and, for machines
+//! whose joints are G-code axes, `plan.nc` (the program the machine runs).
+
+use super::build::Built;
+use crate::machine::{JointKind, Machine};
+use crate::simulate::AxisRow;
+use nalgebra::{DMatrix, DVector, Vector3};
+use polars::prelude::*;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The plan's poses as axis rows: `P001..` identify poses in the order of measurement,
+/// then `V001..` verify poses. `retract`: the spindle retraction of P' (None for
+/// positions only).
+pub fn rows(built: &Built, retract: Option<f64>) -> Vec<AxisRow> {
+    let named = |prefix: &str, qs: &[Vec<f64>], set: &'static str| -> Vec<AxisRow> {
+        qs.iter()
+            .enumerate()
+            .map(|(k, q)| AxisRow { id: format!("{prefix}{:03}", k + 1), q: q.clone(), retract, set: Some(set) })
+            .collect()
+    };
+    let mut r = named("P", &built.identify, "identify");
+    r.extend(named("V", &built.verify, "verify"));
+    r
+}
+
+/// `plan.parquet`: a row per pose with its place in the session (`sequence`), the
+/// joint columns as in plan.csv, the retraction and the set.
+pub fn frame(machine: &Machine, rows: &[AxisRow]) -> PolarsResult<DataFrame> {
+    let mut cols = vec![
+        Column::new("sequence".into(), (1..=rows.len() as u32).collect::<Vec<u32>>()),
+        Column::new("pose".into(), rows.iter().map(|r| r.id.as_str()).collect::<Vec<_>>()),
+    ];
+    for j in machine.axis_column_order() {
+        let jt = &machine.joints[j];
+        let name = format!("{}[{}]", jt.name, jt.kind.unit().as_str());
+        cols.push(Column::new(name.into(), rows.iter().map(|r| r.q[j]).collect::<Vec<f64>>()));
+    }
+    cols.push(Column::new("retract[mm]".into(), rows.iter().map(|r| r.retract).collect::<Vec<Option<f64>>>()));
+    cols.push(Column::new("set".into(), rows.iter().map(|r| r.set.unwrap_or("")).collect::<Vec<_>>()));
+    DataFrame::new(rows.len(), cols)
+}
+
+/// `plan.json`.
+pub fn json(built: &Built, verify: usize, poses_asked: Option<usize>) -> serde_json::Value {
+    let finite = |v: &[f64]| -> Vec<Option<f64>> { v.iter().map(|x| x.is_finite().then_some(*x)).collect() };
+    serde_json::json!({
+        "machine": built.machine,
+        "criterion": format!("{:?}", built.criterion).to_lowercase(),
+        "poses": built.identify.len(),
+        "poses_asked": poses_asked,
+        "verify": verify,
+        "candidates": built.candidates,
+        "seed": built.seed,
+        "target": built.target,
+        "parameters": built.names,
+        "held": built.held,
+        "positions_only": built.positions_only,
+        "target_std": finite(&built.target_std),
+        "planned_std": built.planned_std,
+        "random_std": built.random_std,
+        "planned_max_ratio": built.planned_max_ratio,
+        "random_max_ratio": built.random_max_ratio,
+        "scatter": {
+            "about": "what the identified values will scatter by when the tracker measures P and P' with the position sigmas each (the sandwich of the fit's weighting with that noise; the fit's std_cluster)",
+            "target_std": finite(&built.scatter_target),
+            "planned_std": built.scatter_std,
+            "random_std": built.scatter_random_std,
+            "planned_max_ratio": built.scatter_max_ratio,
+            "random_max_ratio": built.scatter_random_max_ratio,
+        },
+        "planned_indices": built.planned_indices,
+        "random_indices": built.random_indices,
+        "exchanges": built.exchanges,
+        "travel_time_s": built.travel_time_s,
+        "travel_time_unsequenced_s": built.travel_time_unsequenced_s,
+        "curve": built.curve,
+        "search": built.search.iter().map(|(n, r)| serde_json::json!({"poses": n, "max_ratio": r})).collect::<Vec<_>>(),
+    })
+}
+
+/// G-code axis letters a joint may be named.
+const LETTERS: [&str; 9] = ["X", "Y", "Z", "A", "B", "C", "U", "V", "W"];
+
+#[derive(Debug, thiserror::Error)]
+pub enum NcError {
+    #[error("plan.nc: joint {0} of {1} is not a G-code axis (X, Y, Z, A, B, C, U, V, W): leave out --nc")]
+    NotAnAxis(String, String),
+    #[error(
+        "plan.nc: the prismatic axes of {0} cannot move the tip along the tool axis at pose {1} (fewer than three independent linear axes): measure P' another way, or leave out --nc"
+    )]
+    NoRetraction(String, String),
+    #[error(
+        "plan.nc: retracting {retract} mm at pose {pose} takes {joint} to {value:.3}, outside its range {lo}..{hi}: lower --retract"
+    )]
+    OutOfRange { retract: f64, pose: String, joint: String, value: f64, lo: f64, hi: f64 },
+}
+
+/// The joint vector of P' for the pose `q`: the tip moved by `retract` along the tool
+/// axis (as `meta simulate` measures P') by the prismatic joints alone, from the
+/// nominal model. A prismatic joint moves the tip along a fixed direction, so the
+/// increments solve a 3 x k linear system exactly.
+fn retracted(machine: &Machine, q: &[f64], retract: f64) -> Option<Vec<f64>> {
+    let chain = crate::kinematics::Chain::new(machine, &machine.nominal());
+    let f = chain.pose(q);
+    let (p, z) = (Vector3::new(f[0], f[1], f[2]), Vector3::new(f[3], f[4], f[5]));
+    let lin: Vec<usize> = (0..q.len()).filter(|&j| machine.joints[j].kind == JointKind::Prismatic).collect();
+    let mut a = DMatrix::zeros(3, lin.len());
+    for (c, &j) in lin.iter().enumerate() {
+        let mut qj = q.to_vec();
+        qj[j] += 1.0;
+        let g = chain.pose(&qj);
+        for r in 0..3 {
+            a[(r, c)] = g[r] - p[r];
+        }
+    }
+    let svd = a.clone().svd(true, true);
+    if svd.singular_values.iter().filter(|s| **s > 1e-9).count() < 3 {
+        return None;
+    }
+    let d = svd.solve(&DVector::from_column_slice((z * retract).as_slice()), 1e-12).ok()?;
+    let mut out = q.to_vec();
+    for (c, &j) in lin.iter().enumerate() {
+        out[j] += d[c];
+    }
+    Some(out)
+}
+
+/// `plan.nc`: absolute G01 moves to each pose, a dwell for the tracker, and where the
+/// tool axis is measured the retraction to P' with its dwell. The feed is the slowest
+/// linear axis' speed (mm/min).
+pub fn nc(machine: &Machine, rows: &[AxisRow], speeds: &[f64], dwell_s: f64, header: &str) -> Result<String, NcError> {
+    let order = machine.axis_column_order();
+    if let Some(j) = machine.joints.iter().find(|j| !LETTERS.contains(&j.name.as_str())) {
+        return Err(NcError::NotAnAxis(j.name.clone(), machine.name.clone()));
+    }
+    let feed = (0..machine.joints.len())
+        .filter(|&j| machine.joints[j].kind == JointKind::Prismatic)
+        .map(|j| speeds[j] * 60.0)
+        .fold(f64::INFINITY, f64::min);
+    let feed = if feed.is_finite() { feed } else { 1000.0 };
+    let words = |q: &[f64]| -> String {
+        order.iter().map(|&j| format!("{}{:.4}", machine.joints[j].name, q[j])).collect::<Vec<_>>().join(" ")
+    };
+    let mut s = String::new();
+    let _ = writeln!(s, "%");
+    for line in header.lines() {
+        let _ = writeln!(s, "({})", line.replace(['(', ')'], ""));
+    }
+    let _ = writeln!(
+        s,
+        "(each pose: move, dwell {dwell_s} s for the tracker; P' is the tip retracted along the tool axis)"
+    );
+    let _ = writeln!(s, "G90 G21 G94");
+    for row in rows {
+        let _ = writeln!(s, "({} {})", row.id, row.set.unwrap_or(""));
+        let _ = writeln!(s, "G01 {} F{feed:.0}", words(&row.q));
+        let _ = writeln!(s, "G04 P{dwell_s}");
+        if let Some(r) = row.retract {
+            let q = retracted(machine, &row.q, r)
+                .ok_or_else(|| NcError::NoRetraction(machine.name.clone(), row.id.clone()))?;
+            for (j, jt) in machine.joints.iter().enumerate() {
+                let (lo, hi) = jt.range;
+                if !(lo - 1e-9..=hi + 1e-9).contains(&q[j]) {
+                    return Err(NcError::OutOfRange {
+                        retract: r,
+                        pose: row.id.clone(),
+                        joint: jt.name.clone(),
+                        value: q[j],
+                        lo,
+                        hi,
+                    });
+                }
+            }
+            let _ = writeln!(s, "({}' retracted {r} mm)", row.id);
+            let _ = writeln!(s, "G01 {}", words(&q));
+            let _ = writeln!(s, "G04 P{dwell_s}");
+        }
+    }
+    let _ = writeln!(s, "M30");
+    let _ = writeln!(s, "%");
+    Ok(s)
+}
+
+/// Writes plan.csv, plan.parquet and plan.json into `dir` (and `nc` as plan.nc), each
+/// through a temporary file.
+pub fn write(
+    dir: &Path,
+    machine: &Machine,
+    rows: &[AxisRow],
+    json: &serde_json::Value,
+    nc: Option<&str>,
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    crate::atomic::write(&dir.join("plan.csv"), &crate::simulate::sa_writer::axes_csv(machine, rows))?;
+    crate::table::write_parquet(&dir.join("plan.parquet"), &mut frame(machine, rows)?)?;
+    match nc {
+        Some(nc) => crate::atomic::write(&dir.join("plan.nc"), nc.as_bytes())?,
+        // an earlier plan's program must not pass for this one's
+        None => match std::fs::remove_file(dir.join("plan.nc")) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e.into()),
+            _ => {}
+        },
+    }
+    // plan.json last: a reader that finds it finds the plan's other files
+    crate::atomic::write(&dir.join("plan.json"), serde_json::to_string_pretty(json)?.as_bytes())?;
+    Ok(())
+}
