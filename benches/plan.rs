@@ -1,5 +1,7 @@
 //! `meta plan`'s work: 10,000 candidates of compound5 down to 50 poses (greedy
-//! D-optimal start, minimax exchange passes), the candidates' Jacobians included.
+//! D-optimal start, minimax exchange passes), the candidates' Jacobians included; and
+//! the whole plan as the command builds it (the stroke grid, identifiability, the
+//! sandwich with the tips' noise, verify poses, sequencing, the curve).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use meta::machine::Machine;
@@ -22,6 +24,20 @@ fn bench(c: &mut Criterion) {
             plan::choose(&blocks, 50, &target, Design::Minimax, 3).unwrap()
         })
     });
+    let req = plan::build::Request {
+        strokes: strokes.clone(),
+        speeds: plan::build::default_speeds(&m),
+        poses: Some(50),
+        verify: 20,
+        candidates: 10_000,
+        seed: 0,
+        criterion: Design::Minimax,
+        positions_only: false,
+        target: plan::build::Target::default(),
+        retract: 150.0,
+        linear_retraction: false,
+    };
+    g.bench_function("meta_plan_50_poses_whole", |b| b.iter(|| plan::build::build(&m, black_box(&req)).unwrap()));
     g.finish();
 }
 

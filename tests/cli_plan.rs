@@ -97,3 +97,82 @@ fn bad_plans_are_clear_errors() {
         .stderr(predicate::str::contains("leaves the joint's range"));
     plan(&["--poses", "2", "--candidates", "500"]).code(3).stderr(predicate::str::contains("plan more poses"));
 }
+
+#[test]
+fn a_target_std_finds_the_fewest_poses_and_a_program_the_machine_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let target = dir.path().join("target.toml");
+    std::fs::write(&target, "# 1.2 times what 100 random poses give\nratio = 1.2\nrandom = 100\n").unwrap();
+    let out = dir.path().join("fewest");
+    meta()
+        .args(["plan", "--candidates", "2000", "--verify", "5", "--nc", "--target-std"])
+        .arg(&target)
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("the fewest poses that meet the target (1.2 times the predicted std"))
+        .stdout(predicate::str::contains("plan.nc"));
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("plan.json")).unwrap()).unwrap();
+    let n = json["poses"].as_u64().unwrap();
+    assert!(json["planned_max_ratio"].as_f64().unwrap() <= 1.0);
+    // one pose fewer was tried and fell short
+    let search = json["search"].as_array().unwrap();
+    let short = search.iter().find(|s| s["poses"].as_u64() == Some(n - 1)).expect("n - 1 tried");
+    assert!(short["max_ratio"].as_f64().unwrap() > 1.0, "{search:?}");
+    assert!(json["curve"].as_array().unwrap().len() > 5);
+    // plan.parquet: the rows of plan.csv, in order
+    let path = out.join("plan.parquet");
+    let df = meta::table::read_parquet(&path).unwrap();
+    assert_eq!(df.height() as u64, n + 5);
+    let poses = meta::table::str_column(&df, "pose", &path).unwrap();
+    assert_eq!((poses[0].as_str(), poses[n as usize].as_str()), ("P001", "V001"));
+    assert!(meta::table::f64_column(&df, "X[mm]", &path).is_ok());
+    // plan.nc: a move and a dwell per pose, the retraction and its dwell, the end
+    let nc = std::fs::read_to_string(out.join("plan.nc")).unwrap();
+    let count = |w: &str| nc.lines().filter(|l| l.starts_with(w)).count() as u64;
+    assert_eq!(count("G01 "), 2 * (n + 5), "{nc}");
+    assert_eq!(count("G04 P3"), 2 * (n + 5));
+    assert!(nc.contains("(P001' retracted 150 mm)") && nc.trim_end().ends_with('%'));
+    // no --nc: an earlier program does not stay behind
+    meta().args(["plan", "--poses", "20", "--candidates", "500", "--out"]).arg(&out).assert().success();
+    assert!(!out.join("plan.nc").exists());
+}
+
+#[test]
+fn bad_targets_are_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("p");
+    let target = |text: &str| {
+        let path = dir.path().join("t.toml");
+        std::fs::write(&path, text).unwrap();
+        let mut c = meta();
+        c.args(["plan", "--candidates", "500", "--verify", "5", "--target-std"]).arg(&path).arg("--out").arg(&out);
+        c.assert()
+    };
+    target("[std]\nL1 = 1e-9\n").code(3).stderr(predicate::str::contains("no plan of up to"));
+    target("[std]\nL9 = 0.01\n").code(3).stderr(predicate::str::contains("the target names L9"));
+    target("[std]\nL1 = -1\n").code(3).stderr(predicate::str::contains("give a positive std"));
+    target("ratio = 1\n[std]\nL1 = 1\n").code(3).stderr(predicate::str::contains("not both"));
+    target("colour = 3\n").code(3).stderr(predicate::str::contains("t.toml"));
+    // neither --poses nor --target-std
+    meta().args(["plan", "--out"]).arg(&out).assert().code(2);
+    // plan.nc needs G-code axes
+    meta()
+        .args([
+            "plan",
+            "--machine",
+            "ur10",
+            "--poses",
+            "30",
+            "--positions-only",
+            "--candidates",
+            "500",
+            "--nc",
+            "--out",
+        ])
+        .arg(&out)
+        .assert()
+        .code(3)
+        .stderr(predicate::str::contains("is not a G-code axis"));
+}

@@ -118,6 +118,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         positions_only: args.positions_only,
         target,
         retract: args.retract,
+        linear_retraction: args.nc,
     };
     let built = build::build(&machine, &req).map_err(|e| DataError(e.to_string()))?;
     let nc = args.nc.then_some(NcSettings { dwell_s: args.dwell });
@@ -193,6 +194,12 @@ pub fn summary(built: &Built, req: &Request, files: &[&str], out: &Path) -> Vec<
     if let (Some(p), Some(r)) = (built.scatter_max_ratio, built.scatter_random_max_ratio) {
         lines.push(format!(
             "with the tips' noise (P and P' measured, what the fitted values scatter by): at most {p:.3} of the target's ({n} random: {r:.3})"
+        ));
+    }
+    if built.unreachable > 0 {
+        lines.push(format!(
+            "plan.nc retracts P' with the linear axes: {} candidates whose retraction leaves an axis' range were left out",
+            built.unreachable
         ));
     }
     if !built.held.is_empty() {

@@ -82,6 +82,9 @@ pub struct Request {
     pub target: Target,
     /// The spindle retraction of P' (mm): the tool axis' noise depends on it.
     pub retract: f64,
+    /// P' is reached by the linear axes (plan.nc), so only candidates whose
+    /// retraction stays in the axes' ranges are used.
+    pub linear_retraction: bool,
 }
 
 /// One point of the curve that answers "how many poses?".
@@ -100,6 +103,8 @@ pub struct Built {
     pub machine: String,
     pub criterion: Criterion,
     pub candidates: usize,
+    /// Candidates dropped because P' by the linear axes leaves a range.
+    pub unreachable: usize,
     pub seed: u64,
     pub positions_only: bool,
     /// Parameters the plan identifies, and those `identify = "auto"` holds.
@@ -151,6 +156,10 @@ pub enum PlanError {
     RandomUndetermined { poses: usize, params: usize },
     #[error("{poses} poses cannot determine the {params} identified parameters of {machine}: plan more poses")]
     Undetermined { poses: usize, params: usize, machine: String },
+    #[error(
+        "none of the {candidates} candidates can be measured by plan.nc: each one's retraction of {retract} mm for P' by the linear axes leaves an axis' range; lower --retract, move the strokes away from the range ends, or leave out --nc"
+    )]
+    NoCandidates { candidates: usize, retract: f64 },
     #[error("target file {path}: {why}")]
     TargetFile { path: String, why: String },
     #[error("the target names {name}, which {machine} does not identify{held}: name one of {names}")]
@@ -166,7 +175,29 @@ const PASSES: usize = 3;
 
 /// The plan of `req` for `machine`.
 pub fn build(machine: &Machine, req: &Request) -> Result<Built, PlanError> {
-    let count = req.candidates;
+    let sigma = if req.positions_only { crate::identify::position_only(machine.sigma) } else { machine.sigma };
+    // Halton points fill the strokes; the grid of their ends and middles adds what
+    // optimal designs favour, the boundary (compound5, 60 poses: 1.009 of the target
+    // from Halton points alone, 0.98 with the grid)
+    let halton = super::halton(&req.strokes, req.candidates, (req.seed as usize).wrapping_mul(7919) % 1_000_000);
+    let ranges: Vec<(f64, f64)> = machine.joints.iter().map(|j| j.range).collect();
+    let grid = super::stroke_grid(&req.strokes, &ranges, req.candidates);
+    // the spindle retracts inward for P' by itself (the paper's way, by hand); a
+    // program that retracts with the linear axes (plan.nc) must keep P' in their
+    // ranges, so a candidate whose retraction leaves one is dropped
+    let retract = (req.linear_retraction && crate::identify::axis_measured(&sigma)).then_some(req.retract);
+    let reachable = |q: &Vec<f64>| match retract.and_then(|r| super::output::retracted(machine, q, r)) {
+        Some(back) => back.iter().zip(&ranges).all(|(v, (lo, hi))| (*lo..=*hi).contains(v)),
+        None => true,
+    };
+    let generated = halton.len() + grid.len();
+    let mut cands: Vec<Vec<f64>> = halton.into_iter().filter(reachable).collect();
+    let count = cands.len();
+    cands.extend(grid.into_iter().filter(reachable));
+    let unreachable = generated - cands.len();
+    if count == 0 {
+        return Err(PlanError::NoCandidates { candidates: req.candidates, retract: req.retract });
+    }
     if let Some(n) = req.poses
         && n + req.verify > count
     {
@@ -175,13 +206,6 @@ pub fn build(machine: &Machine, req: &Request) -> Result<Built, PlanError> {
     if req.verify >= count {
         return Err(PlanError::TooManyPoses { poses: 0, verify: req.verify, candidates: count });
     }
-    // Halton points fill the strokes; the grid of their ends and middles adds what
-    // optimal designs favour, the boundary (compound5, 60 poses: 1.009 of the target
-    // from Halton points alone, 0.98 with the grid)
-    let mut cands = super::halton(&req.strokes, count, (req.seed as usize).wrapping_mul(7919) % 1_000_000);
-    let ranges: Vec<(f64, f64)> = machine.joints.iter().map(|j| j.range).collect();
-    cands.extend(super::stroke_grid(&req.strokes, &ranges, count));
-    let sigma = if req.positions_only { crate::identify::position_only(machine.sigma) } else { machine.sigma };
     let mut free = machine.identified();
     let mut held = Vec::new();
     // what the poses cannot determine is held, as the fit holds it; the analyses only
@@ -257,6 +281,7 @@ pub fn build(machine: &Machine, req: &Request) -> Result<Built, PlanError> {
         machine: machine.name.clone(),
         criterion: req.criterion,
         candidates: count_all,
+        unreachable,
         seed: req.seed,
         positions_only: req.positions_only,
         planned_max_ratio: ratio(&planned_std),

@@ -53,6 +53,7 @@ pub fn json(built: &Built, verify: usize, poses_asked: Option<usize>) -> serde_j
         "poses_asked": poses_asked,
         "verify": verify,
         "candidates": built.candidates,
+        "candidates_unreachable_by_plan_nc": built.unreachable,
         "seed": built.seed,
         "target": built.target,
         "parameters": built.names,
@@ -102,7 +103,7 @@ pub enum NcError {
 /// axis (as `meta simulate` measures P') by the prismatic joints alone, from the
 /// nominal model. A prismatic joint moves the tip along a fixed direction, so the
 /// increments solve a 3 x k linear system exactly.
-fn retracted(machine: &Machine, q: &[f64], retract: f64) -> Option<Vec<f64>> {
+pub(crate) fn retracted(machine: &Machine, q: &[f64], retract: f64) -> Option<Vec<f64>> {
     let chain = crate::kinematics::Chain::new(machine, &machine.nominal());
     let f = chain.pose(q);
     let (p, z) = (Vector3::new(f[0], f[1], f[2]), Vector3::new(f[3], f[4], f[5]));

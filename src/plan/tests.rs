@@ -93,3 +93,89 @@ fn halton_points_fill_the_strokes() {
     let below = pts.iter().filter(|p| p[0] < 0.0 && p[1] < 0.5).count();
     assert!((240..=260).contains(&below), "a quarter of the box holds {below} of 1000");
 }
+
+/// Fitted values of `fits` sessions of the poses `qs` measured as `meta simulate`
+/// measures them: the tip P and the retracted P' each with the position sigmas, the
+/// tool axis `(P' - P) / |P' - P|`; weighed by the machine's sigmas.
+fn tip_measured_fits(m: &Machine, free: &[usize], qs: &[Vec<f64>], retract: f64, fits: u64) -> Vec<Vec<f64>> {
+    use rand_distr::{Distribution, StandardNormal};
+    let nominal = m.nominal();
+    let chain = crate::kinematics::Chain::new(m, &nominal);
+    (0..fits)
+        .into_par_iter()
+        .map(|r| {
+            let mut rng = crate::rng::stream(r, 6);
+            let mut noise = |k: usize| -> f64 {
+                let z: f64 = StandardNormal.sample(&mut rng);
+                z * m.sigma[k]
+            };
+            let obs: Vec<Observation> = qs
+                .iter()
+                .map(|q| {
+                    let f = chain.pose(q);
+                    let p = nalgebra::Vector3::new(f[0], f[1], f[2]);
+                    let a = nalgebra::Vector3::new(f[3], f[4], f[5]);
+                    let tip = p + nalgebra::Vector3::new(noise(0), noise(1), noise(2));
+                    let back = p + a * retract + nalgebra::Vector3::new(noise(0), noise(1), noise(2));
+                    let axis = (back - tip).normalize();
+                    let y = [tip.x, tip.y, tip.z, axis.x, axis.y, axis.z];
+                    Observation { q: q.clone(), y, std: None, rot: None, axes: None }
+                })
+                .collect();
+            let problem = Problem::new(m, &obs, free.to_vec(), m.sigma).unwrap();
+            identify(&problem, &nominal, &FitOptions::default()).unwrap().identified
+        })
+        .collect()
+}
+
+#[test]
+fn with_the_tips_noise_the_sandwich_comes_true_and_the_papers_covariance_does_not() {
+    // 40 planned poses, 400 sessions measured tip by tip: each parameter's empirical
+    // std within 15 % of the sandwich prediction (a sample std over 400 fits is within
+    // +-12 % at 3.5 sigma), the median within 5 %; (J'WJ)^-1 misses some parameter by
+    // more than 20 % (alpha3 of compound5: the axis shares P's noise)
+    let m = compound5();
+    let free = m.identified();
+    let cands = halton(&strokes(&m), 800, 0);
+    let b = blocks(&m, &free, m.sigma, &cands).unwrap();
+    let plan = choose(&b, 40, &vec![1.0; free.len()], Criterion::D, 2).unwrap();
+    let qs: Vec<Vec<f64>> = plan.chosen.iter().map(|&i| cands[i].clone()).collect();
+    let noise = tip_noise(&m, m.sigma, &cands, 150.0);
+    let sandwich = sandwich_std(&b, &noise, &plan.chosen).unwrap();
+    let paper = predicted_std(&b, &plan.chosen).unwrap();
+    let fits = tip_measured_fits(&m, &free, &qs, 150.0, 400);
+    let empirical: Vec<f64> = (0..free.len())
+        .map(|c| {
+            let v: Vec<f64> = fits.iter().map(|f| f[c]).collect();
+            let mean = v.iter().sum::<f64>() / v.len() as f64;
+            (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() as f64 - 1.0)).sqrt()
+        })
+        .collect();
+    let ratios: Vec<f64> = empirical.iter().zip(&sandwich).map(|(e, s)| e / s).collect();
+    let mut sorted = ratios.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted[sorted.len() / 2];
+    assert!((0.95..1.05).contains(&median), "median empirical/sandwich {median:.3}: {ratios:?}");
+    assert!(ratios.iter().all(|r| (0.85..1.15).contains(r)), "empirical/sandwich {ratios:?}");
+    let worst_paper = empirical.iter().zip(&paper).map(|(e, p)| (e / p - 1.0).abs()).fold(0.0, f64::max);
+    assert!(worst_paper > 0.2, "(J'WJ)^-1 within {worst_paper:.3} of every empirical std");
+}
+
+#[test]
+fn a_retraction_moves_the_tip_along_the_tool_axis_by_the_linear_axes_alone() {
+    let m = compound5();
+    let chain = crate::kinematics::Chain::new(&m, &m.nominal());
+    for q in halton(&strokes(&m), 20, 3) {
+        let back = output::retracted(&m, &q, 150.0).unwrap();
+        let (f, g) = (chain.pose(&q), chain.pose(&back));
+        for r in 0..3 {
+            assert!((g[r] - (f[r] + 150.0 * f[3 + r])).abs() < 1e-6, "{q:?}: {g:?} against {f:?}");
+        }
+        // the rotary axes stay where they were
+        for (j, jt) in m.joints.iter().enumerate() {
+            if jt.kind == crate::machine::JointKind::Revolute {
+                assert_eq!(back[j], q[j]);
+            }
+        }
+    }
+}
