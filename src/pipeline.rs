@@ -21,12 +21,14 @@ pub struct Pipeline {
     #[serde(default)]
     pub description: String,
     /// `single`: one session folder; `sessions`: a root with one folder per session,
-    /// each processed once; `nightly`: the same, with drift control.
+    /// each processed once; `nightly`: the same, with drift control; `plan`: plan a
+    /// session's poses (`[plan]`).
     #[serde(default)]
     pub mode: Mode,
     /// A built-in machine by name (`compound5`) or a machine file.
     pub machine: String,
-    /// The session folder (single) or the root of session folders.
+    /// The session folder (single) or the root of session folders (not for `plan`).
+    #[serde(default)]
     pub raw: PathBuf,
     /// Default: `../data/processed/<name of raw>` beside the pipeline's folder.
     #[serde(default)]
@@ -55,6 +57,9 @@ pub struct Pipeline {
     pub retract_tolerance_mm: Option<f64>,
     #[serde(default)]
     pub drift: Drift,
+    /// What `mode = "plan"` plans (`meta plan`'s flags).
+    #[serde(default)]
+    pub plan: PlanStage,
     /// Rejection of gross errors in the identification.
     #[serde(default)]
     pub reject: crate::identify::robust::RejectOptions,
@@ -76,6 +81,52 @@ pub enum Mode {
     Single,
     Sessions,
     Nightly,
+    Plan,
+}
+
+/// A plan stage: `meta plan` as a pipeline. Paths are relative to the pipeline file;
+/// `out` defaults to `../data/plans/<machine>`, and the plan's report goes to `reports`
+/// (default `../reports/plan-<machine>`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlanStage {
+    /// Identification poses; leave out with `target_std` for the fewest that meet it.
+    pub poses: Option<usize>,
+    /// A target file (see `meta plan --target-std`).
+    pub target_std: Option<PathBuf>,
+    pub verify: usize,
+    pub candidates: usize,
+    /// "minimax" (default), "d" or "a".
+    pub criterion: crate::plan::Criterion,
+    pub retract: f64,
+    pub positions_only: bool,
+    /// Also write plan.nc.
+    pub nc: bool,
+    pub dwell: f64,
+    /// Candidate strokes per joint, NAME = [LO, HI] (default: the machine's `measure`).
+    pub stroke: std::collections::BTreeMap<String, [f64; 2]>,
+    /// Axis speeds per joint, NAME = SPEED (mm/s or deg/s).
+    pub speed: std::collections::BTreeMap<String, f64>,
+    pub out: Option<PathBuf>,
+}
+
+impl Default for PlanStage {
+    fn default() -> Self {
+        PlanStage {
+            poses: None,
+            target_std: None,
+            verify: 20,
+            candidates: 10_000,
+            criterion: crate::plan::Criterion::Minimax,
+            retract: 150.0,
+            positions_only: false,
+            nc: false,
+            dwell: 3.0,
+            stroke: Default::default(),
+            speed: Default::default(),
+            out: None,
+        }
+    }
 }
 
 /// Drift control of a nightly pipeline.
@@ -142,6 +193,20 @@ impl Pipeline {
             ))
             .into());
         }
+        if p.mode != Mode::Plan && p.raw.as_os_str().is_empty() {
+            return Err(DataError(format!(
+                "{}: no `raw`: name the session folder (or the root of session folders) the pipeline processes",
+                path.display()
+            ))
+            .into());
+        }
+        if p.mode == Mode::Plan && p.plan.poses.is_none() && p.plan.target_std.is_none() {
+            return Err(DataError(format!(
+                "{}: [plan] needs `poses`, or `target_std` for the fewest poses that meet it",
+                path.display()
+            ))
+            .into());
+        }
         if p.drift.baseline < 3 || !(p.drift.arl0 >= 10.0) {
             return Err(DataError(format!(
                 "{}: [drift] needs baseline >= 3 sessions (default 10) and arl0 >= 10 nights (default 365)",
@@ -166,6 +231,11 @@ impl Pipeline {
         let base = self.base.clone();
         let in_file = |p: &Path| normalize(&base.join(p));
         self.raw = in_file(&self.raw);
+        self.plan.target_std = self.plan.target_std.as_deref().map(in_file);
+        self.plan.out = Some(match &self.plan.out {
+            Some(o) => in_file(o),
+            None => normalize(&base.join("../data/plans").join(machine_stem(&self.machine))),
+        });
         self.processed = self.processed.as_deref().map(in_file);
         self.reports = self.reports.as_deref().map(in_file);
         let machine_file = base.join(&self.machine);
@@ -190,7 +260,11 @@ impl Pipeline {
         if let Some(b) = o.bootstrap {
             self.bootstrap = b;
         }
-        let name = self.raw.file_name().map(|n| n.to_os_string()).unwrap_or_else(|| "session".into());
+        let name = if self.mode == Mode::Plan {
+            format!("plan-{}", machine_stem(&self.machine)).into()
+        } else {
+            self.raw.file_name().map(|n| n.to_os_string()).unwrap_or_else(|| "session".into())
+        };
         let project = normalize(&base.join(".."));
         if self.processed.is_none() {
             self.processed = Some(project.join("data/processed").join(&name));
@@ -256,6 +330,11 @@ impl Pipeline {
 }
 
 /// `path` made absolute against the current folder, without `.` and `..`.
+/// A machine's name for folders: a built-in's name, or a machine file's stem.
+fn machine_stem(machine: &str) -> String {
+    Path::new(machine).file_stem().map_or("machine".into(), |s| s.to_string_lossy().into_owned())
+}
+
 pub fn absolute(path: &Path) -> PathBuf {
     normalize(&std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf()))
 }

@@ -176,3 +176,53 @@ fn bad_targets_are_clear_errors() {
         .code(3)
         .stderr(predicate::str::contains("is not a G-code axis"));
 }
+
+#[test]
+fn a_plan_pipeline_plans_and_reports_and_meta_report_draws_a_plan() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipelines = dir.path().join("pipelines");
+    std::fs::create_dir_all(&pipelines).unwrap();
+    std::fs::write(
+        pipelines.join("plan.toml"),
+        "mode = \"plan\"\nmachine = \"compound5\"\n[plan]\nposes = 30\ncandidates = 1000\nverify = 5\nnc = true\n",
+    )
+    .unwrap();
+    meta()
+        .arg("run")
+        .arg(pipelines.join("plan.toml"))
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("planned 30 poses of compound5"))
+        .stdout(predicate::str::contains("report: "));
+    let plan = dir.path().join("data/plans/compound5");
+    for f in ["plan.csv", "plan.parquet", "plan.json", "plan.nc"] {
+        assert!(plan.join(f).is_file(), "{f}");
+    }
+    let report = dir.path().join("reports/plan-compound5/plan");
+    for f in ["plan.md", "plan.html", "figures/plan_std.png", "figures/plan_std.svg", "figures/plan_curve.svg"] {
+        assert!(report.join(f).is_file(), "{f}");
+    }
+    let md = std::fs::read_to_string(report.join("plan.md")).unwrap();
+    assert!(md.contains("# Plan: compound5, 30 poses") && md.contains("| L4 |"), "{md}");
+    // meta report on the plan folder draws the same figures
+    let again = dir.path().join("again");
+    meta()
+        .arg("report")
+        .arg(&plan)
+        .arg("--out")
+        .arg(&again)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("plan.md"));
+    assert!(again.join("plan/figures/plan_curve.png").is_file());
+    // a plan stage without poses or target, and a session pipeline without raw
+    std::fs::write(pipelines.join("bad.toml"), "mode = \"plan\"\nmachine = \"compound5\"\n").unwrap();
+    meta()
+        .arg("run")
+        .arg(pipelines.join("bad.toml"))
+        .assert()
+        .code(3)
+        .stderr(predicate::str::contains("[plan] needs `poses`"));
+    std::fs::write(pipelines.join("raw.toml"), "mode = \"single\"\nmachine = \"compound5\"\n").unwrap();
+    meta().arg("run").arg(pipelines.join("raw.toml")).assert().code(3).stderr(predicate::str::contains("no `raw`"));
+}

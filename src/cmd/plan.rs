@@ -88,25 +88,11 @@ fn parse_speed(s: &str) -> Result<(String, f64), String> {
 /// The plan of `args`, built, written and told.
 pub fn run(args: Args) -> anyhow::Result<Outcome> {
     let machine = crate::machine::builtin::resolve(&args.machine, Path::new("."))?;
-    let target = match &args.target_std {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| DataError(format!("--target-std {}: {e}", path.display())))?;
-            Target::parse(&text, path).map_err(|e| DataError(e.to_string()))?
-        }
-        None => Target::default(),
-    };
-    let mut speeds = build::default_speeds(&machine);
-    for (name, v) in &args.speed {
-        let j = machine
-            .joint_index(name)
-            .ok_or_else(|| DataError(format!("--speed {name}=...: machine {} has no joint {name}", machine.name)))?;
-        speeds[j] = *v;
-    }
-    let req = Request {
-        strokes: super::strokes(&machine, &args.stroke)?,
-        speeds,
+    let settings = Settings {
+        stroke: args.stroke.clone(),
+        speed: args.speed.clone(),
         poses: args.poses.map(|n| n as usize),
+        target_std: args.target_std.clone(),
         verify: args.verify,
         candidates: args.candidates as usize,
         seed: args.seed,
@@ -116,17 +102,67 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
             CriterionArg::A => Criterion::A,
         },
         positions_only: args.positions_only,
-        target,
         retract: args.retract,
-        linear_retraction: args.nc,
+        nc: args.nc.then_some(NcSettings { dwell_s: args.dwell }),
     };
-    let built = build::build(&machine, &req).map_err(|e| DataError(e.to_string()))?;
-    let nc = args.nc.then_some(NcSettings { dwell_s: args.dwell });
-    let files = write(&args.out, &machine, &req, &built, args.retract, nc)?;
-    for line in summary(&built, &req, &files, &args.out) {
+    for line in execute(&machine, &settings, &args.out)? {
         println!("{line}");
     }
     Ok(Outcome::Done)
+}
+
+/// A plan's settings, from the flags or a pipeline's `[plan]`.
+#[derive(Debug, Clone)]
+pub struct Settings {
+    pub stroke: Vec<(String, f64, f64)>,
+    pub speed: Vec<(String, f64)>,
+    pub poses: Option<usize>,
+    pub target_std: Option<PathBuf>,
+    pub verify: usize,
+    pub candidates: usize,
+    pub seed: u64,
+    pub criterion: Criterion,
+    pub positions_only: bool,
+    pub retract: f64,
+    pub nc: Option<NcSettings>,
+}
+
+/// Plans with `settings`, writes the plan into `out`; returns what to tell the user.
+pub fn execute(machine: &crate::machine::Machine, settings: &Settings, out: &Path) -> anyhow::Result<Vec<String>> {
+    let target = match &settings.target_std {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| DataError(format!("--target-std {}: {e}", path.display())))?;
+            Target::parse(&text, path).map_err(|e| DataError(e.to_string()))?
+        }
+        None => Target::default(),
+    };
+    let mut speeds = build::default_speeds(machine);
+    for (name, v) in &settings.speed {
+        let j = machine
+            .joint_index(name)
+            .ok_or_else(|| DataError(format!("speed {name}=...: machine {} has no joint {name}", machine.name)))?;
+        if !(*v > 0.0 && v.is_finite()) {
+            return Err(DataError(format!("speed {name}={v}: give a positive speed")).into());
+        }
+        speeds[j] = *v;
+    }
+    let req = Request {
+        strokes: super::strokes(machine, &settings.stroke)?,
+        speeds,
+        poses: settings.poses,
+        verify: settings.verify,
+        candidates: settings.candidates,
+        seed: settings.seed,
+        criterion: settings.criterion,
+        positions_only: settings.positions_only,
+        target,
+        retract: settings.retract,
+        linear_retraction: settings.nc.is_some(),
+    };
+    let built = build::build(machine, &req).map_err(|e| DataError(e.to_string()))?;
+    let files = write(out, machine, &req, &built, settings.retract, settings.nc)?;
+    Ok(summary(&built, &req, &files, out))
 }
 
 /// plan.nc's settings.

@@ -7,7 +7,8 @@ use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Processed dataset folder (after `meta ingest` and `meta fit`), or a nightly root.
+    /// Processed dataset folder (after `meta ingest` and `meta fit`), a nightly root, or
+    /// a plan folder (`meta plan --out`).
     pub dataset: PathBuf,
     /// Report folder (default: reports/<dataset name>).
     #[arg(long)]
@@ -42,6 +43,15 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
             crate::nightly::history::sessions(&rows).len(),
             rows.iter().filter(|r| r.flagged).count()
         );
+        return Ok(Outcome::Done);
+    }
+    if args.dataset.join(crate::plan::report::PLAN_JSON).exists() {
+        // a plan folder (meta plan --out): its figures
+        let dir = out.join("plan");
+        progress.stage(&format!("plan report {}", dir.display()));
+        crate::plan::report::write(&args.dataset, &dir)
+            .map_err(|e| e.context(format!("writing the plan report to {}", dir.display())))?;
+        println!("wrote {} (and plan.html, 2 figures as PNG and SVG in figures/)", dir.join("plan.md").display());
         return Ok(Outcome::Done);
     }
     let warnings = crate::report::report_dataset(&args.dataset, &out, machine.as_ref(), &progress)?;

@@ -58,7 +58,11 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
             return Err(crate::error::UsageError(format!(
                 "--rebaseline is for nightly pipelines; {} is mode = \"{}\"",
                 path.display(),
-                if p.mode == Mode::Single { "single" } else { "sessions" }
+                match p.mode {
+                    Mode::Single => "single",
+                    Mode::Plan => "plan",
+                    _ => "sessions",
+                }
             ))
             .into());
         }
@@ -68,7 +72,42 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
     match p.mode {
         Mode::Single => single(&p, &machine),
         Mode::Sessions | Mode::Nightly => nightly(&p, &machine),
+        Mode::Plan => plan(&p, &machine),
     }
+}
+
+/// `mode = "plan"`: `meta plan` with the pipeline's `[plan]`, and its report.
+fn plan(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
+    let s = &p.plan;
+    let out = s.out.clone().unwrap_or_else(|| p.base.join("../data/plans"));
+    if !(s.retract > 0.0 && s.retract.is_finite() && s.dwell > 0.0 && s.dwell.is_finite()) || s.candidates == 0 {
+        return Err(crate::error::DataError(format!(
+            "[plan]: retract {}, dwell {} and candidates {} must be positive",
+            s.retract, s.dwell, s.candidates
+        ))
+        .into());
+    }
+    let settings = super::plan::Settings {
+        stroke: s.stroke.iter().map(|(n, [lo, hi])| (n.clone(), *lo, *hi)).collect(),
+        speed: s.speed.iter().map(|(n, v)| (n.clone(), *v)).collect(),
+        poses: s.poses,
+        target_std: s.target_std.clone(),
+        verify: s.verify,
+        candidates: s.candidates,
+        seed: p.seed,
+        criterion: s.criterion,
+        positions_only: s.positions_only,
+        retract: s.retract,
+        nc: s.nc.then_some(super::plan::NcSettings { dwell_s: s.dwell }),
+    };
+    for line in super::plan::execute(machine, &settings, &out)? {
+        println!("{line}");
+    }
+    let reports = p.reports_dir().join("plan");
+    crate::plan::report::write(&out, &reports)
+        .map_err(|e| e.context(format!("writing the plan report to {}", reports.display())))?;
+    println!("report: {}", reports.join("plan.md").display());
+    Ok(Outcome::Done)
 }
 
 /// The pipelines `meta run` runs when none is given, in this order.

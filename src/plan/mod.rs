@@ -15,6 +15,7 @@
 
 pub mod build;
 pub mod output;
+pub mod report;
 pub mod sequence;
 
 use crate::identify::{Observation, Problem};
@@ -23,7 +24,7 @@ use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
 /// What a plan minimises.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Criterion {
     /// The largest predicted std over its target.

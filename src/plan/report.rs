@@ -1,0 +1,232 @@
+//! The report of a plan (`meta report <plan folder>`): the predicted std per parameter,
+//! planned against random poses, and the curve that answers "how many poses?" (the
+//! largest predicted std over its target against the number of poses), with a page
+//! of the plan's figures (plan.md, plan.html).
+
+use crate::report::page::{self, Block};
+use crate::report::plot as figures;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use serde_json::Value;
+use std::path::Path;
+
+type DrawResult = Result<(), Box<dyn std::error::Error>>;
+
+pub const PLAN_JSON: &str = "plan.json";
+
+/// What the report reads of plan.json.
+struct Read {
+    machine: String,
+    target: String,
+    poses: usize,
+    names: Vec<String>,
+    /// Per parameter: planned and random std over the target.
+    planned: Vec<f64>,
+    random: Vec<f64>,
+    /// (poses, planned, random) of the curve; (poses, largest ratio) of the search.
+    curve: Vec<(f64, f64, f64)>,
+    search: Vec<(f64, f64)>,
+    planned_max: f64,
+}
+
+fn numbers(v: &Value) -> Vec<f64> {
+    v.as_array().map(|a| a.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect()).unwrap_or_default()
+}
+
+fn read(json: &Value, path: &Path) -> anyhow::Result<Read> {
+    let missing = |k: &str| anyhow::anyhow!("{}: no `{k}`; plan again with this version of meta", path.display());
+    let names: Vec<String> = json["parameters"]
+        .as_array()
+        .ok_or_else(|| missing("parameters"))?
+        .iter()
+        .map(|v| v.as_str().unwrap_or("?").to_string())
+        .collect();
+    let target = numbers(&json["target_std"]);
+    let over = |v: Vec<f64>| -> Vec<f64> { v.iter().zip(&target).map(|(a, t)| a / t).collect() };
+    let planned = over(numbers(&json["planned_std"]));
+    let random = over(numbers(&json["random_std"]));
+    if planned.len() != names.len() {
+        return Err(missing("planned_std"));
+    }
+    let point = |p: &Value, k: &str| p[k].as_f64().unwrap_or(f64::NAN);
+    let curve = json["curve"]
+        .as_array()
+        .map(|a| a.iter().map(|p| (point(p, "poses"), point(p, "planned"), point(p, "random"))).collect())
+        .unwrap_or_default();
+    let search = json["search"]
+        .as_array()
+        .map(|a| a.iter().map(|p| (point(p, "poses"), point(p, "max_ratio"))).collect())
+        .unwrap_or_default();
+    Ok(Read {
+        machine: json["machine"].as_str().unwrap_or("?").into(),
+        target: json["target"].as_str().unwrap_or("?").into(),
+        poses: json["poses"].as_u64().unwrap_or(0) as usize,
+        names,
+        planned,
+        random,
+        curve,
+        search,
+        planned_max: json["planned_max_ratio"].as_f64().unwrap_or(f64::NAN),
+    })
+}
+
+/// Planned and random std over the target, per parameter, with the target at 1.
+fn per_parameter<DB: DrawingBackend>(a: &DrawingArea<DB, Shift>, r: &Read) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let n = r.names.len();
+    let top = r.planned.iter().chain(&r.random).copied().filter(|v| v.is_finite()).fold(1.0f64, f64::max) * 1.4;
+    let mut c = ChartBuilder::on(a)
+        .margin(10)
+        .x_label_area_size(60)
+        .y_label_area_size(70)
+        .build_cartesian_2d(-0.5..(n as f64 - 0.5).max(0.5), 0.0..top)?;
+    c.configure_mesh()
+        .x_labels(n.max(1))
+        .x_label_formatter(&|x| figures::category_label(&r.names, *x))
+        .y_desc("predicted std / target")
+        .label_style((figures::FONT, 12))
+        .draw()?;
+    let bars = |values: &[f64], shift: f64, color: RGBColor| {
+        values
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.is_finite())
+            .map(move |(i, v)| {
+                let x = i as f64 + shift;
+                Rectangle::new([(x - 0.18, 0.0), (x + 0.18, *v)], color.filled())
+            })
+            .collect::<Vec<_>>()
+    };
+    c.draw_series(bars(&r.random, 0.2, figures::BOOT))?
+        .label(format!("{} random poses", r.poses))
+        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], figures::BOOT.filled()));
+    c.draw_series(bars(&r.planned, -0.2, figures::AFTER))?
+        .label(format!("{} planned poses", r.poses))
+        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], figures::AFTER.filled()));
+    c.draw_series(std::iter::once(PathElement::new(vec![(-0.5, 1.0), (n as f64 - 0.5, 1.0)], RED.stroke_width(2))))?
+        .label("target")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], RED.stroke_width(2)));
+    figures::legend(&mut c)
+}
+
+/// The largest std over its target against the number of poses (log scale).
+fn curve<DB: DrawingBackend>(a: &DrawingArea<DB, Shift>, r: &Read) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let finite = |v: f64| v.is_finite() && v > 0.0;
+    let xs = r.curve.iter().map(|p| p.0).chain(r.search.iter().map(|p| p.0)).chain([r.poses as f64]);
+    let right = xs.fold(1.0f64, f64::max) * 1.05;
+    let ys: Vec<f64> = r
+        .curve
+        .iter()
+        .flat_map(|p| [p.1, p.2])
+        .chain(r.search.iter().map(|p| p.1))
+        .chain([r.planned_max, 1.0])
+        .filter(|v| finite(*v))
+        .collect();
+    let lo = ys.iter().copied().fold(f64::INFINITY, f64::min).min(1.0) * 0.8;
+    let hi = ys.iter().copied().fold(0.0f64, f64::max).min(1e3).max(1.2) * 1.2;
+    let mut c = ChartBuilder::on(a)
+        .margin(10)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..right, (lo..hi).log_scale())?;
+    c.configure_mesh()
+        .x_desc("poses")
+        .y_desc("largest predicted std / target")
+        .label_style((figures::FONT, 12))
+        .draw()?;
+    let line = |pick: fn(&(f64, f64, f64)) -> f64| -> Vec<(f64, f64)> {
+        r.curve.iter().map(|p| (p.0, pick(p))).filter(|p| finite(p.1)).collect()
+    };
+    c.draw_series(LineSeries::new(line(|p| p.2), figures::BOOT.stroke_width(2)))?
+        .label("random poses")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], figures::BOOT.stroke_width(2)));
+    c.draw_series(LineSeries::new(line(|p| p.1), figures::AFTER.stroke_width(2)))?
+        .label("greedy D-optimal sequence")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], figures::AFTER.stroke_width(2)));
+    c.draw_series(r.search.iter().filter(|p| finite(p.1)).map(|p| Circle::new(*p, 4, BLACK.filled())))?
+        .label("plans tried for the target")
+        .legend(|(x, y)| Circle::new((x, y), 4, BLACK.filled()));
+    if finite(r.planned_max) {
+        c.draw_series(std::iter::once(Circle::new((r.poses as f64, r.planned_max), 8, RED.stroke_width(3))))?
+            .label(format!("this plan ({} poses, exchanged)", r.poses))
+            .legend(|(x, y)| Circle::new((x, y), 6, RED.stroke_width(2)));
+    }
+    c.draw_series(std::iter::once(PathElement::new(vec![(0.0, 1.0), (right, 1.0)], RED.stroke_width(1))))?
+        .label("target")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], RED.stroke_width(1)));
+    figures::legend(&mut c)
+}
+
+/// Writes the report of the plan in `plan_dir` into `out` (replaced whole).
+pub fn write(plan_dir: &Path, out: &Path) -> anyhow::Result<()> {
+    crate::report::register_font()?;
+    let path = plan_dir.join(PLAN_JSON);
+    let text = std::fs::read_to_string(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let json: Value = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let r = read(&json, &path)?;
+    let f = |v: &Value| {
+        v.as_f64().map_or("-".to_string(), |x| {
+            if x != 0.0 && x.abs() < 0.01 { format!("{x:.3e}") } else { format!("{x:.3}") }
+        })
+    };
+    let mut b = vec![
+        Block::Heading(1, format!("Plan: {}, {} poses", r.machine, r.poses)),
+        Block::List(vec![
+            format!("criterion: {}; target: {}", json["criterion"].as_str().unwrap_or("?"), r.target),
+            format!(
+                "largest predicted std over its target: {} planned, {} for {} random poses",
+                f(&json["planned_max_ratio"]),
+                f(&json["random_max_ratio"]),
+                r.poses
+            ),
+            format!(
+                "with the tips' noise (P and P' measured; what the fitted values scatter by): {} planned, {} random",
+                f(&json["scatter"]["planned_max_ratio"]),
+                f(&json["scatter"]["random_max_ratio"])
+            ),
+            format!(
+                "condition number {} planned, {} random; O1 {} / {}, O3 {} / {}, O4 {} / {}",
+                f(&json["planned_indices"]["condition_number"]),
+                f(&json["random_indices"]["condition_number"]),
+                f(&json["planned_indices"]["o1"]),
+                f(&json["random_indices"]["o1"]),
+                f(&json["planned_indices"]["o3"]),
+                f(&json["random_indices"]["o3"]),
+                f(&json["planned_indices"]["o4"]),
+                f(&json["random_indices"]["o4"])
+            ),
+            format!(
+                "axis travel {} s sequenced, {} s in the order chosen",
+                f(&json["travel_time_s"]),
+                f(&json["travel_time_unsequenced_s"])
+            ),
+        ]),
+        Block::Figure("plan_std".into(), "Predicted std per parameter over its target: planned and random".into()),
+        Block::Figure("plan_curve".into(), "How many poses: the largest predicted std over its target".into()),
+    ];
+    let std = |k: &str| numbers(&json[k]);
+    let (t, p, q) = (std("target_std"), std("planned_std"), std("random_std"));
+    let cell = |v: &[f64], i: usize| v.get(i).filter(|x| x.is_finite()).map_or("-".to_string(), |x| format!("{x:.5}"));
+    b.push(Block::Table(
+        ["parameter", "target std", "planned std", "random std"].map(String::from).to_vec(),
+        r.names.iter().enumerate().map(|(i, n)| vec![n.clone(), cell(&t, i), cell(&p, i), cell(&q, i)]).collect(),
+    ));
+    crate::atomic::replace_dir(out, |dir| -> anyhow::Result<()> {
+        let figs = dir.join("figures");
+        std::fs::create_dir_all(&figs)?;
+        figures::render(&figs, "plan_std", (1100, 480), None, &|a| per_parameter(a, &r), &|a| per_parameter(a, &r))?;
+        figures::render(&figs, "plan_curve", (900, 520), None, &|a| curve(a, &r), &|a| curve(a, &r))?;
+        crate::atomic::write(&dir.join("plan.md"), page::markdown(&b).as_bytes())?;
+        let svg_of = |stem: &str| std::fs::read_to_string(figs.join(format!("{stem}.svg"))).ok();
+        crate::atomic::write(
+            &dir.join("plan.html"),
+            page::html(&format!("Plan: {}", r.machine), &b, &svg_of).as_bytes(),
+        )?;
+        Ok(())
+    })
+}
