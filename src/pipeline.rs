@@ -96,7 +96,7 @@ pub struct PlanStage {
     pub target_std: Option<PathBuf>,
     pub verify: usize,
     pub candidates: usize,
-    /// "minimax" (default), "d" or "a".
+    /// "minimax" (default), "d", "a", "e" (O3) or "o4".
     pub criterion: crate::plan::Criterion,
     pub retract: f64,
     pub positions_only: bool,

@@ -17,6 +17,10 @@ pub enum CriterionArg {
     D,
     /// A-optimal: the smallest sum of the relative variances.
     A,
+    /// E-optimal (O3): the largest smallest eigenvalue of the relative information.
+    E,
+    /// The largest noise amplification index O4 of the relative information.
+    O4,
 }
 
 #[derive(clap::Args, Debug)]
@@ -100,6 +104,8 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
             CriterionArg::Minimax => Criterion::Minimax,
             CriterionArg::D => Criterion::D,
             CriterionArg::A => Criterion::A,
+            CriterionArg::E => Criterion::E,
+            CriterionArg::O4 => Criterion::O4,
         },
         positions_only: args.positions_only,
         retract: args.retract,

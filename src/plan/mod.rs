@@ -33,6 +33,12 @@ pub enum Criterion {
     D,
     /// The trace of the relative covariance (A-optimal).
     A,
+    /// The smallest eigenvalue of the relative information (E-optimal, O3): the
+    /// worst-determined combination of parameters, in units of their targets.
+    E,
+    /// Nahvi and Hollerbach's noise amplification index O4 of the relative
+    /// information, smallest^2 / largest eigenvalue.
+    O4,
 }
 
 /// The candidates measured exactly by the nominal model: what their Jacobians and
@@ -150,8 +156,72 @@ fn score(p: &DMatrix<f64>, target: &[f64], criterion: Criterion) -> f64 {
         Criterion::D => {
             p.clone().cholesky().map_or(f64::INFINITY, |c| c.l().diagonal().iter().map(|v| 2.0 * v.ln()).sum())
         }
+        Criterion::E | Criterion::O4 => {
+            p.clone().cholesky().map_or(f64::INFINITY, |c| spectral(&c.inverse(), target, criterion))
+        }
     }
 }
+
+/// E or O4 of an information matrix `h` relative to `target` (the information of the
+/// parameters in units of their targets, `T H T`), negated: smaller is better.
+fn spectral(h: &DMatrix<f64>, target: &[f64], criterion: Criterion) -> f64 {
+    let m = h.nrows();
+    let scaled = DMatrix::from_fn(m, m, |i, j| h[(i, j)] * target[i] * target[j]);
+    let ev = scaled.symmetric_eigenvalues();
+    let (lo, hi) = ev.iter().fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(*v), b.max(*v)));
+    match criterion {
+        Criterion::E => -lo,
+        _ if hi > 0.0 => -(lo * lo / hi),
+        _ => 0.0,
+    }
+}
+
+/// Exchange passes for E or O4: eigenvalues cannot be updated by rank k, so each
+/// trial forms the information and its spectrum (`O(m^3)`), over the candidates
+/// `shortlist`. Returns the exchanges made.
+fn exchange_spectral(
+    blocks: &[DMatrix<f64>],
+    chosen: &mut [usize],
+    target: &[f64],
+    criterion: Criterion,
+    passes: usize,
+    shortlist: &[usize],
+) -> usize {
+    let gram = |i: usize| blocks[i].transpose() * &blocks[i];
+    let mut h = information(blocks, chosen);
+    let mut best = spectral(&h, target, criterion);
+    let mut exchanges = 0;
+    for _ in 0..passes {
+        let mut improved = false;
+        for slot in 0..chosen.len() {
+            let without = &h - gram(chosen[slot]);
+            let found = shortlist
+                .par_iter()
+                .filter(|i| !chosen.contains(i))
+                .map(|&i| (i, spectral(&(&without + gram(i)), target, criterion)))
+                .filter(|(_, s)| s.is_finite())
+                .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+            if let Some((i, s)) = found
+                && s < best - 1e-12 * best.abs()
+            {
+                chosen[slot] = i;
+                h = without + gram(i);
+                best = s;
+                exchanges += 1;
+                improved = true;
+            }
+        }
+        h = information(blocks, chosen);
+        best = spectral(&h, target, criterion);
+        if !improved {
+            break;
+        }
+    }
+    exchanges
+}
+
+/// Candidates the spectral exchanges try: at most about 2000, evenly spaced.
+const SPECTRAL_SHORTLIST: usize = 2000;
 
 /// `P` after adding (`sign` +1) or removing (-1) the block `j`: Woodbury.
 fn update(p: &DMatrix<f64>, j: &DMatrix<f64>, sign: f64) -> Option<DMatrix<f64>> {
@@ -176,6 +246,7 @@ fn score_after(p: &DMatrix<f64>, j: &DMatrix<f64>, target: &[f64], criterion: Cr
     let diag = (0..p.nrows()).map(|r| p[(r, r)] - w.row(r).dot(&pj.row(r)));
     Some(match criterion {
         Criterion::Minimax => diag.zip(target).map(|(v, t)| v.max(0.0).sqrt() / t).fold(0.0, f64::max),
+        // A; E and O4 are not scored by rank k (`exchange_spectral`)
         _ => diag.zip(target).map(|(v, t)| v / (t * t)).sum(),
     })
 }
@@ -253,7 +324,13 @@ pub fn choose(blocks: &[DMatrix<f64>], n: usize, target: &[f64], criterion: Crit
         taken[i] = true;
     }
     let mut exchanges = 0;
-    exchanges += exchange(blocks, &mut chosen, &mut taken, target, criterion, passes)?;
+    if matches!(criterion, Criterion::E | Criterion::O4) {
+        let stride = blocks.len().div_ceil(SPECTRAL_SHORTLIST).max(1);
+        let shortlist: Vec<usize> = (0..blocks.len()).filter(|i| i % stride == 0).collect();
+        exchanges += exchange_spectral(blocks, &mut chosen, target, criterion, passes, &shortlist);
+    } else {
+        exchanges += exchange(blocks, &mut chosen, &mut taken, target, criterion, passes)?;
+    }
     let p = information(blocks, &chosen).cholesky()?.inverse();
     Some(Plan { score: score(&p, target, criterion), chosen, exchanges })
 }

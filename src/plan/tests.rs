@@ -179,3 +179,20 @@ fn a_retraction_moves_the_tip_along_the_tool_axis_by_the_linear_axes_alone() {
         }
     }
 }
+
+#[test]
+fn the_e_and_o4_exchanges_improve_their_own_criterion_over_the_d_start() {
+    let m = compound5();
+    let free = m.identified();
+    let cands = halton(&strokes(&m), 600, 2);
+    let b = blocks(&m, &free, m.sigma, &cands).unwrap();
+    let target = predicted_std(&b, &(0..100).collect::<Vec<_>>()).unwrap();
+    let start = greedy(&b, 30).unwrap();
+    for c in [Criterion::E, Criterion::O4] {
+        let plan = choose(&b, 30, &target, c, 2).unwrap();
+        let before = spectral(&information(&b, &start), &target, c);
+        let after = spectral(&information(&b, &plan.chosen), &target, c);
+        assert!(after <= before, "{c:?}: {after} after, {before} from the greedy start");
+        assert!((after - plan.score).abs() <= 1e-9 * after.abs(), "{c:?}: score {} against {after}", plan.score);
+    }
+}
