@@ -248,13 +248,16 @@ pub fn build(machine: &Machine, req: &Request) -> Result<Built, PlanError> {
     let most = count - req.verify;
     let rows = if crate::identify::axis_measured(&sigma) { 6 } else { 3 };
     let fewest_determined = names.len().div_ceil(rows);
+    // one greedy sequence for the plan's start and the curve (twice the poses)
+    let curve_last = |n: usize| (2 * n.max(fewest_determined)).max(20).min(most);
+    let mut sequence = req.poses.and_then(|n| super::greedy(&b, curve_last(n)));
     let (plan, search) = match req.poses {
         Some(n) => (
-            super::choose(&b, n, &target_std, req.criterion, PASSES).ok_or(PlanError::Undetermined {
-                poses: n,
-                params: names.len(),
-                machine: machine.name.clone(),
-            })?,
+            sequence
+                .as_ref()
+                .filter(|g| g.len() >= n)
+                .and_then(|g| super::choose_from(&b, g[..n].to_vec(), &target_std, req.criterion, PASSES))
+                .ok_or(PlanError::Undetermined { poses: n, params: names.len(), machine: machine.name.clone() })?,
             Vec::new(),
         ),
         None => fewest(&b, &target_std, &ratio_of, req.criterion, fewest_determined, most, &names)?,
@@ -276,7 +279,10 @@ pub fn build(machine: &Machine, req: &Request) -> Result<Built, PlanError> {
     let travel_time_s = super::sequence::travel_time(&qs, &order, &req.speeds);
     let travel_time_unsequenced_s = super::sequence::travel_time(&qs, &(0..n).collect::<Vec<_>>(), &req.speeds);
     let ratio = |s: &[f64]| s.iter().zip(&target_std).map(|(a, t)| a / t).fold(0.0, f64::max);
-    let curve = curve(&b, &pool, &ratio_of, n.max(fewest_determined), most);
+    if sequence.is_none() {
+        sequence = super::greedy(&b, curve_last(n));
+    }
+    let curve = sequence.map_or_else(Vec::new, |g| curve(&g, &pool, &ratio_of, n));
     Ok(Built {
         machine: machine.name.clone(),
         criterion: req.criterion,
@@ -418,25 +424,17 @@ fn fewest(
     Ok((plan, search))
 }
 
-/// The criterion against the number of poses, from the fewest that determine the
-/// parameters to twice `n` (at most `most`): the greedy D-optimal sequence, and the
-/// random order.
-fn curve(
-    b: &[nalgebra::DMatrix<f64>],
-    pool: &[usize],
-    ratio_of: &dyn Fn(&[usize]) -> f64,
-    n: usize,
-    most: usize,
-) -> Vec<CurvePoint> {
-    let last = (2 * n).max(20).min(most);
-    let Some(greedy) = super::greedy(b, last) else { return Vec::new() };
+/// The criterion against the number of poses, up to the length of the greedy
+/// D-optimal sequence `greedy` (twice the plan's): the sequence's first k poses, and
+/// the first k of the random order.
+fn curve(greedy: &[usize], pool: &[usize], ratio_of: &dyn Fn(&[usize]) -> f64, n: usize) -> Vec<CurvePoint> {
+    let last = greedy.len().min(pool.len());
     let step = (last / 24).max(1);
-    let mut points: Vec<usize> = (1..=last).filter(|k| k % step == 0 || *k == n).collect();
-    points.dedup();
+    let points: Vec<usize> = (1..=last).filter(|k| k % step == 0 || *k == n).collect();
     points
         .into_iter()
         .filter_map(|k| {
-            let planned = ratio_of(&greedy[..k.min(greedy.len())]);
+            let planned = ratio_of(&greedy[..k]);
             let random = ratio_of(&pool[..k]);
             (planned.is_finite() || random.is_finite()).then_some(CurvePoint { poses: k, planned, random })
         })

@@ -318,7 +318,21 @@ pub fn choose(blocks: &[DMatrix<f64>], n: usize, target: &[f64], criterion: Crit
     // the greedy start is D-optimal whatever the criterion (the largest log det gain):
     // minimax greedily from nothing chases one parameter at a time into a corner the
     // exchanges cannot leave
-    let mut chosen = greedy(blocks, n)?;
+    choose_from(blocks, greedy(blocks, n)?, target, criterion, passes)
+}
+
+/// `choose` from the start `chosen` (the first n of a `greedy` sequence: a longer
+/// one's prefix is the same).
+pub fn choose_from(
+    blocks: &[DMatrix<f64>],
+    mut chosen: Vec<usize>,
+    target: &[f64],
+    criterion: Criterion,
+    passes: usize,
+) -> Option<Plan> {
+    if chosen.len() > blocks.len() || target.is_empty() {
+        return None;
+    }
     let mut taken = vec![false; blocks.len()];
     for &i in &chosen {
         taken[i] = true;
