@@ -94,13 +94,16 @@ fn ten_nights_flag_the_drift_on_night_7_and_a_rerun_does_nothing() {
     for n in 7..=10 {
         night(root, n, 5.0 * sigma);
     }
-    meta()
+    let run = meta()
         .arg("run")
         .arg(&pipeline)
         .assert()
         .code(4)
-        .stdout(predicate::str::contains("4 sessions processed, 6 already done"))
-        .stdout(predicate::str::contains("DRIFT (shift): 2026-12-07: T2 "))
+        .stdout(predicate::str::contains("4 sessions processed, 6 already done"));
+    // the README quotes this line (`--nocapture`)
+    let said = String::from_utf8_lossy(&run.get_output().stdout).to_string();
+    println!("{}", said.lines().find(|l| l.starts_with("DRIFT")).unwrap_or(""));
+    run.stdout(predicate::str::contains("DRIFT (shift): 2026-12-07: L4 z +"))
         .stdout(predicate::str::contains("behind it: L4"));
     let f = flags(root);
     assert!(f.contains(&("2026-12-07".into(), "L4".into())), "{f:?}");

@@ -179,7 +179,12 @@ fn nightly(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
             }
             _ => ("shift", format!("T2 {:.1} (limit {:.1})", v.t2, v.t2_limit)),
         };
-        println!("DRIFT ({what}): {}: {stat}; behind it: {}", v.session, v.named.join(", "));
+        // the named parameter's own chart first: it, not T2, may be what crossed
+        let lead = v.lead.as_ref().map_or(String::new(), |(n, x, l)| {
+            let chart = if v.alarm == crate::nightly::spc::Alarm::Trend { "EWMA" } else { "z" };
+            format!("{n} {chart} {x:+.1} (limit {l:.1}); ")
+        });
+        println!("DRIFT ({what}): {}: {lead}{stat}; behind it: {}", v.session, v.named.join(", "));
     }
     for (s, n) in &out.too_many_rejected {
         println!(

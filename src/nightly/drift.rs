@@ -186,6 +186,9 @@ pub struct Verdict {
     pub t2_limit: f64,
     pub mewma: f64,
     pub mewma_limit: f64,
+    /// The first parameter named: its own chart's statistic (the regression-adjusted
+    /// z of a shift, its EWMA of a trend) and that chart's limit.
+    pub lead: Option<(String, f64, f64)>,
 }
 
 /// Judge `session` (in `hist` already) against `stored`, filling its rows' chart
@@ -237,7 +240,16 @@ pub fn judge_session(hist: &mut [Row], stored: &Stored, session: &str) -> Option
             row.flagged = j.named.contains(&row.parameter);
         }
     }
+    let lead = j.named.first().and_then(|n| {
+        let c = r.names.iter().position(|m| m == n)?;
+        match j.alarm {
+            spc::Alarm::Shift => Some((n.clone(), j.z[c], r.limits.z)),
+            spc::Alarm::Trend => Some((n.clone(), j.ewma[c], r.limits.ewma)),
+            spc::Alarm::None => None,
+        }
+    });
     Some(Verdict {
+        lead,
         session: session.into(),
         alarm: j.alarm,
         named: j.named.clone(),
