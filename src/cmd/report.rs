@@ -45,11 +45,11 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         );
         return Ok(Outcome::Done);
     }
-    if args.dataset.join(crate::plan::report::PLAN_JSON).exists() {
+    if args.dataset.join(crate::report::plan_report::PLAN_JSON).exists() {
         // a plan folder (meta plan --out): its figures
         let dir = out.join("plan");
         progress.stage(&format!("plan report {}", dir.display()));
-        crate::plan::report::write(&args.dataset, &dir)
+        crate::report::plan_report::write(&args.dataset, &dir)
             .map_err(|e| e.context(format!("writing the plan report to {}", dir.display())))?;
         println!("wrote {} (and plan.html, 2 figures as PNG and SVG in figures/)", dir.join("plan.md").display());
         return Ok(Outcome::Done);

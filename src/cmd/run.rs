@@ -104,7 +104,7 @@ fn plan(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
         println!("{line}");
     }
     let reports = p.reports_dir().join("plan");
-    crate::plan::report::write(&out, &reports)
+    crate::report::plan_report::write(&out, &reports)
         .map_err(|e| e.context(format!("writing the plan report to {}", reports.display())))?;
     println!("report: {}", reports.join("plan.md").display());
     Ok(Outcome::Done)

@@ -186,7 +186,7 @@ pub fn build(machine: &Machine, req: &Request) -> Result<Built, PlanError> {
     // program that retracts with the linear axes (plan.nc) must keep P' in their
     // ranges, so a candidate whose retraction leaves one is dropped
     let retract = (req.linear_retraction && crate::identify::axis_measured(&sigma)).then_some(req.retract);
-    let reachable = |q: &Vec<f64>| match retract.and_then(|r| super::output::retracted(machine, q, r)) {
+    let reachable = |q: &Vec<f64>| match retract.and_then(|r| super::retracted(machine, q, r)) {
         Some(back) => back.iter().zip(&ranges).all(|(v, (lo, hi))| (*lo..=*hi).contains(v)),
         None => true,
     };

@@ -15,12 +15,11 @@
 
 pub mod build;
 pub mod output;
-pub mod report;
 pub mod sequence;
 
 use crate::identify::{Observation, Problem};
-use crate::machine::{Machine, Sigma};
-use nalgebra::{DMatrix, DVector};
+use crate::machine::{JointKind, Machine, Sigma};
+use nalgebra::{DMatrix, DVector, Vector3};
 use rayon::prelude::*;
 
 /// What a plan minimises.
@@ -46,6 +45,36 @@ pub enum Criterion {
 fn nominal_observations(machine: &Machine, nominal: &[f64], qs: &[Vec<f64>]) -> Vec<Observation> {
     let chain = crate::kinematics::Chain::new(machine, nominal);
     qs.iter().map(|q| Observation { q: q.clone(), y: chain.pose(q), std: None, rot: None, axes: None }).collect()
+}
+
+/// The joint vector of P' for the pose `q`: the tip moved by `retract` along the tool
+/// axis (as `meta simulate` measures P') by the prismatic joints alone, from the
+/// nominal model. A prismatic joint moves the tip along a fixed direction, so the
+/// increments solve a 3 x k linear system exactly.
+pub fn retracted(machine: &Machine, q: &[f64], retract: f64) -> Option<Vec<f64>> {
+    let chain = crate::kinematics::Chain::new(machine, &machine.nominal());
+    let f = chain.pose(q);
+    let (p, z) = (Vector3::new(f[0], f[1], f[2]), Vector3::new(f[3], f[4], f[5]));
+    let lin: Vec<usize> = (0..q.len()).filter(|&j| machine.joints[j].kind == JointKind::Prismatic).collect();
+    let mut a = DMatrix::zeros(3, lin.len());
+    for (c, &j) in lin.iter().enumerate() {
+        let mut qj = q.to_vec();
+        qj[j] += 1.0;
+        let g = chain.pose(&qj);
+        for r in 0..3 {
+            a[(r, c)] = g[r] - p[r];
+        }
+    }
+    let svd = a.clone().svd(true, true);
+    if svd.singular_values.iter().filter(|s| **s > 1e-9).count() < 3 {
+        return None;
+    }
+    let d = svd.solve(&DVector::from_column_slice((z * retract).as_slice()), 1e-12).ok()?;
+    let mut out = q.to_vec();
+    for (c, &j) in lin.iter().enumerate() {
+        out[j] += d[c];
+    }
+    Some(out)
 }
 
 /// The weighted Jacobian block of each candidate pose (rows x free parameters).

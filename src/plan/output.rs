@@ -6,7 +6,6 @@
 use super::build::Built;
 use crate::machine::{JointKind, Machine};
 use crate::simulate::AxisRow;
-use nalgebra::{DMatrix, DVector, Vector3};
 use polars::prelude::*;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -99,36 +98,6 @@ pub enum NcError {
     OutOfRange { retract: f64, pose: String, joint: String, value: f64, lo: f64, hi: f64 },
 }
 
-/// The joint vector of P' for the pose `q`: the tip moved by `retract` along the tool
-/// axis (as `meta simulate` measures P') by the prismatic joints alone, from the
-/// nominal model. A prismatic joint moves the tip along a fixed direction, so the
-/// increments solve a 3 x k linear system exactly.
-pub(crate) fn retracted(machine: &Machine, q: &[f64], retract: f64) -> Option<Vec<f64>> {
-    let chain = crate::kinematics::Chain::new(machine, &machine.nominal());
-    let f = chain.pose(q);
-    let (p, z) = (Vector3::new(f[0], f[1], f[2]), Vector3::new(f[3], f[4], f[5]));
-    let lin: Vec<usize> = (0..q.len()).filter(|&j| machine.joints[j].kind == JointKind::Prismatic).collect();
-    let mut a = DMatrix::zeros(3, lin.len());
-    for (c, &j) in lin.iter().enumerate() {
-        let mut qj = q.to_vec();
-        qj[j] += 1.0;
-        let g = chain.pose(&qj);
-        for r in 0..3 {
-            a[(r, c)] = g[r] - p[r];
-        }
-    }
-    let svd = a.clone().svd(true, true);
-    if svd.singular_values.iter().filter(|s| **s > 1e-9).count() < 3 {
-        return None;
-    }
-    let d = svd.solve(&DVector::from_column_slice((z * retract).as_slice()), 1e-12).ok()?;
-    let mut out = q.to_vec();
-    for (c, &j) in lin.iter().enumerate() {
-        out[j] += d[c];
-    }
-    Some(out)
-}
-
 /// `plan.nc`: absolute G01 moves to each pose, a dwell for the tracker, and where the
 /// tool axis is measured the retraction to P' with its dwell. The feed is the slowest
 /// linear axis' speed (mm/min).
@@ -160,7 +129,7 @@ pub fn nc(machine: &Machine, rows: &[AxisRow], speeds: &[f64], dwell_s: f64, hea
         let _ = writeln!(s, "G01 {} F{feed:.0}", words(&row.q));
         let _ = writeln!(s, "G04 P{dwell_s}");
         if let Some(r) = row.retract {
-            let q = retracted(machine, &row.q, r)
+            let q = super::retracted(machine, &row.q, r)
                 .ok_or_else(|| NcError::NoRetraction(machine.name.clone(), row.id.clone()))?;
             for (j, jt) in machine.joints.iter().enumerate() {
                 let (lo, hi) = jt.range;

@@ -38,9 +38,9 @@ fn sixty_planned_poses_do_at_least_as_well_as_a_hundred_random_ones() {
 
 #[test]
 fn the_predicted_std_comes_true_in_simulated_fits() {
-    // 40 planned poses, fitted 150 times with new noise: each parameter's empirical std
-    // within 10 % of the prediction (a sample std over 150 fits is within +-17 % at
-    // 3 sigma of its own; the median ratio is held to 10 %, each within 25 %)
+    // 40 planned poses, fitted 1200 times with new noise as W says: each parameter's
+    // empirical std within 10 % of the prediction (a sample std over 1200 fits is
+    // within +-7 % at 3.5 sigma of its own), the median within 4 %
     let m = compound5();
     let free = m.identified();
     let cands = halton(&strokes(&m), 800, 0);
@@ -50,7 +50,7 @@ fn the_predicted_std_comes_true_in_simulated_fits() {
     let predicted = predicted_std(&b, &plan.chosen).unwrap();
     let qs: Vec<Vec<f64>> = plan.chosen.iter().map(|&i| cands[i].clone()).collect();
     let nominal = m.nominal();
-    let fits: Vec<Vec<f64>> = (0..150u64)
+    let fits: Vec<Vec<f64>> = (0..1200u64)
         .into_par_iter()
         .map(|r| {
             let obs = model_frame_observations(&m, &nominal, &qs, Some(&m.sigma), &mut crate::rng::stream(r, 5));
@@ -68,8 +68,8 @@ fn the_predicted_std_comes_true_in_simulated_fits() {
     let mut sorted = ratios.clone();
     sorted.sort_by(f64::total_cmp);
     let median = sorted[sorted.len() / 2];
-    assert!((0.9..1.1).contains(&median), "median empirical/predicted {median:.3}: {ratios:?}");
-    assert!(ratios.iter().all(|r| (0.75..1.25).contains(r)), "{ratios:?}");
+    assert!((0.96..1.04).contains(&median), "median empirical/predicted {median:.3}: {ratios:?}");
+    assert!(ratios.iter().all(|r| (0.9..1.1).contains(r)), "{ratios:?}");
 }
 
 #[test]
@@ -130,9 +130,9 @@ fn tip_measured_fits(m: &Machine, free: &[usize], qs: &[Vec<f64>], retract: f64,
 
 #[test]
 fn with_the_tips_noise_the_sandwich_comes_true_and_the_papers_covariance_does_not() {
-    // 40 planned poses, 400 sessions measured tip by tip: each parameter's empirical
-    // std within 15 % of the sandwich prediction (a sample std over 400 fits is within
-    // +-12 % at 3.5 sigma), the median within 5 %; (J'WJ)^-1 misses some parameter by
+    // 40 planned poses, 1200 sessions measured tip by tip: each parameter's empirical
+    // std within 10 % of the sandwich prediction (a sample std over 1200 fits is within
+    // +-7 % at 3.5 sigma), the median within 4 %; (J'WJ)^-1 misses some parameter by
     // more than 20 % (alpha3 of compound5: the axis shares P's noise)
     let m = compound5();
     let free = m.identified();
@@ -143,7 +143,7 @@ fn with_the_tips_noise_the_sandwich_comes_true_and_the_papers_covariance_does_no
     let noise = tip_noise(&m, m.sigma, &cands, 150.0);
     let sandwich = sandwich_std(&b, &noise, &plan.chosen).unwrap();
     let paper = predicted_std(&b, &plan.chosen).unwrap();
-    let fits = tip_measured_fits(&m, &free, &qs, 150.0, 400);
+    let fits = tip_measured_fits(&m, &free, &qs, 150.0, 1200);
     let empirical: Vec<f64> = (0..free.len())
         .map(|c| {
             let v: Vec<f64> = fits.iter().map(|f| f[c]).collect();
@@ -155,8 +155,8 @@ fn with_the_tips_noise_the_sandwich_comes_true_and_the_papers_covariance_does_no
     let mut sorted = ratios.clone();
     sorted.sort_by(f64::total_cmp);
     let median = sorted[sorted.len() / 2];
-    assert!((0.95..1.05).contains(&median), "median empirical/sandwich {median:.3}: {ratios:?}");
-    assert!(ratios.iter().all(|r| (0.85..1.15).contains(r)), "empirical/sandwich {ratios:?}");
+    assert!((0.96..1.04).contains(&median), "median empirical/sandwich {median:.3}: {ratios:?}");
+    assert!(ratios.iter().all(|r| (0.9..1.1).contains(r)), "empirical/sandwich {ratios:?}");
     let worst_paper = empirical.iter().zip(&paper).map(|(e, p)| (e / p - 1.0).abs()).fold(0.0, f64::max);
     assert!(worst_paper > 0.2, "(J'WJ)^-1 within {worst_paper:.3} of every empirical std");
 }
@@ -166,7 +166,7 @@ fn a_retraction_moves_the_tip_along_the_tool_axis_by_the_linear_axes_alone() {
     let m = compound5();
     let chain = crate::kinematics::Chain::new(&m, &m.nominal());
     for q in halton(&strokes(&m), 20, 3) {
-        let back = output::retracted(&m, &q, 150.0).unwrap();
+        let back = retracted(&m, &q, 150.0).unwrap();
         let (f, g) = (chain.pose(&q), chain.pose(&back));
         for r in 0..3 {
             assert!((g[r] - (f[r] + 150.0 * f[3 + r])).abs() < 1e-6, "{q:?}: {g:?} against {f:?}");

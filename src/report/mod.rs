@@ -6,6 +6,7 @@ pub mod diagnostic_figures;
 pub mod figures;
 pub mod page;
 pub mod parameter_figures;
+pub mod plan_report;
 pub mod plot;
 
 use crate::fit::verify::change;

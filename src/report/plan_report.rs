@@ -3,8 +3,8 @@
 //! largest predicted std over its target against the number of poses), with a page
 //! of the plan's figures (plan.md, plan.html).
 
-use crate::report::page::{self, Block};
-use crate::report::plot as figures;
+use super::page::{self, Block};
+use super::plot as figures;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde_json::Value;
@@ -164,7 +164,7 @@ where
 
 /// Writes the report of the plan in `plan_dir` into `out` (replaced whole).
 pub fn write(plan_dir: &Path, out: &Path) -> anyhow::Result<()> {
-    crate::report::register_font()?;
+    super::register_font()?;
     let path = plan_dir.join(PLAN_JSON);
     let text = std::fs::read_to_string(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     let json: Value = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
