@@ -155,6 +155,13 @@ fn bad_targets_are_clear_errors() {
     target("[std]\nL1 = -1\n").code(3).stderr(predicate::str::contains("give a positive std"));
     target("ratio = 1\n[std]\nL1 = 1\n").code(3).stderr(predicate::str::contains("not both"));
     target("colour = 3\n").code(3).stderr(predicate::str::contains("t.toml"));
+    // plan.nc's retraction by the linear axes leaves every candidate's range
+    meta()
+        .args(["plan", "--poses", "10", "--candidates", "500", "--nc", "--retract", "5000", "--out"])
+        .arg(&out)
+        .assert()
+        .code(3)
+        .stderr(predicate::str::contains("none of the 500 candidates can be measured by plan.nc"));
     // neither --poses nor --target-std
     meta().args(["plan", "--out"]).arg(&out).assert().code(2);
     // plan.nc needs G-code axes
