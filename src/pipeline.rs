@@ -115,13 +115,13 @@ impl Default for PlanStage {
         PlanStage {
             poses: None,
             target_std: None,
-            verify: 20,
-            candidates: 10_000,
+            verify: crate::plan::build::DEFAULT_VERIFY,
+            candidates: crate::plan::build::DEFAULT_CANDIDATES,
             criterion: crate::plan::Criterion::Minimax,
-            retract: 150.0,
+            retract: crate::plan::build::DEFAULT_RETRACT_MM,
             positions_only: false,
             nc: false,
-            dwell: 3.0,
+            dwell: crate::plan::build::DEFAULT_DWELL_S,
             stroke: Default::default(),
             speed: Default::default(),
             out: None,
@@ -207,6 +207,17 @@ impl Pipeline {
             ))
             .into());
         }
+        let positive = |v: f64| v > 0.0 && v.is_finite();
+        if p.mode == Mode::Plan && !(positive(p.plan.retract) && positive(p.plan.dwell) && p.plan.candidates > 0) {
+            return Err(DataError(format!(
+                "{}: [plan] retract {}, dwell {} and candidates {} must be positive",
+                path.display(),
+                p.plan.retract,
+                p.plan.dwell,
+                p.plan.candidates
+            ))
+            .into());
+        }
         if p.drift.baseline < 3 || !(p.drift.arl0 >= 10.0) {
             return Err(DataError(format!(
                 "{}: [drift] needs baseline >= 3 sessions (default 10) and arl0 >= 10 nights (default 365)",
@@ -282,6 +293,11 @@ impl Pipeline {
 
     pub fn processed_dir(&self) -> PathBuf {
         self.processed.clone().unwrap_or_else(|| PathBuf::from("data/processed"))
+    }
+
+    /// Where a plan stage writes its plan (`[plan] out`, filled by `resolve`).
+    pub fn plan_dir(&self) -> PathBuf {
+        self.plan.out.clone().unwrap_or_else(|| PathBuf::from("data/plans"))
     }
 
     pub fn reports_dir(&self) -> PathBuf {

@@ -37,10 +37,10 @@ pub struct Args {
     #[arg(long)]
     pub target_std: Option<PathBuf>,
     /// Verification poses, drawn separately from the remaining candidates.
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = build::DEFAULT_VERIFY)]
     pub verify: usize,
     /// Candidate joint vectors (Halton points inside the strokes).
-    #[arg(long, default_value_t = 10_000, value_parser = clap::value_parser!(u32).range(1..))]
+    #[arg(long, default_value_t = build::DEFAULT_CANDIDATES as u32, value_parser = clap::value_parser!(u32).range(1..))]
     pub candidates: u32,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -56,7 +56,7 @@ pub struct Args {
     pub speed: Vec<(String, f64)>,
     /// Spindle retraction for P' written into plan.csv (mm), where the machine
     /// measures its tool axis.
-    #[arg(long, default_value_t = 150.0, value_parser = positive)]
+    #[arg(long, default_value_t = build::DEFAULT_RETRACT_MM, value_parser = positive)]
     pub retract: f64,
     /// Plan for positions only (an SMR, a table of TCPs): the tool axis is not measured.
     #[arg(long)]
@@ -65,7 +65,7 @@ pub struct Args {
     #[arg(long)]
     pub nc: bool,
     /// Dwell at each pose in plan.nc for the tracker (s).
-    #[arg(long, default_value_t = 3.0, value_parser = positive)]
+    #[arg(long, default_value_t = build::DEFAULT_DWELL_S, value_parser = positive)]
     pub dwell: f64,
     /// Output folder (plan.csv, plan.parquet, plan.json, plan.nc).
     #[arg(long)]

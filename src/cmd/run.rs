@@ -79,14 +79,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
 /// `mode = "plan"`: `meta plan` with the pipeline's `[plan]`, and its report.
 fn plan(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
     let s = &p.plan;
-    let out = s.out.clone().unwrap_or_else(|| p.base.join("../data/plans"));
-    if !(s.retract > 0.0 && s.retract.is_finite() && s.dwell > 0.0 && s.dwell.is_finite()) || s.candidates == 0 {
-        return Err(crate::error::DataError(format!(
-            "[plan]: retract {}, dwell {} and candidates {} must be positive",
-            s.retract, s.dwell, s.candidates
-        ))
-        .into());
-    }
+    let out = p.plan_dir();
     let settings = super::plan::Settings {
         stroke: s.stroke.iter().map(|(n, [lo, hi])| (n.clone(), *lo, *hi)).collect(),
         speed: s.speed.iter().map(|(n, v)| (n.clone(), *v)).collect(),

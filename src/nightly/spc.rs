@@ -244,6 +244,8 @@ impl Alarm {
 struct Charts {
     chol: nalgebra::Cholesky<f64, nalgebra::Dyn>,
     inv_diag: Vec<f64>,
+    /// Each parameter's conditional std of a session's value, `inflate / sqrt((S^-1)_kk)`.
+    spread: Vec<f64>,
     mean: DVector<f64>,
     /// sqrt(1 + 1/n): a new session's deviation from an estimated mean.
     inflate: f64,
@@ -260,11 +262,13 @@ impl Charts {
         let chol = cov.clone().cholesky()?;
         let inv = chol.inverse();
         let p = cov.nrows();
+        let inflate = (1.0 + 1.0 / n as f64).sqrt();
         Some(Charts {
             inv_diag: (0..p).map(|i| inv[(i, i)]).collect(),
+            spread: (0..p).map(|i| inflate / inv[(i, i)].sqrt()).collect(),
             chol,
             mean,
-            inflate: (1.0 + 1.0 / n as f64).sqrt(),
+            inflate,
             mean_var: 1.0 / (n as f64 + 1.0),
             lambda,
             e: DVector::zeros(p),
@@ -297,10 +301,9 @@ impl Charts {
         let mewma = self.e.dot(&self.chol.solve(&self.e)) / var;
         let ewma: Vec<f64> = self.z_ewma.iter().map(|v| v / var.sqrt()).collect();
         let max = |v: &[f64]| v.iter().fold(0.0f64, |a, b| a.max(b.abs()));
-        let spread: Vec<f64> = self.inv_diag.iter().map(|i| self.inflate / i.sqrt()).collect();
         let expected: Vec<f64> = (0..x.len()).map(|i| x[i] - self.inflate * w[i] / self.inv_diag[i]).collect();
         let stats = [t2, max(&z), mewma, max(&ewma)];
-        (stats, PerParameter { z, ewma, contribution, expected, spread })
+        (stats, PerParameter { z, ewma, contribution, expected, spread: self.spread.clone() })
     }
 }
 

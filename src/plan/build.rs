@@ -170,6 +170,13 @@ pub enum PlanError {
     Unreachable { most: usize, best: f64, worst: String, candidates: usize, all: f64 },
 }
 
+/// Defaults of `meta plan` and a pipeline's `[plan]`: verify poses, candidates, the
+/// spindle retraction of P' (mm), the dwell at each pose in plan.nc (s).
+pub const DEFAULT_VERIFY: usize = 20;
+pub const DEFAULT_CANDIDATES: usize = 10_000;
+pub const DEFAULT_RETRACT_MM: f64 = 150.0;
+pub const DEFAULT_DWELL_S: f64 = 3.0;
+
 /// Exchange passes after the greedy start.
 const PASSES: usize = 3;
 
@@ -186,7 +193,8 @@ pub fn build(machine: &Machine, req: &Request) -> Result<Built, PlanError> {
     // program that retracts with the linear axes (plan.nc) must keep P' in their
     // ranges, so a candidate whose retraction leaves one is dropped
     let retract = (req.linear_retraction && crate::identify::axis_measured(&sigma)).then_some(req.retract);
-    let reachable = |q: &Vec<f64>| match retract.and_then(|r| super::retracted(machine, q, r)) {
+    let chain = crate::kinematics::Chain::new(machine, &machine.nominal());
+    let reachable = |q: &Vec<f64>| match retract.and_then(|r| super::retracted(machine, &chain, q, r)) {
         Some(back) => back.iter().zip(&ranges).all(|(v, (lo, hi))| (*lo..=*hi).contains(v)),
         None => true,
     };
@@ -206,20 +214,13 @@ pub fn build(machine: &Machine, req: &Request) -> Result<Built, PlanError> {
     if req.verify >= count {
         return Err(PlanError::TooManyPoses { poses: 0, verify: req.verify, candidates: count });
     }
-    let mut free = machine.identified();
-    let mut held = Vec::new();
-    // what the poses cannot determine is held, as the fit holds it; the analyses only
-    // need candidates that span the strokes, 500 of them
+    // what the poses cannot determine is held, as the fit holds it; the analysis only
+    // needs candidates that span the strokes, 500 of them
     let probe = &cands[..count.min(500)];
-    let count_all = cands.len();
-    if machine.auto_identify {
-        (free, held) = super::auto_free(machine, &free, sigma, probe);
-    }
+    let (free, held) = super::identified_free(machine, &machine.identified(), sigma, probe, machine.auto_identify)
+        .map_err(|why| PlanError::NotIdentifiable { machine: machine.name.clone(), why })?;
     if free.is_empty() {
         return Err(PlanError::NothingIdentified(machine.name.clone()));
-    }
-    if let Some(why) = super::undetermined(machine, &free, sigma, probe) {
-        return Err(PlanError::NotIdentifiable { machine: machine.name.clone(), why });
     }
     let b = super::blocks(machine, &free, sigma, &cands).ok_or(PlanError::NothingIdentified(machine.name.clone()))?;
     let names: Vec<String> = free.iter().map(|&i| machine.params[i].name.clone()).collect();
@@ -272,13 +273,11 @@ pub fn build(machine: &Machine, req: &Request) -> Result<Built, PlanError> {
     let random_std = super::predicted_std(&b, &same_n_random);
     let scatter_std = super::sandwich_std(&b, &noise, &plan.chosen);
     let scatter_random_std = super::sandwich_std(&b, &noise, &same_n_random);
-    let over = |s: &[f64], t: &[f64]| s.iter().zip(t).map(|(a, t)| a / t).fold(0.0, f64::max);
     let verify: Vec<usize> = pool.iter().copied().filter(|i| !plan.chosen.contains(i)).take(req.verify).collect();
     let qs: Vec<Vec<f64>> = plan.chosen.iter().map(|&i| cands[i].clone()).collect();
     let order = super::sequence::sequence(&qs, &req.speeds);
     let travel_time_s = super::sequence::travel_time(&qs, &order, &req.speeds);
     let travel_time_unsequenced_s = super::sequence::travel_time(&qs, &(0..n).collect::<Vec<_>>(), &req.speeds);
-    let ratio = |s: &[f64]| s.iter().zip(&target_std).map(|(a, t)| a / t).fold(0.0, f64::max);
     if sequence.is_none() {
         sequence = super::greedy(&b, curve_last(n));
     }
@@ -286,14 +285,14 @@ pub fn build(machine: &Machine, req: &Request) -> Result<Built, PlanError> {
     Ok(Built {
         machine: machine.name.clone(),
         criterion: req.criterion,
-        candidates: count_all,
+        candidates: cands.len(),
         unreachable,
         seed: req.seed,
         positions_only: req.positions_only,
-        planned_max_ratio: ratio(&planned_std),
-        random_max_ratio: random_std.as_deref().map(ratio),
-        scatter_max_ratio: scatter_std.as_deref().map(|s| over(s, &scatter_target)),
-        scatter_random_max_ratio: scatter_random_std.as_deref().map(|s| over(s, &scatter_target)),
+        planned_max_ratio: super::worst_ratio(&planned_std, &target_std),
+        random_max_ratio: random_std.as_deref().map(|s| super::worst_ratio(s, &target_std)),
+        scatter_max_ratio: scatter_std.as_deref().map(|s| super::worst_ratio(s, &scatter_target)),
+        scatter_random_max_ratio: scatter_random_std.as_deref().map(|s| super::worst_ratio(s, &scatter_target)),
         scatter_std,
         scatter_random_std,
         scatter_target,

@@ -50,9 +50,8 @@ fn nominal_observations(machine: &Machine, nominal: &[f64], qs: &[Vec<f64>]) -> 
 /// The joint vector of P' for the pose `q`: the tip moved by `retract` along the tool
 /// axis (as `meta simulate` measures P') by the prismatic joints alone, from the
 /// nominal model. A prismatic joint moves the tip along a fixed direction, so the
-/// increments solve a 3 x k linear system exactly.
-pub fn retracted(machine: &Machine, q: &[f64], retract: f64) -> Option<Vec<f64>> {
-    let chain = crate::kinematics::Chain::new(machine, &machine.nominal());
+/// increments solve a 3 x k linear system exactly. `chain`: the nominal model's.
+pub fn retracted(machine: &Machine, chain: &crate::kinematics::Chain, q: &[f64], retract: f64) -> Option<Vec<f64>> {
     let f = chain.pose(q);
     let (p, z) = (Vector3::new(f[0], f[1], f[2]), Vector3::new(f[3], f[4], f[5]));
     let lin: Vec<usize> = (0..q.len()).filter(|&j| machine.joints[j].kind == JointKind::Prismatic).collect();
@@ -135,32 +134,34 @@ pub fn sandwich_std(blocks: &[DMatrix<f64>], noise: &[DMatrix<f64>], chosen: &[u
     Some((0..c.nrows()).map(|i| c[(i, i)].max(0.0).sqrt()).collect())
 }
 
-/// `identify = "auto"` for a plan: the free parameters less what the identifiability
-/// analysis of the candidates proposes to hold (as the fit does), and those held.
-pub fn auto_free(machine: &Machine, free: &[usize], sigma: Sigma, qs: &[Vec<f64>]) -> (Vec<usize>, Vec<String>) {
+/// The parameters the candidates `qs` identify, and those held: with `auto`
+/// (`identify = "auto"`), what the identifiability analysis proposes to hold is held
+/// and the analysis repeated, as the fit does. Err: why the candidates cannot identify
+/// them (the fit's refusal: which combinations stay undetermined, what to hold).
+pub fn identified_free(
+    machine: &Machine,
+    free: &[usize],
+    sigma: Sigma,
+    qs: &[Vec<f64>],
+    auto: bool,
+) -> Result<(Vec<usize>, Vec<String>), String> {
     let nominal = machine.nominal();
     let obs = nominal_observations(machine, &nominal, qs);
     let (mut free, mut held) = (free.to_vec(), Vec::new());
-    for _ in 0..machine.params.len() {
+    for _ in 0..=machine.params.len() {
+        // nothing free: said by the caller, which finds no Jacobian to plan with
         let Ok(problem) = Problem::new(machine, &obs, free.clone(), sigma) else { break };
         let ident = crate::identify::identifiability::analyse(&problem, &nominal, &Default::default());
-        if ident.is_identifiable() || ident.proposed_fix.is_empty() {
+        if ident.is_identifiable() {
             break;
+        }
+        if !auto || ident.proposed_fix.is_empty() {
+            return Err(ident.refusal());
         }
         free.retain(|&i| !ident.proposed_fix.contains(&machine.params[i].name));
         held.extend(ident.proposed_fix);
     }
-    (free, held)
-}
-
-/// Why the candidates `qs` cannot identify the free parameters (the fit's refusal:
-/// which combinations stay undetermined and what to hold), or None when they can.
-pub fn undetermined(machine: &Machine, free: &[usize], sigma: Sigma, qs: &[Vec<f64>]) -> Option<String> {
-    let nominal = machine.nominal();
-    let obs = nominal_observations(machine, &nominal, qs);
-    let problem = Problem::new(machine, &obs, free.to_vec(), sigma).ok()?;
-    let ident = crate::identify::identifiability::analyse(&problem, &nominal, &Default::default());
-    (!ident.is_identifiable()).then(|| ident.refusal())
+    Ok((free, held))
 }
 
 /// Information `sum J_i' J_i` of the poses `chosen`.
@@ -322,8 +323,12 @@ pub fn greedy(blocks: &[DMatrix<f64>], n: usize) -> Option<Vec<usize>> {
 /// The largest ratio of predicted std to target of the poses `chosen` (infinite
 /// when they do not determine every parameter).
 pub fn max_ratio(blocks: &[DMatrix<f64>], chosen: &[usize], target: &[f64]) -> f64 {
-    predicted_std(blocks, chosen)
-        .map_or(f64::INFINITY, |s| s.iter().zip(target).map(|(a, t)| a / t).fold(0.0, f64::max))
+    predicted_std(blocks, chosen).map_or(f64::INFINITY, |s| worst_ratio(&s, target))
+}
+
+/// The largest ratio of a std to its target.
+pub fn worst_ratio(std: &[f64], target: &[f64]) -> f64 {
+    std.iter().zip(target).map(|(a, t)| a / t).fold(0.0, f64::max)
 }
 
 /// A plan: the chosen candidates (in the order chosen), its criterion, and how many

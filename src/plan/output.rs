@@ -114,6 +114,7 @@ pub fn nc(machine: &Machine, rows: &[AxisRow], speeds: &[f64], dwell_s: f64, hea
     let words = |q: &[f64]| -> String {
         order.iter().map(|&j| format!("{}{:.4}", machine.joints[j].name, q[j])).collect::<Vec<_>>().join(" ")
     };
+    let chain = crate::kinematics::Chain::new(machine, &machine.nominal());
     let mut s = String::new();
     let _ = writeln!(s, "%");
     for line in header.lines() {
@@ -129,7 +130,7 @@ pub fn nc(machine: &Machine, rows: &[AxisRow], speeds: &[f64], dwell_s: f64, hea
         let _ = writeln!(s, "G01 {} F{feed:.0}", words(&row.q));
         let _ = writeln!(s, "G04 P{dwell_s}");
         if let Some(r) = row.retract {
-            let q = super::retracted(machine, &row.q, r)
+            let q = super::retracted(machine, &chain, &row.q, r)
                 .ok_or_else(|| NcError::NoRetraction(machine.name.clone(), row.id.clone()))?;
             for (j, jt) in machine.joints.iter().enumerate() {
                 let (lo, hi) = jt.range;

@@ -166,7 +166,7 @@ fn a_retraction_moves_the_tip_along_the_tool_axis_by_the_linear_axes_alone() {
     let m = compound5();
     let chain = crate::kinematics::Chain::new(&m, &m.nominal());
     for q in halton(&strokes(&m), 20, 3) {
-        let back = retracted(&m, &q, 150.0).unwrap();
+        let back = retracted(&m, &chain, &q, 150.0).unwrap();
         let (f, g) = (chain.pose(&q), chain.pose(&back));
         for r in 0..3 {
             assert!((g[r] - (f[r] + 150.0 * f[3 + r])).abs() < 1e-6, "{q:?}: {g:?} against {f:?}");
