@@ -16,7 +16,14 @@ fn dataset(m: &Machine, n: usize) -> Vec<PoseIn> {
     let obs = model_frame_observations(m, &truth, &qs, Some(&m.sigma), &mut meta::rng::stream(1, 1));
     obs.into_iter()
         .enumerate()
-        .map(|(i, obs)| PoseIn { pose: i.to_string(), verify: i >= n, obs, source: "sim".into(), line: i + 1 })
+        .map(|(i, obs)| PoseIn {
+            pose: i.to_string(),
+            verify: i >= n,
+            obs,
+            source: "sim".into(),
+            line: i + 1,
+            env: None,
+        })
         .collect()
 }
 

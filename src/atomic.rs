@@ -1,22 +1,64 @@
-//! Outputs appear whole or not at all. A file is written to a temporary file in the
-//! same folder, flushed to disk, and renamed over the target (a rename within one
-//! file system is atomic). A folder of outputs is assembled beside the target and
-//! swapped in one step (`renameat2` with `RENAME_EXCHANGE`), so that at every
-//! instant the target is either the old folder or the new one; the parent folder is
-//! then flushed so that the swap itself survives a power cut.
+//! Outputs appear whole or not at all, and nothing of the user's is lost.
+//!
+//! A file is written to a temporary file in the same folder, flushed to disk, and
+//! renamed over the target (a rename within one file system is atomic). A folder of
+//! outputs is assembled beside the target ([`Staged`]) and swapped in one step
+//! (`renameat2` with `RENAME_EXCHANGE`), so that at every instant the target is either
+//! the old folder or the new one; the parent folder is then flushed so that the swap
+//! itself survives a power cut.
+//!
+//! meta replaces only folders it made: an existing target must be empty, carry the
+//! marker file [`MARKER`] that meta writes into every folder it makes, or hold one of
+//! the kind's own files (a folder from before the marker). Anything else is refused
+//! ([`Refused`]): a folder of the user's is never replaced. In a folder meta made,
+//! files that are not the kind's own outputs (a `compensated.csv`, the user's notes)
+//! are carried into the new folder, so reprocessing keeps them.
 //!
 //! A run killed while it assembles a folder leaves its staging folder behind; the
 //! next run that writes the same target removes it. A staging folder is known to be
 //! abandoned when the OS lock of its `.lock` file is free (the kernel releases it
-//! when the process dies, whatever becomes of its pid).
+//! when the process dies, whatever becomes of its pid). Temporary files of a killed
+//! write are removed the same way.
 
 use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+/// The file that marks a folder as meta's own output.
+pub const MARKER: &str = ".meta-output";
+
+/// What a kind of output folder holds of meta's: the names it writes (replaced with
+/// the folder) and the names that prove an older folder is meta's (written before the
+/// marker existed).
+#[derive(Debug, Clone, Copy)]
+pub struct Kind {
+    /// For messages: "processed dataset", "report", ...
+    pub what: &'static str,
+    pub owned: &'static [&'static str],
+    pub proof: &'static [&'static str],
+}
+
+/// A target meta will not replace, or one that is or holds one of its inputs: a usage
+/// error naming both.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct Refused(pub String);
+
+/// An I/O error with the path it happened at (std's messages name none).
+fn at(path: &Path, e: std::io::Error) -> std::io::Error {
+    std::io::Error::new(e.kind(), format!("{}: {}", path.display(), crate::error::io_reason(&e)))
+}
+
 fn sibling(path: &Path, tag: &str) -> PathBuf {
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    path.with_file_name(format!(".{name}.{tag}.{}", std::process::id()))
+    // a long name still leaves room for the tag (file names are at most 255 bytes)
+    let short: String = if name.len() > 160 {
+        let h = blake3::hash(name.as_bytes()).to_hex();
+        format!("{}~{}", name.chars().take(40).collect::<String>(), &h[..16])
+    } else {
+        name
+    };
+    path.with_file_name(format!(".{short}.{tag}.{}", std::process::id()))
 }
 
 fn parent_of(path: &Path) -> &Path {
@@ -36,10 +78,14 @@ fn sync_dir(dir: &Path) -> std::io::Result<()> {
 
 /// Write `bytes` to `path` atomically.
 pub fn write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    fs::create_dir_all(parent_of(path))?;
+    let parent = parent_of(path);
+    fs::create_dir_all(parent).map_err(|e| at(parent, e))?;
+    clean_leftovers(path);
     let tmp = sibling(path, "tmp");
     let result = (|| {
         let mut f = fs::File::create(&tmp)?;
+        // held while writing: a killed write's file is known by its free lock
+        f.try_lock().map_err(|_| std::io::Error::other("the temporary file is in use"))?;
         f.write_all(bytes)?;
         f.sync_all()?;
         fs::rename(&tmp, path)
@@ -47,7 +93,7 @@ pub fn write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     if result.is_err() {
         let _ = fs::remove_file(&tmp);
     }
-    result
+    result.map_err(|e| at(path, e))
 }
 
 /// The OS lock that marks a staging folder as in use; released (and its file
@@ -60,10 +106,11 @@ struct InUse {
 impl InUse {
     fn take(staging: &Path) -> std::io::Result<InUse> {
         let path = lock_path(staging);
-        let file = fs::OpenOptions::new().create(true).truncate(false).write(true).open(&path)?;
+        let file =
+            fs::OpenOptions::new().create(true).truncate(false).write(true).open(&path).map_err(|e| at(&path, e))?;
         file.try_lock().map_err(|e| match e {
             fs::TryLockError::WouldBlock => std::io::Error::other(format!("{} is in use", staging.display())),
-            fs::TryLockError::Error(e) => e,
+            fs::TryLockError::Error(e) => at(&path, e),
         })?;
         Ok(InUse { path, _file: file })
     }
@@ -81,26 +128,47 @@ fn lock_path(staging: &Path) -> PathBuf {
     PathBuf::from(s)
 }
 
-/// Remove the staging and swapped-out folders that runs which died left beside
-/// `target`. One whose lock is held belongs to a live run and stays.
+/// Whether nobody holds the OS lock of `path` (a file that cannot be opened counts as
+/// held: it is left alone).
+fn lock_free(path: &Path) -> bool {
+    match fs::OpenOptions::new().write(true).open(path) {
+        Ok(f) => f.try_lock().is_ok(),
+        Err(e) => e.kind() == std::io::ErrorKind::NotFound,
+    }
+}
+
+/// Remove what runs which died left beside `target`: staging and swapped-out folders,
+/// and temporary files of a write. One whose lock is held belongs to a live run and
+/// stays; a temporary file younger than a minute may be a write about to lock it.
 pub fn clean_leftovers(target: &Path) {
     let Some(name) = target.file_name().map(|n| n.to_string_lossy().into_owned()) else { return };
-    let prefixes = [format!(".{name}.partial."), format!(".{name}.old.")];
+    let stem = sibling(target, "x").file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let stem = stem.rsplitn(3, '.').nth(2).unwrap_or(&name).to_string();
+    let folders = [format!("{stem}.partial."), format!("{stem}.old.")];
+    let tmp = format!("{stem}.tmp.");
     let Ok(entries) = fs::read_dir(parent_of(target)) else { return };
     for e in entries.flatten() {
         let entry = e.file_name().to_string_lossy().into_owned();
-        if !prefixes.iter().any(|p| entry.starts_with(p.as_str())) || entry.ends_with(".lock") {
+        let path = e.path();
+        if entry.ends_with(".lock") {
             continue;
         }
-        let path = e.path();
-        let lock = lock_path(&path);
-        let free = match fs::OpenOptions::new().create(true).truncate(false).write(true).open(&lock) {
-            Ok(f) => f.try_lock().is_ok(),
-            Err(_) => false,
-        };
-        if free {
-            let _ = fs::remove_dir_all(&path);
-            let _ = fs::remove_file(&lock);
+        if folders.iter().any(|p| entry.starts_with(p.as_str())) {
+            let lock = lock_path(&path);
+            if lock_free(&lock) {
+                let _ = fs::remove_dir_all(&path);
+                let _ = fs::remove_file(&lock);
+            }
+        } else if entry.starts_with(&tmp) {
+            let old = e
+                .metadata()
+                .and_then(|m| m.modified())
+                .ok()
+                .and_then(|t| t.elapsed().ok())
+                .is_some_and(|d| d.as_secs() >= 60);
+            if old && lock_free(&path) {
+                let _ = fs::remove_file(&path);
+            }
         }
     }
 }
@@ -130,92 +198,192 @@ fn swap_in(staging: &Path, target: &Path) -> std::io::Result<bool> {
     Ok(true)
 }
 
+/// Whether meta may replace the folder at `target`: absent, empty, marked, or holding
+/// one of the kind's own files.
+fn check_replaceable(target: &Path, kind: &Kind) -> Result<(), Refused> {
+    let meta = match fs::symlink_metadata(target) {
+        Err(_) => return Ok(()),
+        Ok(m) => m,
+    };
+    if !meta.is_dir() {
+        return Err(Refused(format!(
+            "{} is a file, not a folder: give a folder for the {} (meta writes a folder there)",
+            target.display(),
+            kind.what
+        )));
+    }
+    let names: Vec<String> = fs::read_dir(target)
+        .map_err(|e| Refused(format!("cannot read {}: {}", target.display(), crate::error::io_reason(&e))))?
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    if names.is_empty() || names.iter().any(|n| n == MARKER || kind.proof.contains(&n.as_str())) {
+        return Ok(());
+    }
+    let mut shown: Vec<&str> = names.iter().map(String::as_str).take(3).collect();
+    shown.sort_unstable();
+    Err(Refused(format!(
+        "{} holds files meta did not write ({}{}): meta replaces only folders it made, so it leaves this one alone; give a new or empty folder for the {}",
+        target.display(),
+        shown.join(", "),
+        if names.len() > 3 { ", ..." } else { "" },
+        kind.what
+    )))
+}
+
+/// Copy (hard-link where it can) `from` to `to`, folders recursively.
+fn carry(from: &Path, to: &Path) -> std::io::Result<()> {
+    let meta = fs::symlink_metadata(from)?;
+    if meta.is_dir() {
+        fs::create_dir_all(to)?;
+        for e in fs::read_dir(from)? {
+            let e = e?;
+            carry(&e.path(), &to.join(e.file_name()))?;
+        }
+        Ok(())
+    } else if meta.file_type().is_symlink() {
+        #[cfg(unix)]
+        {
+            std::os::unix::fs::symlink(fs::read_link(from)?, to)
+        }
+        #[cfg(not(unix))]
+        {
+            fs::copy(from, to).map(|_| ())
+        }
+    } else {
+        fs::hard_link(from, to).or_else(|_| fs::copy(from, to).map(|_| ()))
+    }
+}
+
+/// A folder being assembled beside its target. [`commit`](Staged::commit) swaps it in;
+/// dropped uncommitted, it is removed and the target stays as it was.
+pub struct Staged {
+    target: PathBuf,
+    staging: PathBuf,
+    kind: Kind,
+    in_use: Option<InUse>,
+}
+
+impl Staged {
+    /// Start assembling a new `target` of `kind`: refused when `target` is a folder
+    /// meta did not make.
+    pub fn begin(target: &Path, kind: Kind) -> anyhow::Result<Staged> {
+        check_replaceable(target, &kind)?;
+        let parent = parent_of(target).to_path_buf();
+        fs::create_dir_all(&parent).map_err(|e| at(&parent, e))?;
+        clean_leftovers(target);
+        let staging = sibling(target, "partial");
+        let in_use = InUse::take(&staging)?;
+        if staging.exists() {
+            fs::remove_dir_all(&staging).map_err(|e| at(&staging, e))?;
+        }
+        fs::create_dir_all(&staging).map_err(|e| at(&staging, e))?;
+        Ok(Staged { target: target.to_path_buf(), staging, kind, in_use: Some(in_use) })
+    }
+
+    /// The folder to fill.
+    pub fn path(&self) -> &Path {
+        &self.staging
+    }
+
+    /// Mark the folder as meta's, carry over what is not the kind's own from the old
+    /// folder, and swap it in.
+    pub fn commit(mut self) -> std::io::Result<()> {
+        write(&self.staging.join(MARKER), marker_text(&self.kind).as_bytes())?;
+        if let Ok(entries) = fs::read_dir(&self.target) {
+            for e in entries.flatten() {
+                let name = e.file_name().to_string_lossy().into_owned();
+                let new = self.staging.join(&name);
+                if name == MARKER || self.kind.owned.contains(&name.as_str()) || new.exists() {
+                    continue;
+                }
+                carry(&e.path(), &new).map_err(|e| at(&new, e))?;
+            }
+        }
+        sync_dir(&self.staging).map_err(|e| at(&self.staging, e))?;
+        let replaced = swap_in(&self.staging, &self.target).map_err(|e| at(&self.target, e))?;
+        let parent = parent_of(&self.target).to_path_buf();
+        sync_dir(&parent).map_err(|e| at(&parent, e))?;
+        if replaced {
+            fs::remove_dir_all(&self.staging).map_err(|e| at(&self.staging, e))?;
+        }
+        self.in_use.take();
+        Ok(())
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        if self.in_use.is_some() {
+            let _ = fs::remove_dir_all(&self.staging);
+        }
+    }
+}
+
+fn marker_text(kind: &Kind) -> String {
+    format!(
+        "This folder ({}) was written by meta, which replaces it whole when it runs again. Files you add here are kept.\n",
+        kind.what
+    )
+}
+
 /// Build a folder with `fill` in a temporary place, then put it where `target` is,
 /// replacing what was there in one step. If `fill` fails, `target` is untouched.
-pub fn replace_dir<E: From<std::io::Error>>(target: &Path, fill: impl FnOnce(&Path) -> Result<(), E>) -> Result<(), E> {
-    let parent = parent_of(target).to_path_buf();
-    fs::create_dir_all(&parent)?;
-    clean_leftovers(target);
-    let staging = sibling(target, "partial");
-    let in_use = InUse::take(&staging)?;
-    if staging.exists() {
-        fs::remove_dir_all(&staging)?;
+pub fn replace_dir(target: &Path, kind: Kind, fill: impl FnOnce(&Path) -> anyhow::Result<()>) -> anyhow::Result<()> {
+    let staged = Staged::begin(target, kind)?;
+    fill(staged.path())?;
+    staged.commit()?;
+    Ok(())
+}
+
+/// `path` made absolute and with its links resolved as far as it exists (the rest
+/// appended lexically), so that two spellings of one folder compare equal.
+fn resolved(path: &Path) -> PathBuf {
+    let abs = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    let mut existing = abs.as_path();
+    let mut rest = Vec::new();
+    loop {
+        if let Ok(c) = fs::canonicalize(existing) {
+            let mut out = c;
+            for r in rest.iter().rev() {
+                out.push(r);
+            }
+            return out;
+        }
+        match (existing.parent(), existing.file_name()) {
+            (Some(p), Some(n)) => {
+                rest.push(n.to_os_string());
+                existing = p;
+            }
+            _ => return abs,
+        }
     }
-    fs::create_dir_all(&staging)?;
-    if let Err(e) = fill(&staging) {
-        let _ = fs::remove_dir_all(&staging);
-        return Err(e);
+}
+
+/// Refuse an output folder that is, holds, or lies inside one of the inputs (or
+/// another output): replacing it would replace them. `what` names the paths.
+pub fn check_apart(paths: &[(&str, &Path)]) -> Result<(), Refused> {
+    let r: Vec<(&str, PathBuf)> = paths.iter().map(|(w, p)| (*w, resolved(p))).collect();
+    for (i, (wa, a)) in r.iter().enumerate() {
+        for (wb, b) in &r[i + 1..] {
+            let how = if a == b {
+                "is"
+            } else if b.starts_with(a) {
+                "holds"
+            } else if a.starts_with(b) {
+                "lies inside"
+            } else {
+                continue;
+            };
+            return Err(Refused(format!(
+                "the {wa} {} {how} the {wb} {}: meta replaces its outputs whole, so they must be folders apart from each other and from the inputs; give another folder",
+                paths[i].1.display(),
+                paths.iter().find(|(w, _)| w == wb).map_or(b.as_path(), |(_, p)| p).display()
+            )));
+        }
     }
-    sync_dir(&staging)?;
-    let replaced = swap_in(&staging, target)?;
-    sync_dir(&parent)?;
-    if replaced {
-        fs::remove_dir_all(&staging)?;
-    }
-    drop(in_use);
     Ok(())
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn write_replaces_whole_file() {
-        let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("a/b.txt");
-        write(&p, b"one").unwrap();
-        write(&p, b"two").unwrap();
-        assert_eq!(fs::read(&p).unwrap(), b"two");
-        assert_eq!(fs::read_dir(p.parent().unwrap()).unwrap().count(), 1);
-    }
-
-    #[test]
-    fn failed_fill_leaves_target_untouched() {
-        let dir = tempfile::tempdir().unwrap();
-        let t = dir.path().join("out");
-        replace_dir::<std::io::Error>(&t, |d| fs::write(d.join("x"), "1")).unwrap();
-        let r = replace_dir::<std::io::Error>(&t, |d| {
-            fs::write(d.join("y"), "2")?;
-            Err(std::io::Error::other("boom"))
-        });
-        assert!(r.is_err());
-        assert_eq!(fs::read_to_string(t.join("x")).unwrap(), "1");
-        assert!(!t.join("y").exists());
-        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
-    }
-
-    #[test]
-    fn the_swap_replaces_in_one_step_and_leaves_nothing_beside() {
-        let dir = tempfile::tempdir().unwrap();
-        let t = dir.path().join("out");
-        replace_dir::<std::io::Error>(&t, |d| fs::write(d.join("old"), "1")).unwrap();
-        replace_dir::<std::io::Error>(&t, |d| fs::write(d.join("new"), "2")).unwrap();
-        assert!(t.join("new").exists() && !t.join("old").exists());
-        let names: Vec<String> =
-            fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
-        assert_eq!(names, vec!["out".to_string()]);
-    }
-
-    #[test]
-    fn leftovers_of_a_dead_run_are_cleaned_and_a_live_runs_are_kept() {
-        let dir = tempfile::tempdir().unwrap();
-        let t = dir.path().join("out");
-        // a run that died between its renames (the old two-step swap), and one that
-        // died while filling: no lock is held on either
-        fs::create_dir_all(dir.path().join(".out.old.4000000")).unwrap();
-        fs::create_dir_all(dir.path().join(".out.partial.4000001")).unwrap();
-        fs::write(dir.path().join(".out.partial.4000001.lock"), "").unwrap();
-        // a live run's staging folder: its lock is held
-        let live = dir.path().join(".out.partial.4000002");
-        fs::create_dir_all(&live).unwrap();
-        let held = InUse::take(&live).unwrap();
-        replace_dir::<std::io::Error>(&t, |d| fs::write(d.join("x"), "1")).unwrap();
-        assert!(!dir.path().join(".out.old.4000000").exists());
-        assert!(!dir.path().join(".out.partial.4000001").exists());
-        assert!(!dir.path().join(".out.partial.4000001.lock").exists());
-        assert!(live.exists(), "a live run's staging folder is not touched");
-        drop(held);
-        assert_eq!(fs::read_to_string(t.join("x")).unwrap(), "1");
-    }
-}
+mod tests;

@@ -69,7 +69,7 @@ pub fn exit_code(err: &anyhow::Error) -> u8 {
     let any = |f: &dyn Fn(&(dyn std::error::Error + 'static)) -> bool| err.chain().any(f);
     if any(&|c| c.is::<Locked>()) {
         EXIT_LOCKED
-    } else if any(&|c| c.is::<UsageError>()) {
+    } else if any(&|c| c.is::<UsageError>() || c.is::<crate::atomic::Refused>()) {
         EXIT_USAGE
     } else if any(&|c| {
         c.is::<DataError>()

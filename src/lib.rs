@@ -34,6 +34,7 @@ pub mod rng;
 pub mod simulate;
 pub mod stats;
 pub mod table;
+pub mod text;
 pub mod time;
 pub mod units;
 pub mod version;

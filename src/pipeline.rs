@@ -229,8 +229,9 @@ impl Pipeline {
     }
 
     pub fn load(path: &Path) -> anyhow::Result<Pipeline> {
-        let text = std::fs::read_to_string(path)
+        let bytes = std::fs::read(path)
             .map_err(|e| DataError(format!("cannot read pipeline {}: {}", path.display(), io_reason(&e))))?;
+        let text = crate::text::decode(bytes, &path.display().to_string()).map_err(DataError)?;
         Self::from_toml(&text, path)
     }
 
@@ -381,10 +382,46 @@ pub struct SessionRun {
     pub warnings: Vec<String>,
 }
 
-/// Ingest `raw`, fit it and write its report: the processed folder is assembled aside
-/// and swapped in whole (with `run.toml` and the `extra` files in it), then the report
-/// is written. `checkpoint` is called after each stage (`after-ingest`, `after-fit`),
-/// for tests of what a crash at that point leaves.
+/// What a command tells of one processed session: the same for `single` and for
+/// every session of a `sessions` or `nightly` run.
+#[derive(Debug, Clone)]
+pub struct SessionSummary {
+    pub raw: PathBuf,
+    pub processed: PathBuf,
+    pub reports: PathBuf,
+    pub ingest: ingest::Summary,
+    pub termination: &'static str,
+    pub reduced_chi2: f64,
+    pub n_verify: usize,
+    pub verification: Option<fit::verify::Table4>,
+    pub axis_fitted: bool,
+    /// The report's warnings (the fit's and the ingest's).
+    pub warnings: Vec<String>,
+}
+
+impl SessionRun {
+    pub fn summary(&self, raw: &Path, processed: &Path, reports: &Path) -> SessionSummary {
+        let rep = &self.fitted.report;
+        SessionSummary {
+            raw: raw.to_path_buf(),
+            processed: processed.to_path_buf(),
+            reports: reports.to_path_buf(),
+            ingest: self.ingest.clone(),
+            termination: rep.fit.termination.describe(),
+            reduced_chi2: rep.fit.reduced_chi2,
+            n_verify: rep.n_verify,
+            verification: rep.verification.clone(),
+            axis_fitted: rep.axis_fitted,
+            warnings: self.warnings.clone(),
+        }
+    }
+}
+
+/// Ingest `raw`, fit it and write its report, each output folder swapped in whole
+/// once all of them are ready (with `run.toml` and the `extra` files in the processed
+/// one). `checkpoint` is called after each stage (`after-ingest`, `after-fit`), for
+/// tests of what a crash at that point leaves.
+#[allow(clippy::too_many_arguments)]
 pub fn run_session(
     raw: &Path,
     processed: &Path,
@@ -395,28 +432,58 @@ pub fn run_session(
     progress: &dyn Progress,
     checkpoint: &dyn Fn(&str),
 ) -> anyhow::Result<SessionRun> {
+    stage_session(raw, processed, reports, p, machine, extra, progress, checkpoint)?.commit()
+}
+
+/// A session processed into staging folders, not yet in place: dropped, it leaves
+/// every earlier output as it was.
+pub struct StagedSession {
+    pub run: SessionRun,
+    processed: crate::atomic::Staged,
+    reports: crate::atomic::Staged,
+}
+
+impl StagedSession {
+    /// Put the processed folder, then the report, in place.
+    pub fn commit(self) -> anyhow::Result<SessionRun> {
+        self.processed.commit()?;
+        self.reports.commit()?;
+        Ok(self.run)
+    }
+}
+
+/// [`run_session`] up to the swap: everything written into staging folders.
+#[allow(clippy::too_many_arguments)]
+pub fn stage_session(
+    raw: &Path,
+    processed: &Path,
+    reports: &Path,
+    p: &Pipeline,
+    machine: &Machine,
+    extra: &[(&str, &[u8])],
+    progress: &dyn Progress,
+    checkpoint: &dyn Fn(&str),
+) -> anyhow::Result<StagedSession> {
+    crate::atomic::check_apart(&[("processed folder", processed), ("report folder", reports), ("session", raw)])?;
     let opts = ingest::resolve_options(raw, p.ingest_options())?;
     let request = p.fit_request();
-    let mut out = None;
-    crate::atomic::replace_dir(processed, |staging| -> anyhow::Result<()> {
-        let summary = ingest::stage::ingest_into(raw, staging, machine, &opts, progress)?;
-        checkpoint("after-ingest");
-        let fitted = fit::stage::fit_staged(staging, processed, Some(machine), &request, progress)?;
-        checkpoint("after-fit");
-        let write = |name: &str, bytes: &[u8]| {
-            let path = staging.join(name);
-            crate::atomic::write(&path, bytes).map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))
-        };
-        write(dataset::RUN, p.to_toml().as_bytes())?;
-        for (name, bytes) in extra {
-            write(name, bytes)?;
-        }
-        out = Some((summary, fitted));
-        Ok(())
-    })?;
-    let (ingest, fitted) = out.ok_or_else(|| anyhow::anyhow!("the session {} was not processed", raw.display()))?;
-    let warnings = crate::report::report_dataset(processed, reports, Some(machine), progress)?;
-    Ok(SessionRun { ingest, fitted, warnings })
+    let staged = crate::atomic::Staged::begin(processed, dataset::KIND)?;
+    let staging = staged.path();
+    let summary = ingest::stage::ingest_into(raw, staging, machine, &opts, progress)?;
+    checkpoint("after-ingest");
+    let fitted = fit::stage::fit_staged(staging, processed, Some(machine), &request, progress)?;
+    checkpoint("after-fit");
+    let write = |name: &str, bytes: &[u8]| {
+        let path = staging.join(name);
+        crate::atomic::write(&path, bytes).map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))
+    };
+    write(dataset::RUN, p.to_toml().as_bytes())?;
+    for (name, bytes) in extra {
+        write(name, bytes)?;
+    }
+    let report = crate::atomic::Staged::begin(reports, crate::report::KIND)?;
+    let warnings = crate::report::report_staged(staging, processed, report.path(), reports, Some(machine), progress)?;
+    Ok(StagedSession { run: SessionRun { ingest: summary, fitted, warnings }, processed: staged, reports: report })
 }
 
 #[cfg(test)]

@@ -4,7 +4,6 @@
 //! README, and cron and systemd units with the absolute paths filled in. Existing
 //! files are never overwritten.
 
-use crate::error::DataError;
 use std::path::{Path, PathBuf};
 
 /// What `init` did with each file.
@@ -18,8 +17,18 @@ pub enum Done {
 /// The files of a project for `machine` (a built-in's name) at the absolute folder
 /// `dir`, run by the binary `meta` (absolute).
 pub fn files(dir: &Path, machine: &str, meta: &Path) -> Vec<(PathBuf, String)> {
-    let d = dir.display();
-    let m = meta.display();
+    let nightly_toml = dir.join("pipelines/nightly.toml");
+    // the units run commands: each path quoted for its reader, so that a folder
+    // named "My Cell 1" is one argument
+    let cron_cmd = format!(
+        "{} run {} >> {} 2>&1",
+        cron_quote(&meta.to_string_lossy()),
+        cron_quote(&nightly_toml.to_string_lossy()),
+        cron_quote(&dir.join("data/processed/nightly.log").to_string_lossy())
+    );
+    let exec_start =
+        format!("{} run {}", systemd_quote(&meta.to_string_lossy()), systemd_quote(&nightly_toml.to_string_lossy()));
+    let working_dir = systemd_escape(&dir.to_string_lossy());
     let calibrate = format!(
         r#"# Calibrations of machine `{machine}`: `meta run` processes every session folder under
 # data/raw that is not processed yet (with the same inputs and settings), oldest
@@ -52,6 +61,12 @@ seed = 0
 folds = 5
 bootstrap = 200
 
+# the base frame identified with the model each night (a `frame` link is added at
+# ingest), not built from O and the two axis lines: the drift charts then judge by a
+# covariance that holds the frame's share exactly (docs/validation.md, "The base
+# frame of nightly sessions")
+frame = "fit"
+
 [drift]
 # the first `baseline` sessions are the in-control reference; at most one false
 # alarm in `arl0` nights
@@ -62,17 +77,18 @@ arl0 = 365
     let cron = format!(
         "# crontab line (crontab -e): the nightly run at 06:00. cron mails the output when the\n\
          # command fails; exit 4 (drift alarm) and 3 (data error) both do.\n\
-         0 6 * * * {m} run {d}/pipelines/nightly.toml >> {d}/data/processed/nightly.log 2>&1 || echo \"meta nightly exit $?\"\n"
+         0 6 * * * {cron_cmd} || echo \"meta nightly exit $?\"\n"
     );
     let service = format!(
         "# systemd service of the nightly run. Install with meta-nightly.timer:\n\
-         #   cp {d}/pipelines/meta-nightly.{{service,timer}} /etc/systemd/system/\n\
+         #   cp {}/meta-nightly.{{service,timer}} /etc/systemd/system/\n\
          #   systemctl daemon-reload && systemctl enable --now meta-nightly.timer\n\
-         [Unit]\nDescription=meta nightly calibration run ({machine}, {d})\nAfter=local-fs.target\n\n\
-         [Service]\nType=oneshot\nWorkingDirectory={d}\nExecStart={m} run {d}/pipelines/nightly.toml\n\
+         [Unit]\nDescription=meta nightly calibration run ({machine}, {working_dir})\nAfter=local-fs.target\n\n\
+         [Service]\nType=oneshot\nWorkingDirectory={working_dir}\nExecStart={exec_start}\n\
          # 3 = a session could not be processed, 4 = drift alarm: the unit fails so that\n\
          # OnFailure= or monitoring picks it up; 5 = an earlier run still holds the lock.\n\
-         SuccessExitStatus=0\nNice=10\n"
+         SuccessExitStatus=0\nNice=10\n",
+        shell_quote(&dir.join("pipelines").to_string_lossy()),
     );
     let timer = "# Runs meta-nightly.service every night at 06:00, after the measurement program.\n\
                  [Unit]\nDescription=meta nightly calibration run\n\n\
@@ -104,19 +120,38 @@ arl0 = 365
     ]
 }
 
+/// `s` as one word of a POSIX shell: in single quotes, a quote in it closed, escaped
+/// and reopened.
+pub fn shell_quote(s: &str) -> String {
+    format!("'{}'", s.replace('\'', "'\\''"))
+}
+
+/// `s` as one word of a crontab command: shell-quoted, and `%` (a newline to cron)
+/// escaped.
+pub fn cron_quote(s: &str) -> String {
+    shell_quote(s).replace('%', "\\%")
+}
+
+/// `s` with systemd's specifier and variable characters escaped (`%` and `$`).
+fn systemd_escape(s: &str) -> String {
+    s.replace('%', "%%").replace('$', "$$")
+}
+
+/// `s` as one argument of a systemd `ExecStart=`: in double quotes, with `"` and `\`
+/// escaped, and systemd's `%` and `$` doubled.
+pub fn systemd_quote(s: &str) -> String {
+    format!("\"{}\"", systemd_escape(&s.replace('\\', "\\\\").replace('"', "\\\"")))
+}
+
 /// The folders of a project.
 pub const FOLDERS: [&str; 5] = ["pipelines", "data/raw", "data/nightly", "data/processed", "reports"];
 
 /// Set up a project in `dir` for the built-in `machine`; nothing that exists is
 /// overwritten.
 pub fn init(dir: &Path, machine: &str, meta: &Path) -> anyhow::Result<Vec<Done>> {
-    if crate::machine::builtin::text(machine).is_none() {
-        return Err(DataError(format!(
-            "no built-in machine `{machine}`: use one of {} (meta machines lists them)",
-            crate::machine::builtin::names()
-        ))
-        .into());
-    }
+    let Some(machine) = crate::machine::builtin::canonical(machine) else {
+        return Err(crate::machine::builtin::unknown(machine).into());
+    };
     let dir = crate::pipeline::absolute(dir);
     for f in FOLDERS {
         std::fs::create_dir_all(dir.join(f)).map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.join(f).display()))?;
@@ -149,13 +184,16 @@ mod tests {
         let service = std::fs::read_to_string(dir.path().join("pipelines/meta-nightly.service")).unwrap();
         let abs = crate::pipeline::absolute(dir.path());
         assert!(
-            service.contains(&format!("ExecStart=/usr/local/bin/meta run {}/pipelines/nightly.toml", abs.display()))
+            service.contains(&format!(
+                "ExecStart=\"/usr/local/bin/meta\" run \"{}/pipelines/nightly.toml\"",
+                abs.display()
+            ))
         );
         for f in FOLDERS {
             assert!(dir.path().join(f).is_dir(), "{f}");
         }
         let p = crate::pipeline::Pipeline::load(&dir.path().join("pipelines/calibrate.toml")).unwrap();
         assert_eq!(p.mode, crate::pipeline::Mode::Sessions);
-        assert!(init(dir.path(), "nope", meta).unwrap_err().to_string().contains("use one of compound5"));
+        assert!(init(dir.path(), "nope", meta).unwrap_err().to_string().contains("built-in machines: compound5"));
     }
 }

@@ -88,7 +88,7 @@ fn init_then_run_on_a_copied_session_and_the_nightly_pipeline_from_root() {
     assert!(proj.join("data/processed/nightly/history.parquet").exists());
     assert!(proj.join("reports/nightly/drift/drift.md").exists());
     let cron = std::fs::read_to_string(proj.join("pipelines/nightly.cron")).unwrap();
-    assert!(cron.contains(&format!("run {}", nightly.display())), "{cron}");
+    assert!(cron.contains(&format!("run '{}'", nightly.display())), "{cron}");
 }
 
 #[test]
@@ -103,9 +103,12 @@ fn machines_are_listed_shown_and_an_unknown_one_names_the_built_ins() {
     meta_in(dir.path())
         .args(["simulate", "--out", "s", "--machine", "ur11"])
         .assert()
-        .code(3)
-        .stderr(predicate::str::contains("no machine named ur11"))
+        .code(2)
+        .stderr(predicate::str::contains("no built-in machine `ur11` (did you mean `ur10`?)"))
         .stderr(predicate::str::contains("built-in machines: compound5"));
+    // as `meta machines` prints it, in any case
+    meta_in(dir.path()).args(["machines", "show", "UR10"]).assert().success();
+    meta_in(dir.path()).args(["simulate", "--out", "u", "--machine", "UR10", "--identify", "40"]).assert().success();
     let e = meta_in(dir.path())
         .args(["ingest", "s", "--machine", "pipelines/compound5.toml"])
         .assert()
@@ -117,7 +120,7 @@ fn machines_are_listed_shown_and_an_unknown_one_names_the_built_ins() {
     assert!(e.contains("no machine file pipelines/compound5.toml (relative to "), "{e}");
     assert!(e.contains("give --machine NAME|PATH"), "{e}");
     assert_eq!(e.matches("no such file").count(), 1, "the cause once: {e}");
-    meta_in(dir.path()).args(["machines", "show", "nope"]).assert().code(3);
+    meta_in(dir.path()).args(["machines", "show", "nope"]).assert().code(2);
 }
 
 #[test]

@@ -63,6 +63,13 @@ fn the_frame_fitted_with_the_model_verifies_as_the_first_joint_frame_does() {
         .success()
         .stdout(predicate::str::contains("frame fit (in tracker coordinates"))
         .stderr(predicate::str::contains("one was added (base_x .. base_rz"));
+    let first_joint = dir.path().join("first-joint");
+    ingest_demo(&first_joint);
+    meta().arg("fit").arg(&first_joint).args(["--folds", "0", "--bootstrap", "0"]).assert().success();
+    let after = |d: &Path| -> f64 {
+        let fit: serde_json::Value = serde_json::from_slice(&std::fs::read(d.join("fit.json")).unwrap()).unwrap();
+        fit["verification"]["after"]["position_mean"].as_f64().unwrap()
+    };
     meta()
         .arg("fit")
         .arg(&out)
@@ -70,7 +77,6 @@ fn the_frame_fitted_with_the_model_verifies_as_the_first_joint_frame_does() {
         .assert()
         .success()
         .stdout(predicate::str::contains("identified 18 parameters from 100 poses: converged"))
-        .stdout(predicate::str::contains("position error 0.1536 -> 0.0948 mm"))
         // the base frame stays free, and what it makes redundant in the chain is held at
         // nominal (a constant: a base parameter held at each night's registered start
         // would move the chain's parameters with that night's noise)
@@ -86,6 +92,9 @@ fn the_frame_fitted_with_the_model_verifies_as_the_first_joint_frame_does() {
     let fit: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("fit.json")).unwrap()).unwrap();
     let red = fit["reduced_chi2"].as_f64().unwrap();
     assert!((0.9..1.1).contains(&red), "reduced chi2 {red}");
+    // both constructions reach the noise floor of the simulated tracker, together
+    let (fit_after, fj_after) = (after(&out), after(&first_joint));
+    assert!(fit_after < 0.12 && (fit_after / fj_after - 1.0).abs() < 0.1, "fit {fit_after}, first-joint {fj_after}");
     // the frame's share is in the covariance: std_frame is zero
     let path = out.join("params.parquet");
     let params = meta::table::read_parquet(&path).unwrap();
@@ -155,7 +164,12 @@ fn bad_datasets_and_settings_are_data_errors_with_a_remedy() {
         .code(2)
         .stderr(predicate::str::contains("every sigma must be a positive number"));
     meta().args(["fit", "--sigma", "1,2"]).arg(&out).assert().code(2);
-    meta().args(["fit", "--fix", "nope"]).arg(&out).assert().code(3).stderr(predicate::str::contains("--fix"));
+    meta()
+        .args(["fit", "--fix", "nope"])
+        .arg(&out)
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("--fix: machine compound5 has no parameter `nope`"));
     std::fs::write(out.join("poses.parquet"), b"not parquet").unwrap();
     meta().arg("fit").arg(&out).assert().code(3).stderr(predicate::str::contains("not a readable parquet file"));
 }

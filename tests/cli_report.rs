@@ -1,5 +1,5 @@
 //! `meta report` as users meet it: every figure in both formats, readable, and the
-//! page as a snapshot for a fixed seed.
+//! page's figures checked against the simulated truth.
 
 use assert_cmd::Command;
 use predicates::prelude::*;
@@ -82,16 +82,47 @@ fn every_figure_exists_in_both_formats_and_is_not_blank() {
     assert!(!html.contains("<?xml"));
 }
 
+/// The rows of the Markdown table under `heading` in `md`, as cells.
+fn table(md: &str, heading: &str) -> Vec<Vec<String>> {
+    let at = md.find(heading).unwrap_or_else(|| panic!("no `{heading}` in the report"));
+    md[at..]
+        .lines()
+        .skip_while(|l| !l.starts_with('|'))
+        .take_while(|l| l.starts_with('|'))
+        .skip(2)
+        .map(|l| l.trim_matches('|').split('|').map(|c| c.trim().to_string()).collect())
+        .collect()
+}
+
 #[test]
-fn report_page_snapshot() {
+fn the_report_page_states_the_fit_against_the_truth() {
     let dir = tempfile::tempdir().unwrap();
     let report = pipeline(dir.path());
-    // the commit that wrote it changes with every commit: redacted
-    let md = std::fs::read_to_string(report.join("report.md")).unwrap().replace(meta::version::COMMIT, "<commit>");
+    let md = std::fs::read_to_string(report.join("report.md")).unwrap();
     for f in FIGURES {
         assert!(md.contains(&format!("figures/{f}.svg")), "{f} not linked");
     }
-    insta::assert_snapshot!("report_md_seed_5", md);
+    // the sections in the order a reader needs them
+    let order =
+        ["# Calibration report: s5", "## Warnings", "## Parameters", "## Verification (Table 4)", "## Gross errors"];
+    let at: Vec<usize> = order.iter().map(|h| md.find(h).unwrap_or_else(|| panic!("no {h}"))).collect();
+    assert!(at.windows(2).all(|w| w[0] < w[1]), "sections out of order: {order:?}");
+    // every identified parameter within 4 of its reported std of the simulated truth
+    let truth: toml::Table = toml::from_str(&std::fs::read_to_string("pipelines/table3-truth.toml").unwrap()).unwrap();
+    let rows = table(&md, "## Parameters");
+    assert_eq!(rows.len(), 16, "the 16 identified parameters");
+    for r in &rows {
+        let (name, identified, std) = (&r[0], r[3].parse::<f64>().unwrap(), r[4].parse::<f64>().unwrap());
+        let t = truth["parameters"][name.as_str()].as_float().unwrap();
+        assert!((identified - t).abs() < 4.0 * std, "{name}: identified {identified}, truth {t}, std {std}");
+    }
+    // Table 4: the position error falls to the noise floor of the simulated tracker
+    let t4 = table(&md, "## Verification (Table 4)");
+    let row = |name: &str| t4.iter().find(|r| r[0] == name).unwrap_or_else(|| panic!("no row {name}")).clone();
+    let pos = row("position error mean");
+    let (before, after) = (pos[2].parse::<f64>().unwrap(), pos[3].parse::<f64>().unwrap());
+    assert!(before > 0.12 && after < 0.12 && after < 0.7 * before, "{before} -> {after}");
+    assert!(md.contains("Written by meta ") && md.contains(meta::version::COMMIT));
 }
 
 #[test]

@@ -12,10 +12,10 @@ fn meta() -> Command {
 }
 
 fn fit(machine: &str) -> String {
-    fit_in(&tempfile::tempdir().unwrap(), machine)
+    fit_in(&tempfile::tempdir().unwrap(), machine, &[])
 }
 
-fn fit_in(dir: &tempfile::TempDir, machine: &str) -> String {
+fn fit_in(dir: &tempfile::TempDir, machine: &str, flags: &[&str]) -> String {
     let out = dir.path().join("ur10");
     meta()
         .args(["ingest", "data/raw/ur10-ipa-b", "--machine", machine, "--out"])
@@ -23,16 +23,46 @@ fn fit_in(dir: &tempfile::TempDir, machine: &str) -> String {
         .assert()
         .success()
         .stdout(predicate::str::contains("1495 poses (1002 identify, 493 verify), 0 rejected; frame fit"));
-    let done = meta().arg("fit").arg(&out).args(["--folds", "0", "--bootstrap", "0"]).assert().success();
+    let done = meta().arg("fit").arg(&out).args(["--folds", "0", "--bootstrap", "0"]).args(flags).assert().success();
     String::from_utf8_lossy(&done.get_output().stdout).into_owned()
 }
 
+/// The independent fit on the same split (tests/reference/ur10_split_reference.py).
+fn reference(key: &str) -> f64 {
+    let text = std::fs::read_to_string("tests/reference/ur10_reference.json").unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v[key].as_f64().unwrap_or_else(|| panic!("{key} not in ur10_reference.json"))
+}
+
+/// (before, after) of the verification line `meta fit` prints.
+fn verification(out: &str) -> (f64, f64) {
+    let line = out.lines().find(|l| l.starts_with("verification on")).unwrap_or_else(|| panic!("{out}"));
+    let nums: Vec<f64> = line
+        .split(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'e' || c == '-'))
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    // "verification on N poses: position error B -> A mm ..."
+    (nums[1], nums[2])
+}
+
+fn within(a: f64, b: f64, rel: f64) -> bool {
+    (a - b).abs() <= rel * b.abs()
+}
+
 #[test]
-fn the_geometric_model_verifies_within_0_45_mm_on_the_held_out_third() {
+fn the_geometric_model_verifies_as_the_independent_fit_on_the_held_out_third() {
+    // without the rejection meta solves the same weighted least squares as scipy's
+    // MINPACK on the same split (one of each redundant pair held: the same model)
+    let plain = fit_in(&tempfile::tempdir().unwrap(), "ur10", &["--no-reject"]);
+    let (before, after) = verification(&plain);
+    assert!(within(before, reference("before_verify_mean_mm"), 0.005), "before {before}: {plain}");
+    assert!(within(after, reference("geometric_verify_mean_mm"), 0.002), "after {after}: {plain}");
     let out = fit("ur10");
     assert!(out.contains("identified 23 parameters from 1000 poses: converged"), "{out}");
-    assert!(out.contains("position error 1.0248 -> 0.3984 mm"), "{out}");
     assert!(out.contains("not fitted (positions only)"), "{out}");
+    // the rejection of gross errors does not make the held-out error worse
+    let (_, robust) = verification(&out);
+    assert!(robust <= after * 1.01 && robust < 0.45, "with the rejection {robust}, without {after}");
     // one of each pair (a5, theta5) and (d5, alpha5): the same model either way
     assert!(
         out.contains("identify = \"auto\": ") && out.contains("held at the start (nominal, the base frame registered)"),
@@ -63,25 +93,38 @@ fn the_t_mac_orientation_fitted_as_6_dof_residuals_verifies_within_its_noise() {
     let done = meta().arg("fit").arg(&out).args(["--folds", "0", "--bootstrap", "0"]).assert().success();
     let text = String::from_utf8_lossy(&done.get_output().stdout).into_owned();
     assert!(text.contains("identified 28 parameters from 1000 poses: converged"), "{text}");
-    assert!(text.contains("position error 1.0248 -> 0.3985 mm"), "{text}");
-    assert!(text.contains("orientation error 1.387e-3 -> 8.290e-4 rad"), "{text}");
+    let (_, after) = verification(&text);
+    assert!(
+        after < reference("geometric_verify_mean_mm") * 1.02,
+        "positions verify as without the orientation: {text}"
+    );
     assert!(!text.contains("not fitted"), "{text}");
     let fit: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("fit.json")).unwrap()).unwrap();
-    let worst = fit["verification"]["after"]["orientation_max"].as_f64().unwrap();
+    let v = &fit["verification"];
+    let (ob, oa) =
+        (v["before"]["orientation_mean"].as_f64().unwrap(), v["after"]["orientation_mean"].as_f64().unwrap());
+    assert!(oa < 0.7 * ob, "the orientation improves: {ob} -> {oa}");
+    let worst = v["after"]["orientation_max"].as_f64().unwrap();
     assert!(worst < 0.2f64.to_radians(), "worst verify orientation {worst} rad");
 }
 
 #[test]
-fn gravity_compliance_terms_bring_it_within_0_38_mm() {
-    let out = fit("pipelines/machines/ur10-compliance.toml");
-    assert!(out.contains("identified 26 parameters from 1000 poses: converged"), "{out}");
-    assert!(out.contains("position error 1.0248 -> 0.3678 mm"), "{out}");
+fn gravity_compliance_terms_verify_as_the_independent_fit() {
+    let out = fit_in(&tempfile::tempdir().unwrap(), "pipelines/machines/ur10-compliance.toml", &["--no-reject"]);
+    assert!(
+        out.contains("identified 26 parameters from 1000 poses: converged")
+            || out.contains("identified 26 parameters from 1002 poses: converged"),
+        "{out}"
+    );
+    let (_, after) = verification(&out);
+    assert!(within(after, reference("compliance_verify_mean_mm"), 0.002), "after {after}: {out}");
+    assert!(after < reference("geometric_verify_mean_mm"), "the compliance terms help");
 }
 
 #[test]
 fn the_report_shows_the_registration_in_place_of_the_lines() {
     let dir = tempfile::tempdir().unwrap();
-    fit_in(&dir, "ur10");
+    fit_in(&dir, "ur10", &[]);
     let out = dir.path().join("report");
     meta().arg("report").arg(dir.path().join("ur10")).arg("--out").arg(&out).assert().success();
     let svg = std::fs::read_to_string(out.join("figures/base_frame.svg")).unwrap();

@@ -1,5 +1,5 @@
-//! The long runs of the nightly drift charts (`meta::nightly::spc`), whose figures the
-//! README quotes: `cargo test --release --test drift_charts -- --ignored --nocapture`.
+//! The long runs of the nightly drift charts (`meta::nightly::spc`), whose figures
+//! docs/validation.md quotes: `cargo test --release --test drift_charts -- --nocapture`.
 //! Two covariances: `spc::example_covariance` (16 parameters, moderate correlations),
 //! and compound5's own as a nightly session sees it (a simulated session ingested
 //! with the fitted frame, 18 parameters, its `covariance.parquet`). References from 10
@@ -15,9 +15,30 @@ fn first_alarm(j: &[Judgement]) -> Option<usize> {
     j.iter().position(|x| x.alarm != Alarm::None)
 }
 
-/// Runs the scenarios over 100 references (`DRIFT_REFERENCES`) and prints what they measure; returns the
-/// false alarms per 365 nights. `partner[k]`: the parameter most correlated with k.
-fn scenarios(sigma: &DMatrix<f64>, names: &[String]) -> f64 {
+/// What the scenarios measured over the references.
+struct Measured {
+    /// False alarms per 365 in-control nights.
+    per_year: f64,
+    /// Shares of the 5 sigma steps flagged on their first night, within 3 nights, and
+    /// (of those flagged) with the parameter or its partner named first.
+    first: f64,
+    within3: f64,
+    named: f64,
+    /// Nights to the alarm, averaged over parameters and references: a 1 sigma step,
+    /// and a ramp of 0.1 sigma a night.
+    step1: f64,
+    ramp: f64,
+}
+
+/// Counts of one reference's runs: (alarm nights, nights, first, within 3, named,
+/// trials, step1 nights per parameter, ramp nights per parameter).
+type Counts = (usize, usize, usize, usize, usize, usize, Vec<usize>, Vec<usize>);
+
+/// Runs the scenarios over 100 references (`DRIFT_REFERENCES`), each from its own
+/// seeds in parallel, and prints what they measure. `partner[k]`: the parameter most
+/// correlated with k.
+fn scenarios(sigma: &DMatrix<f64>, names: &[String]) -> Measured {
+    use rayon::prelude::*;
     let p = sigma.nrows();
     let unit = |k: usize, a: f64| {
         let mut v = DVector::zeros(p);
@@ -30,23 +51,22 @@ fn scenarios(sigma: &DMatrix<f64>, names: &[String]) -> f64 {
             (0..p).filter(|&j| j != k).max_by(|&a, &b| rho(a).total_cmp(&rho(b))).unwrap_or(k)
         })
         .collect();
-    let (mut alarms, mut total) = (0usize, 0usize);
-    let (mut first, mut within3, mut named, mut trials) = (0usize, 0usize, 0usize, 0usize);
-    let (mut step1, mut ramp) = (vec![0usize; p], vec![0usize; p]);
     // 100 references: the false-alarm rate is heavy-tailed over them (a reference whose
     // mean came out far alarms for many nights), and 20 can be one such away from 1.3
     let seeds: u64 = std::env::var("DRIFT_REFERENCES").ok().and_then(|s| s.parse().ok()).unwrap_or(100);
-    for seed in 0..seeds {
+    let one = |seed: u64| -> Counts {
         let (r, l) = spc::simulated_reference(sigma, 10, 1000 + seed).unwrap();
         let quiet = spc::simulated_nights(&r, &l, 3650, 2000 + seed, |_| DVector::zeros(p));
-        alarms += quiet.iter().filter(|x| x.alarm != Alarm::None).count();
-        total += quiet.len();
+        let alarms = quiet.iter().filter(|x| x.alarm != Alarm::None).count();
+        let (mut first, mut within3, mut named, mut trials) = (0usize, 0usize, 0usize, 0usize);
+        let (mut step1, mut ramp) = (vec![0usize; p], vec![0usize; p]);
         for k in 0..p {
             let j = spc::simulated_nights(&r, &l, 3, 3000 + 32 * seed + k as u64, |_| unit(k, 5.0));
             trials += 1;
             first += usize::from(j[0].alarm != Alarm::None);
             if let Some(i) = first_alarm(&j) {
                 within3 += 1;
+                // the simulated reference names its parameters p0, p1, ...
                 let ok = |n: &String| *n == format!("p{k}") || *n == format!("p{}", partner[k]);
                 named += usize::from(j[i].named.first().is_some_and(ok));
             }
@@ -57,21 +77,31 @@ fn scenarios(sigma: &DMatrix<f64>, names: &[String]) -> f64 {
             }))
             .map_or(200, |i| i + 1);
         }
-    }
+        (alarms, quiet.len(), first, within3, named, trials, step1, ramp)
+    };
+    let counts: Vec<Counts> = (0..seeds).into_par_iter().map(one).collect();
+    let sum = |f: fn(&Counts) -> usize| counts.iter().map(f).sum::<usize>();
+    let (alarms, total) = (sum(|c| c.0), sum(|c| c.1));
+    let (first, within3, named, trials) = (sum(|c| c.2), sum(|c| c.3), sum(|c| c.4), sum(|c| c.5));
+    let step1: Vec<usize> = (0..p).map(|k| counts.iter().map(|c| c.6[k]).sum()).collect();
+    let ramp: Vec<usize> = (0..p).map(|k| counts.iter().map(|c| c.7[k]).sum()).collect();
     let per_year = alarms as f64 / total as f64 * 365.0;
+    let m = Measured {
+        per_year,
+        first: first as f64 / trials as f64,
+        within3: within3 as f64 / trials as f64,
+        named: named as f64 / within3.max(1) as f64,
+        step1: step1.iter().sum::<usize>() as f64 / (p as u64 * seeds) as f64,
+        ramp: ramp.iter().sum::<usize>() as f64 / (p as u64 * seeds) as f64,
+    };
     println!("in control: {alarms} alarm nights in {total} nights, {per_year:.2} per 365 nights");
     println!(
         "5 sigma step: first night {:.1} %, within 3 nights {:.1} %, the parameter or its partner named {:.1} %",
-        100.0 * first as f64 / trials as f64,
-        100.0 * within3 as f64 / trials as f64,
-        100.0 * named as f64 / within3.max(1) as f64
+        100.0 * m.first,
+        100.0 * m.within3,
+        100.0 * m.named
     );
-    let mean = |v: &[usize]| v.iter().sum::<usize>() as f64 / (v.len() as u64 * seeds) as f64;
-    println!(
-        "1 sigma step: {:.1} nights to the alarm on average; 0.1 sigma a night: {:.1} nights",
-        mean(&step1),
-        mean(&ramp)
-    );
+    println!("1 sigma step: {:.1} nights to the alarm on average; 0.1 sigma a night: {:.1} nights", m.step1, m.ramp);
     // the gain of the regression-adjusted charts: sqrt(S_kk (S^-1)_kk)
     let inv = sigma.clone().try_inverse().unwrap();
     println!("| parameter | sqrt(S_kk (S^-1)_kk) | 1 sigma step: nights | 0.1 sigma/night: nights |");
@@ -81,16 +111,26 @@ fn scenarios(sigma: &DMatrix<f64>, names: &[String]) -> f64 {
         let d = |v: &[usize]| v[k] as f64 / seeds as f64;
         println!("| {} | {gain:.2} | {:.1} | {:.1} |", names[k], d(&step1), d(&ramp));
     }
-    per_year
+    m
+}
+
+/// The documented targets (docs/validation.md, "Drift"), as bounds the sample can
+/// fail: 100 references of 3650 in-control nights each put the false-alarm rate's
+/// standard error near 0.1 a year; the 5 sigma shares are over p x 100 trials (a
+/// binomial standard error of 0.2-0.3 % at 99 %).
+fn assert_targets(m: &Measured, ramp_nights: f64) {
+    assert!(m.per_year <= 1.0, "{:.2} false alarms per 365 nights, more than the arl0 of 365 allows", m.per_year);
+    assert!(m.first >= 0.98, "a 5 sigma step flagged on its first night in {:.1} %", 100.0 * m.first);
+    assert!(m.within3 >= 0.995, "a 5 sigma step flagged within 3 nights in {:.1} %", 100.0 * m.within3);
+    assert!(m.named >= 0.99, "the stepped parameter (or its partner) named in {:.1} %", 100.0 * m.named);
+    assert!(m.ramp <= ramp_nights, "a 0.1 sigma/night ramp flagged after {:.1} nights", m.ramp);
 }
 
 #[test]
-#[ignore = "long: about 45 s; run with --ignored --nocapture"]
 fn example_covariance_false_alarms_and_detection_delays() {
     let sigma = spc::example_covariance(7);
     let names: Vec<String> = (0..16).map(|i| format!("p{i}")).collect();
-    let per_year = scenarios(&sigma, &names);
-    assert!(per_year <= 1.0, "{per_year:.2} false alarms per 365 nights");
+    assert_targets(&scenarios(&sigma, &names), 20.0);
 }
 
 /// compound5's covariance as a nightly session has it: a simulated session of the
@@ -121,9 +161,7 @@ fn compound5_covariance() -> (DMatrix<f64>, Vec<String>) {
 }
 
 #[test]
-#[ignore = "long: about 45 s; run with --ignored --nocapture"]
 fn compound5_false_alarms_and_detection_delays() {
     let (sigma, names) = compound5_covariance();
-    let per_year = scenarios(&sigma, &names);
-    assert!(per_year <= 1.0, "{per_year:.2} false alarms per 365 nights");
+    assert_targets(&scenarios(&sigma, &names), 12.0);
 }

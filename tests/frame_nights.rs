@@ -6,9 +6,8 @@
 //! and the frame's first-order share combined, `std_total`; fit: the covariance std,
 //! the frame being part of the model), and with the cluster std of each
 //! (`std_cluster`, the nightly charts' model). A chart that judges nights by that std
-//! needs the ratio near 1. The long run (`cargo test --release --test frame_nights -- --ignored
-//! --nocapture`) prints the table quoted in the README; the short one checks the fitted
-//! frame's ratios on 20 nights.
+//! needs the ratio near 1. `cargo test --release --test frame_nights -- --nocapture`
+//! prints the table quoted in docs/validation.md and checks the fitted frame's ratios.
 
 use assert_cmd::Command;
 use std::path::Path;
@@ -68,25 +67,9 @@ fn nights(n: u64, first_seed: u64) -> [Vec<(String, f64)>; 4] {
 }
 
 #[test]
-fn the_fitted_frames_cluster_std_describes_the_night_to_night_scatter() {
-    // 20 nights: a sample std over 19 degrees of freedom is within 0.53..1.54 of the
-    // true one in 99.9 % of cases, so each of the 18 ratios within 0.5..1.6 and their
-    // median near 1. The fit's (J'WJ)^-1 fails this: alpha3's is 1.4 times its scatter
-    // (README), which the 40-night run shows
-    let [_, _, _, fit] = nights(20, 101);
-    let outside: Vec<&(String, f64)> = fit.iter().filter(|(_, r)| !(0.5..1.6).contains(r)).collect();
-    assert!(outside.is_empty(), "scatter/std_cluster outside 0.5..1.6: {outside:?} of {fit:?}");
-    let mut r: Vec<f64> = fit.iter().map(|(_, r)| *r).collect();
-    r.sort_by(f64::total_cmp);
-    let median = r[r.len() / 2];
-    assert!((0.85..1.2).contains(&median), "median scatter/std_cluster {median} of {fit:?}");
-}
-
-#[test]
-#[ignore = "40 simulated nights, both frame constructions: run with --ignored --nocapture"]
-fn first_joint_against_fit_over_40_nights() {
-    // FRAME_NIGHTS_SEED: the first night's seed (101 for the README's table), to see
-    // whether a parameter's ratio is the method's or the draw's
+fn over_40_nights_the_fitted_frames_cluster_std_describes_the_scatter() {
+    // FRAME_NIGHTS_SEED: the first night's seed (101 for the figures in
+    // docs/validation.md), to see whether a parameter's ratio is the method's or the draw's
     let first = std::env::var("FRAME_NIGHTS_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(101);
     let [fj, fit, fj_cluster, fit_cluster] = nights(40, first);
     println!(
@@ -95,11 +78,24 @@ fn first_joint_against_fit_over_40_nights() {
     println!("|---|---|---|---|---|");
     let mut names: Vec<&String> = fit.iter().map(|(n, _)| n).collect();
     names.extend(fj.iter().map(|(n, _)| n).filter(|n| !fit.iter().any(|(m, _)| m == *n)));
+    let show =
+        |v: &[(String, f64)], n: &String| v.iter().find(|(m, _)| m == n).map_or("-".into(), |(_, r)| format!("{r:.2}"));
     for n in names {
-        let a = fj.iter().find(|(m, _)| m == n).map_or("-".to_string(), |(_, r)| format!("{r:.2}"));
-        let b = fit.iter().find(|(m, _)| m == n).map_or("-".to_string(), |(_, r)| format!("{r:.2}"));
-        let c = fj_cluster.iter().find(|(m, _)| m == n).map_or("-".to_string(), |(_, r)| format!("{r:.2}"));
-        let d = fit_cluster.iter().find(|(m, _)| m == n).map_or("-".to_string(), |(_, r)| format!("{r:.2}"));
-        println!("| {n} | {a} | {b} | {c} | {d} |");
+        println!(
+            "| {n} | {} | {} | {} | {} |",
+            show(&fj, n),
+            show(&fit, n),
+            show(&fj_cluster, n),
+            show(&fit_cluster, n)
+        );
     }
+    // 40 nights: a sample std over 39 degrees of freedom lies within 0.58..1.48 of the
+    // true one for all of 18 parameters at a family-wise 0.1 % (Bonferroni, chi with
+    // 39 df), if the std describes the scatter; their median within 0.85..1.2
+    let outside: Vec<&(String, f64)> = fit_cluster.iter().filter(|(_, r)| !(0.58..1.48).contains(r)).collect();
+    assert!(outside.is_empty(), "scatter/std_cluster outside 0.58..1.48: {outside:?} of {fit_cluster:?}");
+    let mut r: Vec<f64> = fit_cluster.iter().map(|(_, r)| *r).collect();
+    r.sort_by(f64::total_cmp);
+    let median = r[r.len() / 2];
+    assert!((0.85..1.2).contains(&median), "median scatter/std_cluster {median} of {fit_cluster:?}");
 }

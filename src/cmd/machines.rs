@@ -1,7 +1,6 @@
 //! `meta machines [show NAME]`: the machine definitions built into meta.
 
 use super::Outcome;
-use crate::error::DataError;
 use crate::machine::builtin;
 
 #[derive(clap::Args, Debug)]
@@ -34,9 +33,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
             }
         }
         Some(Action::Show { name }) => {
-            let text = builtin::text(&name).ok_or_else(|| {
-                DataError(format!("no built-in machine `{name}`: built-in machines: {}", builtin::names()))
-            })?;
+            let text = builtin::text(&name).ok_or_else(|| builtin::unknown(&name))?;
             print!("{text}");
         }
     }

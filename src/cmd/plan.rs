@@ -137,8 +137,7 @@ pub struct Settings {
 pub fn execute(machine: &crate::machine::Machine, settings: &Settings, out: &Path) -> anyhow::Result<Vec<String>> {
     let target = match &settings.target_std {
         Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| DataError(format!("--target-std {}: {e}", path.display())))?;
+            let text = crate::text::read(path).map_err(|e| DataError(format!("--target-std: {e}")))?;
             Target::parse(&text, path).map_err(|e| DataError(e.to_string()))?
         }
         None => Target::default(),

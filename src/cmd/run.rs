@@ -122,32 +122,36 @@ fn single(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
     let reports = p.reports_dir();
     let progress = super::progress::Terminal::new();
     let run = crate::pipeline::run_session(&p.raw, &processed, &reports, p, machine, &[], &progress, &|_| ())?;
-    for w in &run.ingest.warnings {
+    print_session(&run.summary(&p.raw, &processed, &reports));
+    Ok(Outcome::Done)
+}
+
+/// What one processed session gave: its warnings and rejects (stderr), the ingest,
+/// fit and verification lines, the report's warnings and where the report is.
+fn print_session(s: &crate::pipeline::SessionSummary) {
+    for w in &s.ingest.warnings {
         eprintln!("warning: {w}");
     }
-    super::ingest::print_rejects(&run.ingest.rejects, &processed.join(crate::dataset::REJECTS));
-    println!("{}", run.ingest.line(&p.raw, &processed));
-    let rep = &run.fitted.report;
-    let f = &rep.fit;
-    println!("fit: {}, reduced chi2 {:.3}", f.termination.describe(), f.reduced_chi2);
-    if let Some(t) = &rep.verification {
+    super::ingest::print_rejects(&s.ingest.rejects, &s.processed.join(crate::dataset::REJECTS));
+    println!("{}", s.ingest.line(&s.raw, &s.processed));
+    println!("fit: {}, reduced chi2 {:.3}", s.termination, s.reduced_chi2);
+    if let Some(t) = &s.verification {
         println!(
             "verification on {} poses: position error {:.4} -> {:.4} mm ({}), {}orientation error {:.3e} -> {:.3e} rad ({})",
-            rep.n_verify,
+            s.n_verify,
             t.before.position_mean,
             t.after.position_mean,
             crate::fit::verify::change(t.before.position_mean, t.after.position_mean),
-            crate::fit::verify::orientation_note(rep.axis_fitted),
+            crate::fit::verify::orientation_note(s.axis_fitted),
             t.before.orientation_mean,
             t.after.orientation_mean,
             crate::fit::verify::change(t.before.orientation_mean, t.after.orientation_mean)
         );
     }
-    for w in &run.warnings {
+    for w in &s.warnings {
         println!("warning: {w}");
     }
-    println!("report: {}", reports.join("report.md").display());
-    Ok(Outcome::Done)
+    println!("report: {}", s.reports.join("report.md").display());
 }
 
 fn nightly(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
@@ -155,6 +159,9 @@ fn nightly(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
     let what = if p.mode == Mode::Nightly { "nightly" } else { "sessions" };
     progress.stage(&format!("{what} {}", p.raw.display()));
     let out = crate::nightly::run(p, machine, &progress)?;
+    for s in &out.summaries {
+        print_session(s);
+    }
     println!(
         "{what} {}: {} sessions processed, {} already done, {} failed",
         p.raw.display(),
@@ -177,16 +184,21 @@ fn nightly(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
             let chart = if v.alarm == crate::nightly::spc::Alarm::Trend { "EWMA" } else { "z" };
             format!("{n} {chart} {x:+.1} (limit {l:.1}); ")
         });
-        println!("DRIFT ({what}): {}: {lead}{stat}; behind it: {}", v.session, v.named.join(", "));
+        // in the parameters' own units too: a sigma alone does not tell a metrologist
+        // whether the machine moved by a micrometre or a millimetre
+        let changes: Vec<String> = v.changes.iter().map(|(n, d, u)| format!("{n} {d:+.4} {u}")).collect::<Vec<_>>();
+        let changed = if changes.is_empty() {
+            String::new()
+        } else {
+            format!("; change from the reference: {}", changes.join(", "))
+        };
+        println!("DRIFT ({what}): {}: {lead}{stat}; behind it: {}{changed}", v.session, v.named.join(", "));
     }
     for (s, n) in &out.too_many_rejected {
         println!(
             "REJECTS: {s}: {n} poses rejected as gross errors, more than the pipeline's {} ([drift] max_rejected)",
             p.drift.max_rejected
         );
-    }
-    for s in &out.processed {
-        println!("report: {}", p.reports_dir().join(s).join("report.md").display());
     }
     println!("history: {}", p.processed_dir().join(crate::nightly::history::HISTORY_NAME).display());
     if p.mode == Mode::Nightly {

@@ -17,8 +17,12 @@ pub struct ParamRow {
     pub nominal: f64,
     pub identified: f64,
     pub deviation: f64,
-    /// The fit's covariance std.
+    /// The fit's covariance std, `(J'WJ)^-1` (the paper's; a robust loss's sandwich).
     pub std: f64,
+    /// The std the report stands behind: `std` scaled by sqrt(reduced chi2) where that
+    /// is far from 1 (`FitReport::reported_std`), else `std`.
+    pub std_reported: f64,
+    /// `std_reported` in % of the identified value.
     pub std_pct: f64,
     /// What the base frame's uncertainty adds (NaN when not known).
     pub std_frame: f64,
@@ -120,6 +124,7 @@ pub fn params_frame(rows: &[ParamRow]) -> PolarsResult<DataFrame> {
             f64s("identified", f(|r| r.identified)),
             f64s("deviation", f(|r| r.deviation)),
             f64s("std", f(|r| r.std)),
+            f64s("std_reported", f(|r| r.std_reported)),
             f64s("std_pct", f(|r| r.std_pct)),
             f64s("std_frame", f(|r| r.std_frame)),
             f64s("std_total", f(|r| r.std_total)),
@@ -146,6 +151,7 @@ pub fn read_params(path: &Path) -> anyhow::Result<Vec<ParamRow>> {
     let flagged = col("boot_flagged")?;
     // a dataset fitted before the column existed
     let cluster = col("std_cluster").unwrap_or_else(|_| vec![f64::NAN; names.len()]);
+    let reported = col("std_reported").unwrap_or_else(|_| std.clone());
     Ok((0..names.len())
         .map(|i| ParamRow {
             name: names[i].clone(),
@@ -154,6 +160,7 @@ pub fn read_params(path: &Path) -> anyhow::Result<Vec<ParamRow>> {
             identified: idf[i],
             deviation: dev[i],
             std: std[i],
+            std_reported: reported[i],
             std_pct: pct[i],
             std_frame: sf[i],
             std_total: st[i],

@@ -49,6 +49,30 @@ pub const RUN_KEY: &str = "run.key";
 pub const COMPENSATED: &str = "compensated.csv";
 pub const COMPENSATION_GRID: &str = "compensation_grid.csv";
 
+/// A processed dataset as an output folder: every file ingest, fit and `meta run`
+/// write is meta's, and is replaced with the folder; anything else in it (a
+/// `compensated.csv`, the user's notes) is kept when the session is processed again.
+pub const KIND: crate::atomic::Kind = crate::atomic::Kind {
+    what: "processed dataset",
+    owned: &[
+        POSES,
+        POINTS,
+        REJECTS,
+        MACHINE,
+        FRAME,
+        PARAMS,
+        CORRELATION,
+        COVARIANCE,
+        RESIDUALS,
+        CV,
+        BOOTSTRAP,
+        FIT,
+        RUN,
+        RUN_KEY,
+    ],
+    proof: &[FRAME, FIT],
+};
+
 /// The files ingest writes, in the order it writes them (`frame.json` last).
 pub const INGEST_FILES: [&str; 5] = [POSES, POINTS, REJECTS, MACHINE, FRAME];
 /// The files fit writes beside them (`fit.json` last: it is the fit's commit point).

@@ -34,6 +34,9 @@ pub struct PoseIn {
     /// Where its tip point was read (for rejects).
     pub source: String,
     pub line: usize,
+    /// Temperature (deg C), pressure (hPa) and humidity (%) where the session logged
+    /// them (tracker logs).
+    pub env: Option<[f64; 3]>,
 }
 
 impl From<crate::dataset::PoseRow> for PoseIn {
@@ -44,6 +47,7 @@ impl From<crate::dataset::PoseRow> for PoseIn {
             verify: r.set == crate::dataset::Set::Verify,
             source: r.source.to_string(),
             line: r.line,
+            env: r.env,
             obs: Observation { y: r.y(), std: r.std, rot: r.rot, axes: None, q: r.q },
         }
     }
@@ -89,21 +93,23 @@ pub struct Request {
 impl Settings {
     /// The settings of a fit of `machine` as asked. A pipeline's values arrive here
     /// unchecked by clap, so they are checked again.
-    pub fn new(machine: &Machine, r: &Request) -> Result<Settings, DataError> {
+    pub fn new(machine: &Machine, r: &Request) -> anyhow::Result<Settings> {
         if r.folds == 1 {
             return Err(DataError(
                 "folds = 1 leaves nothing to train on: use 0 (no cross-validation) or 2 or more".into(),
-            ));
+            )
+            .into());
         }
         let sigma = r.sigma.unwrap_or(machine.sigma);
         if !(r.reject.alpha > 0.0 && r.reject.alpha < 1.0) || !(0.0..1.0).contains(&r.reject.max_fraction) {
             return Err(DataError(format!(
                 "rejection: alpha {} must be in (0, 1) and max_fraction {} in [0, 1)",
                 r.reject.alpha, r.reject.max_fraction
-            )));
+            ))
+            .into());
         }
         if sigma.iter().any(|s| !(*s > 0.0 && s.is_finite())) {
-            return Err(DataError(format!("sigma {sigma:?}: every sigma must be a positive number")));
+            return Err(DataError(format!("sigma {sigma:?}: every sigma must be a positive number")).into());
         }
         Ok(Settings {
             folds: r.folds,
@@ -122,10 +128,15 @@ impl Settings {
 }
 
 /// The parameters to identify: the machine's `identify = true` set, with `free` added
-/// and `fix` taken away (by name).
-pub fn free_parameters(machine: &Machine, fix: &[String], free: &[String]) -> Result<Vec<usize>, DataError> {
-    let fix = machine.param_indices(fix).map_err(|e| DataError(format!("--fix: {e}")))?;
-    let add = machine.param_indices(free).map_err(|e| DataError(format!("--free: {e}")))?;
+/// and `fix` taken away (by name). A name the machine does not have is a usage error
+/// (exit 2), as any flag value that cannot be right.
+pub fn free_parameters(
+    machine: &Machine,
+    fix: &[String],
+    free: &[String],
+) -> Result<Vec<usize>, crate::error::UsageError> {
+    let fix = machine.param_indices(fix).map_err(|e| crate::error::UsageError(format!("--fix: {e}")))?;
+    let add = machine.param_indices(free).map_err(|e| crate::error::UsageError(format!("--free: {e}")))?;
     Ok((0..machine.params.len())
         .filter(|i| (machine.params[*i].identify || add.contains(i)) && !fix.contains(i))
         .collect())
@@ -201,10 +212,27 @@ impl FitReport {
         (k[(c, c)] + f).max(0.0).sqrt()
     }
 
-    /// The covariance std and the frame's, combined (the covariance std alone when the
+    /// The std meta stands behind for parameter `c` (column `std_reported`, the
+    /// report's `std`): the covariance std scaled by sqrt(reduced chi2) where that is
+    /// far from 1 (the scatter the poses show, which the unscaled `(J'WJ)^-1` misses
+    /// by that factor when the model misfits), else the covariance std itself; for a
+    /// robust loss its sandwich std.
+    pub fn reported_std(&self, c: usize) -> f64 {
+        self.fit.std[c] * self.std_scale
+    }
+
+    /// What one session's value of parameter `c` scatters by: the diagonal of
+    /// [`session_covariance`](Self::session_covariance), the std the drift charts judge by.
+    pub fn session_std(&self, c: usize) -> f64 {
+        let k = self.cluster_covariance.as_ref().unwrap_or(&self.fit.covariance);
+        let f = self.frame_covariance.as_ref().map_or(0.0, |f| f[(c, c)]);
+        (k[(c, c)] + f).max(0.0).sqrt()
+    }
+
+    /// The reported std and the frame's, combined (the reported std alone when the
     /// frame's uncertainty is not known).
     pub fn total_std(&self, c: usize) -> f64 {
-        let s = self.fit.std[c];
+        let s = self.reported_std(c);
         match &self.std_frame {
             Some(f) => (s * s + f[c] * f[c]).sqrt(),
             None => s,

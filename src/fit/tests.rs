@@ -19,7 +19,14 @@ fn dataset(m: &Machine, n_id: usize, n_ver: usize, seed: u64) -> Vec<PoseIn> {
     let obs = model_frame_observations(m, &table3(m), &qs, Some(&m.sigma), &mut crate::rng::stream(seed, 1));
     obs.into_iter()
         .enumerate()
-        .map(|(i, obs)| PoseIn { pose: format!("{i:03}"), verify: i >= n_id, obs, source: "sim".into(), line: i + 1 })
+        .map(|(i, obs)| PoseIn {
+            pose: format!("{i:03}"),
+            verify: i >= n_id,
+            obs,
+            source: "sim".into(),
+            line: i + 1,
+            env: None,
+        })
         .collect()
 }
 

@@ -110,7 +110,7 @@ pub enum IdentifyError {
     #[error("{}", .0.refusal())]
     NotIdentifiable(Box<Identifiability>),
     #[error(
-        "the model or the sigmas do not describe this session: {would} of {poses} poses would be rejected as gross errors, more than {most} ({:.0} %); check the sigmas (reduced chi2), the machine file and the measurement",
+        "the model or the sigmas do not describe this session: {would} of {poses} poses would be rejected as gross errors, more than {most} ({:.0} %); check the sigmas (reduced chi2), the machine file and the measurement, or: keep every pose with --no-reject (pipeline: [reject] enabled = false), allow more with --max-rejected SHARE ([reject] max_fraction), or down-weight them with --loss huber|cauchy (loss = \"huber\")",
         share * 100.0
     )]
     TooManyRejected { would: usize, poses: usize, most: usize, share: f64 },

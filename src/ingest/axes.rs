@@ -35,6 +35,9 @@ pub enum AxisLogError {
     Empty { source_name: String },
     #[error("{source_name}: binary data: the axis log must be a CSV text file")]
     Binary { source_name: String },
+    /// Not UTF-8 or ASCII text (the reason says to save it as UTF-8).
+    #[error("{reason}")]
+    Encoding { reason: String },
     #[error("{source_name}, line {line}: {message}")]
     Header { source_name: String, line: usize, message: String },
 }
@@ -63,17 +66,26 @@ pub fn parse(mut reader: impl Read, source_name: &str, machine: &Machine) -> Res
         .map_err(|e| AxisLogError::Io { source_name: source_name.into(), message: e.to_string() })?;
     let src = source_name.to_string();
     let bytes = bytes.strip_prefix(b"\xef\xbb\xbf").unwrap_or(&bytes);
+    if let Some(reason) = crate::text::utf16_refusal(bytes, &src) {
+        return Err(AxisLogError::Encoding { reason });
+    }
     if bytes.iter().any(|&b| b == 0) {
         return Err(AxisLogError::Binary { source_name: src });
     }
     let text = String::from_utf8_lossy(bytes);
+    // a Latin-1 unit or name: read with replacement characters, and said
+    let lossy = match &text {
+        std::borrow::Cow::Owned(_) => crate::text::latin1_note(bytes, &src),
+        std::borrow::Cow::Borrowed(_) => None,
+    };
     let mut lines = super::numbered_lines(&text).into_iter().filter(|(_, l)| !l.trim().is_empty());
     let (header_line, header) = lines.next().ok_or_else(|| AxisLogError::Empty { source_name: src.clone() })?;
     let herr = |message: String| AxisLogError::Header { source_name: src.clone(), line: header_line, message };
 
     let mut columns = Vec::new();
     let mut seen = vec![false; machine.joints.len()];
-    let mut warnings = Vec::new();
+    let mut warnings: Vec<String> =
+        lossy.into_iter().map(|n| format!("{n} (read with replacement characters)")).collect();
     let mut has_pose = false;
     let mut has_set_column = false;
     for h in header.split(',') {

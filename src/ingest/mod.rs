@@ -3,6 +3,7 @@
 
 pub mod axes;
 pub mod frame;
+pub mod nothing_usable;
 pub mod options;
 pub mod sa;
 pub mod session;

@@ -76,6 +76,9 @@ pub enum SaError {
         "{source_name}: binary data at byte {offset}: this is not an SA ASCII point export (use Export ASCII Points)"
     )]
     Binary { source_name: String, offset: usize },
+    /// Not UTF-8 or ASCII text (the reason says to save it as UTF-8).
+    #[error("{reason}")]
+    Encoding { reason: String },
     #[error(
         "{source_name}, line {line}: unknown length unit `{unit}`: export in one of {}",
         crate::units::length_names()
@@ -212,6 +215,9 @@ pub fn parse_bytes(bytes: &[u8], source_name: &str) -> Result<SaFile, SaError> {
     if bytes.iter().all(|b| b.is_ascii_whitespace()) {
         return Err(SaError::Empty { source_name: src });
     }
+    if let Some(reason) = crate::text::utf16_refusal(bytes, &src) {
+        return Err(SaError::Encoding { reason });
+    }
     if let Some(offset) = first_control_byte(bytes) {
         return Err(SaError::Binary { source_name: src, offset });
     }
@@ -227,6 +233,11 @@ pub fn parse_bytes(bytes: &[u8], source_name: &str) -> Result<SaFile, SaError> {
             String::from_utf8_lossy(bytes)
         }
     };
+    // names read with replacement characters: said, since a name then matches nothing
+    let lossy = match &text {
+        std::borrow::Cow::Owned(_) => crate::text::latin1_note(bytes, &src),
+        std::borrow::Cow::Borrowed(_) => None,
+    };
 
     // A serial pass reads the comment lines, whose unit and format line hold for the
     // data lines after them; the data lines are then read in parallel chunks and
@@ -234,6 +245,9 @@ pub fn parse_bytes(bytes: &[u8], source_name: &str) -> Result<SaFile, SaError> {
     let mut layouts: Vec<Layout> = vec![Layout { columns: None, unit: crate::units::MM }];
     let mut unit_declared = false;
     let mut warnings = Vec::new();
+    if let Some(note) = lossy {
+        warnings.push(format!("{note} (read with replacement characters)"));
+    }
     let mut data: Vec<DataLine> = Vec::new();
 
     let numbered = super::numbered_lines(&text);

@@ -24,6 +24,9 @@ pub struct Ingested {
     pub frame: BaseFrame,
     pub unit: String,
     pub warnings: Vec<String>,
+    /// (measured, commanded) retraction in mm of each pose refused because the two
+    /// differ.
+    pub retractions: Vec<(f64, f64)>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -400,17 +403,21 @@ pub fn ingest(
         .map(|r| (log.rows[r].id.as_str(), tip_of_row[r], ret_of_row[r]));
     let not_in_log = unlogged.iter().map(|(id, (t, r))| (*id, *t, *r));
     let entries: Vec<(&str, Option<usize>, Option<usize>)> = in_log.chain(not_in_log).collect();
-    let one_pose = |&(id, ti, ri): &(&str, Option<usize>, Option<usize>)| -> Result<(Option<Set>, PoseRow), Reject> {
+    // a pose refused for its retraction carries (measured, commanded): when every pose
+    // is refused so, their ratio tells a wrong length unit
+    type Refused = (Reject, Option<(f64, f64)>);
+    let one_pose = |&(id, ti, ri): &(&str, Option<usize>, Option<usize>)| -> Result<(Option<Set>, PoseRow), Refused> {
         let t = ti.map(|i| &located[i]);
         let r = ri.map(|i| &located[i]);
         let reject = |reason: String| {
             let any = t.or(r);
-            Reject {
+            let r = Reject {
                 source: any.map(|l| l.source.to_string()).unwrap_or_default(),
                 line: any.map(|l| l.point.line),
                 name: id.to_string(),
                 reason,
-            }
+            };
+            (r, None)
         };
         let dup =
             if duplicate.is_empty() { None } else { [ti, ri].iter().flatten().find_map(|i| duplicate.get(i)).cloned() };
@@ -453,11 +460,12 @@ pub fn ingest(
         let d = pr - p;
         let measured = d.norm();
         if let Some(c) = row.retract {
-            if (measured - c).abs() > opts.retract_tolerance_mm {
-                return Err(reject(format!(
+            if !((measured - c).abs() <= opts.retract_tolerance_mm) {
+                let (r, _) = reject(format!(
                     "measured retraction {measured:.3} mm differs from the commanded {c:.3} mm by more than {} mm: the spindle or the SMR moved",
                     opts.retract_tolerance_mm
-                )));
+                ));
+                return Err((r, Some((measured, c))));
             }
         }
         if measured < 1e-6 {
@@ -484,10 +492,14 @@ pub fn ingest(
         ))
     };
     let mut poses = Vec::with_capacity(entries.len());
+    let mut retractions = Vec::new();
     for r in entries.par_iter().map(one_pose).collect::<Vec<_>>() {
         match r {
             Ok(p) => poses.push(p),
-            Err(r) => rejects.push(r),
+            Err((r, retraction)) => {
+                rejects.push(r);
+                retractions.extend(retraction);
+            }
         }
     }
     // axis-log rows that no point measured
@@ -533,5 +545,5 @@ pub fn ingest(
             tracker: l.point.xyz,
         })
         .collect();
-    Ok(Ingested { poses, points, rejects, frame: base, unit, warnings })
+    Ok(Ingested { poses, points, rejects, frame: base, unit, warnings, retractions })
 }

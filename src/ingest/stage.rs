@@ -30,9 +30,33 @@ pub struct DatasetFile {
 /// The session's own settings file.
 pub const DATASET_TOML: &str = "dataset.toml";
 
-/// Files of a session folder: (SA exports, axis log), each as (name, bytes), sorted by
-/// name so that the result does not depend on the directory order.
-pub fn read_session(dir: &Path, axes_name: &str) -> anyhow::Result<(Vec<(String, Vec<u8>)>, (String, Vec<u8>))> {
+/// The files of a session folder as ingest reads them.
+pub struct SessionFiles {
+    /// SA exports as (name, bytes), sorted by name so that the result does not depend
+    /// on the directory order.
+    pub exports: Vec<(String, Vec<u8>)>,
+    /// The axis log as (name, bytes).
+    pub axes: (String, Vec<u8>),
+    /// `.txt` / `.csv` files that are not exports (notes, other logs), left out.
+    pub skipped: Vec<String>,
+}
+
+/// Whether `bytes` look like a Spatial Analyzer point export: an SA comment line
+/// (`//`) on top, or a row whose last three fields are numbers, among its first lines.
+pub fn looks_like_export(bytes: &[u8]) -> bool {
+    let text = String::from_utf8_lossy(&bytes[..bytes.len().min(64 * 1024)]);
+    let numeric = |f: &str| fast_float2::parse::<f64, _>(f.trim()).is_ok();
+    text.lines().map(|l| l.trim_start_matches('\u{feff}').trim()).filter(|l| !l.is_empty()).take(50).any(|l| {
+        if l.starts_with("//") {
+            return true;
+        }
+        let fields: Vec<&str> = if l.contains('\t') { l.split('\t').collect() } else { l.split(',').collect() };
+        fields.len() >= 3 && fields[fields.len() - 3..].iter().all(|f| numeric(f))
+    })
+}
+
+/// Read a session folder: its SA exports, its axis log, and what it left out.
+pub fn read_session(dir: &Path, axes_name: &str) -> anyhow::Result<SessionFiles> {
     let entries = std::fs::read_dir(dir)
         .map_err(|e| DataError(format!("cannot read session folder {}: {}", dir.display(), io_reason(&e))))?;
     let mut names: Vec<String> = Vec::new();
@@ -47,6 +71,7 @@ pub fn read_session(dir: &Path, axes_name: &str) -> anyhow::Result<(Vec<(String,
         std::fs::read(path).map_err(|e| DataError(format!("cannot read {}: {}", path.display(), io_reason(&e))).into())
     };
     let mut sa = Vec::new();
+    let mut skipped = Vec::new();
     let mut axes = None;
     for n in names {
         let lower = n.to_ascii_lowercase();
@@ -54,7 +79,12 @@ pub fn read_session(dir: &Path, axes_name: &str) -> anyhow::Result<(Vec<(String,
         if n == axes_name {
             axes = Some((n.clone(), read(&path)?));
         } else if (lower.ends_with(".txt") || lower.ends_with(".csv")) && !n.starts_with('.') {
-            sa.push((n.clone(), read(&path)?));
+            let bytes = read(&path)?;
+            if looks_like_export(&bytes) {
+                sa.push((n.clone(), bytes));
+            } else {
+                skipped.push(n);
+            }
         }
     }
     let axes = axes.ok_or_else(|| {
@@ -63,7 +93,7 @@ pub fn read_session(dir: &Path, axes_name: &str) -> anyhow::Result<(Vec<(String,
             dir.display()
         ))
     })?;
-    Ok((sa, axes))
+    Ok(SessionFiles { exports: sa, axes, skipped })
 }
 
 /// Options from the session's `dataset.toml` (if any) over `base`.
@@ -73,8 +103,7 @@ pub fn resolve_options(raw: &Path, base: IngestOptions) -> anyhow::Result<Ingest
     if !ds.exists() {
         return Ok(opts);
     }
-    let text = std::fs::read_to_string(&ds)
-        .map_err(|e| DataError(format!("cannot read {}: {}", ds.display(), io_reason(&e))))?;
+    let text = crate::text::read(&ds).map_err(DataError)?;
     let d: DatasetFile =
         toml::from_str(&text).map_err(|e| DataError(format!("{}: not a valid dataset file: {e}", ds.display())))?;
     if let Some(r) = d.roles {
@@ -319,11 +348,29 @@ pub fn read_and_ingest(
     if raw.join(tracker_log::TRACKER_LOG).exists() {
         return ingest_tracker_session(raw, machine, opts);
     }
-    let (sa, (axes_name, axes_bytes)) = read_session(raw, &opts.axes_file)?;
-    let mut inputs: Vec<InputHash> = sa.iter().map(|(n, b)| dataset::hash(n, b)).collect();
-    inputs.push(dataset::hash(&axes_name, &axes_bytes));
-    let ing = session::ingest(&sa, (&axes_name, &axes_bytes), machine, opts)
+    let files = read_session(raw, &opts.axes_file)?;
+    let (axes_name, axes_bytes) = &files.axes;
+    let mut inputs: Vec<InputHash> = files.exports.iter().map(|(n, b)| dataset::hash(n, b)).collect();
+    inputs.push(dataset::hash(axes_name, axes_bytes));
+    if files.exports.is_empty() {
+        let also = if files.skipped.is_empty() {
+            String::new()
+        } else {
+            format!(" ({} skipped: no SA comment line and no row of three numbers)", files.skipped.join(", "))
+        };
+        return Err(DataError(format!(
+            "{}: no Spatial Analyzer export (*.txt, *.csv){also}: add the session's point exports",
+            raw.display()
+        ))
+        .into());
+    }
+    let mut ing = session::ingest(&files.exports, (axes_name, axes_bytes), machine, opts)
         .map_err(|e| DataError(format!("{}: {e}", raw.display())))?;
+    for n in &files.skipped {
+        ing.warnings.push(format!(
+            "{n} skipped: not a Spatial Analyzer export (no `//` comment line and no row of three numbers in its first lines)"
+        ));
+    }
     Ok((ing, inputs))
 }
 
@@ -336,7 +383,8 @@ pub fn ingest_folder(
     progress: &dyn Progress,
 ) -> anyhow::Result<Summary> {
     let mut summary = None;
-    crate::atomic::replace_dir(out, |dir| -> anyhow::Result<()> {
+    crate::atomic::check_apart(&[("output", out), ("session", raw)])?;
+    crate::atomic::replace_dir(out, dataset::KIND, |dir| -> anyhow::Result<()> {
         summary = Some(ingest_into(raw, dir, machine, opts, progress)?);
         Ok(())
     })?;
@@ -365,6 +413,9 @@ pub fn ingest_into(
         machine
     };
     let (mut ing, inputs) = read_and_ingest(raw, machine, opts)?;
+    if ing.poses.is_empty() {
+        return Err(super::nothing_usable::error(raw, &ing).into());
+    }
     if added {
         ing.warnings.push(format!(
             "frame fit: machine {} has no base frame link; one was added (base_x .. base_rz, identified with the model, identify = \"auto\"), and the dataset's machine.toml has it",

@@ -327,6 +327,7 @@ pub fn ingest(bytes: &[u8], name: &str, spec: &TableSpec, machine: &Machine) -> 
         },
         unit: "mm".into(),
         warnings: Vec::new(),
+        retractions: Vec::new(),
     })
 }
 

@@ -17,14 +17,42 @@ pub fn names() -> String {
     BUILTIN.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
 }
 
-/// The TOML text of a built-in machine.
+/// The TOML text of a built-in machine, by its name in any case (`UR10` is `ur10`).
 pub fn text(name: &str) -> Option<&'static str> {
-    BUILTIN.iter().find(|(n, _)| *n == name).map(|(_, t)| *t)
+    BUILTIN.iter().find(|(n, _)| n.eq_ignore_ascii_case(name)).map(|(_, t)| *t)
 }
 
-/// A built-in machine by name.
+/// A built-in's own name for `name` in any case.
+pub fn canonical(name: &str) -> Option<&'static str> {
+    BUILTIN.iter().find(|(n, _)| n.eq_ignore_ascii_case(name)).map(|(n, _)| *n)
+}
+
+/// The built-in name closest to a mistyped one, if it is close (a typo, not another
+/// machine).
+pub fn closest(name: &str) -> Option<&'static str> {
+    let lower = name.to_ascii_lowercase();
+    BUILTIN
+        .iter()
+        .map(|(n, _)| (*n, strsim::damerau_levenshtein(&lower, n)))
+        .filter(|(n, d)| *d <= 2.max(n.len() / 3))
+        .min_by_key(|(_, d)| *d)
+        .map(|(n, _)| n)
+}
+
+/// The refusal of an unknown built-in name: a usage error (exit 2) with the closest
+/// name, and the list.
+pub fn unknown(name: &str) -> crate::error::UsageError {
+    let hint = closest(name).map(|n| format!(" (did you mean `{n}`?)")).unwrap_or_default();
+    crate::error::UsageError(format!(
+        "no built-in machine `{name}`{hint}: built-in machines: {} (meta machines lists them); or give a machine file's path",
+        names()
+    ))
+}
+
+/// A built-in machine by name (in any case).
 pub fn builtin(name: &str) -> Option<Result<Machine, MachineError>> {
-    text(name).map(|t| Machine::from_toml(t, &PathBuf::from(format!("builtin:{name}"))))
+    let (name, t) = BUILTIN.iter().find(|(n, _)| n.eq_ignore_ascii_case(name))?;
+    Some(Machine::from_toml(t, &PathBuf::from(format!("builtin:{name}"))))
 }
 
 /// Whether `spec` is written as a name rather than a path (no separator, no `.toml`).
@@ -42,6 +70,9 @@ pub fn resolve(spec: &str, base: &Path) -> anyhow::Result<Machine> {
     }
     if let Some(m) = builtin(spec) {
         return Ok(m?);
+    }
+    if is_name(spec) && !path.exists() {
+        return Err(unknown(spec).into());
     }
     let why = match std::fs::metadata(&path) {
         Err(e) => io_reason(&e),

@@ -186,6 +186,9 @@ pub struct Machine {
 pub enum MachineError {
     #[error("cannot read machine file {path}: {reason}")]
     Io { path: PathBuf, reason: String },
+    /// The file is not UTF-8 (the reason names it and says to save it as UTF-8).
+    #[error("{reason}")]
+    Encoding { reason: String },
     #[error("{path}: not a valid machine definition: {message}")]
     Syntax { path: PathBuf, message: String },
     #[error("{path}: link \"{link}\", field `{field}`: {message}")]
@@ -299,8 +302,10 @@ pub const DEFAULT_SIGMA: Sigma = [0.03, 0.07, 0.05, 0.0003, 0.0005, 0.0001];
 impl Machine {
     /// Read and check a machine file.
     pub fn load(path: &Path) -> Result<Machine, MachineError> {
-        let text = std::fs::read_to_string(path)
+        let bytes = std::fs::read(path)
             .map_err(|e| MachineError::Io { path: path.to_path_buf(), reason: crate::error::io_reason(&e) })?;
+        let text = crate::text::decode(bytes, &path.display().to_string())
+            .map_err(|reason| MachineError::Encoding { reason })?;
         Machine::from_toml(&text, path)
     }
 
@@ -535,6 +540,23 @@ impl Machine {
     /// Index of the joint that comes first in the chain.
     pub fn first_joint(&self) -> usize {
         0
+    }
+
+    /// Parameters that only `frame` links use: a base or tool registration, not the
+    /// chain's geometry.
+    pub fn frame_parameters(&self) -> Vec<usize> {
+        let mut in_frame = vec![false; self.params.len()];
+        let mut elsewhere = vec![false; self.params.len()];
+        for l in &self.links {
+            let frame = matches!(l.kind, LinkKind::Frame { .. });
+            for (_, f) in l.fields() {
+                let used = f.params.iter().map(|p| p.0).chain(f.smooth.iter().filter_map(|s| s.0));
+                for p in used {
+                    if frame { in_frame[p] = true } else { elsewhere[p] = true }
+                }
+            }
+        }
+        (0..self.params.len()).filter(|&i| in_frame[i] && !elsewhere[i]).collect()
     }
 
     /// Parameter indices from names, with a message naming the unknown ones.

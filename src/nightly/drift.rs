@@ -189,6 +189,9 @@ pub struct Verdict {
     /// The first parameter named: its own chart's statistic (the regression-adjusted
     /// z of a shift, its EWMA of a trend) and that chart's limit.
     pub lead: Option<(String, f64, f64)>,
+    /// Each named parameter's change from the reference mean, in its unit: (name,
+    /// this session's value - the reference's, unit).
+    pub changes: Vec<(String, f64, String)>,
 }
 
 /// Judge `session` (in `hist` already) against `stored`, filling its rows' chart
@@ -248,8 +251,18 @@ pub fn judge_session(hist: &mut [Row], stored: &Stored, session: &str) -> Option
             spc::Alarm::None => None,
         }
     });
+    let changes = j
+        .named
+        .iter()
+        .filter_map(|n| {
+            let c = r.names.iter().position(|m| m == n)?;
+            let row = hist.iter().find(|x| x.session == session && x.parameter == *n)?;
+            Some((n.clone(), row.identified - r.mean[c], row.unit.clone()))
+        })
+        .collect();
     Some(Verdict {
         lead,
+        changes,
         session: session.into(),
         alarm: j.alarm,
         named: j.named.clone(),

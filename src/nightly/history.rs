@@ -19,9 +19,10 @@ pub struct Row {
     pub parameter: String,
     pub unit: String,
     pub identified: f64,
-    /// The fit's covariance std.
+    /// The std the session's report stands behind (`FitReport::reported_std`).
     pub std: f64,
-    /// With the base frame's uncertainty added: what one session's value scatters by.
+    /// What one session's value scatters by: the cluster covariance's std with the
+    /// base frame's share, the std the drift charts judge by.
     pub std_total: f64,
     pub flagged: bool,
     /// Control limits (NaN while the baseline is not complete, and for the baseline).

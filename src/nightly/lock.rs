@@ -25,8 +25,10 @@ pub struct Lock {
     _file: fs::File,
 }
 
-fn now() -> u64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0)
+/// Now as a UTC time stamp a person reads (`2026-12-17T03:40:12Z`).
+fn now() -> String {
+    let ms = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_millis() as i64);
+    crate::time::format_stamp(ms - ms % 1000, 0)
 }
 
 pub fn acquire(dir: &Path) -> Result<Lock, LockError> {
@@ -46,7 +48,7 @@ pub fn acquire(dir: &Path) -> Result<Lock, LockError> {
     }
     // who holds it, for a person who looks
     file.set_len(0).map_err(io)?;
-    writeln!(file, "pid {}, started {} s after the epoch", std::process::id(), now()).map_err(io)?;
+    writeln!(file, "pid {}, started {}", std::process::id(), now()).map_err(io)?;
     file.sync_all().map_err(io)?;
     Ok(Lock { _file: file })
 }
@@ -61,7 +63,7 @@ mod tests {
         let lock = acquire(dir.path()).unwrap();
         let e = acquire(dir.path()).unwrap_err();
         assert!(matches!(e, LockError::Held { .. }), "a second run refuses");
-        assert!(e.to_string().contains(&format!("pid {}", std::process::id())), "{e}");
+        assert!(e.to_string().contains(&format!("pid {}, started 20", std::process::id())), "{e}");
         drop(lock);
         acquire(dir.path()).expect("released on drop");
     }

@@ -40,6 +40,8 @@ pub struct Outcome {
     /// (session, poses rejected) of sessions with more rejected poses than the
     /// pipeline allows (`[drift] max_rejected`).
     pub too_many_rejected: Vec<(String, u32)>,
+    /// What each processed session gave, in the order processed.
+    pub summaries: Vec<crate::pipeline::SessionSummary>,
 }
 
 /// The settings that decide a session's results, hashed into its key with the inputs.
@@ -156,7 +158,8 @@ pub fn session_dirs(root: &Path) -> anyhow::Result<Vec<PathBuf>> {
     Ok(dirs)
 }
 
-/// Process one session into `processed_root/<session>` and return its history rows.
+/// Process one session into `processed_root/<session>` and return its history rows
+/// and what it gave.
 fn process_session(
     raw: &Path,
     name: &str,
@@ -164,38 +167,50 @@ fn process_session(
     machine: &Machine,
     key: &str,
     progress: &dyn Progress,
-) -> anyhow::Result<Vec<Row>> {
+) -> anyhow::Result<(Vec<Row>, crate::pipeline::SessionSummary)> {
     let dest = p.processed_dir().join(name);
-    let run = crate::pipeline::run_session(
+    let reports = p.reports_dir().join(name);
+    let staged = crate::pipeline::stage_session(
         raw,
         &dest,
-        &p.reports_dir().join(name),
+        &reports,
         p,
         machine,
         &[(crate::dataset::RUN_KEY, key.as_bytes())],
         progress,
         &|stage| crash_point(&format!("{stage}:{name}")),
     )?;
+    // the rows before the swap: a session whose history rows cannot be made leaves
+    // its earlier outputs as they were
+    let rows = history_rows(&staged.run.fitted, name, key, session_time_ms(raw));
+    let run = staged.commit()?;
     crash_point(&format!("before-history:{name}"));
-    let rep = &run.fitted.report;
-    let temperature = mean_temperature(&dest, machine);
+    Ok((rows, run.summary(raw, &dest, &reports)))
+}
+
+/// The history rows of one fitted session. Everything is taken from the fit and the
+/// machine it was fitted with (the dataset's, which ingest may have given a base
+/// frame link the pipeline's machine does not have): a row's parameter is the fit's
+/// own name for it, never an index into another machine.
+fn history_rows(fitted: &crate::fit::stage::Fitted, session: &str, key: &str, time_ms: i64) -> Vec<Row> {
+    let rep = &fitted.report;
+    let machine = &fitted.machine;
+    let temperature = mean_temperature(&fitted.poses);
     let v = rep.verification.as_ref();
-    let time_ms = session_time_ms(raw);
-    Ok(rep
-        .fit
-        .free
+    rep.fit
+        .names
         .iter()
         .enumerate()
-        .map(|(c, &i)| Row {
+        .map(|(c, name)| Row {
             machine: machine.name.clone(),
-            session: name.to_string(),
+            session: session.to_string(),
             key: key.to_string(),
             time_ms,
-            parameter: machine.params[i].name.clone(),
-            unit: machine.params[i].unit.as_str().to_string(),
+            parameter: name.clone(),
+            unit: machine.param_index(name).map_or("", |i| machine.params[i].unit.as_str()).to_string(),
             identified: rep.fit.identified[c],
-            std: rep.fit.std[c],
-            std_total: rep.total_std(c),
+            std: rep.reported_std(c),
+            std_total: rep.session_std(c),
             verify_position_before: v.map_or(f64::NAN, |t| t.before.position_mean),
             verify_position_after: v.map_or(f64::NAN, |t| t.after.position_mean),
             verify_orientation_after: v.map_or(f64::NAN, |t| t.after.orientation_mean),
@@ -205,12 +220,11 @@ fn process_session(
             rejected: rep.rejected.len() as u32,
             ..Row::default()
         })
-        .collect())
+        .collect()
 }
 
 /// The session's mean temperature when its poses carry one (tracker-log sessions).
-fn mean_temperature(dir: &Path, machine: &Machine) -> Option<f64> {
-    let poses = crate::dataset::records::read_poses(&dir.join(crate::dataset::POSES), machine).ok()?;
+fn mean_temperature(poses: &[crate::fit::PoseIn]) -> Option<f64> {
     let v: Vec<f64> = poses.iter().filter_map(|p| p.env.map(|e| e[0])).filter(|x| x.is_finite()).collect();
     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
 }
@@ -218,6 +232,7 @@ fn mean_temperature(dir: &Path, machine: &Machine) -> Option<f64> {
 /// Run a nightly pipeline (resolved).
 pub fn run(p: &Pipeline, machine: &Machine, progress: &dyn Progress) -> anyhow::Result<Outcome> {
     let root = p.processed_dir();
+    crate::atomic::check_apart(&[("processed root", &root), ("reports root", &p.reports_dir()), ("raw root", &p.raw)])?;
     let _lock = lock::acquire(&root).map_err(|e| match e {
         lock::LockError::Held { .. } => anyhow::Error::new(Locked(e.to_string())),
         other => anyhow::Error::new(other),
@@ -244,7 +259,8 @@ pub fn run(p: &Pipeline, machine: &Machine, progress: &dyn Progress) -> anyhow::
             Err(e) => {
                 out.failed.push((name, crate::error::chain_message(&e)));
             }
-            Ok(rows) => {
+            Ok((rows, summary)) => {
+                out.summaries.push(summary);
                 // a session processed before with other inputs is replaced
                 hist.retain(|r| r.session != name);
                 let rejected = rows.first().map_or(0, |r| r.rejected);

@@ -31,6 +31,17 @@ pub enum Kind {
     QQ,
 }
 
+impl Figure {
+    /// The figure's pixel size for `d`: taller where it has more panels.
+    pub fn size_for(&self, d: &Dataset) -> (u32, u32) {
+        match self.kind {
+            Kind::Parameters if super::parameter_figures::parameter_groups(d).len() > 2 => (self.size.0, 1100),
+            Kind::Bootstrap => (self.size.0, (280 * d.params.len().div_ceil(4) as u32).max(self.size.1)),
+            _ => self.size,
+        }
+    }
+}
+
 pub fn all() -> Vec<Figure> {
     use Kind::*;
     let f = |stem, title, size, kind| Figure { stem, title, size, kind };

@@ -4,6 +4,7 @@
 pub mod data;
 pub mod diagnostic_figures;
 pub mod figures;
+pub mod layout;
 pub mod page;
 pub mod parameter_figures;
 pub mod plan_report;
@@ -48,6 +49,24 @@ pub fn warnings(d: &Dataset) -> Vec<String> {
         w.push(format!("{} inputs were rejected (listed below): check that they are not a pattern", d.rejects.len()));
     }
     w
+}
+
+/// What the parameters table's `std` is: the covariance std, scaled where the reduced
+/// chi2 says the sigmas do not describe the scatter.
+fn std_note(d: &Dataset) -> String {
+    let scale = d.params.iter().find(|p| p.std > 0.0).map_or(1.0, |p| p.std_reported / p.std);
+    let what = if (scale - 1.0).abs() > 1e-9 {
+        format!(
+            "std is the fit's covariance std (the paper's) scaled by sqrt(reduced chi2) = {}: the reduced chi2 is far from 1, so the sigmas do not describe the scatter of the poses, and the unscaled std (params.parquet, `std`) would understate the uncertainty by that factor.",
+            num(scale, 3)
+        )
+    } else {
+        "std is the fit's covariance std (the paper's; the reduced chi2 is near 1, so the sigmas describe the scatter)."
+            .to_string()
+    };
+    format!(
+        "{what} The std from the frame is what the base frame's own uncertainty (its line fits) adds, which the covariance cannot see: a new session scatters by both combined. The bootstrap resamples the poses with the frame fixed, so it checks the first only."
+    )
 }
 
 pub fn blocks(d: &Dataset) -> Vec<Block> {
@@ -138,7 +157,7 @@ pub fn blocks(d: &Dataset) -> Vec<Block> {
                     p.unit.clone(),
                     num(p.nominal, 4),
                     num(p.identified, 4),
-                    num(p.std, 5),
+                    num(p.std_reported, 5),
                     num(p.std_pct, 3),
                     num(p.std_frame, 5),
                     num(p.ci_low, 4),
@@ -148,9 +167,7 @@ pub fn blocks(d: &Dataset) -> Vec<Block> {
             })
             .collect(),
     ));
-    b.push(Block::Para(
-        "std is the fit's covariance std (the paper's). The std from the frame is what the base frame's own uncertainty (its line fits) adds, which the covariance cannot see: a new session scatters by both combined. The bootstrap resamples the poses with the frame fixed, so it checks the first only.".into(),
-    ));
+    b.push(Block::Para(std_note(d)));
     let fixed: Vec<&str> =
         machine.params.iter().filter(|p| !d.params.iter().any(|q| q.name == p.name)).map(|p| p.name.as_str()).collect();
     if !fixed.is_empty() {
@@ -293,25 +310,32 @@ pub fn draw_figures(dir: &Path, d: &Dataset) -> anyhow::Result<()> {
     let figs = dir.join("figures");
     std::fs::create_dir_all(&figs)?;
     for fig in figures::all() {
-        plot::render(&figs, fig.stem, fig.size, Some(fig.title), &|a| figures::draw(fig.kind, a, d), &|a| {
+        plot::render(&figs, fig.stem, fig.size_for(d), Some(fig.title), &|a| figures::draw(fig.kind, a, d), &|a| {
             figures::draw(fig.kind, a, d)
         })?;
     }
     Ok(())
 }
 
+/// A report folder: its page, its HTML and its figures are meta's.
+pub const KIND: crate::atomic::Kind =
+    crate::atomic::Kind { what: "report", owned: &["report.md", "report.html", "figures"], proof: &["report.md"] };
+
 /// Write the whole report into `out` (replaced whole: a report is never half old).
 pub fn write(out: &Path, d: &Dataset) -> anyhow::Result<Vec<String>> {
-    let blocks = blocks(d);
-    crate::atomic::replace_dir(out, |dir| -> anyhow::Result<()> {
-        draw_figures(dir, d)?;
-        crate::atomic::write(&dir.join("report.md"), page::markdown(&blocks).as_bytes())?;
-        let svg_of = |stem: &str| std::fs::read_to_string(dir.join("figures").join(format!("{stem}.svg"))).ok();
-        let title = format!("Calibration report: {}", d.name);
-        crate::atomic::write(&dir.join("report.html"), page::html(&title, &blocks, &svg_of).as_bytes())?;
-        Ok(())
-    })?;
+    crate::atomic::replace_dir(out, KIND, |dir| fill(dir, d))?;
     Ok(warnings(d))
+}
+
+/// Write the report's files into the (new, empty) folder `dir`.
+pub fn fill(dir: &Path, d: &Dataset) -> anyhow::Result<()> {
+    let blocks = blocks(d);
+    draw_figures(dir, d)?;
+    crate::atomic::write(&dir.join("report.md"), page::markdown(&blocks).as_bytes())?;
+    let svg_of = |stem: &str| std::fs::read_to_string(dir.join("figures").join(format!("{stem}.svg"))).ok();
+    let title = format!("Calibration report: {}", d.name);
+    crate::atomic::write(&dir.join("report.html"), page::html(&title, &blocks, &svg_of).as_bytes())?;
+    Ok(())
 }
 
 /// The report stage: the report of the fitted dataset `dataset` into `out`; returns
@@ -324,6 +348,25 @@ pub fn report_dataset(
     progress: &dyn crate::progress::Progress,
 ) -> anyhow::Result<Vec<String>> {
     progress.stage(&format!("report {}", out.display()));
+    crate::atomic::check_apart(&[("report folder", out), ("dataset", dataset)])?;
     let d = data::load(dataset, explicit)?;
     write(out, &d).map_err(|e| e.context(format!("writing the report to {}", out.display())))
+}
+
+/// The report of a dataset being assembled in `staging` that will be `shown`, written
+/// into the (new, empty) folder `out_staging` that will be `out`; returns its warnings.
+pub fn report_staged(
+    staging: &Path,
+    shown: &Path,
+    out_staging: &Path,
+    out: &Path,
+    explicit: Option<&crate::machine::Machine>,
+    progress: &dyn crate::progress::Progress,
+) -> anyhow::Result<Vec<String>> {
+    progress.stage(&format!("report {}", out.display()));
+    let mut d = data::load(staging, explicit)?;
+    d.dir = shown.to_path_buf();
+    d.name = shown.file_name().map_or_else(|| "dataset".into(), |n| n.to_string_lossy().into_owned());
+    fill(out_staging, &d).map_err(|e| e.context(format!("writing the report to {}", out.display())))?;
+    Ok(warnings(&d))
 }

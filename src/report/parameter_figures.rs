@@ -2,71 +2,107 @@
 //! correlation heat map, the bootstrap histograms.
 
 use super::data::Dataset;
-use super::plot::{AFTER, BOOT, DrawResult, FONT, category_label, dot, headroom, legend, span, with_zero};
+use super::plot::{
+    AFTER, BOOT, DrawResult, FONT, category_label, dot, draw_turned_names, headroom, legend, names_fit, span,
+    turned_names_height, with_zero,
+};
+use crate::dataset::fit_tables::ParamRow;
 use plotters::coord::Shift;
 use plotters::prelude::*;
+
+/// The panels of the parameters figure: the chain's parameters by unit, and apart
+/// from them those of `frame` links (a base registered in tracker coordinates sits
+/// metres from nominal and would flatten every D-H deviation beside it).
+pub fn parameter_groups(d: &Dataset) -> Vec<(String, Vec<&ParamRow>)> {
+    let frames = d.machine.frame_parameters();
+    let is_frame = |p: &ParamRow| d.machine.param_index(&p.name).is_some_and(|i| frames.contains(&i));
+    let mut out = Vec::new();
+    for (frame, what) in [(false, "chain"), (true, "base and tool frames")] {
+        for unit in ["deg", "mm"] {
+            let ps: Vec<&ParamRow> = d.params.iter().filter(|p| p.unit == unit && is_frame(p) == frame).collect();
+            if !ps.is_empty() {
+                out.push((format!("{what}, {unit}"), ps));
+            }
+        }
+    }
+    out
+}
 
 pub fn parameters<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &Dataset) -> DrawResult
 where
     DB::ErrorType: 'static,
 {
-    let panels = root.split_evenly((1, 2));
-    for (area, unit) in panels.iter().zip(["deg", "mm"]) {
-        let ps: Vec<&crate::dataset::fit_tables::ParamRow> = d.params.iter().filter(|p| p.unit == unit).collect();
-        let dev = |p: &crate::dataset::fit_tables::ParamRow| p.identified - p.nominal;
-        let ys =
-            headroom(with_zero(span(ps.iter().flat_map(|p| {
-                [dev(p) - 2.0 * p.std, dev(p) + 2.0 * p.std, p.ci_low - p.nominal, p.ci_high - p.nominal]
-            }))));
-        let names: Vec<String> = ps.iter().map(|p| p.name.clone()).collect();
-        let mut chart = ChartBuilder::on(area)
-            .caption(format!("parameters in {unit}"), (FONT, 18))
-            .margin(10)
-            .x_label_area_size(45)
-            .y_label_area_size(80)
-            .build_cartesian_2d(-0.5..(ps.len() as f64 - 0.5).max(0.5), ys)?;
-        chart
-            .configure_mesh()
-            .x_labels(ps.len().max(1))
-            .x_label_formatter(&|x| category_label(&names, *x))
-            .x_desc("parameter")
-            .y_desc(format!("identified - nominal ({unit})"))
-            .label_style((FONT, 13))
-            .draw()?;
-        chart.draw_series(std::iter::once(PathElement::new(
-            vec![(-0.5, 0.0), (ps.len() as f64 - 0.5, 0.0)],
-            BLACK.mix(0.4),
-        )))?;
-        chart
-            .draw_series(ps.iter().enumerate().map(|(i, p)| {
-                ErrorBar::new_vertical(
-                    i as f64 - 0.12,
-                    dev(p) - 2.0 * p.std,
-                    dev(p),
-                    dev(p) + 2.0 * p.std,
-                    AFTER.stroke_width(2),
-                    8,
-                )
-            }))?
-            .label("identified, +-2 sigma (covariance)")
-            .legend(dot(AFTER));
-        let boot: Vec<(usize, &&crate::dataset::fit_tables::ParamRow)> =
-            ps.iter().enumerate().filter(|(_, p)| p.ci_low.is_finite()).collect();
-        chart
-            .draw_series(boot.iter().map(|(i, p)| {
-                ErrorBar::new_vertical(
-                    *i as f64 + 0.12,
-                    p.ci_low - p.nominal,
-                    p.boot_mean - p.nominal,
-                    p.ci_high - p.nominal,
-                    BOOT.stroke_width(2),
-                    8,
-                )
-            }))?
-            .label("bootstrap mean, 2.5..97.5 %")
-            .legend(dot(BOOT));
-        legend(&mut chart)?;
+    let groups = parameter_groups(d);
+    let rows = if groups.len() > 2 { 2 } else { 1 };
+    let panels = root.split_evenly((rows, groups.len().div_ceil(rows).max(1)));
+    for (area, (what, ps)) in panels.iter().zip(&groups) {
+        parameter_panel(area, what, ps)?;
     }
+    Ok(())
+}
+
+fn parameter_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, what: &str, ps: &[&ParamRow]) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let unit = ps.first().map_or("", |p| p.unit.as_str());
+    let dev = |p: &ParamRow| p.identified - p.nominal;
+    let ys = headroom(with_zero(span(ps.iter().flat_map(|p| {
+        [dev(p) - 2.0 * p.std_reported, dev(p) + 2.0 * p.std_reported, p.ci_low - p.nominal, p.ci_high - p.nominal]
+    }))));
+    let names: Vec<String> = ps.iter().map(|p| p.name.clone()).collect();
+    let font = 13;
+    let fit = names_fit(&names, area.dim_in_pixel().0.saturating_sub(100), font);
+    let mut chart = ChartBuilder::on(area)
+        .caption(format!("parameters: {what}"), (FONT, 18))
+        .margin(10)
+        .x_label_area_size(if fit { 45 } else { turned_names_height(&names, font) })
+        .y_label_area_size(80)
+        .build_cartesian_2d(-0.5..(ps.len() as f64 - 0.5).max(0.5), ys.clone())?;
+    let label = |x: &f64| category_label(&names, *x);
+    let mut mesh = chart.configure_mesh();
+    mesh.y_desc(format!("identified - nominal ({unit})")).label_style((FONT, font));
+    if fit {
+        mesh.x_labels(ps.len().max(1)).x_label_formatter(&label).x_desc("parameter");
+    } else {
+        mesh.x_labels(0);
+    }
+    mesh.draw()?;
+    if !fit {
+        draw_turned_names(area, &chart, &names, ys.start, font)?;
+    }
+    chart.draw_series(std::iter::once(PathElement::new(
+        vec![(-0.5, 0.0), (ps.len() as f64 - 0.5, 0.0)],
+        BLACK.mix(0.4),
+    )))?;
+    chart
+        .draw_series(ps.iter().enumerate().map(|(i, p)| {
+            ErrorBar::new_vertical(
+                i as f64 - 0.12,
+                dev(p) - 2.0 * p.std_reported,
+                dev(p),
+                dev(p) + 2.0 * p.std_reported,
+                AFTER.stroke_width(2),
+                8,
+            )
+        }))?
+        .label("identified, +-2 sigma (the report's std)")
+        .legend(dot(AFTER));
+    let boot: Vec<(usize, &&ParamRow)> = ps.iter().enumerate().filter(|(_, p)| p.ci_low.is_finite()).collect();
+    chart
+        .draw_series(boot.iter().map(|(i, p)| {
+            ErrorBar::new_vertical(
+                *i as f64 + 0.12,
+                p.ci_low - p.nominal,
+                p.boot_mean - p.nominal,
+                p.ci_high - p.nominal,
+                BOOT.stroke_width(2),
+                8,
+            )
+        }))?
+        .label("bootstrap mean, 2.5..97.5 %")
+        .legend(dot(BOOT));
+    legend(&mut chart)?;
     Ok(())
 }
 
@@ -141,7 +177,9 @@ where
     let cols = 4;
     let rows = m.div_ceil(cols).max(1);
     for (p, (area, vals)) in d.params.iter().zip(root.split_evenly((rows, cols)).iter().zip(&d.bootstrap)) {
-        let xs = span(vals.iter().copied().chain([p.identified - 4.0 * p.std, p.identified + 4.0 * p.std]));
+        let xs = span(
+            vals.iter().copied().chain([p.identified - 4.0 * p.std_reported, p.identified + 4.0 * p.std_reported]),
+        );
         let bins = 30;
         let w = (xs.end - xs.start) / bins as f64;
         let mut counts = vec![0usize; bins];
@@ -151,8 +189,8 @@ where
         }
         // the covariance normal, scaled to counts per bin
         let normal = |x: f64| {
-            vals.len() as f64 * w * (-0.5 * ((x - p.identified) / p.std).powi(2)).exp()
-                / (p.std * (2.0 * std::f64::consts::PI).sqrt())
+            vals.len() as f64 * w * (-0.5 * ((x - p.identified) / p.std_reported).powi(2)).exp()
+                / (p.std_reported * (2.0 * std::f64::consts::PI).sqrt())
         };
         let peak = counts.iter().copied().max().unwrap_or(0) as f64;
         let top = peak.max(normal(p.identified)).max(1.0) * 1.1;

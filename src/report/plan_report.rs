@@ -162,6 +162,10 @@ where
     figures::legend(&mut c)
 }
 
+/// A plan's report folder.
+pub const KIND: crate::atomic::Kind =
+    crate::atomic::Kind { what: "plan report", owned: &["plan.md", "plan.html", "figures"], proof: &["plan.md"] };
+
 /// Writes the report of the plan in `plan_dir` into `out` (replaced whole).
 pub fn write(plan_dir: &Path, out: &Path) -> anyhow::Result<()> {
     super::register_font()?;
@@ -216,7 +220,7 @@ pub fn write(plan_dir: &Path, out: &Path) -> anyhow::Result<()> {
         ["parameter", "target std", "planned std", "random std"].map(String::from).to_vec(),
         r.names.iter().enumerate().map(|(i, n)| vec![n.clone(), cell(&t, i), cell(&p, i), cell(&q, i)]).collect(),
     ));
-    crate::atomic::replace_dir(out, |dir| -> anyhow::Result<()> {
+    crate::atomic::replace_dir(out, KIND, |dir| -> anyhow::Result<()> {
         let figs = dir.join("figures");
         std::fs::create_dir_all(&figs)?;
         figures::render(&figs, "plan_std", (1100, 480), None, &|a| per_parameter(a, &r), &|a| per_parameter(a, &r))?;

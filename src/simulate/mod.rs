@@ -260,7 +260,7 @@ impl TruthFile {
     }
 
     pub fn load(path: &std::path::Path) -> Result<TruthFile, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let text = crate::text::read(path)?;
         TruthFile::parse(&text, path)
     }
 }

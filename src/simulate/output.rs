@@ -65,9 +65,16 @@ pub fn files(
     Ok(files)
 }
 
+/// A simulated raw session: every file `meta simulate` may write is its own.
+pub const KIND: crate::atomic::Kind = crate::atomic::Kind {
+    what: "simulated session",
+    owned: &["points.txt", "frame.txt", "poses.txt", "axes.csv", "truth.toml", "tracker.log.csv", "axes.log.csv"],
+    proof: &["truth.toml"],
+};
+
 /// Write the files into the session folder `out` (replaced whole).
 pub fn write(out: &Path, files: &[(String, Vec<u8>)]) -> anyhow::Result<()> {
-    crate::atomic::replace_dir(out, |dir| -> anyhow::Result<()> {
+    crate::atomic::replace_dir(out, KIND, |dir| -> anyhow::Result<()> {
         for (name, bytes) in files {
             crate::atomic::write(&dir.join(name), bytes)
                 .map_err(|e| anyhow::anyhow!("writing {}: {e}", dir.join(name).display()))?;
