@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 
 /// Layers, bottom first. A module may import modules of lower layers only.
 const LAYERS: &[&[&str]] = &[
-    &["error", "units", "time", "rng", "progress", "atomic", "version", "stats", "text"],
+    &["error"],
+    &["units", "time", "rng", "progress", "atomic", "version", "stats", "text"],
     &["table"],
     &["machine"],
     &["kinematics"],

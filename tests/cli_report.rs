@@ -107,12 +107,14 @@ fn the_report_page_states_the_fit_against_the_truth() {
         ["# Calibration report: s5", "## Warnings", "## Parameters", "## Verification (Table 4)", "## Gross errors"];
     let at: Vec<usize> = order.iter().map(|h| md.find(h).unwrap_or_else(|| panic!("no {h}"))).collect();
     assert!(at.windows(2).all(|w| w[0] < w[1]), "sections out of order: {order:?}");
-    // every identified parameter within 4 of its reported std of the simulated truth
+    // every identified parameter within 4 of its std of the simulated truth: the fit's
+    // and the base frame's combined, which a session scatters by
     let truth: toml::Table = toml::from_str(&std::fs::read_to_string("pipelines/table3-truth.toml").unwrap()).unwrap();
     let rows = table(&md, "## Parameters");
     assert_eq!(rows.len(), 16, "the 16 identified parameters");
     for r in &rows {
-        let (name, identified, std) = (&r[0], r[3].parse::<f64>().unwrap(), r[4].parse::<f64>().unwrap());
+        let (name, identified) = (&r[0], r[3].parse::<f64>().unwrap());
+        let std = r[4].parse::<f64>().unwrap().hypot(r[6].parse::<f64>().unwrap());
         let t = truth["parameters"][name.as_str()].as_float().unwrap();
         assert!((identified - t).abs() < 4.0 * std, "{name}: identified {identified}, truth {t}, std {std}");
     }

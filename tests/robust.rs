@@ -98,12 +98,15 @@ fn clean_sessions_keep_their_poses() {
 }
 
 #[test]
-fn too_many_gross_errors_are_a_data_error() {
+fn too_many_gross_errors_is_a_data_error_that_names_the_ways_out() {
     let m = compound5();
     let errors: Vec<(String, f64)> = (1..=15).map(|i| (format!("{:03}", i * 5), 5.0)).collect();
     let e: Vec<(&str, f64)> = errors.iter().map(|(i, s)| (i.as_str(), *s)).collect();
     let err = fit::run(&m, &session(&m, 9, &e), &settings(&m), &Silent).unwrap_err().to_string();
     assert!(err.contains("the model or the sigmas do not describe this session"), "{err}");
+    for way in ["--no-reject", "--max-rejected", "--loss"] {
+        assert!(err.contains(way), "the refusal names {way}: {err}");
+    }
 }
 
 #[test]

@@ -96,7 +96,8 @@ fn every_shipped_file_has_a_run() {
         assert_eq!(parses, is_pipeline, "{f}: a pipeline file here must be listed in PIPELINES, and only those");
     }
     let machines = listed(&repo().join("pipelines/machines"));
-    let known: Vec<&str> = MACHINES.iter().map(|(f, _)| *f).collect();
+    let mut known: Vec<&str> = MACHINES.iter().map(|(f, _)| *f).collect();
+    known.sort_unstable();
     assert_eq!(machines, known, "every machine file under pipelines/machines is fitted by a test here");
     for (name, _) in meta::machine::builtin::BUILTIN {
         assert!(machines.contains(&format!("{name}.toml")), "the built-in {name} ships as a file too");

@@ -110,7 +110,11 @@ mod tests {
         let e = resolve("pipelines/nope.toml", Path::new("/tmp")).unwrap_err().to_string();
         assert!(e.contains("no machine file pipelines/nope.toml (relative to /tmp)"), "{e}");
         assert!(e.contains("built-in machines: compound5"), "{e}");
-        let e = resolve("ur11", Path::new("/tmp")).unwrap_err().to_string();
-        assert!(e.contains("no machine named ur11"), "{e}");
+        let e = resolve("ur11", Path::new("/tmp")).unwrap_err();
+        assert!(e.downcast_ref::<crate::error::UsageError>().is_some(), "a mistyped name is a usage error");
+        assert!(e.to_string().contains("no built-in machine `ur11` (did you mean `ur10`?)"), "{e}");
+        assert_eq!(resolve("UR10", Path::new("/tmp")).unwrap().name, "ur10", "any case");
+        assert_eq!(closest("compund5"), Some("compound5"));
+        assert_eq!(closest("kuka"), None, "another machine is not a typo");
     }
 }

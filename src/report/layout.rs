@@ -64,8 +64,9 @@ pub fn overprinted(texts: &[TextBox]) -> Vec<(TextBox, TextBox)> {
     out
 }
 
-/// Draw with `draw` on a recorder of `size` (the title as [`plot::paint`] puts it)
-/// and return what overprints and what leaves the canvas, as readable lines.
+/// Draw with `draw` on a recorder of `size` (the title as [`plot::paint`](super::plot::paint)
+/// puts it) and return what overprints and what leaves the canvas, as readable lines.
+/// A drawing with no text at all is a problem too (it would pass the checks unseen).
 pub fn problems<'a>(
     size: (u32, u32),
     title: Option<&str>,
@@ -75,6 +76,9 @@ pub fn problems<'a>(
     let texts = rec.texts();
     super::plot::paint(rec.into_drawing_area(), title, draw)?;
     let texts = texts.borrow();
+    if texts.len() < 5 {
+        return Ok(vec![format!("only {} texts drawn: the figure has no labelled axes", texts.len())]);
+    }
     let mut out: Vec<String> = overprinted(&texts)
         .into_iter()
         .map(|(a, b)| format!("`{}` overprints `{}` ({a:?} / {b:?})", a.text, b.text))
@@ -171,5 +175,48 @@ impl DrawingBackend for Recorder {
             y1: *ys.iter().max().unwrap_or(&pos.1),
         });
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A chart of `n` categories whose names are `label`, every one a tick label.
+    fn categories(n: usize, label: &str, turned: bool) -> Vec<String> {
+        let names: Vec<String> = (0..n).map(|i| format!("{label}{i}")).collect();
+        problems((500, 300), None, &|a| {
+            let font = 13;
+            let mut chart = ChartBuilder::on(a)
+                .margin(10)
+                .x_label_area_size(if turned { super::super::plot::turned_names_height(&names, font) } else { 40 })
+                .y_label_area_size(50)
+                .build_cartesian_2d(-0.5..n as f64 - 0.5, 0.0..1.0)?;
+            let label = |x: &f64| super::super::plot::category_label(&names, *x);
+            let mut mesh = chart.configure_mesh();
+            if turned {
+                mesh.x_labels(0);
+            } else {
+                mesh.x_labels(n).x_label_formatter(&label);
+            }
+            mesh.label_style(("sans-serif", font)).draw()?;
+            if turned {
+                super::super::plot::draw_turned_names(a, &chart, &names, 0.0, font)?;
+            }
+            Ok(())
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn crowded_labels_are_found_and_turned_ones_fit() {
+        super::super::register_font().unwrap();
+        assert!(categories(5, "p", false).is_empty(), "{:?}", categories(5, "p", false));
+        let crowded = categories(30, "parameter", false);
+        assert!(crowded.iter().any(|p| p.contains("overprints")), "{crowded:?}");
+        // the same names turned to read downwards, as the parameters figure does
+        let turned = categories(30, "parameter", true);
+        assert!(turned.is_empty(), "{turned:?}");
+        assert!(categories(30, "parameter", true).is_empty());
     }
 }

@@ -10,6 +10,9 @@ pub mod parameter_figures;
 pub mod plan_report;
 pub mod plot;
 
+#[cfg(test)]
+mod layout_tests;
+
 use crate::fit::verify::change;
 use data::Dataset;
 use page::Block;

@@ -1,0 +1,64 @@
+//! Every figure of the calibration report at 1, 10, 100 and 1000 verify poses, drawn on
+//! the layout recorder: no two texts overprint each other, and none leaves the canvas.
+
+use super::{data, figures};
+use crate::ingest::frame::Construction;
+use crate::machine::Machine;
+use std::path::Path;
+
+/// A simulated session of the Table 3 machine, ingested with `frame`, fitted and read
+/// back as the report reads it.
+fn dataset(dir: &Path, n_verify: usize, frame: Construction) -> data::Dataset {
+    let m = Machine::from_toml(include_str!("../../pipelines/machines/compound5.toml"), Path::new("compound5.toml"))
+        .unwrap();
+    let truth =
+        crate::simulate::TruthFile::parse(include_str!("../../pipelines/table3-truth.toml"), Path::new("t")).unwrap();
+    let spec =
+        crate::simulate::SimSpec::paper(&m, m.values_from(&truth.parameters).unwrap(), n_verify.max(40), n_verify, 3);
+    let session = crate::simulate::simulate(&m, &spec);
+    let files = crate::simulate::output::files(&m, &session, &spec, &Default::default(), None).unwrap();
+    let (raw, processed) = (dir.join("raw"), dir.join("processed"));
+    crate::simulate::output::write(&raw, &files).unwrap();
+    let opts = crate::ingest::session::IngestOptions { construction: frame, ..Default::default() };
+    crate::ingest::ingest_folder(&raw, &processed, &m, &opts, &crate::progress::Silent).unwrap();
+    let request = crate::fit::Request { folds: 3, bootstrap: 30, seed: 1, ..Default::default() };
+    crate::fit::fit_dataset(&processed, None, &request, &crate::progress::Silent).unwrap();
+    data::load(&processed, None).unwrap()
+}
+
+#[test]
+fn calibration_figures_stay_readable_from_one_pose_to_a_thousand() {
+    super::register_font().unwrap();
+    for (n, frame) in [
+        (1, Construction::FirstJoint),
+        (10, Construction::Fit),
+        (100, Construction::FirstJoint),
+        (1000, Construction::Fit),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dataset(dir.path(), n, frame);
+        let mut problems = Vec::new();
+        for fig in figures::all() {
+            let found = super::layout::problems(fig.size_for(&d), Some(fig.title), &|a| figures::draw(fig.kind, a, &d))
+                .unwrap();
+            problems.extend(found.into_iter().map(|p| format!("{} ({n} verify poses): {p}", fig.stem)));
+        }
+        assert!(problems.is_empty(), "{}", problems.join("\n"));
+    }
+}
+
+#[test]
+fn the_base_frame_is_drawn_apart_from_the_chain() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dataset(dir.path(), 10, Construction::Fit);
+    let groups = super::parameter_figures::parameter_groups(&d);
+    let names: Vec<(String, Vec<String>)> =
+        groups.iter().map(|(g, ps)| (g.clone(), ps.iter().map(|p| p.name.clone()).collect())).collect();
+    let frame: Vec<&String> = names.iter().filter(|(g, _)| g.starts_with("base")).flat_map(|(_, n)| n).collect();
+    assert_eq!(frame.len(), 6, "the six base_* parameters in their own panels: {names:?}");
+    assert!(frame.iter().all(|n| n.starts_with("base_")), "{names:?}");
+    assert!(
+        names.iter().filter(|(g, _)| g.starts_with("chain")).flat_map(|(_, n)| n).all(|n| !n.starts_with("base_")),
+        "{names:?}"
+    );
+}

@@ -1,0 +1,163 @@
+//! The README is a manual; what it says meta does is checked here, or by the test
+//! named beside the claim below. Measured figures live in docs/validation.md with the
+//! command that reproduces each.
+//!
+//! | README claim | checked by |
+//! |---|---|
+//! | the commands table and the flags it names | `every_command_and_flag_in_the_readme_exists` |
+//! | the exit codes table (and `meta --help`) | `the_exit_codes_table_is_the_cli_s` |
+//! | the one-stage-at-a-time sequence and its default folders | `the_stage_by_stage_sequence_runs_as_written` |
+//! | the number of figures | `the_figure_count_is_the_report_s` |
+//! | init, copy a session, `meta run`; a rerun does nothing; any folder, empty environment | `cli_anywhere::init_then_run_on_a_copied_session_and_the_nightly_pipeline_from_root` |
+//! | init's files, quoted paths, `frame = "fit"`; cron and systemd units run | `shipped::everything_meta_init_writes_runs_from_a_folder_with_spaces`, `shipped::the_shipped_*` |
+//! | every shipped pipeline runs; a nightly step exits 4, names the parameter and its change in mm | `shipped::*` |
+//! | notes.txt skipped; all rejected is exit 3 naming the unit; UTF-8 refusals | `cli_defects::*`, `text::tests` |
+//! | the std meta stands behind (scaled by sqrt(chi2)) in report, figure and history | `cli_defects::the_report_stands_behind_the_scaled_std_when_the_sigmas_are_too_small` |
+//! | output folders: the marker, refusals (exit 2), the user's files kept | `cli_defects::outputs_meta_did_not_make_or_that_are_its_inputs_are_refused_and_kept`, `cli_defects::a_compensation_in_the_dataset_survives_its_reprocessing`, `atomic::tests` |
+//! | machine names in any case, did you mean, `--fix` unknown is exit 2 | `cli_anywhere::machines_are_listed_shown_and_an_unknown_one_names_the_built_ins`, `cli_fit` |
+//! | the dataset knows its machine and refuses another | `cli_fit::the_dataset_knows_its_machine_and_refuses_another` |
+//! | the lock (exit 5), crash safety, reruns | `cli_run` |
+//! | the drift charts' false alarms and detection | `drift_charts`, `nightly::spc::tests` |
+//! | figures readable at 1 to 1000 poses and sessions; frames apart in parameters.png | `report::layout_tests`, `nightly::report::tests` |
+//! | the gross-error refusal names the ways out | `robust::too_many_gross_errors_is_a_data_error_that_names_the_ways_out` |
+
+use assert_cmd::Command;
+use clap::CommandFactory;
+use std::path::Path;
+
+fn readme() -> String {
+    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap()
+}
+
+/// The rows of the README's table whose header starts with `| {first} |`.
+fn table(md: &str, first: &str) -> Vec<Vec<String>> {
+    let head = format!("| {first} |");
+    let at = md.find(&head).unwrap_or_else(|| panic!("no table `{head}` in the README"));
+    md[at..]
+        .lines()
+        .take_while(|l| l.starts_with('|'))
+        .skip(2)
+        .map(|l| l.trim_matches('|').split(" | ").map(|c| c.trim().to_string()).collect())
+        .collect()
+}
+
+/// `--flag` words in `text`.
+fn flags(text: &str) -> Vec<String> {
+    text.split(|c: char| !(c.is_ascii_alphanumeric() || c == '-'))
+        .filter(|w| w.starts_with("--") && w.len() > 2)
+        .map(String::from)
+        .collect()
+}
+
+#[test]
+fn every_command_and_flag_in_the_readme_exists() {
+    let md = readme();
+    let cli = meta::cli::Cli::command();
+    let rows = table(&md, "command");
+    let mut named = Vec::new();
+    for r in &rows {
+        let usage = r[0].trim_matches('`');
+        let name = usage.split_whitespace().nth(1).unwrap_or_else(|| panic!("{usage}"));
+        let sub =
+            cli.find_subcommand(name).unwrap_or_else(|| panic!("README names `meta {name}`, which does not exist"));
+        for f in flags(usage) {
+            assert!(
+                sub.get_arguments().any(|a| a.get_long() == Some(&f[2..])),
+                "README: `meta {name} {f}` is not a flag of meta {name}"
+            );
+        }
+        named.push(name.to_string());
+    }
+    for sub in cli.get_subcommands() {
+        assert!(
+            named.iter().any(|n| n == sub.get_name()),
+            "`meta {}` is missing from the README's table",
+            sub.get_name()
+        );
+    }
+    // "More flags: `meta fit --reject-alpha A ...`"
+    let more = md.split("More flags:").nth(1).unwrap().split("\n\n").next().unwrap();
+    for part in more.split("`meta ").skip(1) {
+        let name = part.split_whitespace().next().unwrap();
+        let Some(sub) = cli.find_subcommand(name) else { continue };
+        let text = part.split('`').next().unwrap();
+        for f in flags(text) {
+            assert!(sub.get_arguments().any(|a| a.get_long() == Some(&f[2..])), "README: `meta {name} {f}` is no flag");
+        }
+    }
+}
+
+#[test]
+fn the_exit_codes_table_is_the_cli_s() {
+    let md = readme();
+    let rows = table(&md, "code");
+    let codes: Vec<(u8, String)> = rows.iter().map(|r| (r[0].parse().unwrap(), r[1].clone())).collect();
+    use meta::cli::{EXIT_DATA, EXIT_DRIFT, EXIT_FAILURE, EXIT_LOCKED, EXIT_OK, EXIT_USAGE};
+    let expect = [
+        (EXIT_OK, "all good"),
+        (EXIT_FAILURE, "failure"),
+        (EXIT_USAGE, "wrong usage"),
+        (EXIT_DATA, "data error"),
+        (EXIT_DRIFT, "drift alarm"),
+        (EXIT_LOCKED, "holds the lock"),
+    ];
+    assert_eq!(codes.len(), expect.len());
+    for ((code, meaning), (c, words)) in codes.iter().zip(expect) {
+        assert_eq!(*code, c);
+        assert!(meaning.contains(words), "exit {code}: `{meaning}` should say `{words}`");
+    }
+    let help = Command::cargo_bin("meta").unwrap().arg("--help").output().unwrap();
+    let help = String::from_utf8_lossy(&help.stdout);
+    for (c, w) in
+        [(0, "success"), (1, "failure"), (2, "wrong usage"), (3, "data error"), (4, "drift alarm"), (5, "lock")]
+    {
+        assert!(help.contains(&format!("{c} ")) && help.contains(w), "meta --help names exit {c} ({w}): {help}");
+    }
+}
+
+#[test]
+fn the_stage_by_stage_sequence_runs_as_written() {
+    // "The same by hand, one stage at a time (here in this checkout, ...)": in a copy
+    // of the checkout's pipelines, line by line, with a program to compensate
+    let md = readme();
+    let block = md.split("The same by hand").nth(1).unwrap();
+    let lines: Vec<&str> = block
+        .lines()
+        .skip_while(|l| !l.starts_with("    meta "))
+        .take_while(|l| l.starts_with("    meta "))
+        .map(|l| l.trim().split('#').next().unwrap().trim())
+        .collect();
+    assert!(lines.len() >= 4, "the sequence: {lines:?}");
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    std::fs::create_dir_all(d.join("pipelines")).unwrap();
+    std::fs::copy(root.join("pipelines/table3-truth.toml"), d.join("pipelines/table3-truth.toml")).unwrap();
+    std::fs::write(d.join("program.csv"), "X,Y,Z,A,B\n-100,-200,-50,2,3\n-20,-600,-200,-5,6\n").unwrap();
+    for line in &lines {
+        let args: Vec<&str> = line.split_whitespace().skip(1).collect();
+        let out = Command::cargo_bin("meta").unwrap().current_dir(d).args(&args).output().unwrap();
+        assert!(out.status.success(), "`{line}` failed: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    // the folders the comments name
+    for (line, folder) in
+        [("meta ingest data/raw/sim", "data/processed/sim"), ("meta report data/processed/sim", "reports/sim")]
+    {
+        assert!(lines.contains(&line), "{line} in the README");
+        assert!(d.join(folder).is_dir(), "{line} -> {folder}");
+    }
+    assert!(d.join("reports/sim/report.md").exists());
+}
+
+#[test]
+fn the_figure_count_is_the_report_s() {
+    let md = readme();
+    let n = meta::report::figures::all().len();
+    let words =
+        ["zero", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten", "eleven", "twelve"];
+    let said = format!("{} figures", words.get(n).copied().unwrap_or("many"));
+    assert!(md.contains(&said), "the README says `{said}` (the report draws {n})");
+    for w in words.iter().filter(|w| **w != words[n]) {
+        assert!(!md.contains(&format!("{w} figures (PNG")), "the README says `{w} figures`, the report draws {n}");
+    }
+}
