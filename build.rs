@@ -18,9 +18,7 @@ fn main() {
     // commit), packed refs (a gc)
     println!("cargo:rerun-if-changed=.git/HEAD");
     println!("cargo:rerun-if-changed=.git/packed-refs");
-    if let Ok(head) = std::fs::read_to_string(".git/HEAD") {
-        if let Some(r) = head.strip_prefix("ref: ") {
-            println!("cargo:rerun-if-changed=.git/{}", r.trim());
-        }
+    if let Some(r) = std::fs::read_to_string(".git/HEAD").ok().as_deref().and_then(|h| h.strip_prefix("ref: ")) {
+        println!("cargo:rerun-if-changed=.git/{}", r.trim());
     }
 }

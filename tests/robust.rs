@@ -145,3 +145,28 @@ fn gross_errors_on_retracted_tips_are_named_too() {
     named.sort();
     assert_eq!(named, ["020", "060"]);
 }
+
+#[test]
+fn the_search_for_gross_errors_ends_on_a_pose_of_any_size() {
+    // one tip read as 1e29 mm (a corrupt cell), or off by ten metres: the search takes
+    // at most 3 rounds a pose (meta::identify::robust::SEARCH_ROUNDS_PER_POSE) and names
+    // the pose, instead of rejecting and readmitting it for ever
+    let m = compound5();
+    for size in [1e29, 1e4] {
+        let mut poses = session(&m, 4, &[]);
+        poses[7].obs.y[0] += size;
+        let bad = poses[7].pose.clone();
+        let (tx, rx) = std::sync::mpsc::channel();
+        let (m2, s2) = (m.clone(), settings(&m));
+        std::thread::spawn(move || {
+            let r = fit::run(&m2, &poses, &s2, &Silent).map(|r| r.rejected.iter().map(|(i, _)| *i).collect::<Vec<_>>());
+            tx.send(r).unwrap()
+        });
+        // a hang is the failure this checks for: give up after a generous minute
+        let r = rx.recv_timeout(std::time::Duration::from_secs(60)).expect("the search for gross errors hangs");
+        match r {
+            Ok(rejected) => assert!(rejected.contains(&7), "pose {bad} off by {size} mm is rejected: {rejected:?}"),
+            Err(e) => assert!(e.to_string().contains("gross errors") || e.to_string().contains("finite"), "{e}"),
+        }
+    }
+}

@@ -159,3 +159,14 @@ fn a_name_near_the_limit_still_stages() {
     assert_eq!(fs::read_to_string(t.join("x")).unwrap(), "2");
     write(&dir.path().join("f".repeat(240)), b"1").unwrap();
 }
+
+#[test]
+fn a_write_that_fails_names_the_path() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("not-a-folder");
+    fs::write(&file, "x").unwrap();
+    let e = write(&file.join("out.parquet"), b"1").unwrap_err().to_string();
+    assert!(e.contains(&file.display().to_string()), "{e}");
+    let e = replace_dir(&file.join("dataset"), KIND, |_| Ok(())).unwrap_err().to_string();
+    assert!(e.contains(&file.display().to_string()), "{e}");
+}

@@ -114,6 +114,8 @@ pub enum IdentifyError {
         share * 100.0
     )]
     TooManyRejected { would: usize, poses: usize, most: usize, share: f64 },
+    #[error("the search for gross errors did not settle within {rounds} rounds (a bug: report it with the session)")]
+    SearchBound { rounds: usize },
 }
 
 impl<'a> Problem<'a> {

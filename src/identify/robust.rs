@@ -61,6 +61,9 @@ pub struct RobustFit {
     pub covariance: diagnostics::ResidualCovariance,
 }
 
+/// The search for gross errors takes at most this many rounds per pose (and one).
+pub const SEARCH_ROUNDS_PER_POSE: usize = 3;
+
 /// Identify with rejection of gross errors (or, with `reject.enabled == false`, just
 /// identify and diagnose). The identifiability of the free parameters is the caller's
 /// to check (`identifiability::analyse`): the refits here skip it.
@@ -133,7 +136,12 @@ pub fn identify(
             fit = super::solve(&p, &robust, opts);
         }
     }
-    loop {
+    // Every round rejects a pose, brings one back or ends, and a pose comes back at
+    // most once: at most n + n rejections and n comebacks, so the search ends within
+    // 3 n + 1 rounds (a pose near the threshold could otherwise go out and come back
+    // for ever, as one of 1e29 mm or a wrong orientation convention did).
+    let mut came_back = vec![false; obs.len()];
+    for _round in 0..SEARCH_ROUNDS_PER_POSE * obs.len() + 1 {
         let sub: Vec<Observation> = kept.iter().map(|&i| obs[i].clone()).collect();
         let p = Problem::new(machine, &sub, free.to_vec(), sigma)?;
         // judged with the ordinary covariance of the poses kept: the robust one found
@@ -145,13 +153,11 @@ pub fn identify(
             _ => diagnostics::diagnose_with(&p, &fit, false),
         };
         let thr = diagnostics::threshold(reject.alpha, kept.len(), cov.dof, cov.k);
-        let worst = stats
-            .iter()
-            .enumerate()
-            .filter(|(_, s)| s.external.is_finite())
-            .max_by(|a, b| a.1.external.total_cmp(&b.1.external));
+        // a pose whose statistic is not finite (its residual overflows) is the worst
+        let q = |s: &diagnostics::PoseStats| if s.external.is_nan() { f64::INFINITY } else { s.external };
+        let worst = stats.iter().enumerate().max_by(|a, b| q(a.1).total_cmp(&q(b.1)));
         match worst {
-            Some((w, s)) if reject.enabled && s.external > thr => {
+            Some((w, s)) if reject.enabled && q(s) > thr => {
                 if rejected.len() + 1 > most {
                     return Err(IdentifyError::TooManyRejected {
                         would: rejected.len() + 1,
@@ -160,7 +166,7 @@ pub fn identify(
                         share: reject.max_fraction,
                     });
                 }
-                rejected.push(Rejection { index: kept[w], studentized: s.external.sqrt(), threshold: thr.sqrt() });
+                rejected.push(Rejection { index: kept[w], studentized: q(s).sqrt(), threshold: thr.sqrt() });
                 kept.remove(w);
                 let sub: Vec<Observation> = kept.iter().map(|&i| obs[i].clone()).collect();
                 let p = Problem::new(machine, &sub, free.to_vec(), sigma)?;
@@ -172,8 +178,10 @@ pub fn identify(
                 let out: Vec<Observation> = rejected.iter().map(|r| obs[r.index].clone()).collect();
                 let predicted = diagnostics::predict(&p, &fit, &cov, &out);
                 let back_thr = diagnostics::threshold(reject.alpha, obs.len(), cov.dof, cov.k);
-                if let Some(b) = predicted.iter().position(|s| s.external <= back_thr) {
+                let back = predicted.iter().zip(&rejected).position(|(s, r)| s.external <= back_thr && !came_back[r.index]);
+                if let Some(b) = back {
                     let r = rejected.remove(b);
+                    came_back[r.index] = true;
                     kept.push(r.index);
                     kept.sort();
                     let sub: Vec<Observation> = kept.iter().map(|&i| obs[i].clone()).collect();
@@ -193,6 +201,8 @@ pub fn identify(
             }
         }
     }
+    // not reached: see the bound above
+    Err(IdentifyError::SearchBound { rounds: SEARCH_ROUNDS_PER_POSE * obs.len() + 1 })
 }
 
 /// A fit with Cauchy weights per pose, as far as the search for gross errors needs it:

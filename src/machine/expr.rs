@@ -11,6 +11,7 @@
 //! of revolute joints and angle fields.
 
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 /// An affine combination of named symbols, as parsed (symbols not yet resolved).
 #[derive(Debug, Clone, PartialEq)]
@@ -109,6 +110,12 @@ fn tokenize(src: &str) -> Result<Vec<Token>, String> {
 /// Deepest nesting of parentheses and signs a field may have. The parser recurses
 /// once per level: without a limit a hostile or broken file overflows the stack.
 pub const MAX_DEPTH: usize = 64;
+
+/// Most tokens (numbers, symbols, operators, parentheses) a field may have. A real
+/// field has a few dozen; the cap bounds the depth of the function tree that the
+/// evaluation recurses through, and with the tree's nodes shared (never copied) the
+/// parse does a bounded amount of work per token.
+pub const MAX_TOKENS: usize = 512;
 
 struct Parser<'r> {
     tokens: Vec<Token>,
@@ -255,10 +262,10 @@ impl Func {
 pub enum Node {
     Num(f64),
     Joint(usize),
-    Add(Box<Node>, Box<Node>),
-    Mul(Box<Node>, Box<Node>),
-    Div(Box<Node>, Box<Node>),
-    Call(Func, Box<Node>),
+    Add(Arc<Node>, Arc<Node>),
+    Mul(Arc<Node>, Arc<Node>),
+    Div(Arc<Node>, Arc<Node>),
+    Call(Func, Arc<Node>),
 }
 
 impl Node {
@@ -287,7 +294,7 @@ impl Node {
     }
 
     fn times(self, c: f64) -> Node {
-        if c == 1.0 { self } else { Node::Mul(Box::new(Node::Num(c)), Box::new(self)) }
+        if c == 1.0 { self } else { Node::Mul(Arc::new(Node::Num(c)), Arc::new(self)) }
     }
 }
 
@@ -329,10 +336,10 @@ impl Lin {
         let mut n = Node::Num(self.affine.constant);
         for (k, c) in &self.affine.terms {
             let j = Node::Joint(self.joints.get(k).copied().unwrap_or(usize::MAX)).times(*c);
-            n = Node::Add(Box::new(n), Box::new(j));
+            n = Node::Add(Arc::new(n), Arc::new(j));
         }
         for (_, m) in &self.smooth {
-            n = Node::Add(Box::new(n), Box::new(m.clone()));
+            n = Node::Add(Arc::new(n), Arc::new(m.clone()));
         }
         n
     }
@@ -354,9 +361,9 @@ impl Lin {
     fn times_node(self, n: &Node, divide: bool) -> Lin {
         let op = |m: Node| {
             if divide {
-                Node::Div(Box::new(m), Box::new(n.clone()))
+                Node::Div(Arc::new(m), Arc::new(n.clone()))
             } else {
-                Node::Mul(Box::new(m), Box::new(n.clone()))
+                Node::Mul(Arc::new(m), Arc::new(n.clone()))
             }
         };
         let mut smooth = Vec::new();
@@ -419,7 +426,7 @@ impl Lin {
         }
         Ok(Lin {
             affine: Affine::constant(0.0),
-            smooth: vec![(None, Node::Call(f, Box::new(self.node())))],
+            smooth: vec![(None, Node::Call(f, Arc::new(self.node())))],
             joints: BTreeMap::new(),
         })
     }
@@ -431,7 +438,20 @@ pub fn parse_linear(src: &str, joint: &dyn Fn(&str) -> Option<usize>) -> Result<
     if src.trim().is_empty() {
         return Err("empty expression".into());
     }
+    // counted before tokenizing: a field of a million characters is refused at once
+    if src.len() > 16 * MAX_TOKENS {
+        return Err(format!(
+            "{} characters long: a field may have at most {MAX_TOKENS} tokens (numbers, symbols, operators): simplify it",
+            src.len()
+        ));
+    }
     let tokens = tokenize(src)?;
+    if tokens.len() > MAX_TOKENS {
+        return Err(format!(
+            "{} tokens: a field may have at most {MAX_TOKENS} (numbers, symbols, operators): simplify it",
+            tokens.len()
+        ));
+    }
     let mut p = Parser { tokens, pos: 0, depth: 0, joint };
     let out = p.expr()?;
     if p.pos < p.tokens.len() {
@@ -492,6 +512,25 @@ mod tests {
         let e = parse("L1 - L1 + 3").unwrap();
         assert!(e.terms.is_empty());
         assert_eq!(e.constant, 3.0);
+    }
+
+    #[test]
+    fn long_fields_are_refused_by_size_before_they_cost_anything() {
+        // 200,000 factors overflowed the stack of the evaluation, 20,000 took minutes
+        for n in [200_000, 20_000, 600] {
+            let long = vec!["X"; n].join(" * ");
+            let e = parse_linear(&long, &|s| (s == "X").then_some(0)).unwrap_err();
+            assert!(e.contains("at most 512"), "{n} factors: {e}");
+        }
+        // the longest a field may be still parses and evaluates
+        let most = vec!["X"; MAX_TOKENS / 2].join(" * ");
+        let f = parse_linear(&most, &|s| (s == "X").then_some(0)).unwrap();
+        assert_eq!(f.smooth.len(), 1);
+        assert!((f.smooth[0].1.eval(&[1.0]) - 1.0).abs() < 1e-12);
+        // as does a long sum of parameters times a joint function (nodes are shared)
+        let sum = (0..60).map(|i| format!("p{i}")).collect::<Vec<_>>().join(" + ");
+        let f = parse_linear(&format!("({sum}) * cos(X) * cos(X) * cos(X)"), &|s| (s == "X").then_some(0)).unwrap();
+        assert_eq!(f.smooth.len(), 60);
     }
 
     #[test]
