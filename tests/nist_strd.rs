@@ -43,17 +43,16 @@ fn parse(name: &str) -> Dataset {
     let mut rss = f64::NAN;
     for l in &lines {
         let t = l.trim();
-        if let Some(rest) = t.strip_prefix('b') {
-            if let Some((idx, vals)) = rest.split_once('=') {
-                if idx.trim().parse::<usize>().is_ok() {
-                    let v: Vec<f64> = vals.split_whitespace().filter_map(|s| s.parse().ok()).collect();
-                    if v.len() == 4 {
-                        start1.push(v[0]);
-                        start2.push(v[1]);
-                        certified.push(v[2]);
-                        certified_std.push(v[3]);
-                    }
-                }
+        if let Some(rest) = t.strip_prefix('b')
+            && let Some((idx, vals)) = rest.split_once('=')
+            && idx.trim().parse::<usize>().is_ok()
+        {
+            let v: Vec<f64> = vals.split_whitespace().filter_map(|s| s.parse().ok()).collect();
+            if v.len() == 4 {
+                start1.push(v[0]);
+                start2.push(v[1]);
+                certified.push(v[2]);
+                certified_std.push(v[3]);
             }
         }
         if let Some(r) = t.strip_prefix("Residual Sum of Squares:") {
@@ -312,6 +311,8 @@ fn the_solver_solves_at_least_as_many_nist_problems_as_minpack() {
     for name in PROBLEMS {
         let d = parse(name);
         let mut cells = Vec::new();
+        // the start indexes the tally and the problem's starts
+        #[allow(clippy::needless_range_loop)]
         for start in 0..2 {
             for (r, rule) in [LambdaRule::Gavin, LambdaRule::Nielsen].into_iter().enumerate() {
                 let s = score(&d, start, rule);

@@ -136,17 +136,17 @@ pub fn compensate(
         .map_init(
             || (Chain::new(machine, nominal), Chain::new(machine, identified)),
             |(n, i), t| {
-                if let Err(q) = &t {
-                    if q.len() != machine.joints.len() || q.iter().any(|v| !v.is_finite()) {
-                        return Compensated {
-                            target: [f64::NAN; 6],
-                            nominal: q.clone(),
-                            corrected: vec![f64::NAN; machine.joints.len()],
-                            position_error_mm: f64::NAN,
-                            axis_error_rad: f64::NAN,
-                            status: Status::Unreachable("invalid: a command value is missing or not a number".into()),
-                        };
-                    }
+                if let Err(q) = &t
+                    && (q.len() != machine.joints.len() || q.iter().any(|v| !v.is_finite()))
+                {
+                    return Compensated {
+                        target: [f64::NAN; 6],
+                        nominal: q.clone(),
+                        corrected: vec![f64::NAN; machine.joints.len()],
+                        position_error_mm: f64::NAN,
+                        axis_error_rad: f64::NAN,
+                        status: Status::Unreachable("invalid: a command value is missing or not a number".into()),
+                    };
                 }
                 compensate_one(machine, n, i, t, opts)
             },

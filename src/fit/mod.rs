@@ -101,7 +101,7 @@ impl Settings {
             .into());
         }
         let sigma = r.sigma.unwrap_or(machine.sigma);
-        if !(r.reject.alpha > 0.0 && r.reject.alpha < 1.0) || !(0.0..1.0).contains(&r.reject.max_fraction) {
+        if !(r.reject.alpha > 0.0 && r.reject.alpha < 1.0 && (0.0..1.0).contains(&r.reject.max_fraction)) {
             return Err(DataError(format!(
                 "rejection: alpha {} must be in (0, 1) and max_fraction {} in [0, 1)",
                 r.reject.alpha, r.reject.max_fraction

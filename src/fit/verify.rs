@@ -77,13 +77,10 @@ impl Table4 {
                 reduction_pct: reduction_pct(before, after),
             })
         };
-        for c in 0..3 {
-            push(format!("{} average", COMPONENTS[c]), "mm", b.average[c], a.average[c]);
-            push(format!("{} range", COMPONENTS[c]), "mm", b.range[c], a.range[c]);
-        }
-        for c in 3..6 {
-            push(format!("{} average", COMPONENTS[c]), "rad", b.average[c], a.average[c]);
-            push(format!("{} range", COMPONENTS[c]), "rad", b.range[c], a.range[c]);
+        for (c, name) in COMPONENTS.iter().enumerate() {
+            let unit = if c < 3 { "mm" } else { "rad" };
+            push(format!("{name} average"), unit, b.average[c], a.average[c]);
+            push(format!("{name} range"), unit, b.range[c], a.range[c]);
         }
         push("position error mean".into(), "mm", b.position_mean, a.position_mean);
         push("position error std".into(), "mm", b.position_std, a.position_std);
@@ -109,6 +106,12 @@ pub fn std(v: &[f64]) -> f64 {
 
 fn max(v: &[f64]) -> f64 {
     v.iter().copied().fold(f64::NAN, f64::max)
+}
+
+/// What the verification sentence says before the orientation error when the tool axis
+/// was not fitted (positions only: it is verified, not promised).
+pub fn orientation_note(axis_fitted: bool) -> &'static str {
+    if axis_fitted { "" } else { "not fitted (positions only): " }
 }
 
 #[cfg(test)]
@@ -147,10 +150,4 @@ mod tests {
         let s = stats(&[]);
         assert!(s.position_mean.is_nan() && s.range[0].is_nan());
     }
-}
-
-/// What the verification sentence says before the orientation error when the tool axis
-/// was not fitted (positions only: it is verified, not promised).
-pub fn orientation_note(axis_fitted: bool) -> &'static str {
-    if axis_fitted { "" } else { "not fitted (positions only): " }
 }

@@ -67,14 +67,14 @@ pub fn warnings(machine: &Machine, poses: &[PoseIn], rep: &FitReport) -> Vec<Str
             ));
         }
     }
-    if let Some(b) = &rep.bootstrap {
-        if b.converged < b.replicates {
-            w.push(format!(
-                "{} of {} bootstrap replicates did not converge (reasons in bootstrap.parquet)",
-                b.replicates - b.converged,
-                b.replicates
-            ));
-        }
+    if let Some(b) = &rep.bootstrap
+        && b.converged < b.replicates
+    {
+        w.push(format!(
+            "{} of {} bootstrap replicates did not converge (reasons in bootstrap.parquet)",
+            b.replicates - b.converged,
+            b.replicates
+        ));
     }
     let m = f.names.len();
     for r in 0..m {

@@ -8,6 +8,7 @@
 //!   the model itself cannot separate those parameters;
 //! - practically undetermined: 1/s exceeds `practical_std` (mm or deg), so any value
 //!   along it would be noise.
+//!
 //! The cure proposed is a set of parameters to hold fixed: QR with column pivoting
 //! on the Jacobian with unit-norm columns orders the parameters from the most to the
 //! least independent; the last ones (as many as there are undetermined directions)

@@ -23,6 +23,7 @@
 //! - step: every component of an accepted step is below `tol_step` of that
 //!   parameter's standard deviation sqrt(diag H^-1);
 //! - chi2: the reduced chi2 is below `tol_chi2` (an exact fit).
+//!
 //! A fit that stops for another reason (too many iterations, lambda runaway while
 //! the remaining step is still significant, a model that turns non-finite) is an
 //! outcome with that reason, not an error.

@@ -369,7 +369,7 @@ pub fn sandwich(problem: &Problem, lin: &lm::Linearised, w: &[f64], leverage: bo
     let mut a = DMatrix::zeros(m, m);
     for (i, wi) in w.iter().enumerate().take(problem.obs.len()) {
         let j = lin.jt.columns(6 * i, 6);
-        a += &j * j.transpose() * *wi;
+        a += j * j.transpose() * *wi;
     }
     let ai = lm::spd_inverse(&a)?;
     let mut b = DMatrix::zeros(m, m);
@@ -384,7 +384,7 @@ pub fn sandwich(problem: &Problem, lin: &lm::Linearised, w: &[f64], leverage: bo
             let inv_sqrt = e.eigenvalues.map(|v| if v > 1e-9 { 1.0 / v.sqrt() } else { 0.0 });
             r = &e.eigenvectors * DMatrix::from_diagonal(&inv_sqrt) * e.eigenvectors.transpose() * r;
         }
-        let jr = &j * r;
+        let jr = j * r;
         b += &jr * jr.transpose() * (wi * wi);
     }
     Some(&ai * b * &ai)

@@ -178,7 +178,8 @@ pub fn identify(
                 let out: Vec<Observation> = rejected.iter().map(|r| obs[r.index].clone()).collect();
                 let predicted = diagnostics::predict(&p, &fit, &cov, &out);
                 let back_thr = diagnostics::threshold(reject.alpha, obs.len(), cov.dof, cov.k);
-                let back = predicted.iter().zip(&rejected).position(|(s, r)| s.external <= back_thr && !came_back[r.index]);
+                let back =
+                    predicted.iter().zip(&rejected).position(|(s, r)| s.external <= back_thr && !came_back[r.index]);
                 if let Some(b) = back {
                     let r = rejected.remove(b);
                     came_back[r.index] = true;

@@ -69,7 +69,7 @@ pub fn parse(mut reader: impl Read, source_name: &str, machine: &Machine) -> Res
     if let Some(reason) = crate::text::utf16_refusal(bytes, &src) {
         return Err(AxisLogError::Encoding { reason });
     }
-    if bytes.iter().any(|&b| b == 0) {
+    if bytes.contains(&0) {
         return Err(AxisLogError::Binary { source_name: src });
     }
     let text = String::from_utf8_lossy(bytes);

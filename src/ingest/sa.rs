@@ -266,17 +266,17 @@ pub fn parse_bytes(bytes: &[u8], source_name: &str) -> Result<SaFile, SaError> {
         let c = comment.trim();
         let current = layouts[layouts.len() - 1].clone();
         if c.to_ascii_uppercase().starts_with("AXES") {
-            if let (Some(open), Some(close)) = (c.rfind('('), c.rfind(')')) {
-                if open < close {
-                    let u = &c[open + 1..close];
-                    let unit = unit_named(u).ok_or_else(|| SaError::UnknownUnit {
-                        source_name: src.clone(),
-                        line,
-                        unit: u.trim().to_string(),
-                    })?;
-                    unit_declared = true;
-                    layouts.push(Layout { unit, ..current });
-                }
+            if let (Some(open), Some(close)) = (c.rfind('('), c.rfind(')'))
+                && open < close
+            {
+                let u = &c[open + 1..close];
+                let unit = unit_named(u).ok_or_else(|| SaError::UnknownUnit {
+                    source_name: src.clone(),
+                    line,
+                    unit: u.trim().to_string(),
+                })?;
+                unit_declared = true;
+                layouts.push(Layout { unit, ..current });
             }
         } else {
             let names = split_fields(c);

@@ -459,14 +459,14 @@ pub fn ingest(
         let pr = Vector3::from(r.point.xyz);
         let d = pr - p;
         let measured = d.norm();
-        if let Some(c) = row.retract {
-            if !((measured - c).abs() <= opts.retract_tolerance_mm) {
-                let (r, _) = reject(format!(
-                    "measured retraction {measured:.3} mm differs from the commanded {c:.3} mm by more than {} mm: the spindle or the SMR moved",
-                    opts.retract_tolerance_mm
-                ));
-                return Err((r, Some((measured, c))));
-            }
+        if let Some(c) = row.retract
+            && !((measured - c).abs() <= opts.retract_tolerance_mm)
+        {
+            let (r, _) = reject(format!(
+                "measured retraction {measured:.3} mm differs from the commanded {c:.3} mm by more than {} mm: the spindle or the SMR moved",
+                opts.retract_tolerance_mm
+            ));
+            return Err((r, Some((measured, c))));
         }
         if measured < 1e-6 {
             return Err(reject("tip and retracted tip coincide: no tool axis".into()));

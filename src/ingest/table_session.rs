@@ -472,8 +472,10 @@ mod tests {
         assert_eq!(ing.poses.len(), 1495);
         assert!(ing.rejects.is_empty(), "{:?}", ing.rejects.first());
         let first = &ing.poses[0];
-        // the joints in rad, read with a decimal comma, in degrees here
-        assert!((first.q[0] - (-3.14159f64).to_degrees()).abs() < 1e-9);
+        // the joints in rad, read with a decimal comma, in degrees here (the table's
+        // value, which happens to be close to pi)
+        let table_value: f64 = "-3.14159".parse().unwrap();
+        assert!((first.q[0] - table_value.to_degrees()).abs() < 1e-9);
         assert_eq!(first.xyz, [383.76294, -3240.8734, 201.93157]);
         assert_eq!(first.line, 2);
         let verify = ing.poses.iter().filter(|p| p.set == Set::Verify).count();

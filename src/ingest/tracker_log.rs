@@ -170,6 +170,8 @@ pub fn convert(tracker: &[u8], axes: &[u8], machine: &Machine, opts: &TrackerOpt
         .collect::<PolarsResult<_>>()
         .map_err(|e| format!("{AXES_LOG}: {e}"))?;
     let mut events = Vec::new();
+    // a row indexes several columns at once
+    #[allow(clippy::needless_range_loop)]
     for r in 0..adf.height() {
         let ev = event.get(r).unwrap_or("").trim().to_ascii_lowercase();
         if ev != "arrive" && ev != "leave" {

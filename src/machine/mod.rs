@@ -69,9 +69,9 @@ pub struct Parameter {
     pub identify: bool,
 }
 
-/// A resolved field: `constant + sum(coef * param) + sum(coef * joint)
-/// + sum(f(q) * param) + sum(f(q))`, in the unit of the field: linear in the
-/// parameters, any smooth function of the joints.
+/// A resolved field, in the unit of the field: linear in the parameters, any smooth
+/// function of the joints:
+/// `constant + sum(coef * param) + sum(coef * joint) + sum(f(q) * param) + sum(f(q))`.
 #[derive(Debug, Clone, Default)]
 pub struct Field {
     pub constant: f64,

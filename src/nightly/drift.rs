@@ -85,10 +85,10 @@ pub fn reference(root: &Path, hist: &[Row], p: &Pipeline) -> anyhow::Result<Stor
     let stored = read(root)?;
     let start = stored.as_ref().and_then(|s| s.start.clone());
     let note = stored.as_ref().map(|s| s.note.clone()).unwrap_or_default();
-    if let (Some(s), ReferenceMode::Frozen) = (&stored, p.drift.reference) {
-        if s.reference.is_some() {
-            return Ok(s.clone());
-        }
+    if let (Some(s), ReferenceMode::Frozen) = (&stored, p.drift.reference)
+        && s.reference.is_some()
+    {
+        return Ok(s.clone());
     }
     let sessions = sessions_from(hist, start.as_deref());
     let mut out = Stored { start, note, reference: None };
@@ -165,11 +165,11 @@ fn mean_matrix(processed: &Path, sessions: &[&str], file: &str, names: &[String]
     let mut found = 0usize;
     for s in sessions {
         let path = processed.join(s).join(file);
-        if let Ok(c) = crate::dataset::fit_tables::read_correlation(&path, names) {
-            if c.iter().flatten().all(|v| v.is_finite()) {
-                sum.iter_mut().flatten().zip(c.iter().flatten()).for_each(|(a, b)| *a += b);
-                found += 1;
-            }
+        if let Ok(c) = crate::dataset::fit_tables::read_correlation(&path, names)
+            && c.iter().flatten().all(|v| v.is_finite())
+        {
+            sum.iter_mut().flatten().zip(c.iter().flatten()).for_each(|(a, b)| *a += b);
+            found += 1;
         }
     }
     sum.iter_mut().flatten().for_each(|v| *v /= found.max(1) as f64);

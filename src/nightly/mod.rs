@@ -273,10 +273,10 @@ pub fn run(p: &Pipeline, machine: &Machine, progress: &dyn Progress) -> anyhow::
                         stored = Some(drift::reference(&root, &hist, p)?);
                     }
                     let Some(s) = &stored else { continue };
-                    if let Some(v) = drift::judge_session(&mut hist, s, &name) {
-                        if v.alarm != spc::Alarm::None {
-                            out.alarms.push(v);
-                        }
+                    if let Some(v) = drift::judge_session(&mut hist, s, &name)
+                        && v.alarm != spc::Alarm::None
+                    {
+                        out.alarms.push(v);
                     }
                 }
                 history::write(&hist_path, &hist)?;

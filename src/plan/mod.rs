@@ -401,14 +401,14 @@ fn exchange(
     let mut exchanges = 0;
     for _ in 0..passes {
         let mut improved = false;
-        for slot in 0..chosen.len() {
-            let out = chosen[slot];
+        for slot in chosen.iter_mut() {
+            let out = *slot;
             let Some(without) = update(&p, &blocks[out], -1.0) else { continue };
             taken[out] = false;
             match best_addition(&without, blocks, taken, target, criterion) {
                 Some((i, q, s)) if s < best * (1.0 - 1e-9) && i != out => {
                     taken[i] = true;
-                    chosen[slot] = i;
+                    *slot = i;
                     p = q;
                     best = s;
                     exchanges += 1;

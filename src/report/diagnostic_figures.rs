@@ -44,7 +44,8 @@ where
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], color.stroke_width(2)));
         }
     }
-    let groups: [(&str, RGBColor, Box<dyn Fn(&crate::dataset::fit_tables::ResidualRow) -> bool>); 3] = [
+    type Pick = Box<dyn Fn(&crate::dataset::fit_tables::ResidualRow) -> bool>;
+    let groups: [(&str, RGBColor, Pick); 3] = [
         ("identify, in the fit", IDENTIFY, Box::new(|p| p.in_fit)),
         ("verify", VERIFY, Box::new(|p| p.verify)),
         ("rejected as a gross error", REJECTED, Box::new(|p| p.rejected)),

@@ -128,7 +128,7 @@ where
         .filter(|v| finite(*v))
         .collect();
     let lo = ys.iter().copied().fold(f64::INFINITY, f64::min).min(1.0) * 0.8;
-    let hi = ys.iter().copied().fold(0.0f64, f64::max).min(1e3).max(1.2) * 1.2;
+    let hi = ys.iter().copied().fold(0.0f64, f64::max).clamp(1.2, 1e3) * 1.2;
     let mut c = ChartBuilder::on(a)
         .margin(10)
         .x_label_area_size(50)

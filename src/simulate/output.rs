@@ -85,11 +85,14 @@ pub fn write(out: &Path, files: &[(String, Vec<u8>)]) -> anyhow::Result<()> {
 }
 
 /// The identification of a simulated session with the tracker frame known.
+/// Mean (position, orientation) error of a set of poses.
+pub type Errors = (f64, f64);
+
 pub struct KnownFrameFit {
     pub fit: FitOutcome,
     pub identify_poses: usize,
     /// Verify poses, and the mean (position, orientation) error before and after.
-    pub verification: Option<(usize, (f64, f64), (f64, f64))>,
+    pub verification: Option<(usize, Errors, Errors)>,
 }
 
 pub fn fit_known_frame(
