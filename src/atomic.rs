@@ -199,21 +199,23 @@ fn swap_in(staging: &Path, target: &Path) -> std::io::Result<bool> {
 }
 
 /// Whether meta may replace the folder at `target`: absent, empty, marked, or holding
-/// one of the kind's own files.
-fn check_replaceable(target: &Path, kind: &Kind) -> Result<(), Refused> {
+/// one of the kind's own files. A file where the folder should be is a data error
+/// (the path given is wrong); a folder of the user's is refused.
+fn check_replaceable(target: &Path, kind: &Kind) -> anyhow::Result<()> {
     let meta = match fs::symlink_metadata(target) {
         Err(_) => return Ok(()),
         Ok(m) => m,
     };
     if !meta.is_dir() {
-        return Err(Refused(format!(
+        return Err(crate::error::DataError(format!(
             "{} is a file, not a folder: give a folder for the {} (meta writes a folder there)",
             target.display(),
             kind.what
-        )));
+        ))
+        .into());
     }
     let names: Vec<String> = fs::read_dir(target)
-        .map_err(|e| Refused(format!("cannot read {}: {}", target.display(), crate::error::io_reason(&e))))?
+        .map_err(|e| at(target, e))?
         .flatten()
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .collect();
@@ -228,7 +230,8 @@ fn check_replaceable(target: &Path, kind: &Kind) -> Result<(), Refused> {
         shown.join(", "),
         if names.len() > 3 { ", ..." } else { "" },
         kind.what
-    )))
+    ))
+    .into())
 }
 
 /// Copy (hard-link where it can) `from` to `to`, folders recursively.

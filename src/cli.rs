@@ -114,7 +114,9 @@ pub fn main() -> ExitCode {
     match result {
         Ok(o) => ExitCode::from(outcome_code(o)),
         Err(e) => {
-            eprintln!("error: {}", crate::error::chain_message(&e));
+            // a name or path in the message is shown with its control characters
+            // escaped (a folder named with a newline cannot forge a log line)
+            eprintln!("error: {}", crate::text::shown_lines(&crate::error::chain_message(&e)));
             ExitCode::from(exit_code(&e))
         }
     }

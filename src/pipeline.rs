@@ -475,7 +475,7 @@ pub fn stage_session(
     checkpoint("after-fit");
     let write = |name: &str, bytes: &[u8]| {
         let path = staging.join(name);
-        crate::atomic::write(&path, bytes).map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))
+        crate::atomic::write(&path, bytes).map_err(anyhow::Error::from)
     };
     write(dataset::RUN, p.to_toml().as_bytes())?;
     for (name, bytes) in extra {

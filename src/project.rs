@@ -162,7 +162,7 @@ pub fn init(dir: &Path, machine: &str, meta: &Path) -> anyhow::Result<Vec<Done>>
             done.push(Done::Kept(path));
             continue;
         }
-        crate::atomic::write(&path, text.as_bytes()).map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
+        crate::atomic::write(&path, text.as_bytes()).map_err(anyhow::Error::from)?;
         done.push(Done::Written(path));
     }
     Ok(done)

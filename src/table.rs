@@ -15,7 +15,7 @@ pub fn write_parquet(path: &Path, df: &mut DataFrame) -> anyhow::Result<()> {
         .with_compression(ParquetCompression::Snappy)
         .finish(df)
         .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
-    atomic::write(path, &buf).map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
+    atomic::write(path, &buf).map_err(anyhow::Error::from)?;
     Ok(())
 }
 

@@ -65,9 +65,33 @@ pub fn read(path: &Path) -> Result<String, String> {
     decode(bytes, &path.display().to_string())
 }
 
+/// A name or path as a message shows it: control characters (a newline in a folder
+/// name) escaped, so that a name cannot forge lines in a log.
+pub fn shown(s: &str) -> String {
+    if !s.chars().any(char::is_control) {
+        return s.to_string();
+    }
+    s.chars().map(|c| if c.is_control() { c.escape_default().to_string() } else { c.to_string() }).collect()
+}
+
+/// A message of several lines as a log shows it: control characters escaped but the
+/// line ends, and every line after the first indented, so that no line of it (a name
+/// with a newline in it) can pass for a line of meta's own.
+pub fn shown_lines(s: &str) -> String {
+    s.trim_end_matches('\n').split('\n').map(shown).collect::<Vec<_>>().join("\n  ")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn control_characters_in_names_are_escaped() {
+        assert_eq!(shown("2026-12-01"), "2026-12-01");
+        assert_eq!(shown("a\nDRIFT (shift): forged"), "a\\nDRIFT (shift): forged");
+        assert!(!shown("x\r\ty").contains(['\r', '\t']));
+        assert_eq!(shown_lines("refused:\n  - a\nDRIFT forged"), "refused:\n    - a\n  DRIFT forged");
+    }
 
     #[test]
     fn other_encodings_say_save_as_utf8() {

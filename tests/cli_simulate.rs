@@ -119,3 +119,29 @@ fn bad_flags_are_usage_errors() {
     }
     meta().arg("--help").assert().success().stdout(predicate::str::contains("Exit codes"));
 }
+
+#[test]
+fn a_robot_that_simulate_writes_is_one_ingest_reads() {
+    // the UR10 has no two prismatic joints for axis lines: simulate says in the
+    // session's dataset.toml that its frame is identified with the model, and ingest
+    // and fit take it as written
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let sim = |args: &[&str]| {
+        let mut c = Command::cargo_bin("meta").unwrap();
+        c.current_dir(d).args(args).assert().success();
+    };
+    sim(&["simulate", "--machine", "ur10", "--identify", "60", "--verify", "10", "--out", "s"]);
+    let toml = std::fs::read_to_string(d.join("s/dataset.toml")).unwrap();
+    assert!(toml.contains("frame = \"fit\""), "{toml}");
+    let mut c = Command::cargo_bin("meta").unwrap();
+    c.current_dir(d)
+        .args(["ingest", "s", "--machine", "ur10", "--out", "p"])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("70 poses (60 identify, 10 verify), 0 rejected; frame fit"));
+    sim(&["fit", "p", "--folds", "0", "--bootstrap", "0"]);
+    // and the tracker-log writer the same
+    sim(&["simulate", "--machine", "ur10", "--identify", "40", "--verify", "8", "--tracker-log", "--out", "t"]);
+    sim(&["ingest", "t", "--machine", "ur10", "--out", "tp"]);
+}

@@ -7,6 +7,16 @@ use crate::pipeline::{Mode, Overrides, Pipeline};
 use crate::progress::Progress;
 use std::path::PathBuf;
 
+use crate::text::shown;
+
+/// `println!` with control characters escaped: a session's name or path (a folder
+/// named with a newline) cannot forge a line of the cron log.
+macro_rules! say {
+    ($($t:tt)*) => {
+        println!("{}", shown(&format!($($t)*)))
+    };
+}
+
 #[derive(clap::Args, Debug)]
 #[command(
     after_help = "Exit codes: 0 all good; 1 failure (I/O, internal); 2 wrong usage; 3 data error (a bad input file, \
@@ -130,13 +140,13 @@ fn single(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
 /// fit and verification lines, the report's warnings and where the report is.
 fn print_session(s: &crate::pipeline::SessionSummary) {
     for w in &s.ingest.warnings {
-        eprintln!("warning: {w}");
+        eprintln!("warning: {}", shown(w));
     }
     super::ingest::print_rejects(&s.ingest.rejects, &s.processed.join(crate::dataset::REJECTS));
-    println!("{}", s.ingest.line(&s.raw, &s.processed));
-    println!("fit: {}, reduced chi2 {:.3}", s.termination, s.reduced_chi2);
+    say!("{}", s.ingest.line(&s.raw, &s.processed));
+    say!("fit: {}, reduced chi2 {:.3}", s.termination, s.reduced_chi2);
     if let Some(t) = &s.verification {
-        println!(
+        say!(
             "verification on {} poses: position error {:.4} -> {:.4} mm ({}), {}orientation error {:.3e} -> {:.3e} rad ({})",
             s.n_verify,
             t.before.position_mean,
@@ -149,9 +159,9 @@ fn print_session(s: &crate::pipeline::SessionSummary) {
         );
     }
     for w in &s.warnings {
-        println!("warning: {w}");
+        say!("warning: {w}");
     }
-    println!("report: {}", s.reports.join("report.md").display());
+    say!("report: {}", s.reports.join("report.md").display());
 }
 
 fn nightly(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
@@ -162,15 +172,18 @@ fn nightly(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
     for s in &out.summaries {
         print_session(s);
     }
-    println!(
+    say!(
         "{what} {}: {} sessions processed, {} already done, {} failed",
         p.raw.display(),
         out.processed.len(),
         out.skipped.len(),
         out.failed.len()
     );
+    for (s, why) in &out.not_sessions {
+        say!("skipped: {s}: {why}");
+    }
     for (s, e) in &out.failed {
-        println!("failed: {s}: {e}");
+        say!("failed: {s}: {e}");
     }
     for v in &out.alarms {
         let (what, stat) = match v.alarm {
@@ -192,17 +205,17 @@ fn nightly(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
         } else {
             format!("; change from the reference: {}", changes.join(", "))
         };
-        println!("DRIFT ({what}): {}: {lead}{stat}; behind it: {}{changed}", v.session, v.named.join(", "));
+        say!("DRIFT ({what}): {}: {lead}{stat}; behind it: {}{changed}", v.session, v.named.join(", "));
     }
     for (s, n) in &out.too_many_rejected {
-        println!(
+        say!(
             "REJECTS: {s}: {n} poses rejected as gross errors, more than the pipeline's {} ([drift] max_rejected)",
             p.drift.max_rejected
         );
     }
-    println!("history: {}", p.processed_dir().join(crate::nightly::history::HISTORY_NAME).display());
+    say!("history: {}", p.processed_dir().join(crate::nightly::history::HISTORY_NAME).display());
     if p.mode == Mode::Nightly {
-        println!("drift report: {}", p.reports_dir().join("drift/drift.md").display());
+        say!("drift report: {}", p.reports_dir().join("drift/drift.md").display());
     }
     Ok(if !out.alarms.is_empty() || !out.too_many_rejected.is_empty() {
         Outcome::Drift

@@ -86,7 +86,7 @@ fn write_both(csv: &Path, df: &mut DataFrame) -> anyhow::Result<()> {
         .include_header(true)
         .finish(df)
         .map_err(|e| anyhow::anyhow!("writing {}: {e}", csv.display()))?;
-    crate::atomic::write(csv, &buf).map_err(|e| anyhow::anyhow!("writing {}: {e}", csv.display()))?;
+    crate::atomic::write(csv, &buf).map_err(anyhow::Error::from)?;
     table::write_parquet(&csv.with_extension("parquet"), df)
 }
 

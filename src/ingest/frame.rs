@@ -185,6 +185,18 @@ fn triad(primary: Vector3<f64>, secondary: Vector3<f64>) -> Matrix3<f64> {
 }
 
 impl BaseFrame {
+    /// The frame of a session without axis lines (a robot), identified with the
+    /// model: the poses stay in the tracker's coordinates.
+    pub fn fitted_without_lines() -> BaseFrame {
+        BaseFrame {
+            construction: Construction::Fit,
+            origin: [0.0; 3],
+            rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            squareness_deg: f64::NAN,
+            lines: Vec::new(),
+        }
+    }
+
     /// Build the frame from O and the lines of the first (`first`) and second joint.
     pub fn build(
         origin: Vector3<f64>,

@@ -3,7 +3,7 @@
 //! goes on; problems that leave no usable frame stop the ingest.
 
 use super::axes::{self, AxisLog, AxisRow};
-use super::frame::{self, BaseFrame};
+use super::frame::{self, BaseFrame, Construction};
 use super::sa::{self, RawPoint};
 use super::{FastMap, FastSet};
 pub use crate::dataset::{PointRole as Role, PointRow, PoseRow, Reject, Set};
@@ -141,9 +141,11 @@ pub fn ingest(
     let unit = units[0].1.to_string();
 
     let line_joints = machine.line_joints();
-    if line_joints.len() < 2 {
+    // a frame identified with the model needs no lines: a robot has none to measure
+    let lineless = line_joints.len() < 2 && opts.construction == Construction::Fit;
+    if line_joints.len() < 2 && !lineless {
         return Err(fatal(format!(
-            "machine {} has fewer than two prismatic joints: the base frame needs two axis lines",
+            "machine {} has fewer than two prismatic joints: a base frame from axis lines needs two; identify the frame with the model instead (--frame fit, or frame = \"fit\" in dataset.toml)",
             machine.name
         )));
     }
@@ -264,118 +266,23 @@ pub fn ingest(
         }
     };
 
-    // 5. origin
-    let origins: Vec<usize> = (0..located.len()).filter(|&i| located[i].role == Some(Role::Origin)).collect();
-    let origin_idx = match origins.as_slice() {
-        [] => {
-            return Err(fatal(format!(
-                "no origin point `{}` in {}: measure the SMR at the tool tip with all axes at zero and name it {}",
-                opts.roles.origin,
-                sa_files.iter().map(|f| f.0.as_str()).collect::<Vec<_>>().join(", "),
-                opts.roles.origin
-            )));
-        }
-        [i] => *i,
-        many => {
-            let wh: Vec<String> =
-                many.iter().map(|&i| format!("{} line {}", located[i].source, located[i].point.line)).collect();
-            return Err(fatal(format!(
-                "origin `{}` is measured more than once ({}): keep one",
-                opts.roles.origin,
-                wh.join(", ")
-            )));
-        }
+    let base = if lineless {
+        BaseFrame::fitted_without_lines()
+    } else {
+        base_from_lines(
+            &located,
+            &line_groups,
+            &line_joints,
+            &duplicate,
+            &row_of,
+            &mut rejects,
+            &mut warnings,
+            machine,
+            opts,
+            sa_files,
+            axes_file.0,
+        )?
     };
-    match row_of(located[origin_idx].key()) {
-        Ok(r) if r.q.iter().any(|v| v.abs() > 1e-9) => {
-            return Err(fatal(format!(
-                "{}, line {}: the origin `{}` must be measured with all axes at zero, the log has {:?}",
-                axes_file.0, r.line, r.id, r.q
-            )));
-        }
-        Ok(_) => {}
-        Err(_) => {
-            warnings.push(format!("no axis-log row for the origin `{}`: all axes at zero assumed", opts.roles.origin))
-        }
-    }
-    let origin = Vector3::from(located[origin_idx].point.xyz);
-
-    // 6. lines
-    let mut fits = Vec::new();
-    for &(j, ref group) in &line_groups {
-        let jname = &machine.joints[j].name;
-        let mut pts = Vec::new();
-        let mut vals = Vec::new();
-        let mut which = Vec::new();
-        for (i, l) in located.iter().enumerate().filter(|(_, l)| l.role == Some(Role::Line(j))) {
-            let reject = |reason: String| Reject {
-                source: l.source.to_string(),
-                line: Some(l.point.line),
-                name: l.point.name.to_string(),
-                reason,
-            };
-            if let Some(reason) = duplicate.get(&i) {
-                rejects.push(reject(reason.clone()));
-                continue;
-            }
-            match row_of(l.key()) {
-                Err(reason) => rejects.push(reject(reason)),
-                Ok(r) => {
-                    let others: Vec<&str> = (0..machine.joints.len())
-                        .filter(|&k| k != j && r.q[k].abs() > 1e-9)
-                        .map(|k| machine.joints[k].name.as_str())
-                        .collect();
-                    if others.is_empty() {
-                        pts.push(Vector3::from(l.point.xyz));
-                        vals.push(r.q[j]);
-                        which.push(i);
-                    } else {
-                        rejects.push(reject(format!(
-                            "line point of axis {jname}, but axis-log line {} moves {} too: a line point may move only its own axis",
-                            r.line,
-                            others.join(", ")
-                        )));
-                    }
-                }
-            }
-        }
-        let (fit, outliers) = frame::fit_line_robust(jname, &pts, &vals).map_err(|e| {
-            fatal(format!("{e} (group or prefix `{group}`): measure at least 3 points with {jname} moving alone"))
-        })?;
-        for o in outliers {
-            let l = &located[which[o.index]];
-            rejects.push(Reject {
-                source: l.source.to_string(),
-                line: Some(l.point.line),
-                name: l.point.name.to_string(),
-                reason: format!(
-                    "line point {:.4} mm from the fitted line of axis {jname}, more than {:.4} mm ({:.1} times the line's scatter of {:.4} mm): the SMR moved or the point is not on this line; measure it again",
-                    o.distance_mm,
-                    o.threshold_mm,
-                    o.threshold_mm / o.sigma_mm,
-                    o.sigma_mm
-                ),
-            });
-        }
-        if let Some((d, limit)) = frame::origin_off_line(&origin, &fit) {
-            warnings.push(format!(
-                "the origin `{}` is {d:.4} mm from the fitted line of axis {jname}, more than the {limit:.4} mm its and the line's uncertainty explain: at the zero pose it must lie on both lines; measure {} again with all axes at zero",
-                opts.roles.origin, opts.roles.origin
-            ));
-        }
-        fits.push(fit);
-    }
-    let second = fits.pop().ok_or_else(|| fatal("missing line".into()))?;
-    let first = fits.pop().ok_or_else(|| fatal("missing line".into()))?;
-    let base = BaseFrame::build(
-        origin,
-        first,
-        second,
-        frame::model_direction(machine, line_joints[0]),
-        frame::model_direction(machine, line_joints[1]),
-        opts.construction,
-    )
-    .map_err(fatal)?;
 
     // 7. poses: a tip and its retracted tip, and one axis-log row
     // Each tip and retracted tip finds its axis-log row by name (one lookup per
@@ -546,4 +453,134 @@ pub fn ingest(
         })
         .collect();
     Ok(Ingested { poses, points, rejects, frame: base, unit, warnings, retractions })
+}
+
+/// Sections 5 and 6 of [`ingest`]: the origin and the axis lines, and the base frame
+/// they make.
+#[allow(clippy::too_many_arguments)]
+fn base_from_lines<'r>(
+    located: &[Located],
+    line_groups: &[(usize, String)],
+    line_joints: &[usize],
+    duplicate: &FastMap<usize, String>,
+    row_of: &dyn Fn(&str) -> Result<&'r AxisRow, String>,
+    rejects: &mut Vec<Reject>,
+    warnings: &mut Vec<String>,
+    machine: &Machine,
+    opts: &IngestOptions,
+    sa_files: &[(String, Vec<u8>)],
+    axes_name: &str,
+) -> Result<BaseFrame, IngestError> {
+    // 5. origin
+    let origins: Vec<usize> = (0..located.len()).filter(|&i| located[i].role == Some(Role::Origin)).collect();
+    let origin_idx = match origins.as_slice() {
+        [] => {
+            return Err(fatal(format!(
+                "no origin point `{}` in {}: measure the SMR at the tool tip with all axes at zero and name it {}",
+                opts.roles.origin,
+                sa_files.iter().map(|f| f.0.as_str()).collect::<Vec<_>>().join(", "),
+                opts.roles.origin
+            )));
+        }
+        [i] => *i,
+        many => {
+            let wh: Vec<String> =
+                many.iter().map(|&i| format!("{} line {}", located[i].source, located[i].point.line)).collect();
+            return Err(fatal(format!(
+                "origin `{}` is measured more than once ({}): keep one",
+                opts.roles.origin,
+                wh.join(", ")
+            )));
+        }
+    };
+    match row_of(located[origin_idx].key()) {
+        Ok(r) if r.q.iter().any(|v| v.abs() > 1e-9) => {
+            return Err(fatal(format!(
+                "{}, line {}: the origin `{}` must be measured with all axes at zero, the log has {:?}",
+                axes_name, r.line, r.id, r.q
+            )));
+        }
+        Ok(_) => {}
+        Err(_) => {
+            warnings.push(format!("no axis-log row for the origin `{}`: all axes at zero assumed", opts.roles.origin))
+        }
+    }
+    let origin = Vector3::from(located[origin_idx].point.xyz);
+
+    // 6. lines
+    let mut fits = Vec::new();
+    for &(j, ref group) in line_groups {
+        let jname = &machine.joints[j].name;
+        let mut pts = Vec::new();
+        let mut vals = Vec::new();
+        let mut which = Vec::new();
+        for (i, l) in located.iter().enumerate().filter(|(_, l)| l.role == Some(Role::Line(j))) {
+            let reject = |reason: String| Reject {
+                source: l.source.to_string(),
+                line: Some(l.point.line),
+                name: l.point.name.to_string(),
+                reason,
+            };
+            if let Some(reason) = duplicate.get(&i) {
+                rejects.push(reject(reason.clone()));
+                continue;
+            }
+            match row_of(l.key()) {
+                Err(reason) => rejects.push(reject(reason)),
+                Ok(r) => {
+                    let others: Vec<&str> = (0..machine.joints.len())
+                        .filter(|&k| k != j && r.q[k].abs() > 1e-9)
+                        .map(|k| machine.joints[k].name.as_str())
+                        .collect();
+                    if others.is_empty() {
+                        pts.push(Vector3::from(l.point.xyz));
+                        vals.push(r.q[j]);
+                        which.push(i);
+                    } else {
+                        rejects.push(reject(format!(
+                            "line point of axis {jname}, but axis-log line {} moves {} too: a line point may move only its own axis",
+                            r.line,
+                            others.join(", ")
+                        )));
+                    }
+                }
+            }
+        }
+        let (fit, outliers) = frame::fit_line_robust(jname, &pts, &vals).map_err(|e| {
+            fatal(format!("{e} (group or prefix `{group}`): measure at least 3 points with {jname} moving alone"))
+        })?;
+        for o in outliers {
+            let l = &located[which[o.index]];
+            rejects.push(Reject {
+                source: l.source.to_string(),
+                line: Some(l.point.line),
+                name: l.point.name.to_string(),
+                reason: format!(
+                    "line point {:.4} mm from the fitted line of axis {jname}, more than {:.4} mm ({:.1} times the line's scatter of {:.4} mm): the SMR moved or the point is not on this line; measure it again",
+                    o.distance_mm,
+                    o.threshold_mm,
+                    o.threshold_mm / o.sigma_mm,
+                    o.sigma_mm
+                ),
+            });
+        }
+        if let Some((d, limit)) = frame::origin_off_line(&origin, &fit) {
+            warnings.push(format!(
+                "the origin `{}` is {d:.4} mm from the fitted line of axis {jname}, more than the {limit:.4} mm its and the line's uncertainty explain: at the zero pose it must lie on both lines; measure {} again with all axes at zero",
+                opts.roles.origin, opts.roles.origin
+            ));
+        }
+        fits.push(fit);
+    }
+    let second = fits.pop().ok_or_else(|| fatal("missing line".into()))?;
+    let first = fits.pop().ok_or_else(|| fatal("missing line".into()))?;
+    BaseFrame::build(
+        origin,
+        first,
+        second,
+        frame::model_direction(machine, line_joints[0]),
+        frame::model_direction(machine, line_joints[1]),
+        opts.construction,
+    )
+    .map_err(fatal)
 }

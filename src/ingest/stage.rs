@@ -37,8 +37,9 @@ pub struct SessionFiles {
     pub exports: Vec<(String, Vec<u8>)>,
     /// The axis log as (name, bytes).
     pub axes: (String, Vec<u8>),
-    /// `.txt` / `.csv` files that are not exports (notes, other logs), left out.
-    pub skipped: Vec<String>,
+    /// What was left out, and why: `.txt` / `.csv` files that are not exports (notes,
+    /// other logs), links that leave the folder, FIFOs.
+    pub skipped: Vec<(String, String)>,
 }
 
 /// Whether `bytes` look like a Spatial Analyzer point export: an SA comment line
@@ -55,15 +56,55 @@ pub fn looks_like_export(bytes: &[u8]) -> bool {
     })
 }
 
+/// The input `name` of the session folder `dir`: a regular file inside it (a link is
+/// followed, but must stay inside). Anything else is refused before a byte is read:
+/// a FIFO would hang the ingest, `/dev/zero` fill the memory, and a file outside
+/// (`/etc/shadow`) has no business in a session, nor in an error message.
+pub fn session_file(dir: &Path, name: &str) -> Result<std::path::PathBuf, DataError> {
+    let refuse = |why: &str| {
+        DataError(format!(
+            "{}: `{}` {why}: a session's inputs are regular files inside its folder",
+            dir.display(),
+            crate::text::shown(name)
+        ))
+    };
+    let root = std::fs::canonicalize(dir)
+        .map_err(|e| DataError(format!("cannot read session folder {}: {}", dir.display(), io_reason(&e))))?;
+    let path =
+        std::fs::canonicalize(dir.join(name)).map_err(|e| refuse(&format!("cannot be opened ({})", io_reason(&e))))?;
+    if !path.starts_with(&root) {
+        return Err(refuse("lies outside the session folder"));
+    }
+    match std::fs::metadata(&path) {
+        Ok(m) if m.is_file() => Ok(path),
+        Ok(_) => Err(refuse("is not a regular file (a folder, a FIFO or a device)")),
+        Err(e) => Err(refuse(&format!("cannot be opened ({})", io_reason(&e)))),
+    }
+}
+
+const NOT_AN_EXPORT: &str =
+    "not a Spatial Analyzer export (no `//` comment line and no row of three numbers in its first lines)";
+
 /// Read a session folder: its SA exports, its axis log, and what it left out.
 pub fn read_session(dir: &Path, axes_name: &str) -> anyhow::Result<SessionFiles> {
     let entries = std::fs::read_dir(dir)
         .map_err(|e| DataError(format!("cannot read session folder {}: {}", dir.display(), io_reason(&e))))?;
     let mut names: Vec<String> = Vec::new();
+    let mut skipped = Vec::new();
     for e in entries {
         let e = e.map_err(|e| DataError(format!("cannot list {}: {}", dir.display(), io_reason(&e))))?;
-        if e.file_type().map(|t| t.is_file()).unwrap_or(false) {
-            names.push(e.file_name().to_string_lossy().into_owned());
+        let name = e.file_name().to_string_lossy().into_owned();
+        let kind = e.file_type().ok();
+        if kind.is_some_and(|t| t.is_file()) {
+            names.push(name);
+        } else if kind.is_some_and(|t| t.is_symlink()) {
+            // a link to a regular file inside the folder is read; any other is listed
+            match session_file(dir, &name) {
+                Ok(_) => names.push(name),
+                Err(_) => skipped.push((name, "a link to something that is not a regular file in the folder".into())),
+            }
+        } else if kind.is_some_and(|t| !t.is_dir()) {
+            skipped.push((name, "not a regular file".into()));
         }
     }
     names.sort();
@@ -71,7 +112,6 @@ pub fn read_session(dir: &Path, axes_name: &str) -> anyhow::Result<SessionFiles>
         std::fs::read(path).map_err(|e| DataError(format!("cannot read {}: {}", path.display(), io_reason(&e))).into())
     };
     let mut sa = Vec::new();
-    let mut skipped = Vec::new();
     let mut axes = None;
     for n in names {
         let lower = n.to_ascii_lowercase();
@@ -83,7 +123,7 @@ pub fn read_session(dir: &Path, axes_name: &str) -> anyhow::Result<SessionFiles>
             if looks_like_export(&bytes) {
                 sa.push((n.clone(), bytes));
             } else {
-                skipped.push(n);
+                skipped.push((n, NOT_AN_EXPORT.into()));
             }
         }
     }
@@ -103,7 +143,7 @@ pub fn resolve_options(raw: &Path, base: IngestOptions) -> anyhow::Result<Ingest
     if !ds.exists() {
         return Ok(opts);
     }
-    let text = crate::text::read(&ds).map_err(DataError)?;
+    let text = crate::text::read(&session_file(raw, DATASET_TOML)?).map_err(DataError)?;
     let d: DatasetFile =
         toml::from_str(&text).map_err(|e| DataError(format!("{}: not a valid dataset file: {e}", ds.display())))?;
     if let Some(r) = d.roles {
@@ -156,7 +196,7 @@ fn ingest_tracker_session(
     opts: &IngestOptions,
 ) -> anyhow::Result<(Ingested, Vec<InputHash>)> {
     let read = |name: &str| -> anyhow::Result<Vec<u8>> {
-        let p = raw.join(name);
+        let p = session_file(raw, name)?;
         std::fs::read(&p).map_err(|e| {
             DataError(format!(
                 "{}: cannot read {name}: {} (a tracker-log session needs {} and {})",
@@ -324,7 +364,7 @@ pub fn write_all(
     table::write_parquet(&dir.join(dataset::REJECTS), &mut dataset::records::rejects_frame(&ing.rejects)?)?;
     let write = |name: &str, bytes: &[u8]| {
         let path = dir.join(name);
-        crate::atomic::write(&path, bytes).map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))
+        crate::atomic::write(&path, bytes).map_err(anyhow::Error::from)
     };
     write(dataset::MACHINE, machine.text.as_bytes())?;
     write(dataset::FRAME, dataset::json::to_string(&frame_json(machine, ing, opts, inputs))?.as_bytes())?;
@@ -338,7 +378,7 @@ pub fn read_and_ingest(
     opts: &IngestOptions,
 ) -> anyhow::Result<(Ingested, Vec<InputHash>)> {
     if let Some(spec) = &opts.table {
-        let path = raw.join(&spec.file);
+        let path = session_file(raw, &spec.file)?;
         let bytes = std::fs::read(&path)
             .map_err(|e| DataError(format!("cannot read {}: {}", path.display(), io_reason(&e))))?;
         let ing = super::table_session::ingest(&bytes, &spec.file, spec, machine)
@@ -356,7 +396,9 @@ pub fn read_and_ingest(
         let also = if files.skipped.is_empty() {
             String::new()
         } else {
-            format!(" ({} skipped: no SA comment line and no row of three numbers)", files.skipped.join(", "))
+            let s: Vec<String> =
+                files.skipped.iter().map(|(n, why)| format!("{}: {why}", crate::text::shown(n))).collect();
+            format!(" (skipped {})", s.join("; "))
         };
         return Err(DataError(format!(
             "{}: no Spatial Analyzer export (*.txt, *.csv){also}: add the session's point exports",
@@ -366,10 +408,8 @@ pub fn read_and_ingest(
     }
     let mut ing = session::ingest(&files.exports, (axes_name, axes_bytes), machine, opts)
         .map_err(|e| DataError(format!("{}: {e}", raw.display())))?;
-    for n in &files.skipped {
-        ing.warnings.push(format!(
-            "{n} skipped: not a Spatial Analyzer export (no `//` comment line and no row of three numbers in its first lines)"
-        ));
+    for (n, why) in &files.skipped {
+        ing.warnings.push(format!("{} skipped: {why}", crate::text::shown(n)));
     }
     Ok((ing, inputs))
 }

@@ -35,6 +35,8 @@ pub struct Outcome {
     pub skipped: Vec<String>,
     /// Sessions that could not be processed, with the error.
     pub failed: Vec<(String, String)>,
+    /// Entries of the root that are not sessions (a broken link), with the reason.
+    pub not_sessions: Vec<(String, String)>,
     /// Sessions of this run that raised a drift alarm (shift or trend).
     pub alarms: Vec<drift::Verdict>,
     /// (session, poses rejected) of sessions with more rejected poses than the
@@ -139,8 +141,10 @@ fn parse_name_time(name: &str) -> Option<i64> {
     crate::time::civil_ms(y as i32, m as u32, d as u32, hh as u32, mm as u32, ss as u32)
 }
 
-/// Session folders under `root`, oldest first (by name: name them by date).
-pub fn session_dirs(root: &Path) -> anyhow::Result<Vec<PathBuf>> {
+/// Session folders under `root`, oldest first (by name: name them by date). A link to
+/// a folder is a session too; entries that are neither (a broken link) come back in
+/// the second list, with the reason.
+pub fn session_dirs(root: &Path) -> anyhow::Result<(Vec<PathBuf>, Vec<(String, String)>)> {
     let entries = std::fs::read_dir(root).map_err(|e| {
         crate::error::DataError(format!(
             "cannot read the nightly root {}: {}: point `raw` at it",
@@ -148,14 +152,26 @@ pub fn session_dirs(root: &Path) -> anyhow::Result<Vec<PathBuf>> {
             crate::error::io_reason(&e)
         ))
     })?;
-    let mut dirs: Vec<PathBuf> = entries
-        .filter_map(|e| e.ok())
-        .filter(|e| e.file_type().map(|t| t.is_dir()).unwrap_or(false))
-        .map(|e| e.path())
-        .filter(|p| !p.file_name().is_some_and(|n| n.to_string_lossy().starts_with('.')))
-        .collect();
+    let mut dirs = Vec::new();
+    let mut not_sessions = Vec::new();
+    for e in entries.filter_map(|e| e.ok()) {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.starts_with('.') {
+            continue;
+        }
+        let kind = e.file_type().ok();
+        if kind.is_some_and(|t| t.is_dir()) {
+            dirs.push(e.path());
+        } else if kind.is_some_and(|t| t.is_symlink()) {
+            if e.path().is_dir() {
+                dirs.push(e.path());
+            } else {
+                not_sessions.push((name, "a link that leads to no folder".into()));
+            }
+        }
+    }
     dirs.sort();
-    Ok(dirs)
+    Ok((dirs, not_sessions))
 }
 
 /// Process one session into `processed_root/<session>` and return its history rows
@@ -229,6 +245,16 @@ fn mean_temperature(poses: &[crate::fit::PoseIn]) -> Option<f64> {
     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
 }
 
+/// Whether `e` is the system's failure (the disk full, a file too large for the
+/// limit, a read-only or vanished file system) rather than the session's.
+fn is_system_failure(e: &anyhow::Error) -> bool {
+    use std::io::ErrorKind::*;
+    e.chain().filter_map(|c| c.downcast_ref::<std::io::Error>()).any(|io| {
+        matches!(io.kind(), StorageFull | QuotaExceeded | FileTooLarge | ReadOnlyFilesystem | OutOfMemory)
+            || io.raw_os_error() == Some(5) // EIO
+    })
+}
+
 /// Run a nightly pipeline (resolved).
 pub fn run(p: &Pipeline, machine: &Machine, progress: &dyn Progress) -> anyhow::Result<Outcome> {
     let root = p.processed_dir();
@@ -247,15 +273,20 @@ pub fn run(p: &Pipeline, machine: &Machine, progress: &dyn Progress) -> anyhow::
     // the reference, once it is estimated, judges the rest of the run: estimating it
     // (its limits' calibration) once per run, not once per session
     let mut stored: Option<drift::Stored> = None;
-    for dir in session_dirs(&p.raw)? {
+    let (dirs, not_sessions) = session_dirs(&p.raw)?;
+    out.not_sessions = not_sessions;
+    for dir in dirs {
         let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         let key = session_key(&dir, p, machine_bytes)?;
         if hist.iter().any(|r| r.session == name && r.key == key) {
             out.skipped.push(name);
             continue;
         }
-        progress.stage(&format!("session {name}"));
+        progress.stage(&format!("session {}", crate::text::shown(&name)));
         match process_session(&dir, &name, p, machine, &key, progress) {
+            // a full disk, a read-only folder: the system's failure, not the session's,
+            // and every later session would meet it too; earlier outputs stay whole
+            Err(e) if is_system_failure(&e) => return Err(e),
             Err(e) => {
                 out.failed.push((name, crate::error::chain_message(&e)));
             }

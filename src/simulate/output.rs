@@ -46,20 +46,34 @@ pub fn files(
     dialect: &Dialect,
     tracker: Option<&TrackerLogSpec>,
 ) -> anyhow::Result<Vec<(String, Vec<u8>)>> {
+    // a machine with fewer than two prismatic joints (a robot) has no axis lines to
+    // build a base frame from: its sessions are ingested with the frame fitted
+    let lineless = machine.line_joints().len() < 2;
+    let frame = if lineless {
+        "# No axis lines (fewer than two prismatic joints): the base frame is identified with the model.\nframe = \"fit\"\n"
+    } else {
+        ""
+    };
     let mut files = match tracker {
         Some(t) => {
             let (mut files, _) = tracker_writer::render(machine, session, t, spec.seed);
             files.push((
                 "dataset.toml".into(),
                 format!(
-                    "# Written by meta simulate: the clock offset of this session's logs.\n[tracker]\nclock_offset_s = {}\n",
+                    "# Written by meta simulate: the clock offset of this session's logs.\n{frame}[tracker]\nclock_offset_s = {}\n",
                     t.clock_offset_s
                 )
                 .into_bytes(),
             ));
             files
         }
-        None => sa_writer::render(machine, session, dialect),
+        None => {
+            let mut files = sa_writer::render(machine, session, dialect);
+            if lineless {
+                files.push(("dataset.toml".into(), format!("# Written by meta simulate.\n{frame}").into_bytes()));
+            }
+            files
+        }
     };
     files.push(("truth.toml".into(), truth_toml(machine, spec, dialect)?.into_bytes()));
     Ok(files)
@@ -68,7 +82,16 @@ pub fn files(
 /// A simulated raw session: every file `meta simulate` may write is its own.
 pub const KIND: crate::atomic::Kind = crate::atomic::Kind {
     what: "simulated session",
-    owned: &["points.txt", "frame.txt", "poses.txt", "axes.csv", "truth.toml", "tracker.log.csv", "axes.log.csv"],
+    owned: &[
+        "points.txt",
+        "frame.txt",
+        "poses.txt",
+        "axes.csv",
+        "truth.toml",
+        "tracker.log.csv",
+        "axes.log.csv",
+        "dataset.toml",
+    ],
     proof: &["truth.toml"],
 };
 
@@ -76,8 +99,7 @@ pub const KIND: crate::atomic::Kind = crate::atomic::Kind {
 pub fn write(out: &Path, files: &[(String, Vec<u8>)]) -> anyhow::Result<()> {
     crate::atomic::replace_dir(out, KIND, |dir| -> anyhow::Result<()> {
         for (name, bytes) in files {
-            crate::atomic::write(&dir.join(name), bytes)
-                .map_err(|e| anyhow::anyhow!("writing {}: {e}", dir.join(name).display()))?;
+            crate::atomic::write(&dir.join(name), bytes)?;
         }
         Ok(())
     })
