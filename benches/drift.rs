@@ -45,7 +45,8 @@ fn bench(c: &mut Criterion) {
     }
     let mut r10 = r.clone();
     r10.sessions = sessions[..10].to_vec();
-    let stored = meta::nightly::drift::Stored { start: None, note: String::new(), reference: Some(r10) };
+    let stored =
+        meta::nightly::drift::Stored { start: None, note: String::new(), reference: Some(r10), keys: Vec::new() };
     c.bench_function("drift_meta_run_judges_a_year_of_sessions_one_by_one", |b| {
         b.iter(|| {
             for s in &sessions[10..] {

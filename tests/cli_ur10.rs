@@ -162,3 +162,31 @@ fn nightly_runs_take_a_table_session_too() {
     assert!(dir.path().join("processed/history.parquet").exists());
     assert!(dir.path().join("processed/reference.json").exists());
 }
+
+#[test]
+fn one_gross_error_of_any_size_in_the_table_is_rejected_and_changes_nothing() {
+    // line 229's measurement_x 399.42563 mm made 1 m and 3.6 m off (a typo): the
+    // registration of the start is not pulled by it, the search rejects it, and the
+    // held-out error is the clean session's
+    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/raw/ur10-ipa-b");
+    let clean = verification(&fit("ur10")).1;
+    for typo in ["1399,42563", "3994,2563"] {
+        let dir = tempfile::tempdir().unwrap();
+        let raw = dir.path().join("raw");
+        std::fs::create_dir(&raw).unwrap();
+        std::fs::copy(src.join("dataset.toml"), raw.join("dataset.toml")).unwrap();
+        let table = std::fs::read_to_string(src.join("measurements_joint_configurations.csv")).unwrap();
+        let mut lines: Vec<&str> = table.split('\n').collect();
+        let edited = lines[228].replacen("399,42563", typo, 1);
+        assert_ne!(edited, lines[228], "line 229 holds the value");
+        lines[228] = &edited;
+        std::fs::write(raw.join("measurements_joint_configurations.csv"), lines.join("\n")).unwrap();
+        let out = dir.path().join("p");
+        meta().arg("ingest").arg(&raw).args(["--machine", "ur10", "--out"]).arg(&out).assert().success();
+        let done = meta().arg("fit").arg(&out).args(["--folds", "0", "--bootstrap", "0"]).assert().success();
+        let text = String::from_utf8_lossy(&done.get_output().stdout).into_owned();
+        let after = verification(&text).1;
+        assert!(within(after, clean, 0.005), "{typo}: {after} mm against the clean {clean} mm: {text}");
+        assert!(text.contains("00229 ("), "{typo}: pose 00229 is named: {text}");
+    }
+}

@@ -30,10 +30,23 @@ pub fn grid_nodes(n: usize, joints: usize) -> Result<u64, String> {
     Ok(nodes)
 }
 
-/// The identified model: nominal values with the identified ones from params.parquet.
+/// The identified model: nominal values with the identified ones from params.parquet,
+/// which must be the table of this dataset's fit (fit.json records its hash) and hold
+/// every parameter the fit identified: a parameter missing would be compensated at
+/// nominal, silently.
 pub fn identified_params(ds: &Dataset, machine: &Machine) -> anyhow::Result<Vec<f64>> {
     let path = ds.path(dataset::PARAMS);
+    let fit = ds.fit()?;
+    fit.check_table(&path, dataset::PARAMS)?;
     let rows = fit_tables::read_params(&path)?;
+    let names: Vec<&str> = rows.iter().map(|r| r.name.as_str()).collect();
+    if let Some(missing) = fit.parameters.iter().find(|n| !names.contains(&n.as_str())) {
+        return Err(DataError(format!(
+            "{}: the fit identified `{missing}`, which the table does not hold: run `meta fit` again",
+            path.display()
+        ))
+        .into());
+    }
     let mut p = machine.nominal();
     for r in rows {
         let i = machine.param_index(&r.name).ok_or_else(|| {

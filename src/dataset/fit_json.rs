@@ -184,6 +184,28 @@ pub struct FitJson {
     /// What a metrologist must not miss in this fit.
     pub warnings: Vec<String>,
     pub inputs: Vec<InputHash>,
+    /// The tables this fit wrote, with their content hashes: a table that is not the
+    /// one of this fit (copied from another dataset, emptied) is refused by whoever
+    /// reads it. Empty in a fit.json from before it existed.
+    #[serde(default)]
+    pub outputs: Vec<InputHash>,
+}
+
+impl FitJson {
+    /// Check that the table `name` at `path` is the one this fit wrote: its hash, and
+    /// (for `params.parquet`) that it names the fit's parameters.
+    pub fn check_table(&self, path: &Path, name: &str) -> anyhow::Result<()> {
+        let Some(rec) = self.outputs.iter().find(|o| o.file == name) else { return Ok(()) };
+        let bytes = super::read_bytes(path, "fit")?;
+        if super::hash(name, &bytes).blake3 != rec.blake3 {
+            return Err(crate::error::DataError(format!(
+                "{}: not the table this dataset's fit wrote (its content hash differs from fit.json's): run `meta fit` again",
+                path.display()
+            ))
+            .into());
+        }
+        Ok(())
+    }
 }
 
 pub fn read(path: &Path) -> anyhow::Result<FitJson> {

@@ -231,6 +231,20 @@ pub fn read_poses(path: &Path, machine: &Machine) -> anyhow::Result<Vec<PoseRow>
         }
         out.push(row);
     }
+    // a pose twice would count twice in the fit: the table is not the ingest's
+    let mut seen = std::collections::HashMap::with_capacity(out.len());
+    for (r, p) in out.iter().enumerate() {
+        if let Some(first) = seen.insert(p.pose.as_str(), r) {
+            return Err(DataError(format!(
+                "{}: pose `{}` is in rows {} and {}: a pose is one row; run `meta ingest` again",
+                path.display(),
+                p.pose,
+                first + 1,
+                r + 1
+            ))
+            .into());
+        }
+    }
     Ok(out)
 }
 

@@ -165,6 +165,7 @@ pub fn fit_json(
         },
         warnings: warnings.to_vec(),
         inputs: inputs.to_vec(),
+        outputs: Vec::new(),
     }
 }
 
@@ -199,7 +200,19 @@ pub fn write_all(
     staged.extend(fit_rejects(poses, rep).into_iter().map(|r| (dataset::records::STAGE_FIT.to_string(), r)));
     let staged: Vec<(&str, crate::dataset::Reject)> = staged.iter().map(|(s, r)| (s.as_str(), r.clone())).collect();
     table::write_parquet(&path, &mut dataset::records::rejects_frame_staged(&staged)?)?;
-    let json = dataset::json::to_string(&fit_json(machine, poses, rep, settings, inputs, warnings))?;
+    let mut json = fit_json(machine, poses, rep, settings, inputs, warnings);
+    // the tables' identity: fit.json, written last, says which tables are this fit's
+    for name in [
+        dataset::PARAMS,
+        dataset::CORRELATION,
+        dataset::COVARIANCE,
+        dataset::RESIDUALS,
+        dataset::CV,
+        dataset::BOOTSTRAP,
+    ] {
+        json.outputs.push(dataset::hash(name, &dataset::read_bytes(&dir.join(name), "fit")?));
+    }
+    let json = dataset::json::to_string(&json)?;
     crate::atomic::write(&dir.join(dataset::FIT), json.as_bytes())?;
     Ok(())
 }

@@ -33,6 +33,45 @@ pub fn kabsch(p: &[Vector3<f64>], y: &[Vector3<f64>]) -> Option<(Matrix3<f64>, V
     r.iter().all(|v| v.is_finite()).then_some((r, t, rms))
 }
 
+/// A registration of the points kept: rotation, translation, rms, which were kept.
+pub type Trimmed = (Matrix3<f64>, Vector3<f64>, f64, Vec<bool>);
+
+/// [`kabsch`] that no single point of any size can pull: registered on all points,
+/// then again on those within [`TRIM`] times the median distance of the last
+/// registration (a few rounds), so that a point a metre off (a typo in a table) drops
+/// out while the nominal model's own error of a few mm stays in. Returns the
+/// transform, the rms of the points kept, and which points were kept.
+pub fn robust_kabsch(p: &[Vector3<f64>], y: &[Vector3<f64>]) -> Option<Trimmed> {
+    let (mut r, mut t, _) = kabsch(p, y)?;
+    let mut keep = vec![true; p.len()];
+    for _ in 0..4 {
+        let d: Vec<f64> = p.iter().zip(y).map(|(a, b)| (r * a + t - b).norm()).collect();
+        let mut sorted: Vec<f64> = d.iter().copied().filter(|v| v.is_finite()).collect();
+        if sorted.len() < 3 {
+            return None;
+        }
+        sorted.sort_by(f64::total_cmp);
+        let limit = TRIM * sorted[sorted.len() / 2] + 1e-9;
+        let next: Vec<bool> = d.iter().map(|&v| v <= limit).collect();
+        if next == keep {
+            break;
+        }
+        keep = next;
+        let (pk, yk): (Vec<Vector3<f64>>, Vec<Vector3<f64>>) =
+            p.iter().zip(y).zip(&keep).filter(|(_, k)| **k).map(|((a, b), _)| (*a, *b)).unzip();
+        (r, t, _) = kabsch(&pk, &yk)?;
+    }
+    let kept: Vec<f64> =
+        p.iter().zip(y).zip(&keep).filter(|(_, k)| **k).map(|((a, b), _)| (r * a + t - b).norm_squared()).collect();
+    let rms = (kept.iter().sum::<f64>() / kept.len().max(1) as f64).sqrt();
+    Some((r, t, rms, keep))
+}
+
+/// The multiple of the median distance beyond which a point is left out of the
+/// registration: far above the spread of a model's own error (a registered nominal
+/// model's distances are within 3 medians of each other), far below a gross error.
+pub const TRIM: f64 = 5.0;
+
 /// What the registration did, for the report.
 #[derive(Debug, Clone)]
 pub struct Registration {
@@ -41,6 +80,8 @@ pub struct Registration {
     /// Rms distance of the nominal model's points from the measured ones after the
     /// registration (mm): the nominal model's own error.
     pub rms_mm: f64,
+    /// The poses the registration used (those far off it left out).
+    pub kept: Vec<bool>,
 }
 
 /// Register the nominal model onto `obs` and write the transform into the machine's
@@ -59,13 +100,14 @@ pub fn start(machine: &Machine, params: &[f64], obs: &[Observation]) -> Result<R
     for _ in 0..100 {
         let chain = Chain::new(&before, &reg.start);
         let mut t = Vector3::zeros();
-        for o in obs {
+        let used: Vec<&Observation> = obs.iter().zip(&reg.kept).filter(|(_, k)| **k).map(|(o, _)| o).collect();
+        for o in &used {
             let f = chain.transform(&o.q);
             let r = f.fixed_view::<3, 3>(0, 0).into_owned();
             let origin = Vector3::new(f[(0, 3)], f[(1, 3)], f[(2, 3)]);
             t += r.transpose() * (Vector3::new(o.y[0], o.y[1], o.y[2]) - origin);
         }
-        t /= obs.len().max(1) as f64;
+        t /= used.len().max(1) as f64;
         let mut p = reg.start.clone();
         for ((i, coef, constant), v) in tool.iter().zip([t.x, t.y, t.z]) {
             p[*i] = (v - constant) / coef;
@@ -181,7 +223,15 @@ fn register_base(machine: &Machine, params: &[f64], obs: &[Observation]) -> Resu
         p.push(Vector3::new(f[0], f[1], f[2]));
         m.push(Vector3::new(o.y[0], o.y[1], o.y[2]));
     }
-    let (r, t, rms) = kabsch(&p, &m)
+    let finite = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
+    if obs.len() >= 3 && (!p.iter().all(finite) || !m.iter().all(finite)) {
+        return Err(format!(
+            "the registration of the base frame met a position that is not finite ({} of {} poses): check the machine's fields and the measured values",
+            p.iter().zip(&m).filter(|(a, b)| !finite(a) || !finite(b)).count(),
+            obs.len()
+        ));
+    }
+    let (r, t, rms, kept) = robust_kabsch(&p, &m)
         .ok_or_else(|| format!("the registration of the base frame needs at least 3 poses ({} given)", obs.len()))?;
     // the new base: (R, t) after the nominal base
     let b0 = base_transform(machine, params).ok_or_else(|| format!("machine {}: {need}", machine.name))?;
@@ -195,5 +245,5 @@ fn register_base(machine: &Machine, params: &[f64], obs: &[Observation]) -> Resu
     for ((p, coef, constant), v) in slots.into_iter().zip(values) {
         start[p] = (v - constant) / coef;
     }
-    Ok(Registration { start, rms_mm: rms })
+    Ok(Registration { start, rms_mm: rms, kept })
 }

@@ -167,6 +167,7 @@ pub fn resolve_options(raw: &Path, base: IngestOptions) -> anyhow::Result<Ingest
         opts.seed = s;
     }
     if let Some(t) = d.tracker {
+        t.check().map_err(|e| DataError(format!("{}: [tracker] {e}", ds.display())))?;
         opts.tracker = t;
     }
     if let Some(t) = d.table {

@@ -91,6 +91,9 @@ pub struct Measured {
     pub fit_orientation: Option<bool>,
 }
 
+/// The largest coordinate a measured position may have (mm): 1 km.
+pub const MAX_COORDINATE_MM: f64 = 1e6;
+
 /// Read the table session `spec` from `bytes` (the file's content, named `name`).
 pub fn ingest(bytes: &[u8], name: &str, spec: &TableSpec, machine: &Machine) -> Result<Ingested, String> {
     let text = decode(bytes, &spec.encoding, name)?;
@@ -205,7 +208,22 @@ pub fn ingest(bytes: &[u8], name: &str, spec: &TableSpec, machine: &Machine) -> 
         let mut err = None;
         for (j, c) in machine.joints.iter().zip(&joint_cols) {
             match number(&c[r]) {
-                Ok(v) => q.push(if j.kind == JointKind::Revolute { v * angle } else { v * length }),
+                Ok(v) => {
+                    let value = if j.kind == JointKind::Revolute { v * angle } else { v * length };
+                    let (lo, hi) = j.range;
+                    // in range (which a value that overflowed in the unit is not either)
+                    if !(value >= lo - 1e-9 && value <= hi + 1e-9) {
+                        err = Some(format!(
+                            "joint {} ({}) = {} {} is outside the axis range {lo}..{hi}",
+                            j.name,
+                            spec.joints[&j.name],
+                            value,
+                            j.kind.unit().as_str()
+                        ));
+                        break;
+                    }
+                    q.push(value);
+                }
                 Err(e) => {
                     err = Some(format!("joint {} ({}) {e}", j.name, spec.joints[&j.name]));
                     break;
@@ -216,6 +234,17 @@ pub fn ingest(bytes: &[u8], name: &str, spec: &TableSpec, machine: &Machine) -> 
         if err.is_none() {
             for k in 0..3 {
                 match number(&pos[k][r]) {
+                    // a tracker measures within metres, not kilometres: a value beyond
+                    // is a corrupt cell (a typo of the decimal mark, 1e29), not a point
+                    Ok(v) if !((v * length).abs() <= MAX_COORDINATE_MM) => {
+                        err = Some(format!(
+                            "position ({}) = {v} is {} mm from the tracker, beyond any measurement ({} km): a corrupt cell",
+                            spec.measured.position[k],
+                            v * length,
+                            MAX_COORDINATE_MM / 1e6
+                        ));
+                        break;
+                    }
                     Ok(v) => xyz[k] = v * length,
                     Err(e) => {
                         err = Some(format!("position ({}) {e}", spec.measured.position[k]));
@@ -253,8 +282,12 @@ pub fn ingest(bytes: &[u8], name: &str, spec: &TableSpec, machine: &Machine) -> 
                     }
                 }
             }
+            let m = if err.is_none() { conv.rotation(a, *unit) } else { nalgebra::Matrix3::identity() };
+            // a zero quaternion (or an angle that overflowed) is no rotation
+            if err.is_none() && !(m.iter().all(|v| v.is_finite()) && (m.determinant() - 1.0).abs() < 1e-6) {
+                err = Some(format!("orientation {a:?} is not a rotation (a zero quaternion?)"));
+            }
             if err.is_none() {
-                let m = conv.rotation(a, *unit);
                 ijk = [m[(0, 2)], m[(1, 2)], m[(2, 2)]];
                 if spec.measured.fit_orientation.unwrap_or(true) {
                     let v = crate::kinematics::so3::log(&m);

@@ -36,6 +36,26 @@ impl Default for TrackerOptions {
     }
 }
 
+impl TrackerOptions {
+    /// Values that can be right: a NaN offset would otherwise become 0 s silently.
+    pub fn check(&self) -> Result<(), String> {
+        let day = 86_400.0;
+        if !(self.settle_s >= 0.0 && self.settle_s < day) {
+            return Err(format!("settle_s = {} must be a number of seconds from 0 to a day", self.settle_s));
+        }
+        if !(self.clock_offset_s.abs() < day) {
+            return Err(format!("clock_offset_s = {} must be a number of seconds within a day", self.clock_offset_s));
+        }
+        if self.min_samples == 0 || !(self.max_spread_mm > 0.0 && self.max_spread_mm.is_finite()) {
+            return Err(format!(
+                "min_samples = {} and max_spread_mm = {} must be positive",
+                self.min_samples, self.max_spread_mm
+            ));
+        }
+        Ok(())
+    }
+}
+
 fn read_csv(bytes: &[u8], name: &str, only: Option<&dyn Fn(&str) -> bool>) -> Result<DataFrame, String> {
     let mut opts = CsvReadOptions::default().with_has_header(true);
     if let Some(keep) = only {

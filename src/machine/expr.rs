@@ -544,10 +544,14 @@ mod tests {
 
     #[test]
     fn deep_nesting_is_refused_not_a_stack_overflow() {
-        let deep = format!("{}L1{}", "(".repeat(100_000), ")".repeat(100_000));
+        // within the size limit, the depth is what refuses
+        let deep = format!("{}L1{}", "(".repeat(100), ")".repeat(100));
         assert!(parse(&deep).unwrap_err().contains("nested more than 64"));
-        let signs = format!("{}L1", "-".repeat(100_000));
+        let signs = format!("{}L1", "-".repeat(100));
         assert!(parse(&signs).unwrap_err().contains("nested more than"));
+        // far beyond it, the size refuses first
+        let deep = format!("{}L1{}", "(".repeat(100_000), ")".repeat(100_000));
+        assert!(parse(&deep).unwrap_err().contains("at most 512"));
         let ok = format!("{}L1{}", "(".repeat(20), ")".repeat(20));
         assert_eq!(parse(&ok).unwrap().terms.len(), 1);
     }

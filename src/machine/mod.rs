@@ -296,6 +296,11 @@ struct RawSigma {
     k: f64,
 }
 
+/// The farthest a prismatic joint's range may reach (mm): a kilometre.
+pub const MAX_STROKE_MM: f64 = 1e6;
+/// The farthest a revolute joint's range may reach (deg): a thousand turns.
+pub const MAX_TURN_DEG: f64 = 360_000.0;
+
 /// The paper's sigmas, used when a machine file gives none.
 pub const DEFAULT_SIGMA: Sigma = [0.03, 0.07, 0.05, 0.0003, 0.0005, 0.0001];
 
@@ -333,6 +338,24 @@ impl Machine {
             let range = (j.range[0], j.range[1]);
             if !(range.0.is_finite() && range.1.is_finite() && range.0 < range.1) {
                 return Err(def(what, "range must be [min, max] with min < max".into()));
+            }
+            // a stroke of a kilometre, or of a thousand turns, is a typo, and poses drawn
+            // in it overflow the kinematics
+            let most = match kind {
+                JointKind::Prismatic => MAX_STROKE_MM,
+                JointKind::Revolute => MAX_TURN_DEG,
+            };
+            if range.0.abs() > most || range.1.abs() > most {
+                return Err(def(
+                    what,
+                    format!(
+                        "range [{}, {}] {} reaches beyond {most} {}: give the axis' real travel",
+                        range.0,
+                        range.1,
+                        kind.unit().as_str(),
+                        kind.unit().as_str()
+                    ),
+                ));
             }
             let measure = match j.measure {
                 Some(m) => (m[0], m[1]),

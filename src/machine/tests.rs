@@ -155,7 +155,7 @@ fn joints_out_of_chain_order_are_refused() {
 
 #[test]
 fn a_deeply_nested_field_is_refused_naming_link_and_field() {
-    let deep = format!("{}X{}", "(".repeat(5000), ")".repeat(5000));
+    let deep = format!("{}X{}", "(".repeat(100), ")".repeat(100));
     let text = SMALL.replacen("d = \"X\"", &format!("d = \"{deep}\""), 1);
     let e = load(&text).unwrap_err().to_string();
     assert!(e.contains("link \"base\", field `d`") && e.contains("nested more than"), "{}", &e[..e.len().min(300)]);

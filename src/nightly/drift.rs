@@ -23,6 +23,19 @@ pub struct Stored {
     /// Why the baseline starts there (a re-baseline's note).
     pub note: String,
     pub reference: Option<Reference>,
+    /// (session, content key) of each baseline session the reference was estimated
+    /// from: a baseline session processed again (other inputs or settings) makes the
+    /// frozen reference stale, and it is estimated again. Empty in a reference.json
+    /// from before it existed.
+    #[serde(default)]
+    pub keys: Vec<(String, String)>,
+}
+
+impl Stored {
+    /// Whether the baseline sessions in `hist` are still the ones it was built from.
+    fn current(&self, hist: &[Row]) -> bool {
+        self.keys.iter().all(|(s, k)| hist.iter().filter(|r| r.session == *s).all(|r| r.key == *k))
+    }
 }
 
 impl Stored {
@@ -70,7 +83,12 @@ pub fn rebaseline(root: &Path, session: &str) -> anyhow::Result<()> {
     }
     write(
         root,
-        &Stored { start: Some(session.to_string()), note: format!("re-baseline at {session}"), reference: None },
+        &Stored {
+            start: Some(session.to_string()),
+            note: format!("re-baseline at {session}"),
+            reference: None,
+            keys: Vec::new(),
+        },
     )
 }
 
@@ -87,14 +105,19 @@ pub fn reference(root: &Path, hist: &[Row], p: &Pipeline) -> anyhow::Result<Stor
     let note = stored.as_ref().map(|s| s.note.clone()).unwrap_or_default();
     if let (Some(s), ReferenceMode::Frozen) = (&stored, p.drift.reference)
         && s.reference.is_some()
+        && s.current(hist)
     {
         return Ok(s.clone());
     }
     let sessions = sessions_from(hist, start.as_deref());
-    let mut out = Stored { start, note, reference: None };
+    let mut out = Stored { start, note, reference: None, keys: Vec::new() };
     if sessions.len() >= p.drift.baseline {
         let base = &sessions[..p.drift.baseline];
         out.reference = Some(estimate(hist, base, &p.processed_dir(), p)?);
+        out.keys = base
+            .iter()
+            .filter_map(|s| hist.iter().find(|r| r.session == *s).map(|r| (s.to_string(), r.key.clone())))
+            .collect();
         write(root, &out)?;
     } else if stored.as_ref() != Some(&out) && stored.is_some() {
         write(root, &out)?;

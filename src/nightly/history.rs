@@ -204,12 +204,11 @@ pub fn write(path: &Path, rows: &[Row]) -> anyhow::Result<()> {
 }
 
 /// Sessions in history order (first appearance).
+/// The sessions of the history in the order they are processed (by name: a session
+/// processed again, appended last, keeps its place among the others).
 pub fn sessions(rows: &[Row]) -> Vec<&str> {
-    let mut out: Vec<&str> = Vec::new();
-    for r in rows {
-        if out.last() != Some(&r.session.as_str()) && !out.contains(&r.session.as_str()) {
-            out.push(&r.session);
-        }
-    }
+    let mut out: Vec<&str> = rows.iter().map(|r| r.session.as_str()).collect();
+    out.sort_unstable();
+    out.dedup();
     out
 }

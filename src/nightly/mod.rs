@@ -141,10 +141,13 @@ fn parse_name_time(name: &str) -> Option<i64> {
     crate::time::civil_ms(y as i32, m as u32, d as u32, hh as u32, mm as u32, ss as u32)
 }
 
+/// An entry of a nightly root that is not a session: (name, why).
+pub type NotASession = (String, String);
+
 /// Session folders under `root`, oldest first (by name: name them by date). A link to
 /// a folder is a session too; entries that are neither (a broken link) come back in
 /// the second list, with the reason.
-pub fn session_dirs(root: &Path) -> anyhow::Result<(Vec<PathBuf>, Vec<(String, String)>)> {
+pub fn session_dirs(root: &Path) -> anyhow::Result<(Vec<PathBuf>, Vec<NotASession>)> {
     let entries = std::fs::read_dir(root).map_err(|e| {
         crate::error::DataError(format!(
             "cannot read the nightly root {}: {}: point `raw` at it",
@@ -299,6 +302,12 @@ pub fn run(p: &Pipeline, machine: &Machine, progress: &dyn Progress) -> anyhow::
                     out.too_many_rejected.push((name.clone(), rejected));
                 }
                 hist.extend(rows);
+                // in session order: a session processed again takes its place back
+                hist.sort_by(|a, b| a.session.cmp(&b.session));
+                // a baseline session processed again makes the reference stale
+                if stored.as_ref().is_some_and(|s| s.keys.iter().any(|(k, _)| *k == name)) {
+                    stored = None;
+                }
                 if drift_on {
                     if stored.as_ref().is_none_or(|s| s.reference.is_none()) {
                         stored = Some(drift::reference(&root, &hist, p)?);

@@ -162,6 +162,10 @@ pub enum PlanError {
     NoCandidates { candidates: usize, retract: f64 },
     #[error("target file {path}: {why}")]
     TargetFile { path: String, why: String },
+    #[error(
+        "the target is the std of {random} random poses, more than the {candidates} candidates to draw them from: raise --candidates or lower `random`"
+    )]
+    RandomBeyondCandidates { random: usize, candidates: usize },
     #[error("the target names {name}, which {machine} does not identify{held}: name one of {names}")]
     TargetParameter { name: String, machine: String, held: String, names: String },
     #[error(
@@ -236,7 +240,10 @@ pub fn build(machine: &Machine, req: &Request) -> Result<Built, PlanError> {
         Target::Random { poses, .. } => poses,
         Target::Std(_) => 100,
     };
-    let reference: Vec<usize> = pool[..reference_poses.min(pool.len())].to_vec();
+    if reference_poses > pool.len() {
+        return Err(PlanError::RandomBeyondCandidates { random: reference_poses, candidates: pool.len() });
+    }
+    let reference: Vec<usize> = pool[..reference_poses].to_vec();
     let undetermined = || PlanError::RandomUndetermined { poses: reference_poses, params: names.len() };
     let info_reference = super::predicted_std(&b, &reference).ok_or_else(undetermined)?;
     let scatter_reference = super::sandwich_std(&b, &noise, &reference).ok_or_else(undetermined)?;

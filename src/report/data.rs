@@ -30,6 +30,10 @@ pub fn load(dir: &Path, explicit: Option<&Machine>) -> anyhow::Result<Dataset> {
     let fit = ds.fit()?;
     let frame = ds.frame()?;
     let machine = ds.machine(explicit)?;
+    // the tables are this fit's (fit.json records their hashes)
+    for name in [dataset::PARAMS, dataset::CORRELATION, dataset::RESIDUALS, dataset::CV, dataset::BOOTSTRAP] {
+        fit.check_table(&ds.path(name), name)?;
+    }
     let poses = dataset::records::read_poses(&ds.path(dataset::POSES), &machine)?;
     let residuals = fit_tables::read_residuals(&ds.path(dataset::RESIDUALS))?;
     let params = fit_tables::read_params(&ds.path(dataset::PARAMS))?;

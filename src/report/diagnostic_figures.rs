@@ -57,9 +57,12 @@ where
             .filter(|(_, p)| pick(p) && p.studentized.is_finite())
             .map(|(i, p)| (i as f64, p.studentized))
             .collect();
+        // every k-th of a large session, but every pose over the threshold
+        let k = super::plot::stride(pts.len());
+        let shown = pts.iter().enumerate().filter(|(i, p)| i % k == 0 || p.1 > thr.min(vthr)).map(|(_, p)| *p);
         chart
-            .draw_series(pts.iter().map(|p| Circle::new(*p, 4, color.filled())))?
-            .label(format!("{label} ({})", pts.len()))
+            .draw_series(shown.map(|p| Circle::new(p, 4, color.filled())))?
+            .label(format!("{label} ({}){}", pts.len(), super::plot::thinned_note(pts.len())))
             .legend(dot(color));
     }
     legend(&mut chart)?;
@@ -100,7 +103,14 @@ where
         .label("normal")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], BLACK.mix(0.6)));
     chart
-        .draw_series(pts.iter().map(|p| Circle::new(*p, 2, IDENTIFY.filled())))?
+        // every k-th quantile of a large session, and both tails whole
+        .draw_series({
+            let (k, n) = (super::plot::stride(pts.len()), pts.len());
+            pts.iter()
+                .enumerate()
+                .filter(move |(i, _)| i % k == 0 || *i < 50 || *i + 50 >= n)
+                .map(|(_, p)| Circle::new(*p, 2, IDENTIFY.filled()))
+        })?
         .label(format!("{n} components of the poses in the fit"))
         .legend(dot(IDENTIFY));
     legend(&mut chart)?;

@@ -148,12 +148,14 @@ where
                 .filter(|(p, _)| (p.set == crate::dataset::Set::Verify) == set)
                 .map(|(_, y)| y)
                 .collect();
-            chart.draw_series(sel.iter().map(|y| {
+            let k = super::plot::stride(sel.len());
+            let sel_shown: Vec<&&[f64; 6]> = sel.iter().step_by(k).collect();
+            chart.draw_series(sel_shown.iter().map(|y| {
                 PathElement::new(vec![(y[a], y[b]), (y[a] + len * y[3 + a], y[b] + len * y[3 + b])], color.mix(0.6))
             }))?;
             chart
-                .draw_series(sel.iter().map(|y| Circle::new((y[a], y[b]), 3, color.filled())))?
-                .label(format!("{label} ({})", sel.len()))
+                .draw_series(sel_shown.iter().map(|y| Circle::new((y[a], y[b]), 3, color.filled())))?
+                .label(format!("{label} ({}){}", sel.len(), super::plot::thinned_note(sel.len())))
                 .legend(dot(color));
         }
         legend(&mut chart)?;
@@ -189,12 +191,14 @@ where
         .draw()?;
     chart.draw_series(std::iter::once(PathElement::new(vec![(-0.5, 0.0), (n as f64 - 0.5, 0.0)], BLACK.mix(0.4))))?;
     for (label, color, v) in series {
+        let k = super::plot::stride(v.len());
+        let shown = || v.iter().enumerate().step_by(k).map(|(i, y)| (i as f64, *y));
         if lines {
-            chart.draw_series(LineSeries::new(v.iter().enumerate().map(|(i, y)| (i as f64, *y)), color.mix(0.5)))?;
+            chart.draw_series(LineSeries::new(shown(), color.mix(0.5)))?;
         }
         chart
-            .draw_series(v.iter().enumerate().map(|(i, y)| Circle::new((i as f64, *y), 3, color.filled())))?
-            .label(*label)
+            .draw_series(shown().map(|p| Circle::new(p, 3, color.filled())))?
+            .label(format!("{label}{}", super::plot::thinned_note(v.len())))
             .legend(dot(*color));
     }
     legend(&mut chart)?;

@@ -50,6 +50,9 @@ pub fn escape(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
 }
 
+/// The largest SVG inlined into a page (bytes); a larger one is linked as its PNG.
+pub const MAX_INLINE_SVG: usize = 2_000_000;
+
 /// `svg_of(stem)` gives a figure's SVG text, inlined into the page.
 pub fn html(title: &str, blocks: &[Block], svg_of: &dyn Fn(&str) -> Option<String>) -> String {
     let mut out = format!(
@@ -91,6 +94,10 @@ pub fn html(title: &str, blocks: &[Block], svg_of: &dyn Fn(&str) -> Option<Strin
             Block::Figure(stem, t) => {
                 out += "<figure>\n";
                 match svg_of(stem) {
+                    // a figure too large to inline is linked as its PNG
+                    Some(svg) if svg.len() > MAX_INLINE_SVG => {
+                        out += &format!("<img src=\"figures/{stem}.png\" alt=\"{}\">\n", escape(t));
+                    }
                     // the SVG's own XML declaration is not allowed inside HTML
                     Some(svg) => {
                         out += svg

@@ -205,6 +205,21 @@ where
     Ok(())
 }
 
+/// The most markers a figure draws of one kind: past it, every k-th is drawn (and the
+/// figure says so), so that a report of a million poses stays a few MB and readable.
+pub const MAX_MARKS: usize = 4000;
+
+/// The stride that keeps `n` markers within [`MAX_MARKS`] (1: all of them).
+pub fn stride(n: usize) -> usize {
+    n.div_ceil(MAX_MARKS).max(1)
+}
+
+/// What a caption adds when only every `stride`-th of `n` markers is drawn.
+pub fn thinned_note(n: usize) -> String {
+    let k = stride(n);
+    if k > 1 { format!(" (every {k}th of {n} drawn)") } else { String::new() }
+}
+
 pub fn dot(c: RGBColor) -> impl Fn((i32, i32)) -> Circle<(i32, i32), i32> {
     move |(x, y)| Circle::new((x, y), 4, c.filled())
 }

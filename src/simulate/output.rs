@@ -46,6 +46,20 @@ pub fn files(
     dialect: &Dialect,
     tracker: Option<&TrackerLogSpec>,
 ) -> anyhow::Result<Vec<(String, Vec<u8>)>> {
+    // a point the machine's fields cannot place (a field `1/Z` at Z = 0) is no session
+    if let Some(p) = session.points.iter().find(|p| !p.tracker.iter().all(|v| v.is_finite())) {
+        let q = session
+            .poses
+            .iter()
+            .find(|t| t.id == p.id)
+            .map(|t| format!(" at the joints {:?}", t.q))
+            .unwrap_or_default();
+        return Err(crate::error::DataError(format!(
+            "machine {}: the simulated point `{}`{q} is not finite: a field of the machine is not defined there (a division by a joint that is zero?); fix the machine file or narrow the strokes (--stroke)",
+            machine.name, p.id
+        ))
+        .into());
+    }
     // a machine with fewer than two prismatic joints (a robot) has no axis lines to
     // build a base frame from: its sessions are ingested with the frame fitted
     let lineless = machine.line_joints().len() < 2;
