@@ -284,3 +284,25 @@ fn a_reprocessed_baseline_night_rebuilds_the_frozen_reference() {
     let now = hist.iter().find(|r| r.session == "2026-12-02").unwrap().key.clone();
     assert!(keys.iter().any(|k| k[0] == "2026-12-02" && k[1] == now.as_str()));
 }
+
+#[test]
+fn a_wrong_orientation_convention_ends_with_a_fit_and_its_warnings() {
+    // `xyz` (extrinsic) where the probe writes XYZ (intrinsic), with the orientation
+    // fitted: the search for gross errors once went on for ever; it ends now
+    let dir = tempfile::tempdir().unwrap();
+    let raw = ur10_with(
+        dir.path(),
+        |t| t.to_string(),
+        |d| {
+            d.replace("orientation_convention = \"XYZ\"", "orientation_convention = \"xyz\"")
+                .replace("fit_orientation = false", "fit_orientation = true")
+        },
+    );
+    meta_in(dir.path()).arg("ingest").arg(&raw).args(["--machine", "ur10", "--out", "p"]).assert().success();
+    meta_in(dir.path())
+        .args(["fit", "p", "--folds", "0", "--bootstrap", "0"])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("reduced chi2"))
+        .stdout(predicate::str::contains("far from 1"));
+}
