@@ -218,10 +218,21 @@ impl Pipeline {
             ))
             .into());
         }
-        if p.drift.baseline < 3 || !(p.drift.arl0 >= 10.0) {
+        if p.drift.baseline < 3 || p.drift.baseline > 10_000 || !(p.drift.arl0 >= 10.0 && p.drift.arl0 <= 1e6) {
             return Err(DataError(format!(
-                "{}: [drift] needs baseline >= 3 sessions (default 10) and arl0 >= 10 nights (default 365)",
+                "{}: [drift] needs baseline from 3 to 10000 sessions (default 10) and arl0 from 10 to 1e6 nights (default 365)",
                 path.display()
+            ))
+            .into());
+        }
+        if p.bootstrap > crate::fit::MAX_BOOTSTRAP || p.folds > crate::fit::MAX_FOLDS {
+            return Err(DataError(format!(
+                "{}: bootstrap = {} and folds = {}: at most {} replicates and {} folds",
+                path.display(),
+                p.bootstrap,
+                p.folds,
+                crate::fit::MAX_BOOTSTRAP,
+                crate::fit::MAX_FOLDS
             ))
             .into());
         }

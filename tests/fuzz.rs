@@ -138,6 +138,8 @@ fn snapshot(dir: &Path, except: &[PathBuf]) -> BTreeMap<PathBuf, String> {
 /// What the oracles found in one surface.
 #[derive(Default)]
 struct Findings {
+    /// The input of the case running, shown with a finding (the start of its text).
+    input: String,
     cases: u64,
     panics: Vec<String>,
     hangs: Vec<String>,
@@ -185,11 +187,14 @@ fn run(f: &mut Findings, case: &str, dir: &Path, args: &[&str], timeout: u64) ->
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
+    let case = format!("{case} (input: {:?})", f.input.chars().take(400).collect::<String>());
     match out.status.code() {
         None => f.hangs.push(format!("{case}: `meta {}` did not end within {timeout} s", args.join(" "))),
         Some(101) => f.panics.push(format!("{case}: `meta {}` panicked: {stderr}", args.join(" "))),
         Some(0) => return true,
-        Some(2..=3) if stderr.contains("error: ") => {}
+        // a usage or data error says why: on stderr, or (a session of a sessions or
+        // nightly run) as the run's `failed:` line
+        Some(2..=3) if stderr.contains("error: ") || String::from_utf8_lossy(&out.stdout).contains("failed: ") => {}
         Some(c) => f.unclassified.push(format!("{case}: `meta {}` exit {c}: {stderr}", args.join(" "))),
     }
     false
@@ -203,10 +208,10 @@ fn finite_table(path: &Path, optional: &[&str]) -> Result<(), String> {
         if optional.contains(&c.name().as_str()) {
             continue;
         }
-        if let Ok(ca) = c.f64() {
-            if ca.iter().flatten().any(|v| !v.is_finite()) {
-                return Err(format!("{}: column {} holds a non-finite value", path.display(), c.name()));
-            }
+        if let Ok(ca) = c.f64()
+            && ca.iter().flatten().any(|v| !v.is_finite())
+        {
+            return Err(format!("{}: column {} holds a non-finite value", path.display(), c.name()));
         }
     }
     Ok(())
@@ -242,10 +247,10 @@ fn ingest_and_fit(f: &mut Findings, case: &str, dir: &Path, raw: &str, machine: 
         if let Err(e) = finite_table(&dir.join("p/poses.parquet"), &OPTIONAL) {
             f.non_finite.push(format!("{case}: {e}"));
         }
-        if run(f, case, dir, &["fit", "p", "--folds", "0", "--bootstrap", "0"], 60) {
-            if let Err(e) = finite_table(&dir.join("p/params.parquet"), &OPTIONAL) {
-                f.non_finite.push(format!("{case}: {e}"));
-            }
+        if run(f, case, dir, &["fit", "p", "--folds", "0", "--bootstrap", "0"], 60)
+            && let Err(e) = finite_table(&dir.join("p/params.parquet"), &OPTIONAL)
+        {
+            f.non_finite.push(format!("{case}: {e}"));
         }
     }
     if snapshot(dir, &[dir.join("p")]) != before {
@@ -345,15 +350,16 @@ fn pipelines() {
                 .replace("raw/s", "raw")
                 .into_bytes();
         }
+        f.input = String::from_utf8_lossy(&text).into_owned();
         std::fs::write(d.join("p.toml"), text).unwrap();
         let before = snapshot(d, &[d.join("out")]);
         let c = format!("pipeline case {case}");
         if run(&mut f, &c, d, &["run", "p.toml"], 90) {
             for p in [d.join("out/p/poses.parquet"), d.join("out/p/s/poses.parquet")] {
-                if p.exists() {
-                    if let Err(e) = finite_table(&p, &OPTIONAL) {
-                        f.non_finite.push(format!("{c}: {e}"));
-                    }
+                if p.exists()
+                    && let Err(e) = finite_table(&p, &OPTIONAL)
+                {
+                    f.non_finite.push(format!("{c}: {e}"));
                 }
             }
         }
@@ -384,6 +390,7 @@ fn plan_targets() {
         let dir = tempfile::tempdir().unwrap();
         let d = dir.path();
         let text = mutate(if case % 2 == 0 { target } else { per_param }, &mut rng);
+        f.input = String::from_utf8_lossy(&text).into_owned();
         std::fs::write(d.join("t.toml"), text).unwrap();
         let before = snapshot(d, &[d.join("plan")]);
         let c = format!("plan case {case}");

@@ -19,7 +19,7 @@ pub struct Args {
     #[arg(long, default_value = "5", value_parser = super::parse_folds)]
     pub folds: usize,
     /// Bootstrap replicates of the identification (0: none).
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, value_parser = super::parse_bootstrap)]
     pub bootstrap: usize,
     /// Seed of the fold assignment and the bootstrap resamples.
     #[arg(long, default_value_t = 0)]

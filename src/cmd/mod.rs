@@ -77,7 +77,19 @@ pub fn parse_folds(s: &str) -> Result<usize, String> {
     if k == 1 {
         return Err("1 fold leaves nothing to train on: use 0 (no cross-validation) or 2 or more".into());
     }
+    if k > crate::fit::MAX_FOLDS {
+        return Err(format!("{k} folds: at most {}", crate::fit::MAX_FOLDS));
+    }
     Ok(k)
+}
+
+/// Bootstrap replicates: 0 (none) up to [`crate::fit::MAX_BOOTSTRAP`].
+pub fn parse_bootstrap(s: &str) -> Result<usize, String> {
+    let n: usize = s.trim().parse().map_err(|_| format!("`{s}` is not a whole number >= 0"))?;
+    if n > crate::fit::MAX_BOOTSTRAP {
+        return Err(format!("{n} replicates: at most {}", crate::fit::MAX_BOOTSTRAP));
+    }
+    Ok(n)
 }
 
 /// A number > 0.

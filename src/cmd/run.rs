@@ -40,7 +40,7 @@ pub struct Args {
     pub seed: Option<u64>,
     #[arg(long, value_parser = super::parse_folds)]
     pub folds: Option<usize>,
-    #[arg(long)]
+    #[arg(long, value_parser = super::parse_bootstrap)]
     pub bootstrap: Option<usize>,
     /// After a documented maintenance: start a new in-control reference at this
     /// session (nightly pipelines); the sessions from it on are its baseline.

@@ -90,10 +90,24 @@ pub struct Request {
     pub rule: identify::LambdaRule,
 }
 
+/// The most bootstrap replicates a fit runs (about 2 minutes of a demo session on two
+/// cores): past it the standard error of a percentile no longer changes, and a typo
+/// (`bootstrap = 99999999999`) would run for years.
+pub const MAX_BOOTSTRAP: usize = 100_000;
+/// The most cross-validation folds (a fold needs poses to hold out).
+pub const MAX_FOLDS: usize = 1000;
+
 impl Settings {
     /// The settings of a fit of `machine` as asked. A pipeline's values arrive here
     /// unchecked by clap, so they are checked again.
     pub fn new(machine: &Machine, r: &Request) -> anyhow::Result<Settings> {
+        if r.bootstrap > MAX_BOOTSTRAP || r.folds > MAX_FOLDS {
+            return Err(crate::error::UsageError(format!(
+                "bootstrap {} and folds {}: at most {MAX_BOOTSTRAP} replicates and {MAX_FOLDS} folds",
+                r.bootstrap, r.folds
+            ))
+            .into());
+        }
         if r.folds == 1 {
             return Err(DataError(
                 "folds = 1 leaves nothing to train on: use 0 (no cross-validation) or 2 or more".into(),

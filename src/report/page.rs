@@ -136,4 +136,13 @@ mod tests {
         assert!(!h.contains("<?xml"));
         assert!(markdown(&b).contains("![F](figures/f.svg)"));
     }
+
+    #[test]
+    fn a_figure_too_large_to_inline_is_linked_as_its_png() {
+        let b = vec![Block::Figure("f".into(), "F".into())];
+        let big = format!("<svg>{}</svg>", "<circle/>".repeat(MAX_INLINE_SVG / 9 + 1));
+        let h = html("t", &b, &|_| Some(big.clone()));
+        assert!(h.contains("<img src=\"figures/f.png\"") && !h.contains("<circle/>"));
+        assert!(h.len() < 10_000);
+    }
 }

@@ -223,3 +223,18 @@ pub fn thinned_note(n: usize) -> String {
 pub fn dot(c: RGBColor) -> impl Fn((i32, i32)) -> Circle<(i32, i32), i32> {
     move |(x, y)| Circle::new((x, y), 4, c.filled())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_million_markers_are_thinned_to_the_limit_and_said_so() {
+        assert_eq!(stride(10), 1);
+        assert_eq!(stride(MAX_MARKS), 1);
+        assert_eq!(thinned_note(MAX_MARKS), "");
+        let k = stride(1_000_000);
+        assert!(1_000_000 / k <= MAX_MARKS && 1_000_000 / (k - 1) > MAX_MARKS);
+        assert_eq!(thinned_note(1_000_000), format!(" (every {k}th of 1000000 drawn)"));
+    }
+}
