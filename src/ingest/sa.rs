@@ -420,12 +420,12 @@ type LineError = (Option<String>, String);
 
 fn coord(text: &str, axis: &str, unit: LengthUnit) -> Result<f64, String> {
     match parse_length(text, unit) {
-        // a tracker measures within metres: beyond a kilometre the cell is corrupt
+        Some(v) if !v.is_finite() => Err(format!("{axis} = `{text}` is not a finite number")),
+        // a tracker measures within tens of metres: beyond 10 km the cell is corrupt
         Some(v) if v.abs() > super::table_session::MAX_COORDINATE_MM => {
             Err(format!("{axis} = `{text}` is {v:.3e} mm from the tracker, beyond any measurement: a corrupt value"))
         }
-        Some(v) if v.is_finite() => Ok(v),
-        Some(_) => Err(format!("{axis} = `{text}` is not a finite number")),
+        Some(v) => Ok(v),
         None if text.is_empty() => Err(format!("{axis} is missing")),
         None => Err(format!("{axis} = `{text}` is not a number")),
     }

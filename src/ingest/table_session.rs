@@ -91,8 +91,9 @@ pub struct Measured {
     pub fit_orientation: Option<bool>,
 }
 
-/// The largest coordinate a measured position may have (mm): 1 km.
-pub const MAX_COORDINATE_MM: f64 = 1e6;
+/// The largest coordinate a measured position may have (mm): 10 km, far beyond any
+/// tracker's range, far below a corrupt cell's `1e29`.
+pub const MAX_COORDINATE_MM: f64 = 1e7;
 
 /// Read the table session `spec` from `bytes` (the file's content, named `name`).
 pub fn ingest(bytes: &[u8], name: &str, spec: &TableSpec, machine: &Machine) -> Result<Ingested, String> {
