@@ -430,9 +430,7 @@ impl SessionRun {
 
 /// Ingest `raw`, fit it and write its report, each output folder swapped in whole
 /// once all of them are ready (with `run.toml` and the `extra` files in the processed
-/// one). `checkpoint` is called after each stage (`after-ingest`, `after-fit`), for
-/// tests of what a crash at that point leaves.
-#[allow(clippy::too_many_arguments)]
+/// one).
 pub fn run_session(
     raw: &Path,
     processed: &Path,
@@ -441,9 +439,8 @@ pub fn run_session(
     machine: &Machine,
     extra: &[(&str, &[u8])],
     progress: &dyn Progress,
-    checkpoint: &dyn Fn(&str),
 ) -> anyhow::Result<SessionRun> {
-    stage_session(raw, processed, reports, p, machine, extra, progress, checkpoint)?.commit()
+    stage_session(raw, processed, reports, p, machine, extra, progress)?.commit()
 }
 
 /// A session processed into staging folders, not yet in place: dropped, it leaves
@@ -464,7 +461,6 @@ impl StagedSession {
 }
 
 /// [`run_session`] up to the swap: everything written into staging folders.
-#[allow(clippy::too_many_arguments)]
 pub fn stage_session(
     raw: &Path,
     processed: &Path,
@@ -473,7 +469,6 @@ pub fn stage_session(
     machine: &Machine,
     extra: &[(&str, &[u8])],
     progress: &dyn Progress,
-    checkpoint: &dyn Fn(&str),
 ) -> anyhow::Result<StagedSession> {
     crate::atomic::check_apart(&[("processed folder", processed), ("report folder", reports), ("session", raw)])?;
     let opts = ingest::resolve_options(raw, p.ingest_options())?;
@@ -481,9 +476,7 @@ pub fn stage_session(
     let staged = crate::atomic::Staged::begin(processed, dataset::KIND)?;
     let staging = staged.path();
     let summary = ingest::stage::ingest_into(raw, staging, machine, &opts, progress)?;
-    checkpoint("after-ingest");
     let fitted = fit::stage::fit_staged(staging, processed, Some(machine), &request, progress)?;
-    checkpoint("after-fit");
     let write = |name: &str, bytes: &[u8]| {
         let path = staging.join(name);
         crate::atomic::write(&path, bytes).map_err(anyhow::Error::from)

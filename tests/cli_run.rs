@@ -197,7 +197,9 @@ fn a_crash_at_any_stage_then_a_rerun_gives_the_uninterrupted_history() {
     }
     meta().arg("run").arg(nightly_pipeline(&clean)).assert().success();
     let want = history(&clean);
-    for point in ["after-ingest", "after-fit", "before-history"] {
+    // the stage at whose start the run dies (META_CRASH_AT=<stage>:<session>): after
+    // the ingest (fit), after the fit (report), after the swap (history)
+    for point in ["fit", "report", "history"] {
         let root = dir.path().join(point);
         for n in 1..=3 {
             night(&root, n, 0.0);

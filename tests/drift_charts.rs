@@ -1,6 +1,6 @@
 //! The long runs of the nightly drift charts (`meta::nightly::spc`), whose figures
 //! docs/validation.md quotes: `cargo test --release --test drift_charts -- --nocapture`.
-//! Two covariances: `spc::example_covariance` (16 parameters, moderate correlations),
+//! Two covariances: `spc::simulation::example_covariance` (16 parameters, moderate correlations),
 //! and compound5's own as a nightly session sees it (a simulated session ingested
 //! with the fitted frame, 18 parameters, its `covariance.parquet`). References from 10
 //! baseline sessions; steps and ramps in units of a parameter's session-to-session std.
@@ -55,13 +55,13 @@ fn scenarios(sigma: &DMatrix<f64>, names: &[String]) -> Measured {
     // mean came out far alarms for many nights), and 20 can be one such away from 1.3
     let seeds: u64 = std::env::var("DRIFT_REFERENCES").ok().and_then(|s| s.parse().ok()).unwrap_or(100);
     let one = |seed: u64| -> Counts {
-        let (r, l) = spc::simulated_reference(sigma, 10, 1000 + seed).unwrap();
-        let quiet = spc::simulated_nights(&r, &l, 3650, 2000 + seed, |_| DVector::zeros(p));
+        let (r, l) = spc::simulation::simulated_reference(sigma, 10, 1000 + seed).unwrap();
+        let quiet = spc::simulation::simulated_nights(&r, &l, 3650, 2000 + seed, |_| DVector::zeros(p));
         let alarms = quiet.iter().filter(|x| x.alarm != Alarm::None).count();
         let (mut first, mut within3, mut named, mut trials) = (0usize, 0usize, 0usize, 0usize);
         let (mut step1, mut ramp) = (vec![0usize; p], vec![0usize; p]);
         for k in 0..p {
-            let j = spc::simulated_nights(&r, &l, 3, 3000 + 32 * seed + k as u64, |_| unit(k, 5.0));
+            let j = spc::simulation::simulated_nights(&r, &l, 3, 3000 + 32 * seed + k as u64, |_| unit(k, 5.0));
             trials += 1;
             first += usize::from(j[0].alarm != Alarm::None);
             if let Some(i) = first_alarm(&j) {
@@ -70,9 +70,12 @@ fn scenarios(sigma: &DMatrix<f64>, names: &[String]) -> Measured {
                 let ok = |n: &String| *n == format!("p{k}") || *n == format!("p{}", partner[k]);
                 named += usize::from(j[i].named.first().is_some_and(ok));
             }
-            step1[k] += first_alarm(&spc::simulated_nights(&r, &l, 200, 4000 + 32 * seed + k as u64, |_| unit(k, 1.0)))
+            step1[k] +=
+                first_alarm(&spc::simulation::simulated_nights(&r, &l, 200, 4000 + 32 * seed + k as u64, |_| {
+                    unit(k, 1.0)
+                }))
                 .map_or(200, |i| i + 1);
-            ramp[k] += first_alarm(&spc::simulated_nights(&r, &l, 200, 5000 + 32 * seed + k as u64, |t| {
+            ramp[k] += first_alarm(&spc::simulation::simulated_nights(&r, &l, 200, 5000 + 32 * seed + k as u64, |t| {
                 unit(k, 0.1 * (t + 1) as f64)
             }))
             .map_or(200, |i| i + 1);
@@ -128,7 +131,7 @@ fn assert_targets(m: &Measured, ramp_nights: f64) {
 
 #[test]
 fn example_covariance_false_alarms_and_detection_delays() {
-    let sigma = spc::example_covariance(7);
+    let sigma = spc::simulation::example_covariance(7);
     let names: Vec<String> = (0..16).map(|i| format!("p{i}")).collect();
     assert_targets(&scenarios(&sigma, &names), 20.0);
 }

@@ -10,15 +10,25 @@ use std::sync::Mutex;
 pub struct Terminal {
     interactive: bool,
     bar: Mutex<Option<ProgressBar>>,
+    /// `META_CRASH_AT=<stage>:<session>`: abort when that stage of that session
+    /// begins, as kill -9 would (no destructor runs). The crash tests' one hook, here
+    /// in the command line so that the library's API carries none.
+    crash_at: Option<(String, String)>,
+    session: Mutex<String>,
 }
 
 impl Terminal {
     /// Bars only when stdout is a terminal (indicatif draws on stderr, but a user who
     /// redirects stdout is logging).
     pub fn new() -> Terminal {
+        let crash_at = std::env::var("META_CRASH_AT")
+            .ok()
+            .and_then(|v| v.split_once(':').map(|(a, b)| (a.to_string(), b.to_string())));
         Terminal {
             interactive: std::io::stdout().is_terminal() && std::io::stderr().is_terminal(),
             bar: Mutex::new(None),
+            crash_at,
+            session: Mutex::new(String::new()),
         }
     }
 }
@@ -32,6 +42,16 @@ impl Default for Terminal {
 impl Progress for Terminal {
     fn stage(&self, what: &str) {
         eprintln!("meta: {what}");
+        if let Some((stage, session)) = &self.crash_at
+            && let Ok(mut current) = self.session.lock()
+        {
+            if let Some(s) = what.strip_prefix("session ") {
+                *current = s.to_string();
+            }
+            if *current == *session && what.split_whitespace().next() == Some(stage.as_str()) {
+                std::process::abort();
+            }
+        }
     }
 
     fn start(&self, what: &str, len: u64) {

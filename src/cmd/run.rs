@@ -131,7 +131,7 @@ fn single(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
     let processed = p.processed_dir();
     let reports = p.reports_dir();
     let progress = super::progress::Terminal::new();
-    let run = crate::pipeline::run_session(&p.raw, &processed, &reports, p, machine, &[], &progress, &|_| ())?;
+    let run = crate::pipeline::run_session(&p.raw, &processed, &reports, p, machine, &[], &progress)?;
     print_session(&run.summary(&p.raw, &processed, &reports));
     Ok(Outcome::Done)
 }

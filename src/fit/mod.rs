@@ -6,6 +6,8 @@
 //! the results are collected in index order, so that they do not depend on the number
 //! of threads. A fold or replicate that does not converge is kept with its reason.
 
+pub mod calibrate;
+pub mod frame_policy;
 pub mod frame_uncertainty;
 pub mod output;
 pub mod resample;

@@ -21,14 +21,6 @@ use crate::progress::Progress;
 use history::Row;
 use std::path::{Path, PathBuf};
 
-/// A deliberate crash for tests of crash safety: when `META_CRASH_AT` names this
-/// point, the process aborts on the spot (no destructors run, as with kill -9).
-pub fn crash_point(name: &str) {
-    if std::env::var("META_CRASH_AT").is_ok_and(|v| v == name) {
-        std::process::abort();
-    }
-}
-
 #[derive(Debug, Default)]
 pub struct Outcome {
     pub processed: Vec<String>,
@@ -197,13 +189,11 @@ fn process_session(
         machine,
         &[(crate::dataset::RUN_KEY, key.as_bytes())],
         progress,
-        &|stage| crash_point(&format!("{stage}:{name}")),
     )?;
     // the rows before the swap: a session whose history rows cannot be made leaves
     // its earlier outputs as they were
     let rows = history_rows(&staged.run.fitted, name, key, session_time_ms(raw));
     let run = staged.commit()?;
-    crash_point(&format!("before-history:{name}"));
     Ok((rows, run.summary(raw, &dest, &reports)))
 }
 
@@ -319,6 +309,7 @@ pub fn run(p: &Pipeline, machine: &Machine, progress: &dyn Progress) -> anyhow::
                         out.alarms.push(v);
                     }
                 }
+                progress.stage(&format!("history {}", crate::text::shown(&name)));
                 history::write(&hist_path, &hist)?;
                 out.processed.push(name);
             }

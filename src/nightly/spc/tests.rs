@@ -2,6 +2,7 @@
 //! simulation over many seeds (short runs here; `tests/drift_charts.rs -- --ignored`
 //! runs the long ones and prints the figures the README quotes).
 
+use super::simulation::{example_covariance, simulated_nights, simulated_reference};
 use super::*;
 
 pub(crate) fn truth(seed: u64) -> DMatrix<f64> {
