@@ -10,14 +10,48 @@
 //! 2. the model: [`machine`], [`kinematics`], [`identify`]
 //! 3. the dataset contract and the simulator: [`dataset`], [`simulate`]
 //! 4. the stages: [`ingest`], [`fit`], [`compensate`], then [`report`]
-//! 5. sequences of stages: [`pipeline`] and [`project`], then [`nightly`]
-//! 6. the command line: [`cmd`], then [`cli`]
+//! 5. a session in memory: [`calibration`] (a session's files in; a fit, its report
+//!    and compensated commands out, nothing read from or written to disk)
+//! 6. sequences of stages: [`pipeline`] and [`project`], then [`nightly`]
+//! 7. the command line: [`cmd`], then [`cli`]
+//!
+//! As a library, on data in memory ([`calibration`]): a session's files in, a fit, its
+//! report and compensated commands out, nothing read from or written to disk:
+//! ```
+//! use meta::calibration::Session;
+//! use meta::machine::builtin;
+//! use meta::simulate::{self, SimSpec};
+//!
+//! // a simulated session of the paper's machine, its SA export and axis log in memory
+//! let machine = builtin::builtin("compound5").unwrap().unwrap();
+//! let spec = SimSpec::paper(&machine, machine.nominal(), 60, 12, 7);
+//! let files = simulate::sa_writer::render(&machine, &simulate::simulate(&machine, &spec), &Default::default());
+//! let (exports, axes): (Vec<_>, Vec<_>) = files.into_iter().partition(|(name, _)| name != "axes.csv");
+//!
+//! let session = Session::from_exports("demo", &exports, ("axes.csv", &axes[0].1), &machine, &Default::default()).unwrap();
+//! let request = meta::fit::Request { folds: 0, bootstrap: 0, ..Default::default() };
+//! let calibrated = session.calibrate(&request, &meta::progress::Silent).unwrap();
+//!
+//! // the identified model, proved on the verify poses
+//! let table4 = calibrated.verification().unwrap();
+//! assert!(table4.after.position_mean < 0.15);
+//! assert!(calibrated.parameters().iter().any(|(name, _, std)| name == "L4" && *std > 0.0));
+//! // its report, drawn in memory
+//! let report = calibrated.report().unwrap();
+//! assert!(report.markdown.starts_with("# Calibration report: demo"));
+//! assert_eq!(report.figures.len(), 11);
+//! // and the axis commands that put the identified machine on nominal targets
+//! let targets = meta::compensate::Targets::Commands(vec![vec![-100.0, -200.0, -50.0, 2.0, 3.0]]);
+//! let commands = calibrated.compensate(&targets);
+//! assert_eq!(commands[0].status, meta::compensate::Status::Ok);
+//! ```
 
 // `!(x > 0.0)` is how a value that must be positive refuses a NaN too: the form the
 // lint asks for (`partial_cmp`) would hide that intent
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod atomic;
+pub mod calibration;
 pub mod cli;
 pub mod cmd;
 pub mod compensate;

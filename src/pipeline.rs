@@ -475,8 +475,21 @@ pub fn stage_session(
     let request = p.fit_request();
     let staged = crate::atomic::Staged::begin(processed, dataset::KIND)?;
     let staging = staged.path();
-    let summary = ingest::stage::ingest_into(raw, staging, machine, &opts, progress)?;
-    let fitted = fit::stage::fit_staged(staging, processed, Some(machine), &request, progress)?;
+    // read once, then the values go on: each table is written once, none read back
+    let read = ingest::stage::read(raw, machine, &opts, progress)?;
+    let fit_inputs = ingest::stage::write_all(staging, &read.machine, &read.ingested, &opts, &read.inputs)?;
+    let summary = ingest::Summary::of(&read.ingested);
+    let name = processed.file_name().map_or_else(|| "session".into(), |n| n.to_string_lossy().into_owned());
+    let frame = ingest::stage::frame_json(&read.machine, &read.ingested, &opts, &read.inputs);
+    let session =
+        crate::calibration::Session { name, machine: read.machine, ingested: read.ingested, frame: frame.clone() };
+    progress.stage(&format!("fit {}", processed.display()));
+    let calibrated = session.calibrate(&request, progress).map_err(|e| e.context(processed.display().to_string()))?;
+    let mut inputs = frame.inputs.clone();
+    inputs.extend(fit_inputs);
+    let c = &calibrated.calibration;
+    fit::output::write_all(staging, &session.machine, &calibrated.poses, &c.report, &c.settings, &inputs, &c.warnings)
+        .map_err(|e| e.context(format!("writing the fit to {}", processed.display())))?;
     let write = |name: &str, bytes: &[u8]| {
         let path = staging.join(name);
         crate::atomic::write(&path, bytes).map_err(anyhow::Error::from)
@@ -486,7 +499,19 @@ pub fn stage_session(
         write(name, bytes)?;
     }
     let report = crate::atomic::Staged::begin(reports, crate::report::KIND)?;
-    let warnings = crate::report::report_staged(staging, processed, report.path(), reports, Some(machine), progress)?;
+    progress.stage(&format!("report {}", reports.display()));
+    let mut data = calibrated.report_data();
+    data.dir = processed.to_path_buf();
+    crate::report::fill(report.path(), &data)
+        .map_err(|e| e.context(format!("writing the report to {}", reports.display())))?;
+    let warnings = crate::report::warnings(&data);
+    let fitted = Fitted {
+        machine: session.machine.clone(),
+        poses: calibrated.poses.clone(),
+        report: c.report.clone(),
+        settings: c.settings.clone(),
+        warnings: c.warnings.clone(),
+    };
     Ok(StagedSession { run: SessionRun { ingest: summary, fitted, warnings }, processed: staged, reports: report })
 }
 

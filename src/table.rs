@@ -7,16 +7,16 @@ use crate::error::{DataError, io_reason};
 use polars::prelude::*;
 use std::path::Path;
 
-/// Write `df` as parquet to `path` atomically. Snappy: a fifth of zstd's time for
-/// tables of floats, which compress little either way.
-pub fn write_parquet(path: &Path, df: &mut DataFrame) -> anyhow::Result<()> {
+/// Write `df` as parquet to `path` atomically, and return the bytes written. Snappy: a
+/// fifth of zstd's time for tables of floats, which compress little either way.
+pub fn write_parquet(path: &Path, df: &mut DataFrame) -> anyhow::Result<Vec<u8>> {
     let mut buf = Vec::new();
     ParquetWriter::new(&mut buf)
         .with_compression(ParquetCompression::Snappy)
         .finish(df)
         .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
     atomic::write(path, &buf).map_err(anyhow::Error::from)?;
-    Ok(())
+    Ok(buf)
 }
 
 /// Read a parquet file; a missing or unreadable file is a data error (exit 3).

@@ -17,6 +17,7 @@ const LAYERS: &[&[&str]] = &[
     &["dataset", "simulate"],
     &["ingest", "fit", "compensate", "plan"],
     &["report"],
+    &["calibration"],
     &["pipeline"],
     &["project"],
     &["nightly"],

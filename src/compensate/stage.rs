@@ -70,6 +70,22 @@ pub fn identified_params(ds: &Dataset, machine: &Machine) -> anyhow::Result<Vec<
     Ok(p)
 }
 
+/// The nominal model compensation starts from: the machine's nominal, and where the
+/// base frame was identified with the model, that frame as identified (it is where the
+/// session measured from, not an error of the machine: the nominal model stands there
+/// too, and the targets are in that frame).
+pub fn nominal_for(machine: &Machine, identified: &[f64], frame_identified: bool) -> Vec<f64> {
+    let mut nominal = machine.nominal();
+    if frame_identified && let Some(base) = machine.links.first() {
+        for (_, f) in base.fields() {
+            for &(p, _) in &f.params {
+                nominal[p] = identified[p];
+            }
+        }
+    }
+    nominal
+}
+
 pub fn frame(machine: &Machine, rows: &[Compensated]) -> PolarsResult<DataFrame> {
     let mut cols = vec![
         Column::new("target".into(), (1..=rows.len() as u32).collect::<Vec<_>>()),
@@ -100,7 +116,7 @@ fn write_both(csv: &Path, df: &mut DataFrame) -> anyhow::Result<()> {
         .finish(df)
         .map_err(|e| anyhow::anyhow!("writing {}: {e}", csv.display()))?;
     crate::atomic::write(csv, &buf).map_err(anyhow::Error::from)?;
-    table::write_parquet(&csv.with_extension("parquet"), df)
+    table::write_parquet(&csv.with_extension("parquet"), df).map(drop)
 }
 
 /// Counts of a compensation: ok, out of an axis' range, unreachable.
@@ -144,19 +160,8 @@ pub fn compensate_dataset(
     }
     grid_nodes(grid, machine.joints.len()).map_err(crate::error::UsageError)?;
     let identified = identified_params(&ds, &machine)?;
-    let mut nominal = machine.nominal();
-    if ds.frame()?.construction == crate::dataset::frame_json::Construction::Fit {
-        // the base frame identified with the model is where the session measured
-        // from, not an error of the machine: the nominal model stands there too, and
-        // the targets are in that frame
-        if let Some(base) = machine.links.first() {
-            for (_, f) in base.fields() {
-                for &(p, _) in &f.params {
-                    nominal[p] = identified[p];
-                }
-            }
-        }
-    }
+    let nominal =
+        nominal_for(&machine, &identified, ds.frame()?.construction == crate::dataset::frame_json::Construction::Fit);
     let targets = super::targets::read(targets, &machine)?;
     let opts = IkOptions::default();
     let rows = super::compensate(&machine, &nominal, &identified, &targets, &opts);

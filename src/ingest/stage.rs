@@ -348,19 +348,20 @@ pub fn frame_json(machine: &Machine, ing: &Ingested, opts: &IngestOptions, input
 }
 
 /// Write the dataset's ingest files into `dir` (a staging folder: the caller swaps
-/// it in whole), `frame.json` last.
+/// it in whole), `frame.json` last. Returns the hashes of `poses.parquet` and
+/// `machine.toml` as written (the fit's inputs).
 pub fn write_all(
     dir: &Path,
     machine: &Machine,
     ing: &Ingested,
     opts: &IngestOptions,
     inputs: &[InputHash],
-) -> anyhow::Result<()> {
+) -> anyhow::Result<Vec<InputHash>> {
     let (poses, points) = rayon::join(
         || table::write_parquet(&dir.join(dataset::POSES), &mut dataset::records::poses_frame(machine, &ing.poses)?),
         || table::write_parquet(&dir.join(dataset::POINTS), &mut dataset::records::points_frame(&ing.points)?),
     );
-    poses?;
+    let poses = poses?;
     points?;
     table::write_parquet(&dir.join(dataset::REJECTS), &mut dataset::records::rejects_frame(&ing.rejects)?)?;
     let write = |name: &str, bytes: &[u8]| {
@@ -369,7 +370,7 @@ pub fn write_all(
     };
     write(dataset::MACHINE, machine.text.as_bytes())?;
     write(dataset::FRAME, dataset::json::to_string(&frame_json(machine, ing, opts, inputs))?.as_bytes())?;
-    Ok(())
+    Ok(vec![dataset::hash(dataset::POSES, &poses), dataset::hash(dataset::MACHINE, machine.text.as_bytes())])
 }
 
 /// Read a session folder and ingest it, without writing anything.
@@ -432,6 +433,70 @@ pub fn ingest_folder(
     summary.ok_or_else(|| anyhow::anyhow!("the ingest of {} wrote nothing", raw.display()))
 }
 
+/// The machine a session is ingested with: for a frame identified with the model, one
+/// with a base frame link to carry it (a machine tool's file has none: its frame comes
+/// from O, LX and LY), and whether that link was added.
+pub fn machine_for(machine: &Machine, opts: &IngestOptions) -> Result<(Machine, bool), String> {
+    let added =
+        opts.construction == frame_json::Construction::Fit && !crate::machine::tracker_frame::has_base_frame(machine);
+    if added {
+        Ok((crate::machine::tracker_frame::with_base_frame(machine).map_err(|e| e.to_string())?, true))
+    } else {
+        Ok((machine.clone(), false))
+    }
+}
+
+/// What every ingest does once the poses are read: a session that kept none is a data
+/// error naming the cause (`shown` names the session), and an added base frame link
+/// is said.
+pub fn settle(shown: &Path, machine: &Machine, added: bool, ing: &mut Ingested) -> Result<(), DataError> {
+    if ing.poses.is_empty() {
+        return Err(super::nothing_usable::error(shown, ing));
+    }
+    if added {
+        ing.warnings.push(format!(
+            "frame fit: machine {} has no base frame link; one was added (base_x .. base_rz, identified with the model, identify = \"auto\"), and the dataset's machine.toml has it",
+            machine.name
+        ));
+    }
+    Ok(())
+}
+
+/// A session folder read and ingested in memory: the machine it was read with (a base
+/// frame link added where the frame is identified with the model), what ingest made of
+/// it, and its inputs' hashes.
+pub struct Read {
+    pub machine: Machine,
+    pub ingested: Ingested,
+    pub inputs: Vec<InputHash>,
+}
+
+/// Read and ingest the session folder `raw`; nothing is written.
+pub fn read(raw: &Path, machine: &Machine, opts: &IngestOptions, progress: &dyn Progress) -> anyhow::Result<Read> {
+    progress.stage(&format!("ingest {}", raw.display()));
+    let (machine, added) = machine_for(machine, opts).map_err(|e| DataError(format!("{}: {e}", raw.display())))?;
+    let (mut ingested, inputs) = read_and_ingest(raw, &machine, opts)?;
+    settle(raw, &machine, added, &mut ingested)?;
+    Ok(Read { machine, ingested, inputs })
+}
+
+impl Summary {
+    /// What an ingest did, from what it made.
+    pub fn of(ing: &Ingested) -> Summary {
+        let verify = ing.poses.iter().filter(|p| p.set == dataset::Set::Verify).count();
+        Summary {
+            poses: ing.poses.len(),
+            identify: ing.poses.len() - verify,
+            verify,
+            construction: ing.frame.construction,
+            squareness_deg: ing.frame.squareness_deg,
+            lines: ing.frame.lines.iter().map(|l| (l.joint.clone(), l.rms_mm)).collect(),
+            rejects: ing.rejects.clone(),
+            warnings: ing.warnings.clone(),
+        }
+    }
+}
+
 /// Ingest `raw` into the (new, empty) folder `dir`: the caller makes it appear whole.
 pub fn ingest_into(
     raw: &Path,
@@ -440,39 +505,7 @@ pub fn ingest_into(
     opts: &IngestOptions,
     progress: &dyn Progress,
 ) -> anyhow::Result<Summary> {
-    progress.stage(&format!("ingest {}", raw.display()));
-    // a frame identified with the model needs a base frame link to carry it: a machine
-    // tool's file has none (its frame comes from O, LX and LY), so one is added
-    let with_frame;
-    let added =
-        opts.construction == frame_json::Construction::Fit && !crate::machine::tracker_frame::has_base_frame(machine);
-    let machine = if added {
-        with_frame = crate::machine::tracker_frame::with_base_frame(machine)
-            .map_err(|e| DataError(format!("{}: {e}", raw.display())))?;
-        &with_frame
-    } else {
-        machine
-    };
-    let (mut ing, inputs) = read_and_ingest(raw, machine, opts)?;
-    if ing.poses.is_empty() {
-        return Err(super::nothing_usable::error(raw, &ing).into());
-    }
-    if added {
-        ing.warnings.push(format!(
-            "frame fit: machine {} has no base frame link; one was added (base_x .. base_rz, identified with the model, identify = \"auto\"), and the dataset's machine.toml has it",
-            machine.name
-        ));
-    }
-    write_all(dir, machine, &ing, opts, &inputs)?;
-    let verify = ing.poses.iter().filter(|p| p.set == dataset::Set::Verify).count();
-    Ok(Summary {
-        poses: ing.poses.len(),
-        identify: ing.poses.len() - verify,
-        verify,
-        construction: ing.frame.construction,
-        squareness_deg: ing.frame.squareness_deg,
-        lines: ing.frame.lines.iter().map(|l| (l.joint.clone(), l.rms_mm)).collect(),
-        rejects: ing.rejects,
-        warnings: ing.warnings,
-    })
+    let r = read(raw, machine, opts, progress)?;
+    write_all(dir, &r.machine, &r.ingested, opts, &r.inputs)?;
+    Ok(Summary::of(&r.ingested))
 }

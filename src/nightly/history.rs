@@ -200,7 +200,7 @@ pub fn frame(rows: &[Row]) -> PolarsResult<DataFrame> {
 
 /// Write the whole history atomically (temporary file, then rename).
 pub fn write(path: &Path, rows: &[Row]) -> anyhow::Result<()> {
-    table::write_parquet(path, &mut frame(rows)?)
+    table::write_parquet(path, &mut frame(rows)?).map(drop)
 }
 
 /// Sessions in history order (first appearance).

@@ -320,6 +320,31 @@ pub fn draw_figures(dir: &Path, d: &Dataset) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A report in memory: the page as Markdown and as HTML (the figures inline), and each
+/// figure's SVG by its stem.
+#[derive(Debug, Clone)]
+pub struct Rendered {
+    pub markdown: String,
+    pub html: String,
+    pub figures: Vec<(String, String)>,
+    /// What a metrologist must not miss.
+    pub warnings: Vec<String>,
+}
+
+/// The report of `d`, drawn in memory (SVG only).
+pub fn render(d: &Dataset) -> anyhow::Result<Rendered> {
+    register_font()?;
+    let blocks = blocks(d);
+    let mut figures = Vec::new();
+    for fig in figures::all() {
+        let svg = plot::svg(fig.size_for(d), Some(fig.title), &|a| figures::draw(fig.kind, a, d))?;
+        figures.push((fig.stem.to_string(), svg));
+    }
+    let svg_of = |stem: &str| figures.iter().find(|(s, _)| s == stem).map(|(_, v)| v.clone());
+    let html = page::html(&format!("Calibration report: {}", d.name), &blocks, &svg_of);
+    Ok(Rendered { markdown: page::markdown(&blocks), html, figures, warnings: warnings(d) })
+}
+
 /// A report folder: its page, its HTML and its figures are meta's.
 pub const KIND: crate::atomic::Kind =
     crate::atomic::Kind { what: "report", owned: &["report.md", "report.html", "figures"], proof: &["report.md"] };
@@ -354,22 +379,4 @@ pub fn report_dataset(
     crate::atomic::check_apart(&[("report folder", out), ("dataset", dataset)])?;
     let d = data::load(dataset, explicit)?;
     write(out, &d).map_err(|e| e.context(format!("writing the report to {}", out.display())))
-}
-
-/// The report of a dataset being assembled in `staging` that will be `shown`, written
-/// into the (new, empty) folder `out_staging` that will be `out`; returns its warnings.
-pub fn report_staged(
-    staging: &Path,
-    shown: &Path,
-    out_staging: &Path,
-    out: &Path,
-    explicit: Option<&crate::machine::Machine>,
-    progress: &dyn crate::progress::Progress,
-) -> anyhow::Result<Vec<String>> {
-    progress.stage(&format!("report {}", out.display()));
-    let mut d = data::load(staging, explicit)?;
-    d.dir = shown.to_path_buf();
-    d.name = shown.file_name().map_or_else(|| "dataset".into(), |n| n.to_string_lossy().into_owned());
-    fill(out_staging, &d).map_err(|e| e.context(format!("writing the report to {}", out.display())))?;
-    Ok(warnings(&d))
 }

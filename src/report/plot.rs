@@ -38,6 +38,18 @@ where
     Ok(())
 }
 
+/// A figure as SVG text, in memory.
+pub fn svg(
+    size: (u32, u32),
+    title: Option<&str>,
+    draw: &dyn Fn(&DrawingArea<SVGBackend, Shift>) -> DrawResult,
+) -> anyhow::Result<String> {
+    let mut out = String::new();
+    paint(SVGBackend::with_string(&mut out, size).into_drawing_area(), title, draw)
+        .map_err(|e| anyhow::anyhow!("drawing a figure: {e}"))?;
+    Ok(out)
+}
+
 /// Write `stem.svg` and `stem.png` into `dir`: a white page, the title above, then
 /// the drawing (given once per backend).
 pub fn render(
