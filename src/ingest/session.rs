@@ -4,7 +4,7 @@
 
 use super::axes::{self, AxisLog, AxisRow};
 use super::frame::{self, BaseFrame, Construction};
-use super::sa::{self, RawPoint};
+use super::sa::{self, RawPoint, SaFile};
 use super::{FastMap, FastSet};
 pub use crate::dataset::{PointRole as Role, PointRow, PoseRow, Reject, Set};
 use crate::machine::Machine;
@@ -152,85 +152,9 @@ pub fn ingest(
     let line_groups: Vec<(usize, String)> =
         line_joints.iter().map(|&j| (j, opts.roles.line_group(&machine.joints[j].name))).collect();
 
-    // 2. every point with its role
-    let mut located = Vec::new();
-    for (source, f) in parsed {
-        let source: Arc<str> = source.into();
-        for b in f.bad_lines {
-            rejects.push(Reject {
-                source: source.to_string(),
-                line: Some(b.line),
-                name: b.name.unwrap_or_default(),
-                reason: b.reason,
-            });
-        }
-        for p in f.points {
-            match classify(&p, &opts.roles, &line_groups) {
-                Ok((role, key_len)) => {
-                    located.push(Located { source: source.clone(), point: p, role: Some(role), key_len })
-                }
-                Err(reason) => {
-                    rejects.push(Reject {
-                        source: source.to_string(),
-                        line: Some(p.line),
-                        name: p.name.to_string(),
-                        reason,
-                    });
-                    let key_len = p.name.len();
-                    located.push(Located { source: source.clone(), point: p, role: None, key_len });
-                }
-            }
-        }
-    }
-
-    // 3. duplicates, SA's renames included: never a silent overwrite
-    let role_code = |r: Role| match r {
-        Role::Origin => (0u8, 0usize),
-        Role::Line(j) => (1, j),
-        Role::Tip => (2, 0),
-        Role::Retracted => (3, 0),
-    };
-    let mut first_of: FastMap<(u8, usize, &str), usize> =
-        FastMap::with_capacity_and_hasher(located.len(), Default::default());
-    let mut clashes: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
-    let mut renamed = Vec::new();
-    for (i, l) in located.iter().enumerate() {
-        let Some(r) = l.role else { continue };
-        let (c, j) = role_code(r);
-        match first_of.entry((c, j, l.key())) {
-            std::collections::hash_map::Entry::Vacant(e) => {
-                e.insert(i);
-            }
-            std::collections::hash_map::Entry::Occupied(e) => {
-                clashes.entry(*e.get()).or_insert_with(|| vec![*e.get()]).push(i)
-            }
-        }
-        if renamed_base(l.key()).is_some() {
-            renamed.push(i);
-        }
-    }
-    for i in renamed {
-        let l = &located[i];
-        let (c, j) = role_code(l.role.unwrap_or(Role::Tip));
-        if let Some(&base) = renamed_base(l.key()).and_then(|b| first_of.get(&(c, j, b))) {
-            let group = clashes.entry(base).or_insert_with(|| vec![base]);
-            if !group.contains(&i) {
-                group.push(i);
-            }
-        }
-    }
-    // located index -> why it cannot be used
-    let mut duplicate: FastMap<usize, String> = FastMap::default();
-    for idx in clashes.values() {
-        let wh: Vec<String> = idx
-            .iter()
-            .map(|&i| format!("{} line {} (`{}`)", located[i].source, located[i].point.line, located[i].point.name))
-            .collect();
-        let reason = format!("measured more than once: {}: keep one and delete or rename the others", wh.join(", "));
-        for &i in idx {
-            duplicate.insert(i, reason.clone());
-        }
-    }
+    // 2. every point with its role; 3. the duplicates
+    let located = locate(parsed, &opts.roles, &line_groups, &mut rejects);
+    let duplicate = duplicates(&located);
 
     // 4. the axis log
     let log: AxisLog = log?;
@@ -243,28 +167,8 @@ pub fn ingest(
             reason: b.reason.clone(),
         });
     }
-    let mut rows: FastMap<&str, usize> = FastMap::with_capacity_and_hasher(log.rows.len(), Default::default());
-    let mut repeated: FastMap<&str, Vec<usize>> = FastMap::default();
-    for (i, r) in log.rows.iter().enumerate() {
-        if let Some(&first) = rows.get(r.id.as_str()) {
-            repeated.entry(r.id.as_str()).or_insert_with(|| vec![first]).push(i);
-        } else {
-            rows.insert(r.id.as_str(), i);
-        }
-    }
-    let row_of = |id: &str| -> Result<&AxisRow, String> {
-        if let Some(many) = repeated.get(id) {
-            return Err(format!(
-                "the axis log has {} rows `{id}` (lines {}): keep one",
-                many.len(),
-                many.iter().map(|&i| log.rows[i].line.to_string()).collect::<Vec<_>>().join(", ")
-            ));
-        }
-        match rows.get(id) {
-            None => Err(format!("no row `{id}` in the axis log: add it or remove the point")),
-            Some(&i) => Ok(&log.rows[i]),
-        }
-    };
+    let index = LogIndex::new(&log);
+    let row_of = |id: &str| index.row_of(id);
 
     let base = if lineless {
         BaseFrame::fitted_without_lines()
@@ -284,161 +188,10 @@ pub fn ingest(
         )?
     };
 
-    // 7. poses: a tip and its retracted tip, and one axis-log row
-    // Each tip and retracted tip finds its axis-log row by name (one lookup per
-    // point); poses come in the axis log's order, then those not in it by name.
-    let mut tip_of_row: Vec<Option<usize>> = vec![None; log.rows.len()];
-    let mut ret_of_row: Vec<Option<usize>> = vec![None; log.rows.len()];
-    let mut row_measured = vec![false; log.rows.len()];
-    let mut unlogged: BTreeMap<&str, (Option<usize>, Option<usize>)> = BTreeMap::new();
-    for (i, l) in located.iter().enumerate() {
-        let row = rows.get(l.key()).copied();
-        if let Some(r) = row {
-            row_measured[r] = true;
-        }
-        let slot = match (l.role, row) {
-            (Some(Role::Tip), Some(r)) => &mut tip_of_row[r],
-            (Some(Role::Retracted), Some(r)) => &mut ret_of_row[r],
-            (Some(Role::Tip), None) => &mut unlogged.entry(l.key()).or_default().0,
-            (Some(Role::Retracted), None) => &mut unlogged.entry(l.key()).or_default().1,
-            _ => continue,
-        };
-        slot.get_or_insert(i);
-    }
-    let in_log = (0..log.rows.len())
-        .filter(|&r| tip_of_row[r].is_some() || ret_of_row[r].is_some())
-        .map(|r| (log.rows[r].id.as_str(), tip_of_row[r], ret_of_row[r]));
-    let not_in_log = unlogged.iter().map(|(id, (t, r))| (*id, *t, *r));
-    let entries: Vec<(&str, Option<usize>, Option<usize>)> = in_log.chain(not_in_log).collect();
-    // a pose refused for its retraction carries (measured, commanded): when every pose
-    // is refused so, their ratio tells a wrong length unit
-    type Refused = (Reject, Option<(f64, f64)>);
-    let one_pose = |&(id, ti, ri): &(&str, Option<usize>, Option<usize>)| -> Result<(Option<Set>, PoseRow), Refused> {
-        let t = ti.map(|i| &located[i]);
-        let r = ri.map(|i| &located[i]);
-        let reject = |reason: String| {
-            let any = t.or(r);
-            let r = Reject {
-                source: any.map(|l| l.source.to_string()).unwrap_or_default(),
-                line: any.map(|l| l.point.line),
-                name: id.to_string(),
-                reason,
-            };
-            (r, None)
-        };
-        let dup =
-            if duplicate.is_empty() { None } else { [ti, ri].iter().flatten().find_map(|i| duplicate.get(i)).cloned() };
-        if let Some(reason) = dup {
-            return Err(reject(reason));
-        }
-        let (t, r) = match (t, r) {
-            (Some(t), Some(r)) => (t, r),
-            (Some(_), None) => {
-                return Err(reject(format!(
-                    "tip without retracted tip: measure `{id}` again after retracting the spindle ({} group)",
-                    opts.roles.retracted
-                )));
-            }
-            (None, _) => {
-                return Err(reject(format!(
-                    "retracted tip without tip: the tip of `{id}` ({} group) is missing",
-                    opts.roles.tip
-                )));
-            }
-        };
-        let row = match row_of(id) {
-            Ok(row) => row,
-            Err(reason) => {
-                return Err(reject(reason));
-            }
-        };
-        if let Some(k) = (0..machine.joints.len()).find(|&k| {
-            let (lo, hi) = machine.joints[k].range;
-            row.q[k] < lo - 1e-9 || row.q[k] > hi + 1e-9
-        }) {
-            let jt = &machine.joints[k];
-            return Err(reject(format!(
-                "axis-log line {}: {} = {} is outside the axis range {}..{}",
-                row.line, jt.name, row.q[k], jt.range.0, jt.range.1
-            )));
-        }
-        let p = Vector3::from(t.point.xyz);
-        let pr = Vector3::from(r.point.xyz);
-        let d = pr - p;
-        let measured = d.norm();
-        if let Some(c) = row.retract
-            && !((measured - c).abs() <= opts.retract_tolerance_mm)
-        {
-            let (r, _) = reject(format!(
-                "measured retraction {measured:.3} mm differs from the commanded {c:.3} mm by more than {} mm: the spindle or the SMR moved",
-                opts.retract_tolerance_mm
-            ));
-            return Err((r, Some((measured, c))));
-        }
-        if measured < 1e-6 {
-            return Err(reject("tip and retracted tip coincide: no tool axis".into()));
-        }
-        let xyz = base.to_base(&p);
-        let ijk = base.dir_to_base(&d).normalize();
-        Ok((
-            row.set,
-            PoseRow {
-                pose: id.into(),
-                source: t.source.clone(),
-                line: t.point.line,
-                set: Set::Identify,
-                q: row.q.clone(),
-                xyz: xyz.into(),
-                ijk: ijk.into(),
-                retract_measured: measured,
-                retract_commanded: row.retract,
-                env: None,
-                std: None,
-                rot: None,
-            },
-        ))
-    };
-    let mut poses = Vec::with_capacity(entries.len());
-    let mut retractions = Vec::new();
-    for r in entries.par_iter().map(one_pose).collect::<Vec<_>>() {
-        match r {
-            Ok(p) => poses.push(p),
-            Err((r, retraction)) => {
-                rejects.push(r);
-                retractions.extend(retraction);
-            }
-        }
-    }
-    // axis-log rows that no point measured
-    for (r, _) in log.rows.iter().zip(&row_measured).filter(|(_, m)| !**m) {
-        if r.id != opts.roles.origin {
-            rejects.push(Reject {
-                source: axes_file.0.into(),
-                line: Some(r.line),
-                name: r.id.to_string(),
-                reason: "axis-log row with no measured point: measure it or remove the row".into(),
-            });
-        }
-    }
-
-    // 8. identify / verify: as logged, else a seeded split
-    let unassigned: Vec<usize> = (0..poses.len()).filter(|&i| poses[i].0.is_none()).collect();
-    let n_verify = (unassigned.len() as f64 * opts.verify_fraction).round() as usize;
-    let mut shuffled = unassigned.clone();
-    shuffled.shuffle(&mut crate::rng::stream(opts.seed, crate::rng::streams::SPLIT));
-    let verify: FastSet<usize> = shuffled.into_iter().take(n_verify).collect();
-    let poses: Vec<PoseRow> = poses
-        .into_iter()
-        .enumerate()
-        .map(|(i, (set, mut p))| {
-            p.set = set.unwrap_or(if verify.contains(&i) { Set::Verify } else { Set::Identify });
-            p
-        })
-        .collect();
-    if !unassigned.is_empty() && log.has_set_column {
-        warnings.push(format!("{} poses have no set in the axis log: split with seed {}", unassigned.len(), opts.seed));
-    }
-
+    // 7. poses; 8. identify / verify
+    let (poses, retractions) =
+        pair_poses(&located, &index, &duplicate, &base, machine, opts, axes_file.0, &mut rejects);
+    let poses = split(poses, log.has_set_column, opts, &mut warnings);
     let points = located
         .into_iter()
         .map(|l| PointRow {
@@ -583,4 +336,316 @@ fn base_from_lines<'r>(
         opts.construction,
     )
     .map_err(fatal)
+}
+
+/// Step 2 of [`ingest`]: every point with its role (a point whose name fits no role is
+/// a reject, and stays among the points).
+fn locate(
+    parsed: Vec<(String, SaFile)>,
+    roles: &Roles,
+    line_groups: &[(usize, String)],
+    rejects: &mut Vec<Reject>,
+) -> Vec<Located> {
+    let mut located = Vec::new();
+    for (source, f) in parsed {
+        let source: Arc<str> = source.into();
+        for b in f.bad_lines {
+            rejects.push(Reject {
+                source: source.to_string(),
+                line: Some(b.line),
+                name: b.name.unwrap_or_default(),
+                reason: b.reason,
+            });
+        }
+        for p in f.points {
+            match classify(&p, roles, line_groups) {
+                Ok((role, key_len)) => {
+                    located.push(Located { source: source.clone(), point: p, role: Some(role), key_len })
+                }
+                Err(reason) => {
+                    rejects.push(Reject {
+                        source: source.to_string(),
+                        line: Some(p.line),
+                        name: p.name.to_string(),
+                        reason,
+                    });
+                    let key_len = p.name.len();
+                    located.push(Located { source: source.clone(), point: p, role: None, key_len });
+                }
+            }
+        }
+    }
+
+    located
+}
+
+/// Step 3 of [`ingest`]: points measured more than once, SA's renames included (never
+/// a silent overwrite): each such point's index with the reason.
+fn duplicates(located: &[Located]) -> FastMap<usize, String> {
+    let role_code = |r: Role| match r {
+        Role::Origin => (0u8, 0usize),
+        Role::Line(j) => (1, j),
+        Role::Tip => (2, 0),
+        Role::Retracted => (3, 0),
+    };
+    let mut first_of: FastMap<(u8, usize, &str), usize> =
+        FastMap::with_capacity_and_hasher(located.len(), Default::default());
+    let mut clashes: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+    let mut renamed = Vec::new();
+    for (i, l) in located.iter().enumerate() {
+        let Some(r) = l.role else { continue };
+        let (c, j) = role_code(r);
+        match first_of.entry((c, j, l.key())) {
+            std::collections::hash_map::Entry::Vacant(e) => {
+                e.insert(i);
+            }
+            std::collections::hash_map::Entry::Occupied(e) => {
+                clashes.entry(*e.get()).or_insert_with(|| vec![*e.get()]).push(i)
+            }
+        }
+        if renamed_base(l.key()).is_some() {
+            renamed.push(i);
+        }
+    }
+    for i in renamed {
+        let l = &located[i];
+        let (c, j) = role_code(l.role.unwrap_or(Role::Tip));
+        if let Some(&base) = renamed_base(l.key()).and_then(|b| first_of.get(&(c, j, b))) {
+            let group = clashes.entry(base).or_insert_with(|| vec![base]);
+            if !group.contains(&i) {
+                group.push(i);
+            }
+        }
+    }
+    // located index -> why it cannot be used
+    let mut duplicate: FastMap<usize, String> = FastMap::default();
+    for idx in clashes.values() {
+        let wh: Vec<String> = idx
+            .iter()
+            .map(|&i| format!("{} line {} (`{}`)", located[i].source, located[i].point.line, located[i].point.name))
+            .collect();
+        let reason = format!("measured more than once: {}: keep one and delete or rename the others", wh.join(", "));
+        for &i in idx {
+            duplicate.insert(i, reason.clone());
+        }
+    }
+
+    duplicate
+}
+
+/// The axis log's rows by pose id, and the ids logged more than once.
+struct LogIndex<'a> {
+    log: &'a AxisLog,
+    rows: FastMap<&'a str, usize>,
+    repeated: FastMap<&'a str, Vec<usize>>,
+}
+
+impl<'a> LogIndex<'a> {
+    fn new(log: &'a AxisLog) -> LogIndex<'a> {
+        let mut rows: FastMap<&str, usize> = FastMap::with_capacity_and_hasher(log.rows.len(), Default::default());
+        let mut repeated: FastMap<&str, Vec<usize>> = FastMap::default();
+        for (i, r) in log.rows.iter().enumerate() {
+            if let Some(&first) = rows.get(r.id.as_str()) {
+                repeated.entry(r.id.as_str()).or_insert_with(|| vec![first]).push(i);
+            } else {
+                rows.insert(r.id.as_str(), i);
+            }
+        }
+        LogIndex { log, rows, repeated }
+    }
+
+    /// The row of pose `id`, or why there is none to use.
+    fn row_of(&self, id: &str) -> Result<&'a AxisRow, String> {
+        if let Some(many) = self.repeated.get(id) {
+            return Err(format!(
+                "the axis log has {} rows `{id}` (lines {}): keep one",
+                many.len(),
+                many.iter().map(|&i| self.log.rows[i].line.to_string()).collect::<Vec<_>>().join(", ")
+            ));
+        }
+        match self.rows.get(id) {
+            None => Err(format!("no row `{id}` in the axis log: add it or remove the point")),
+            Some(&i) => Ok(&self.log.rows[i]),
+        }
+    }
+}
+
+/// Step 7 of [`ingest`]: the poses, each a tip and its retracted tip and one axis-log
+/// row; poses come in the axis log's order, then those not in it by name. A pose that
+/// cannot be used is a reject; an axis-log row that no point measured too. Returns the
+/// poses with their logged set, and the (measured, commanded) retraction of each pose
+/// refused for it.
+#[allow(clippy::type_complexity)]
+fn pair_poses(
+    located: &[Located],
+    index: &LogIndex,
+    duplicate: &FastMap<usize, String>,
+    base: &BaseFrame,
+    machine: &Machine,
+    opts: &IngestOptions,
+    axes_name: &str,
+    rejects: &mut Vec<Reject>,
+) -> (Vec<(Option<Set>, PoseRow)>, Vec<(f64, f64)>) {
+    // Each tip and retracted tip finds its axis-log row by name (one lookup per
+    // point); poses come in the axis log's order, then those not in it by name.
+    let mut tip_of_row: Vec<Option<usize>> = vec![None; index.log.rows.len()];
+    let mut ret_of_row: Vec<Option<usize>> = vec![None; index.log.rows.len()];
+    let mut row_measured = vec![false; index.log.rows.len()];
+    let mut unlogged: BTreeMap<&str, (Option<usize>, Option<usize>)> = BTreeMap::new();
+    for (i, l) in located.iter().enumerate() {
+        let row = index.rows.get(l.key()).copied();
+        if let Some(r) = row {
+            row_measured[r] = true;
+        }
+        let slot = match (l.role, row) {
+            (Some(Role::Tip), Some(r)) => &mut tip_of_row[r],
+            (Some(Role::Retracted), Some(r)) => &mut ret_of_row[r],
+            (Some(Role::Tip), None) => &mut unlogged.entry(l.key()).or_default().0,
+            (Some(Role::Retracted), None) => &mut unlogged.entry(l.key()).or_default().1,
+            _ => continue,
+        };
+        slot.get_or_insert(i);
+    }
+    let in_log = (0..index.log.rows.len())
+        .filter(|&r| tip_of_row[r].is_some() || ret_of_row[r].is_some())
+        .map(|r| (index.log.rows[r].id.as_str(), tip_of_row[r], ret_of_row[r]));
+    let not_in_log = unlogged.iter().map(|(id, (t, r))| (*id, *t, *r));
+    let entries: Vec<(&str, Option<usize>, Option<usize>)> = in_log.chain(not_in_log).collect();
+    // a pose refused for its retraction carries (measured, commanded): when every pose
+    // is refused so, their ratio tells a wrong length unit
+    type Refused = (Reject, Option<(f64, f64)>);
+    let one_pose = |&(id, ti, ri): &(&str, Option<usize>, Option<usize>)| -> Result<(Option<Set>, PoseRow), Refused> {
+        let t = ti.map(|i| &located[i]);
+        let r = ri.map(|i| &located[i]);
+        let reject = |reason: String| {
+            let any = t.or(r);
+            let r = Reject {
+                source: any.map(|l| l.source.to_string()).unwrap_or_default(),
+                line: any.map(|l| l.point.line),
+                name: id.to_string(),
+                reason,
+            };
+            (r, None)
+        };
+        let dup =
+            if duplicate.is_empty() { None } else { [ti, ri].iter().flatten().find_map(|i| duplicate.get(i)).cloned() };
+        if let Some(reason) = dup {
+            return Err(reject(reason));
+        }
+        let (t, r) = match (t, r) {
+            (Some(t), Some(r)) => (t, r),
+            (Some(_), None) => {
+                return Err(reject(format!(
+                    "tip without retracted tip: measure `{id}` again after retracting the spindle ({} group)",
+                    opts.roles.retracted
+                )));
+            }
+            (None, _) => {
+                return Err(reject(format!(
+                    "retracted tip without tip: the tip of `{id}` ({} group) is missing",
+                    opts.roles.tip
+                )));
+            }
+        };
+        let row = match index.row_of(id) {
+            Ok(row) => row,
+            Err(reason) => {
+                return Err(reject(reason));
+            }
+        };
+        if let Some(k) = (0..machine.joints.len()).find(|&k| {
+            let (lo, hi) = machine.joints[k].range;
+            row.q[k] < lo - 1e-9 || row.q[k] > hi + 1e-9
+        }) {
+            let jt = &machine.joints[k];
+            return Err(reject(format!(
+                "axis-log line {}: {} = {} is outside the axis range {}..{}",
+                row.line, jt.name, row.q[k], jt.range.0, jt.range.1
+            )));
+        }
+        let p = Vector3::from(t.point.xyz);
+        let pr = Vector3::from(r.point.xyz);
+        let d = pr - p;
+        let measured = d.norm();
+        if let Some(c) = row.retract
+            && !((measured - c).abs() <= opts.retract_tolerance_mm)
+        {
+            let (r, _) = reject(format!(
+                "measured retraction {measured:.3} mm differs from the commanded {c:.3} mm by more than {} mm: the spindle or the SMR moved",
+                opts.retract_tolerance_mm
+            ));
+            return Err((r, Some((measured, c))));
+        }
+        if measured < 1e-6 {
+            return Err(reject("tip and retracted tip coincide: no tool axis".into()));
+        }
+        let xyz = base.to_base(&p);
+        let ijk = base.dir_to_base(&d).normalize();
+        Ok((
+            row.set,
+            PoseRow {
+                pose: id.into(),
+                source: t.source.clone(),
+                line: t.point.line,
+                set: Set::Identify,
+                q: row.q.clone(),
+                xyz: xyz.into(),
+                ijk: ijk.into(),
+                retract_measured: measured,
+                retract_commanded: row.retract,
+                env: None,
+                std: None,
+                rot: None,
+            },
+        ))
+    };
+    let mut poses = Vec::with_capacity(entries.len());
+    let mut retractions = Vec::new();
+    for r in entries.par_iter().map(one_pose).collect::<Vec<_>>() {
+        match r {
+            Ok(p) => poses.push(p),
+            Err((r, retraction)) => {
+                rejects.push(r);
+                retractions.extend(retraction);
+            }
+        }
+    }
+    // axis-log rows that no point measured
+    for (r, _) in index.log.rows.iter().zip(&row_measured).filter(|(_, m)| !**m) {
+        if r.id != opts.roles.origin {
+            rejects.push(Reject {
+                source: axes_name.into(),
+                line: Some(r.line),
+                name: r.id.to_string(),
+                reason: "axis-log row with no measured point: measure it or remove the row".into(),
+            });
+        }
+    }
+    (poses, retractions)
+}
+
+/// Step 8 of [`ingest`]: identify / verify as logged, else a seeded split.
+fn split(
+    poses: Vec<(Option<Set>, PoseRow)>,
+    has_set_column: bool,
+    opts: &IngestOptions,
+    warnings: &mut Vec<String>,
+) -> Vec<PoseRow> {
+    let unassigned: Vec<usize> = (0..poses.len()).filter(|&i| poses[i].0.is_none()).collect();
+    let n_verify = (unassigned.len() as f64 * opts.verify_fraction).round() as usize;
+    let mut shuffled = unassigned.clone();
+    shuffled.shuffle(&mut crate::rng::stream(opts.seed, crate::rng::streams::SPLIT));
+    let verify: FastSet<usize> = shuffled.into_iter().take(n_verify).collect();
+    let poses: Vec<PoseRow> = poses
+        .into_iter()
+        .enumerate()
+        .map(|(i, (set, mut p))| {
+            p.set = set.unwrap_or(if verify.contains(&i) { Set::Verify } else { Set::Identify });
+            p
+        })
+        .collect();
+    if !unassigned.is_empty() && has_set_column {
+        warnings.push(format!("{} poses have no set in the axis log: split with seed {}", unassigned.len(), opts.seed));
+    }
+    poses
 }
