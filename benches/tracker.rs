@@ -1,6 +1,6 @@
 //! Ingest of an unattended session whose tracker log holds 5,000,000 samples (issue
 //! 7's target: under 5 s here): the dwell windows (CSV read, time stamps, as-of join,
-//! group-by), then the same ingest as SA exports.
+//! group-by), then the same ingest as SA exports, on the parsed windows.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use meta::ingest::session::{self, IngestOptions};
@@ -28,7 +28,7 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             let conv = tracker_log::convert(&files[0].1, &files[1].1, &m, &opts).unwrap();
             let io = IngestOptions { tracker: opts, ..Default::default() };
-            session::ingest(&[("windows".into(), conv.sa_export)], ("axes", &conv.axes_csv), &m, &io)
+            session::ingest_parsed(vec![("windows".into(), conv.export)], Ok(conv.log), "axes", &m, &io)
                 .unwrap()
                 .poses
                 .len()

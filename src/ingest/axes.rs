@@ -45,6 +45,18 @@ pub enum AxisLogError {
 /// Converted axis values are kept to 1e-9 of their unit: far below any CNC's
 /// resolution, and it makes `A[rad]` and `A[deg]` logs of the same program agree to
 /// the last bit.
+/// A joint value of the log's text in the machine's unit (`factor` from the column's
+/// unit), or why it is none: what a row of the axis log reads, and what the typed
+/// rows of an unattended session's log are made of.
+pub fn joint_value(text: &str, factor: f64, name: &str) -> Result<f64, String> {
+    match super::sa::parse_f64(text).ok_or(()) {
+        Ok(v) if v.is_finite() => Ok(clean(v * factor)),
+        Ok(_) => Err(format!("{name} = `{text}` is not a finite number")),
+        Err(_) if text.is_empty() => Err(format!("{name} is missing")),
+        Err(_) => Err(format!("{name} = `{text}` is not a number")),
+    }
+}
+
 fn clean(v: f64) -> f64 {
     let r = (v * 1e9).round() / 1e9;
     if r.is_finite() { r } else { v }

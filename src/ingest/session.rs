@@ -37,6 +37,11 @@ pub enum IngestError {
     Axes(#[from] axes::AxisLogError),
     #[error("{0}")]
     Session(String),
+    /// A point of the base frame is missing: the origin, or too few points of a line
+    /// (`prefix`: its group or name prefix). Typed, so that a caller that knows why a
+    /// point is missing (its dwell window was rejected) can say so.
+    #[error("{message}")]
+    FramePoint { prefix: String, origin: bool, message: String },
 }
 
 fn fatal(msg: String) -> IngestError {
@@ -105,32 +110,43 @@ fn classify(p: &RawPoint, roles: &Roles, line_groups: &[(usize, String)]) -> Res
     }
 }
 
-/// Ingest parsed inputs. `sa_files` are (file name, contents); `axes` likewise.
+/// Ingest a session's files: `sa_files` are (file name, contents); `axes` likewise.
 pub fn ingest(
     sa_files: &[(String, Vec<u8>)],
     axes_file: (&str, &[u8]),
     machine: &Machine,
     opts: &IngestOptions,
 ) -> Result<Ingested, IngestError> {
-    let mut rejects = Vec::new();
-    let mut warnings = Vec::new();
     if sa_files.is_empty() {
         return Err(fatal("no SA export (*.txt or *.csv besides the axis log) in the session folder".into()));
     }
-
-    // 1. the exports, in one length unit
-    // (the axis log is read at the same time; its errors are reported in step 4)
+    // 1. the exports, in one length unit (the axis log is read at the same time; its
+    // errors are reported in step 4)
     let (parsed, log) = rayon::join(
         || sa_files.par_iter().map(|(name, bytes)| sa::parse_bytes(bytes, name)).collect::<Vec<_>>(),
         || axes::parse(axes_file.1, axes_file.0, machine),
     );
     let mut files = Vec::new();
     for ((name, _), f) in sa_files.iter().zip(parsed) {
-        let f = f?;
-        warnings.extend(f.warnings.iter().cloned());
-        files.push((name.clone(), f));
+        files.push((name.clone(), f?));
     }
-    let parsed = files;
+    ingest_parsed(files, log, axes_file.0, machine, opts)
+}
+
+/// Ingest inputs already read: SA exports as (name, points) and the axis log (an
+/// unattended session's dwell windows arrive this way, typed, with their lines).
+pub fn ingest_parsed(
+    parsed: Vec<(String, SaFile)>,
+    log: Result<AxisLog, axes::AxisLogError>,
+    axes_name: &str,
+    machine: &Machine,
+    opts: &IngestOptions,
+) -> Result<Ingested, IngestError> {
+    let mut rejects = Vec::new();
+    let mut warnings: Vec<String> = parsed.iter().flat_map(|(_, f)| f.warnings.iter().cloned()).collect();
+    if parsed.is_empty() {
+        return Err(fatal("no SA export (*.txt or *.csv besides the axis log) in the session folder".into()));
+    }
     let units: Vec<(&str, &str)> = parsed.iter().map(|(n, f)| (n.as_str(), f.unit.name)).collect();
     if let Some((other, u)) = units.iter().find(|(_, u)| *u != units[0].1) {
         return Err(fatal(format!(
@@ -153,6 +169,7 @@ pub fn ingest(
         line_joints.iter().map(|&j| (j, opts.roles.line_group(&machine.joints[j].name))).collect();
 
     // 2. every point with its role; 3. the duplicates
+    let parsed_names: Vec<String> = parsed.iter().map(|(n, _)| n.clone()).collect();
     let located = locate(parsed, &opts.roles, &line_groups, &mut rejects);
     let duplicate = duplicates(&located);
 
@@ -161,13 +178,13 @@ pub fn ingest(
     warnings.extend(log.warnings.iter().cloned());
     for b in &log.bad_lines {
         rejects.push(Reject {
-            source: axes_file.0.into(),
+            source: axes_name.into(),
             line: Some(b.line),
             name: b.name.clone().unwrap_or_default(),
             reason: b.reason.clone(),
         });
     }
-    let index = LogIndex::new(&log);
+    let index = LogIndex::new(&log, axes_name);
     let row_of = |id: &str| index.row_of(id);
 
     let base = if lineless {
@@ -183,14 +200,13 @@ pub fn ingest(
             &mut warnings,
             machine,
             opts,
-            sa_files,
-            axes_file.0,
+            &parsed_names,
+            axes_name,
         )?
     };
 
     // 7. poses; 8. identify / verify
-    let (poses, retractions) =
-        pair_poses(&located, &index, &duplicate, &base, machine, opts, axes_file.0, &mut rejects);
+    let (poses, retractions) = pair_poses(&located, &index, &duplicate, &base, machine, opts, &mut rejects);
     let poses = split(poses, log.has_set_column, opts, &mut warnings);
     let points = located
         .into_iter()
@@ -221,19 +237,23 @@ fn base_from_lines<'r>(
     warnings: &mut Vec<String>,
     machine: &Machine,
     opts: &IngestOptions,
-    sa_files: &[(String, Vec<u8>)],
+    sa_names: &[String],
     axes_name: &str,
 ) -> Result<BaseFrame, IngestError> {
     // 5. origin
     let origins: Vec<usize> = (0..located.len()).filter(|&i| located[i].role == Some(Role::Origin)).collect();
     let origin_idx = match origins.as_slice() {
         [] => {
-            return Err(fatal(format!(
-                "no origin point `{}` in {}: measure the SMR at the tool tip with all axes at zero and name it {}",
-                opts.roles.origin,
-                sa_files.iter().map(|f| f.0.as_str()).collect::<Vec<_>>().join(", "),
-                opts.roles.origin
-            )));
+            return Err(IngestError::FramePoint {
+                prefix: opts.roles.origin.clone(),
+                origin: true,
+                message: format!(
+                    "no origin point `{}` in {}: measure the SMR at the tool tip with all axes at zero and name it {}",
+                    opts.roles.origin,
+                    sa_names.join(", "),
+                    opts.roles.origin
+                ),
+            });
         }
         [i] => *i,
         many => {
@@ -299,8 +319,10 @@ fn base_from_lines<'r>(
                 }
             }
         }
-        let (fit, outliers) = frame::fit_line_robust(jname, &pts, &vals).map_err(|e| {
-            fatal(format!("{e} (group or prefix `{group}`): measure at least 3 points with {jname} moving alone"))
+        let (fit, outliers) = frame::fit_line_robust(jname, &pts, &vals).map_err(|e| IngestError::FramePoint {
+            prefix: group.clone(),
+            origin: false,
+            message: format!("{e} (group or prefix `{group}`): measure at least 3 points with {jname} moving alone"),
         })?;
         for o in outliers {
             let l = &located[which[o.index]];
@@ -436,12 +458,14 @@ fn duplicates(located: &[Located]) -> FastMap<usize, String> {
 /// The axis log's rows by pose id, and the ids logged more than once.
 struct LogIndex<'a> {
     log: &'a AxisLog,
+    /// the axis log's file name, the source of the rejects it alone causes
+    name: &'a str,
     rows: FastMap<&'a str, usize>,
     repeated: FastMap<&'a str, Vec<usize>>,
 }
 
 impl<'a> LogIndex<'a> {
-    fn new(log: &'a AxisLog) -> LogIndex<'a> {
+    fn new(log: &'a AxisLog, name: &'a str) -> LogIndex<'a> {
         let mut rows: FastMap<&str, usize> = FastMap::with_capacity_and_hasher(log.rows.len(), Default::default());
         let mut repeated: FastMap<&str, Vec<usize>> = FastMap::default();
         for (i, r) in log.rows.iter().enumerate() {
@@ -451,7 +475,7 @@ impl<'a> LogIndex<'a> {
                 rows.insert(r.id.as_str(), i);
             }
         }
-        LogIndex { log, rows, repeated }
+        LogIndex { log, name, rows, repeated }
     }
 
     /// The row of pose `id`, or why there is none to use.
@@ -483,7 +507,6 @@ fn pair_poses(
     base: &BaseFrame,
     machine: &Machine,
     opts: &IngestOptions,
-    axes_name: &str,
     rejects: &mut Vec<Reject>,
 ) -> (Vec<(Option<Set>, PoseRow)>, Vec<(f64, f64)>) {
     // Each tip and retracted tip finds its axis-log row by name (one lookup per
@@ -614,7 +637,7 @@ fn pair_poses(
     for (r, _) in index.log.rows.iter().zip(&row_measured).filter(|(_, m)| !**m) {
         if r.id != opts.roles.origin {
             rejects.push(Reject {
-                source: axes_name.into(),
+                source: index.name.into(),
                 line: Some(r.line),
                 name: r.id.to_string(),
                 reason: "axis-log row with no measured point: measure it or remove the row".into(),

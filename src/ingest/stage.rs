@@ -187,7 +187,6 @@ pub fn resolve_options(raw: &Path, base: IngestOptions) -> anyhow::Result<Ingest
 
 /// Name of the points made from dwell windows, as rejects and points.parquet cite them.
 const WINDOWS_SOURCE: &str = "axes.log.csv (dwell windows)";
-const AXES_ROWS: &str = "axes.log.csv (arrive rows)";
 
 /// An unattended session: points from the tracker log's dwell windows, then the same
 /// ingest as SA exports. Window problems are rejects citing the axis-log line.
@@ -222,23 +221,30 @@ fn ingest_tracker_session(
         ))
         .into());
     }
-    let mut ing = session::ingest(
-        &[(WINDOWS_SOURCE.to_string(), conv.sa_export.clone())],
-        (AXES_ROWS, &conv.axes_csv),
+    let windows = conv.points;
+    let mut ing = session::ingest_parsed(
+        vec![(WINDOWS_SOURCE.to_string(), conv.export)],
+        Ok(conv.log),
+        tracker_log::AXES_LOG,
         machine,
         opts,
     )
     .map_err(|e| {
         // a frame point lost to its dwell window: say why, it is the cause
-        let lost: Vec<String> = conv
-            .rejects
-            .iter()
-            .filter(|b| {
-                b.name.as_deref().is_some_and(|n| n == opts.roles.origin || e.to_string().contains(&format!("`{n}`")))
-            })
-            .take(3)
-            .map(|b| format!("{}, line {}: {}", tracker_log::AXES_LOG, b.line, b.reason))
-            .collect();
+        let lost: Vec<String> = match &e {
+            session::IngestError::FramePoint { prefix, origin, .. } => conv
+                .rejects
+                .iter()
+                .filter(|b| {
+                    b.name
+                        .as_deref()
+                        .is_some_and(|n| if *origin { n == prefix } else { n.starts_with(prefix.as_str()) })
+                })
+                .take(3)
+                .map(|b| format!("{}, line {}: {}", tracker_log::AXES_LOG, b.line, b.reason))
+                .collect(),
+            _ => Vec::new(),
+        };
         let why = if lost.is_empty() {
             String::new()
         } else {
@@ -246,14 +252,9 @@ fn ingest_tracker_session(
         };
         DataError(format!("{}: {e}{why}", raw.display()))
     })?;
-    // cite the axis log's arrive line, not the line of the in-memory export
-    let line_of = |name: &str| conv.arrive_lines.get(name).copied();
-    for r in ing.rejects.iter_mut().filter(|r| r.source == WINDOWS_SOURCE || r.source == AXES_ROWS) {
+    // a reject of a window's point cites the axis log, where its arrive line is
+    for r in ing.rejects.iter_mut().filter(|r| r.source == WINDOWS_SOURCE) {
         r.source = tracker_log::AXES_LOG.into();
-        r.line = line_of(&r.name).or(r.line);
-    }
-    for p in ing.points.iter_mut().filter(|p| p.source.as_ref() == WINDOWS_SOURCE) {
-        p.line = line_of(&p.name).unwrap_or(p.line);
     }
     for b in &conv.rejects {
         ing.rejects.push(session::Reject {
@@ -264,7 +265,7 @@ fn ingest_tracker_session(
         });
     }
     for p in ing.poses.iter_mut() {
-        p.env = conv.points.iter().find(|w| w.name == p.pose.as_str()).map(|w| w.env);
+        p.env = windows.iter().find(|w| w.name == p.pose.as_str()).map(|w| w.env);
     }
     ing.warnings.extend(conv.warnings);
     Ok((ing, inputs))

@@ -137,16 +137,15 @@ pub struct WindowPoint {
     pub env: [f64; 3],
 }
 
-/// What a tracker-log session becomes: an SA-like export and an axis log in memory,
-/// the windows' points, and the poses' rejects.
+/// What a tracker-log session becomes: the windows' points as an export's points and
+/// the tips' rows as an axis log, typed (each at its arrive line), the windows, and the
+/// poses' rejects.
 pub struct Converted {
-    pub sa_export: Vec<u8>,
-    pub axes_csv: Vec<u8>,
+    pub export: super::sa::SaFile,
+    pub log: super::axes::AxisLog,
     pub points: Vec<WindowPoint>,
     pub rejects: Vec<BadLine>,
     pub warnings: Vec<String>,
-    /// Line of each pose's first arrive event in the axis log.
-    pub arrive_lines: std::collections::HashMap<String, usize>,
 }
 
 struct Event {
@@ -351,35 +350,65 @@ pub fn convert(tracker: &[u8], axes: &[u8], machine: &Machine, opts: &TrackerOpt
         warnings.push(format!("{TRACKER_LOG}: no samples"));
     }
 
-    // the in-memory SA export (names only, exact values) and axis log
-    let mut sa_text = String::from("// AXES = CARTESIAN: X,  Y,  Z (mm)\n// Point,  X,  Y,  Z,  Ux,  Uy,  Uz\n");
-    for p in &points {
-        sa_text += &format!(
-            "{},  {:?},  {:?},  {:?},  {:?},  {:?},  {:?}\n",
-            p.name, p.xyz[0], p.xyz[1], p.xyz[2], p.spread[0], p.spread[1], p.spread[2]
-        );
-    }
-    let mut axes_text = String::from("pose");
-    for (j, unit) in machine.joints.iter().zip(&joint_units) {
-        axes_text += &if unit.is_empty() { format!(",{}", j.name) } else { format!(",{}[{unit}]", j.name) };
-    }
-    axes_text += "\n";
-    let mut arrive_lines = std::collections::HashMap::new();
+    // the windows' points, typed, each at its arrive line, and the axis log's rows of
+    // the tips (the retracted tips share them)
+    let export = super::sa::SaFile {
+        unit: crate::units::MM,
+        unit_declared: true,
+        points: points
+            .iter()
+            .map(|p| super::sa::RawPoint {
+                line: p.line,
+                collection: None,
+                group: None,
+                name: p.name.as_str().into(),
+                xyz: p.xyz,
+                extra: Some(Box::new(super::sa::PointExtra { sigma: Some(p.spread), time: None })),
+            })
+            .collect(),
+        bad_lines: Vec::new(),
+        warnings: Vec::new(),
+    };
+    let factors: Vec<f64> = machine
+        .joints
+        .iter()
+        .zip(&joint_units)
+        .map(|(j, unit)| {
+            let prismatic = j.kind == crate::machine::JointKind::Prismatic;
+            crate::units::joint_factor(prismatic, unit).ok_or_else(|| {
+                format!(
+                    "{AXES_LOG}: unknown unit `{unit}` of axis {}: {}",
+                    j.name,
+                    crate::units::joint_unit_hint(prismatic)
+                )
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    let mut rows = Vec::new();
+    let mut bad_lines = Vec::new();
+    let mut seen = std::collections::HashSet::new();
     for e in events.iter().filter(|e| e.arrive) {
-        if arrive_lines.contains_key(&e.pose) {
+        if !seen.insert(e.pose.clone()) || e.pose.ends_with('\'') {
             continue;
         }
-        arrive_lines.insert(e.pose.clone(), e.line);
-        if !e.pose.ends_with('\'') {
-            axes_text += &format!("{},{}\n", e.pose, e.values.join(","));
+        let q: Result<Vec<f64>, String> = machine
+            .joints
+            .iter()
+            .zip(&factors)
+            .zip(&e.values)
+            .map(|((j, f), text)| super::axes::joint_value(text, *f, &j.name))
+            .collect();
+        match q {
+            Ok(q) => rows.push(super::axes::AxisRow {
+                line: e.line,
+                id: e.pose.as_str().into(),
+                q,
+                retract: None,
+                set: None,
+            }),
+            Err(reason) => bad_lines.push(BadLine { line: e.line, name: Some(e.pose.clone()), reason }),
         }
     }
-    Ok(Converted {
-        sa_export: sa_text.into_bytes(),
-        axes_csv: axes_text.into_bytes(),
-        points,
-        rejects,
-        warnings,
-        arrive_lines,
-    })
+    let log = super::axes::AxisLog { rows, bad_lines, warnings: Vec::new(), has_set_column: false };
+    Ok(Converted { export, log, points, rejects, warnings })
 }
