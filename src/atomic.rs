@@ -44,6 +44,12 @@ pub struct Kind {
 #[error("{0}")]
 pub struct Refused(pub String);
 
+impl crate::error::Classified for Refused {
+    fn kind(&self) -> crate::error::Kind {
+        crate::error::Kind::Usage
+    }
+}
+
 /// An I/O error with the path it happened at (std's messages name none).
 fn at(path: &Path, e: std::io::Error) -> std::io::Error {
     std::io::Error::new(e.kind(), format!("{}: {}", path.display(), crate::error::io_reason(&e)))

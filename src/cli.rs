@@ -10,7 +10,7 @@
 //! - 5: another `meta run` holds the lock of the processed root
 
 use crate::cmd::{self, Outcome};
-use crate::error::{DataError, Locked, UsageError};
+use crate::error::{Classified, Kind};
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
@@ -63,23 +63,44 @@ pub enum Command {
     Simulate(cmd::simulate::Args),
 }
 
-/// Exit code for an error: usage errors found after parsing are 2, data errors (bad
-/// files, bad definitions, a refused fit) 3, a held lock 5, everything else 1.
+/// The kind of one cause of an error, if it is of a type of the library. Every error
+/// type of the library is listed here (tests/architecture.rs checks it).
+fn kind_of(cause: &(dyn std::error::Error + 'static)) -> Option<Kind> {
+    macro_rules! classified {
+        ($($t:ty),* $(,)?) => {
+            $(if let Some(e) = cause.downcast_ref::<$t>() {
+                return Some(e.kind());
+            })*
+        };
+    }
+    classified!(
+        crate::error::DataError,
+        crate::error::Locked,
+        crate::error::UsageError,
+        crate::atomic::Refused,
+        crate::machine::MachineError,
+        crate::identify::IdentifyError,
+        crate::ingest::sa::SaError,
+        crate::ingest::axes::AxisLogError,
+        crate::ingest::session::IngestError,
+        crate::plan::build::PlanError,
+        crate::plan::output::NcError,
+        crate::nightly::spc::SpcError,
+        crate::nightly::lock::LockError,
+        crate::report::layout::RecordError,
+    );
+    None
+}
+
+/// Exit code for an error: the gravest kind among its causes (a held lock over a
+/// usage error over a data error); a cause of no library type is a failure (1).
 pub fn exit_code(err: &anyhow::Error) -> u8 {
-    let any = |f: &dyn Fn(&(dyn std::error::Error + 'static)) -> bool| err.chain().any(f);
-    if any(&|c| c.is::<Locked>()) {
-        EXIT_LOCKED
-    } else if any(&|c| c.is::<UsageError>() || c.is::<crate::atomic::Refused>()) {
-        EXIT_USAGE
-    } else if any(&|c| {
-        c.is::<DataError>()
-            || c.is::<crate::machine::MachineError>()
-            || c.is::<crate::identify::IdentifyError>()
-            || c.is::<crate::ingest::session::IngestError>()
-    }) {
-        EXIT_DATA
-    } else {
-        EXIT_FAILURE
+    let kind = err.chain().filter_map(kind_of).max().unwrap_or(Kind::Failure);
+    match kind {
+        Kind::Failure => EXIT_FAILURE,
+        Kind::Data => EXIT_DATA,
+        Kind::Usage => EXIT_USAGE,
+        Kind::Locked => EXIT_LOCKED,
     }
 }
 

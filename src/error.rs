@@ -1,8 +1,46 @@
-//! The errors every layer shares. A [`DataError`] is an input that cannot be used as
-//! it is (a bad file, a bad definition, a refused fit): its message names the file,
-//! the line and what to do, and the command line maps it to exit code 3. Everything
-//! else that goes wrong is a failure of meta or of the system (exit 1). Only `cli`
-//! knows the exit codes.
+//! The errors every layer shares, and the [`Kind`] every error of the library has. A
+//! [`DataError`] is an input that cannot be used as it is (a bad file, a bad
+//! definition, a refused fit): its message names the file, the line and what to do.
+//! Each layer's own error type says the kind of each of its variants
+//! ([`Classified`], an exhaustive match: a new variant without a kind does not
+//! compile); what is of no such type is a failure of meta or of the system. Only
+//! `cli` knows the exit codes, one per kind.
+
+/// What an error is to the one who ran meta (the command line gives each its exit code).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Kind {
+    /// meta or the system failed (I/O, a bug).
+    Failure,
+    /// An input cannot be used as it is.
+    Data,
+    /// The command cannot be run as given (after parsing: a path, a flag value).
+    Usage,
+    /// Another run holds the lock.
+    Locked,
+}
+
+/// An error type of the library that knows its [`Kind`].
+pub trait Classified: std::error::Error + 'static {
+    fn kind(&self) -> Kind;
+}
+
+impl Classified for DataError {
+    fn kind(&self) -> Kind {
+        Kind::Data
+    }
+}
+
+impl Classified for Locked {
+    fn kind(&self) -> Kind {
+        Kind::Locked
+    }
+}
+
+impl Classified for UsageError {
+    fn kind(&self) -> Kind {
+        Kind::Usage
+    }
+}
 
 /// A data error: the input cannot be used as it is. Carries its own message.
 #[derive(Debug, thiserror::Error)]

@@ -9,7 +9,7 @@
 use crate::dataset;
 use crate::error::{DataError, io_reason};
 use crate::fit::{self, stage::Fitted};
-use crate::ingest::{self, frame::Construction, session::Roles};
+use crate::ingest::{self, frame::Construction, options::IngestLayer, session::Roles};
 use crate::machine::Machine;
 use crate::progress::Progress;
 use std::path::{Path, PathBuf};
@@ -72,6 +72,10 @@ pub struct Pipeline {
     /// The folder relative paths in the file are relative to: the pipeline file's.
     #[serde(skip)]
     pub base: PathBuf,
+    /// The ingest settings of the command's flags, over each session's own
+    /// `dataset.toml` (which is over the pipeline's).
+    #[serde(skip)]
+    pub flags: IngestLayer,
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -276,6 +280,7 @@ impl Pipeline {
         }
         if let Some(s) = o.seed {
             self.seed = s;
+            self.flags.seed = Some(s);
         }
         if let Some(f) = o.folds {
             self.folds = f;
@@ -340,21 +345,45 @@ impl Pipeline {
         }
     }
 
-    /// Ingest options: the defaults, the pipeline's values over them (a session's own
-    /// dataset.toml goes over these in turn).
-    pub fn ingest_options(&self) -> crate::ingest::session::IngestOptions {
-        let mut o = crate::ingest::session::IngestOptions { seed: self.seed, ..Default::default() };
-        if let Some(f) = self.frame {
-            o.construction = f;
+    /// The pipeline's layer of the ingest settings (a session's `dataset.toml` goes
+    /// over it, the flags over both).
+    pub fn ingest_layer(&self) -> IngestLayer {
+        IngestLayer {
+            frame: self.frame,
+            roles: self.roles.clone(),
+            retract_tolerance_mm: self.retract_tolerance_mm,
+            seed: Some(self.seed),
+            ..IngestLayer::default()
         }
-        if let Some(r) = &self.roles {
-            o.roles = r.clone();
-        }
-        if let Some(t) = self.retract_tolerance_mm {
-            o.retract_tolerance_mm = t;
-        }
-        o
     }
+
+    /// The ingest options of session `raw`.
+    pub fn ingest_options(&self, raw: &Path) -> anyhow::Result<crate::ingest::session::IngestOptions> {
+        ingest::resolve_options(raw, &self.ingest_layer(), &self.flags)
+    }
+
+    /// Everything a session's results depend on besides its files and the machine:
+    /// each stage's settings, serialized. A nightly run hashes it into the session's
+    /// key, so that a setting added to a stage enters the key with it.
+    pub fn stage_settings(&self) -> StageSettings<'_> {
+        StageSettings {
+            meta_version: env!("CARGO_PKG_VERSION"),
+            ingest: [self.ingest_layer(), self.flags.clone()],
+            fit: self.fit_request(),
+            drift: &self.drift,
+        }
+    }
+}
+
+/// The settings of every stage of a session, as [`Pipeline::stage_settings`] gives them.
+#[derive(Debug, serde::Serialize)]
+pub struct StageSettings<'a> {
+    pub meta_version: &'static str,
+    /// The pipeline's and the flags' ingest layers (the session's dataset.toml is one
+    /// of its files).
+    pub ingest: [IngestLayer; 2],
+    pub fit: fit::Request,
+    pub drift: &'a Drift,
 }
 
 /// `path` made absolute against the current folder, without `.` and `..`.
@@ -471,7 +500,7 @@ pub fn stage_session(
     progress: &dyn Progress,
 ) -> anyhow::Result<StagedSession> {
     crate::atomic::check_apart(&[("processed folder", processed), ("report folder", reports), ("session", raw)])?;
-    let opts = ingest::resolve_options(raw, p.ingest_options())?;
+    let opts = p.ingest_options(raw)?;
     let request = p.fit_request();
     let staged = crate::atomic::Staged::begin(processed, dataset::KIND)?;
     let staging = staged.path();
@@ -519,6 +548,71 @@ pub fn stage_session(
 mod tests {
     use super::*;
 
+    /// Every key a pipeline has either changes the settings a nightly key hashes, or is
+    /// named here as one that changes no session's results. A key added to the
+    /// pipeline without either fails this test, so that no result-changing setting
+    /// can be left out of the key.
+    #[test]
+    fn every_pipeline_key_that_changes_results_changes_the_nightly_key() {
+        // keys that change no session's results: where things go, what is done with
+        // the sessions (`mode`, `plan`), words for people
+        const NOT_RESULTS: &[&str] = &["description", "mode", "machine", "raw", "processed", "reports", "plan"];
+        // another value of each key that changes results
+        const OTHER: &[(&str, &str)] = &[
+            ("seed", "seed = 7"),
+            ("folds", "folds = 3"),
+            ("bootstrap", "bootstrap = 11"),
+            ("sigma", "sigma = [0.1, 0.1, 0.1, 0.001, 0.001, 0.001]"),
+            ("frame", "frame = \"paper\""),
+            ("fix", "fix = [\"L1\"]"),
+            ("free", "free = [\"L1\"]"),
+            ("roles", "roles = { origin = \"O2\" }"),
+            ("retract_tolerance_mm", "retract_tolerance_mm = 0.5"),
+            ("drift", "drift = { baseline = 7 }"),
+            ("reject", "reject = { enabled = false }"),
+            ("loss", "loss = \"huber\""),
+            ("lambda_rule", "lambda_rule = \"gavin\""),
+        ];
+        let base = "machine = \"compound5\"\nraw = \"r\"\n";
+        let key = |text: &str| {
+            let p = Pipeline::from_toml(text, Path::new("/p/pipelines/n.toml")).unwrap().resolve(&Overrides::default());
+            serde_json::to_string(&p.stage_settings()).unwrap()
+        };
+        let p = Pipeline::from_toml(base, Path::new("/p/pipelines/n.toml")).unwrap();
+        let table: toml::Table = toml::from_str(&toml::to_string(&p).unwrap()).unwrap();
+        let mut keys: Vec<String> = table.keys().cloned().collect();
+        // keys serialized only when set
+        keys.extend(["sigma", "frame", "roles", "retract_tolerance_mm"].map(String::from));
+        keys.sort();
+        keys.dedup();
+        let plain = key(base);
+        for k in keys.iter().filter(|k| !NOT_RESULTS.contains(&k.as_str())) {
+            let Some((_, line)) = OTHER.iter().find(|(name, _)| name == k) else {
+                panic!(
+                    "pipeline key `{k}`: say whether it changes results (OTHER, with another value) or not (NOT_RESULTS)"
+                )
+            };
+            assert_ne!(key(&format!("{base}{line}\n")), plain, "`{line}` does not change the nightly key");
+        }
+        // and a flag's seed (over each session's dataset.toml) enters it too
+        let p = Pipeline::from_toml(base, Path::new("/p/pipelines/n.toml"))
+            .unwrap()
+            .resolve(&Overrides { seed: Some(0), ..Default::default() });
+        assert_ne!(serde_json::to_string(&p.stage_settings()).unwrap(), plain);
+    }
+
+    #[test]
+    fn flags_go_over_a_sessions_dataset_toml_which_goes_over_the_pipeline() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("dataset.toml"), "seed = 5\nretract_tolerance_mm = 2.0\n").unwrap();
+        let text = "machine = \"compound5\"\nraw = \"r\"\nseed = 3\nretract_tolerance_mm = 0.5\nframe = \"paper\"\n";
+        let p = Pipeline::from_toml(text, Path::new("/p/pipelines/n.toml")).unwrap().resolve(&Overrides::default());
+        let o = p.ingest_options(dir.path()).unwrap();
+        assert_eq!((o.seed, o.retract_tolerance_mm, o.construction), (5, 2.0, Construction::Paper));
+        let p = p.resolve(&Overrides { seed: Some(9), ..Default::default() });
+        assert_eq!(p.ingest_options(dir.path()).unwrap().seed, 9, "the flag over dataset.toml");
+    }
+
     #[test]
     fn flags_override_and_folders_default_from_the_raw_name() {
         let text = "machine = \"compound5\"\nraw = \"../data/raw/cell1\"\nseed = 3\n";
@@ -534,6 +628,9 @@ mod tests {
         assert_eq!((p.folds, p.bootstrap, p.mode), (5, 1000, Mode::Single));
         let mut back = Pipeline::from_toml(&p.to_toml(), Path::new("/elsewhere/r.toml")).unwrap();
         back.base = p.base.clone();
+        // the flags' seed is the file's seed now; the flags themselves are not a file's
+        assert_eq!(p.flags.seed, Some(9));
+        back.flags = p.flags.clone();
         assert_eq!(back, p, "the resolved configuration reads back as itself, from anywhere");
         assert_eq!(normalize(Path::new("a/b/../c/./d")), Path::new("a/c/d"));
     }

@@ -16,6 +16,7 @@ pub enum Done {
 
 /// The files of a project for `machine` (a built-in's name) at the absolute folder
 /// `dir`, run by the binary `meta` (absolute).
+// Long: the texts of the files `meta init` writes, one after another.
 pub fn files(dir: &Path, machine: &str, meta: &Path) -> Vec<(PathBuf, String)> {
     let nightly_toml = dir.join("pipelines/nightly.toml");
     // the units run commands: each path quoted for its reader, so that a folder

@@ -14,7 +14,8 @@ const LAYERS: &[&[&str]] = &[
     &["machine"],
     &["kinematics"],
     &["identify"],
-    &["dataset", "simulate"],
+    &["dataset"],
+    &["simulate"],
     &["ingest", "fit", "compensate", "plan"],
     &["report"],
     &["calibration"],
@@ -207,4 +208,86 @@ fn the_checks_see_the_imports() {
     let c = code("use crate::{fit::x, machine};\n// use crate::cli;\nlet a = crate::units::MM; // crate::report\n");
     let p: Vec<String> = crate_paths(&c).into_iter().map(|(a, _)| a).collect();
     assert_eq!(p, vec!["fit", "machine", "units"]);
+}
+
+/// Every error type of the library (a `thiserror` derive) has its kind, and the
+/// command line's `kind_of` knows it: an error type left out would exit 1 whatever
+/// its variants say.
+#[test]
+fn every_error_type_has_an_exit_code() {
+    let (src, files) = sources();
+    let cli = std::fs::read_to_string(src.join("cli.rs")).unwrap();
+    let registry = cli.split("classified!(").nth(1).unwrap_or("");
+    let registry = &registry[..registry.find(");").unwrap_or(0)];
+    let mut problems = Vec::new();
+    for (file, code) in &files {
+        let code = code.split("#[cfg(test)]").next().unwrap_or("");
+        for (i, _) in code.match_indices("thiserror::Error") {
+            let rest = &code[i..];
+            let at =
+                [("pub enum ", 9), ("pub struct ", 11)].iter().filter_map(|(k, n)| rest.find(k).map(|i| i + n)).min();
+            let Some(at) = at else { continue };
+            let name = ident_at(&rest[at..]);
+            if !registry.contains(&format!("::{name},")) {
+                problems
+                    .push(format!("{}: error type `{name}` is not in cli.rs's classified!(..) list", file.display()));
+            }
+            if !code.contains(&format!("Classified for {name}")) {
+                problems.push(format!("{}: error type `{name}` has no `impl Classified`", file.display()));
+            }
+        }
+    }
+    assert!(registry.contains("MachineError"), "the test found no registry in cli.rs");
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
+}
+
+/// The longest a function may be without a reason written above it (`// Long: ...`).
+const LONGEST_FUNCTION: usize = 90;
+
+#[test]
+fn no_long_function_without_a_reason() {
+    let (src, files) = sources();
+    let mut problems = Vec::new();
+    for (file, code) in &files {
+        let Some((_, sub)) = module_of(&src, file) else { continue };
+        if sub == "tests" || sub.ends_with("_tests") {
+            continue;
+        }
+        let raw: Vec<String> = std::fs::read_to_string(file).unwrap().lines().map(String::from).collect();
+        // unit tests at the end of a file may be long
+        let lines: Vec<&str> = code.split("#[cfg(test)]").next().unwrap_or("").lines().collect();
+        for (i, l) in lines.iter().enumerate() {
+            let t = l.trim_start();
+            let t = t.strip_prefix("pub ").or_else(|| t.strip_prefix("pub(crate) ")).unwrap_or(t);
+            let t = t.strip_prefix("pub(super) ").unwrap_or(t);
+            let Some(name) = t.strip_prefix("fn ").map(ident_at) else { continue };
+            let (mut depth, mut started, mut end) = (0i64, false, i);
+            'body: for (j, m) in lines.iter().enumerate().skip(i) {
+                for c in m.chars() {
+                    match c {
+                        '{' => (depth, started) = (depth + 1, true),
+                        '}' => depth -= 1,
+                        _ => {}
+                    }
+                    if started && depth == 0 {
+                        end = j;
+                        break 'body;
+                    }
+                }
+                if !started && m.trim_end().ends_with(';') {
+                    break;
+                }
+            }
+            let length = end + 1 - i;
+            let above = raw[i.saturating_sub(12)..i].join("\n");
+            if length > LONGEST_FUNCTION && !above.contains("// Long:") {
+                problems.push(format!(
+                    "{}:{}: fn {name} is {length} lines: split it along its steps, or say why not above it (`// Long: ...`)",
+                    file.display(),
+                    i + 1
+                ));
+            }
+        }
+    }
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
 }

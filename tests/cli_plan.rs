@@ -233,3 +233,39 @@ fn a_plan_pipeline_plans_and_reports_and_meta_report_draws_a_plan() {
     std::fs::write(pipelines.join("raw.toml"), "mode = \"single\"\nmachine = \"compound5\"\n").unwrap();
     meta().arg("run").arg(pipelines.join("raw.toml")).assert().code(3).stderr(predicate::str::contains("no `raw`"));
 }
+
+/// plan.json is read back typed: a damaged one, or one of another version, is a data
+/// error (exit 3) that names the file and says to plan again; the plan read back is
+/// the plan written.
+#[test]
+fn a_damaged_plan_json_is_a_data_error_that_names_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("plan");
+    meta().args(["plan", "--poses", "20", "--candidates", "500", "--out"]).arg(&out).assert().success();
+    let path = out.join("plan.json");
+    let plan = meta::plan::output::PlanJson::read(&path).unwrap();
+    assert_eq!((plan.poses, plan.criterion), (20, meta::plan::Criterion::Minimax));
+    assert_eq!(plan.parameters.len(), plan.planned_std.len());
+    let report = dir.path().join("report");
+    meta().arg("report").arg(&out).arg("--out").arg(&report).assert().success();
+    let text = std::fs::read_to_string(&path).unwrap();
+    for (what, damaged) in [
+        ("a cut file", text[..text.len() / 2].to_string()),
+        ("a number as text", text.replacen("\"poses\": 20", "\"poses\": \"twenty\"", 1)),
+        ("another version", text.replacen("\"schema\": ", "\"schema\": 1", 1)),
+        ("not JSON", "plan".to_string()),
+    ] {
+        std::fs::write(&path, damaged).unwrap();
+        meta()
+            .arg("report")
+            .arg(&out)
+            .arg("--out")
+            .arg(&report)
+            .assert()
+            .code(3)
+            .stderr(predicate::str::contains("plan.json"))
+            .stderr(predicate::str::contains("meta plan` again").or(predicate::str::contains("plan again")))
+            .stderr(predicate::str::contains("panicked").not());
+        let _ = what;
+    }
+}

@@ -39,8 +39,10 @@ fn root(dir: &Path, n: usize) -> PathBuf {
 /// The history's rows as (session, parameter, key, identified, std, alarm), in order.
 fn history(dir: &Path) -> Vec<(String, String, String, f64, f64, String)> {
     let rows = meta::nightly::history::read(&dir.join("processed/history.parquet")).unwrap();
-    let mut v: Vec<_> =
-        rows.into_iter().map(|r| (r.session, r.parameter, r.key, r.identified, r.std, r.alarm)).collect();
+    let mut v: Vec<_> = rows
+        .into_iter()
+        .map(|r| (r.session, r.parameter, r.key, r.identified, r.std, r.alarm.as_str().to_string()))
+        .collect();
     v.sort_by(|a, b| (&a.0, &a.1).cmp(&(&b.0, &b.1)));
     v
 }

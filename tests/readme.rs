@@ -19,6 +19,7 @@
 //! | the lock (exit 5), crash safety, reruns | `cli_run` |
 //! | the drift charts' false alarms and detection | `drift_charts`, `nightly::spc::tests` |
 //! | figures readable at 1 to 1000 poses and sessions; frames apart in parameters.png | `report::layout_tests`, `nightly::report::tests` |
+//! | one order of the ingest settings: flag > dataset.toml > pipeline > default | `pipeline::tests::flags_go_over_a_sessions_dataset_toml_which_goes_over_the_pipeline` |
 //! | the gross-error refusal names the ways out | `robust::too_many_gross_errors_is_a_data_error_that_names_the_ways_out` |
 
 use assert_cmd::Command;

@@ -51,6 +51,7 @@ pub struct Args {
 }
 
 /// The lines `meta fit` prints.
+// Long: the lines `meta fit` prints, one after another.
 pub fn summary(machine: &Machine, rep: &FitReport, warnings: &[String], dir: &Path) -> String {
     let f = &rep.fit;
     let mut s = format!(

@@ -2,7 +2,8 @@
 
 use super::Outcome;
 use crate::ingest::frame::Construction;
-use crate::ingest::session::{IngestOptions, Reject};
+use crate::ingest::options::IngestLayer;
+use crate::ingest::session::Reject;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
@@ -53,19 +54,14 @@ pub fn print_rejects(rejects: &[Reject], table: &Path) {
 
 pub fn run(args: Args) -> anyhow::Result<Outcome> {
     let machine = crate::machine::builtin::resolve(&args.machine, Path::new("."))?;
-    let mut opts = crate::ingest::resolve_options(&args.raw, IngestOptions::default())?;
-    if let Some(f) = args.frame {
-        opts.construction = f;
-    }
-    if let Some(s) = args.seed {
-        opts.seed = s;
-    }
-    if let Some(c) = args.clock_offset {
-        opts.tracker.clock_offset_s = c;
-    }
-    if let Some(t) = args.retract_tolerance {
-        opts.retract_tolerance_mm = t;
-    }
+    let flags = IngestLayer {
+        frame: args.frame,
+        seed: args.seed,
+        clock_offset_s: args.clock_offset,
+        retract_tolerance_mm: args.retract_tolerance,
+        ..IngestLayer::default()
+    };
+    let opts = crate::ingest::resolve_options(&args.raw, &IngestLayer::default(), &flags)?;
     let out = args.out.clone().unwrap_or_else(|| default_out(&args.raw));
     let progress = super::progress::Terminal::new();
     let s = crate::ingest::ingest_folder(&args.raw, &out, &machine, &opts, &progress)?;

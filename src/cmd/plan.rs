@@ -9,20 +9,6 @@ use crate::plan::build::{self, Built, Request, Target};
 use crate::plan::output;
 use std::path::{Path, PathBuf};
 
-#[derive(clap::ValueEnum, Clone, Copy, Debug)]
-pub enum CriterionArg {
-    /// The largest ratio of a parameter's predicted std to its target.
-    Minimax,
-    /// D-optimal: the largest determinant of the information.
-    D,
-    /// A-optimal: the smallest sum of the relative variances.
-    A,
-    /// E-optimal (O3): the largest smallest eigenvalue of the relative information.
-    E,
-    /// The largest noise amplification index O4 of the relative information.
-    O4,
-}
-
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// The machine: a built-in by name or a machine file.
@@ -48,8 +34,8 @@ pub struct Args {
     /// `measure`, the half strokes).
     #[arg(long, value_parser = parse_stroke)]
     pub stroke: Vec<(String, f64, f64)>,
-    #[arg(long, value_enum, default_value_t = CriterionArg::Minimax)]
-    pub criterion: CriterionArg,
+    #[arg(long, value_enum, default_value_t = Criterion::Minimax)]
+    pub criterion: Criterion,
     /// Axis speed for the sequencing, NAME=SPEED (mm/s or deg/s; default 50 mm/s for a
     /// prismatic joint, 10 deg/s for a revolute one).
     #[arg(long, value_parser = parse_speed)]
@@ -100,13 +86,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         verify: args.verify,
         candidates: args.candidates as usize,
         seed: args.seed,
-        criterion: match args.criterion {
-            CriterionArg::Minimax => Criterion::Minimax,
-            CriterionArg::D => Criterion::D,
-            CriterionArg::A => Criterion::A,
-            CriterionArg::E => Criterion::E,
-            CriterionArg::O4 => Criterion::O4,
-        },
+        criterion: args.criterion,
         positions_only: args.positions_only,
         retract: args.retract,
         nc: args.nc.then_some(NcSettings { dwell_s: args.dwell }),
@@ -138,7 +118,7 @@ pub fn execute(machine: &crate::machine::Machine, settings: &Settings, out: &Pat
     let target = match &settings.target_std {
         Some(path) => {
             let text = crate::text::read(path).map_err(|e| DataError(format!("--target-std: {e}")))?;
-            Target::parse(&text, path).map_err(|e| DataError(e.to_string()))?
+            Target::parse(&text, path)?
         }
         None => Target::default(),
     };
@@ -165,7 +145,7 @@ pub fn execute(machine: &crate::machine::Machine, settings: &Settings, out: &Pat
         retract: settings.retract,
         linear_retraction: settings.nc.is_some(),
     };
-    let built = build::build(machine, &req).map_err(|e| DataError(e.to_string()))?;
+    let built = build::build(machine, &req)?;
     let files = write(out, machine, &req, &built, settings.retract, settings.nc)?;
     Ok(summary(&built, &req, &files, out))
 }
@@ -196,11 +176,11 @@ pub fn write(
                 built.verify.len(),
                 built.seed
             );
-            Some(output::nc(machine, &rows, &req.speeds, n.dwell_s, &header).map_err(|e| DataError(e.to_string()))?)
+            Some(output::nc(machine, &rows, &req.speeds, n.dwell_s, &header)?)
         }
         None => None,
     };
-    let json = output::json(built, built.verify.len(), req.poses);
+    let json = output::PlanJson::of(built, built.verify.len(), req.poses);
     output::write(out, machine, &rows, &json, program.as_deref())
         .map_err(|e| e.context(format!("writing the plan to {}", out.display())))?;
     let mut files = vec!["plan.csv", "plan.parquet", "plan.json"];

@@ -170,8 +170,8 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
     println!(
         "wrote {} ({} identify + {} verify poses, {} points) to {}",
         machine.name,
-        session.poses.iter().filter(|p| p.set == "identify").count(),
-        session.poses.iter().filter(|p| p.set == "verify").count(),
+        session.poses.iter().filter(|p| p.set == crate::dataset::Set::Identify).count(),
+        session.poses.iter().filter(|p| p.set == crate::dataset::Set::Verify).count(),
         session.points.len(),
         args.out.display()
     );

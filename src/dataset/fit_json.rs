@@ -102,7 +102,8 @@ pub struct FrameUncertainty {
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FitSettingsJson {
     /// `least squares`, `huber` or `cauchy` (IRLS, sandwich covariance).
-    pub loss: String,
+    #[serde(with = "loss_text")]
+    pub loss: crate::identify::robust::Loss,
     /// The solver's lambda update: nielsen or gavin.
     pub lambda_rule: crate::identify::LambdaRule,
     pub folds: usize,
@@ -112,6 +113,27 @@ pub struct FitSettingsJson {
     #[serde(deserialize_with = "super::json::sigmas")]
     pub sigma: [f64; 6],
     pub frame_uncertainty: Option<FrameUncertainty>,
+}
+
+/// The loss as fit.json names it (`least squares`, `huber`, `cauchy`): the words of
+/// the report, not the pipeline's keys.
+mod loss_text {
+    use crate::identify::robust::Loss;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(loss: &Loss, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(loss.as_str())
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Loss, D::Error> {
+        let text = String::deserialize(d)?;
+        Loss::ALL.into_iter().find(|l| l.as_str() == text).ok_or_else(|| {
+            serde::de::Error::custom(format!(
+                "loss `{text}` is none of {}",
+                Loss::ALL.map(|l| format!("`{}`", l.as_str())).join(", ")
+            ))
+        })
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]

@@ -20,7 +20,18 @@ pub fn read<T: serde::de::DeserializeOwned>(
     struct Version {
         schema: Option<u32>,
     }
-    let version: Option<u32> = serde_json::from_slice::<Version>(&bytes).ok().and_then(|v| v.schema);
+    let version = match serde_json::from_slice::<Version>(&bytes) {
+        Ok(v) => v.schema,
+        // cut short or not JSON: damaged, whatever version wrote it
+        Err(e) if e.is_syntax() || e.is_eof() => {
+            return Err(DataError(format!(
+                "{}: damaged (not valid JSON: {e}): run `meta {stage}` again",
+                path.display()
+            ))
+            .into());
+        }
+        Err(_) => None,
+    };
     if version != Some(super::SCHEMA) {
         return Err(DataError(format!(
             "{}: written by another version of meta (schema {}, this one reads {}): run `meta {stage}` again",

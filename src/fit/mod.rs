@@ -77,7 +77,7 @@ pub struct Settings {
 }
 
 /// What a user asks of a fit (flags or a pipeline), before the machine is known.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct Request {
     pub folds: usize,
     pub bootstrap: usize,
@@ -290,6 +290,7 @@ pub fn auto_free(
 
 /// Identify, verify, cross-validate and bootstrap. Progress counts the folds and
 /// replicates as they finish.
+// Long: the fit's steps, each a call, and the report they fill.
 pub fn run(
     machine: &Machine,
     poses: &[PoseIn],
@@ -301,40 +302,7 @@ pub fn run(
     let all_ident = observations(poses, false);
     let verify = observations(poses, true);
     let nominal = settings.start.clone().unwrap_or_else(|| machine.nominal());
-    let problem = Problem::new(machine, &all_ident, settings.free.clone(), settings.sigma)?;
-    let identifiability = identify::identifiability::analyse(&problem, &nominal, &settings.lm.identifiability);
-    if !identifiability.is_identifiable() {
-        return Err(IdentifyError::NotIdentifiable(Box::new(identifiability)));
-    }
-    let robust = identify::robust::identify(
-        machine,
-        &all_ident,
-        &settings.free,
-        settings.sigma,
-        &nominal,
-        &settings.lm,
-        &settings.reject,
-    )?;
-    let mut robust = robust;
-    if settings.loss != Loss::None {
-        // from the least-squares solution already found (the loss's own first fit is
-        // then converged at once), and every pose judged against the fit reported
-        robust.fit = identify::robust::fit_with_loss(
-            machine,
-            &all_ident,
-            &settings.free,
-            settings.sigma,
-            &robust.fit.params,
-            &settings.lm,
-            settings.loss,
-        )?
-        .0;
-        let (stats, cov) = identify::diagnostics::diagnose_with(&problem, &robust.fit, false);
-        robust.threshold =
-            identify::diagnostics::threshold(settings.reject.alpha, all_ident.len(), cov.dof, cov.k).sqrt();
-        robust.stats = stats;
-        robust.covariance = cov;
-    }
+    let (robust, identifiability) = identify_poses(machine, &all_ident, &nominal, settings)?;
     let fit = robust.fit.clone();
     // the rest works on the poses that stayed
     let ident: Vec<Observation> = robust.kept.iter().map(|&i| all_ident[i].clone()).collect();
@@ -370,39 +338,15 @@ pub fn run(
     };
     let std_frame =
         frame_covariance.as_ref().map(|c| (0..c.nrows()).map(|i| c[(i, i)].max(0.0).sqrt()).collect::<Vec<f64>>());
-
     let all: Vec<Observation> = poses.iter().map(|p| p.obs.clone()).collect();
     let residuals_before = identify::residuals(machine, &nominal, &all);
     let residuals_after = identify::residuals(machine, &fit.params, &all);
-    let of_set = |r: &[[f64; 6]], v: bool| -> Vec<[f64; 6]> {
-        poses.iter().zip(r).filter(|(p, _)| p.verify == v).map(|(_, r)| *r).collect()
-    };
-    let verification =
-        (!verify.is_empty()).then(|| Table4::new(&of_set(&residuals_before, true), &of_set(&residuals_after, true)));
-    let unflagged = |r: &[[f64; 6]]| -> Vec<[f64; 6]> {
-        verify_idx.iter().filter(|i| !flagged_verify.contains(i)).map(|&i| r[i]).collect()
-    };
-    let verification_unflagged = (!flagged_verify.is_empty() && flagged_verify.len() < verify_idx.len())
-        .then(|| Table4::new(&unflagged(&residuals_before), &unflagged(&residuals_after)));
-    let verification_before_rejection = (!rejected.is_empty() && !verify.is_empty()).then(|| {
-        let first_after = identify::residuals(machine, &robust.first.params, &verify);
-        Table4::new(&of_set(&residuals_before, true), &first_after)
-    });
-    // in sample: the poses the final fit used
-    let kept_set: Vec<bool> = {
-        let mut k = vec![false; poses.len()];
-        for &i in &robust.kept {
-            k[ident_idx[i]] = true;
-        }
-        k
-    };
-    let in_fit =
-        |r: &[[f64; 6]]| -> Vec<[f64; 6]> { (0..poses.len()).filter(|&i| kept_set[i]).map(|i| r[i]).collect() };
-    let in_sample = Table4::new(&in_fit(&residuals_before), &in_fit(&residuals_after));
+    let tables =
+        Tables::new(machine, poses, &ident_idx, &robust, &flagged_verify, (&residuals_before, &residuals_after));
 
     progress.start("folds and bootstrap", (settings.folds + settings.bootstrap) as u64);
     let folds = resample::cross_validate(machine, &ident, settings, progress);
-    let cv = resample::aggregate(&folds, &in_sample);
+    let cv = resample::aggregate(&folds, &tables.in_sample);
     let std_scale = if settings.loss == Loss::None { resample::scaled_std_factor(&fit) } else { 1.0 };
     let replicates = resample::bootstrap(machine, &ident, &fit, settings, progress);
     progress.done();
@@ -417,8 +361,8 @@ pub fn run(
         identifiability,
         n_identify: ident.len(),
         n_verify: verify.len(),
-        verification,
-        in_sample,
+        verification: tables.verification,
+        in_sample: tables.in_sample,
         residuals_before,
         residuals_after,
         folds,
@@ -430,9 +374,84 @@ pub fn run(
         threshold: robust.threshold,
         verify_threshold,
         flagged_verify,
-        verification_unflagged,
-        verification_before_rejection,
+        verification_unflagged: tables.unflagged,
+        verification_before_rejection: tables.before_rejection,
     })
+}
+
+/// The identification of the identify poses: refused when they cannot determine the
+/// free parameters; the search for gross errors; then the robust loss, if one is
+/// asked, from the least-squares solution, every pose judged against it.
+fn identify_poses(
+    machine: &Machine,
+    all_ident: &[Observation],
+    nominal: &[f64],
+    settings: &Settings,
+) -> Result<(identify::robust::RobustFit, identify::identifiability::Identifiability), IdentifyError> {
+    let problem = Problem::new(machine, all_ident, settings.free.clone(), settings.sigma)?;
+    let identifiability = identify::identifiability::analyse(&problem, nominal, &settings.lm.identifiability);
+    if !identifiability.is_identifiable() {
+        return Err(IdentifyError::NotIdentifiable(Box::new(identifiability)));
+    }
+    let (free, sigma) = (&settings.free, settings.sigma);
+    let mut robust =
+        identify::robust::identify(machine, all_ident, free, sigma, nominal, &settings.lm, &settings.reject)?;
+    if settings.loss != Loss::None {
+        // from the least-squares solution already found (the loss's own first fit is
+        // then converged at once), and every pose judged against the fit reported
+        let start = robust.fit.params.clone();
+        robust.fit =
+            identify::robust::fit_with_loss(machine, all_ident, free, sigma, &start, &settings.lm, settings.loss)?.0;
+        let (stats, cov) = identify::diagnostics::diagnose_with(&problem, &robust.fit, false);
+        robust.threshold =
+            identify::diagnostics::threshold(settings.reject.alpha, all_ident.len(), cov.dof, cov.k).sqrt();
+        robust.stats = stats;
+        robust.covariance = cov;
+    }
+    Ok((robust, identifiability))
+}
+
+/// The paper's Table 4 of the verify poses (without the flagged ones, and with the
+/// fit before the rejection, where those differ), and in sample.
+struct Tables {
+    verification: Option<Table4>,
+    unflagged: Option<Table4>,
+    before_rejection: Option<Table4>,
+    in_sample: Table4,
+}
+
+impl Tables {
+    fn new(
+        machine: &Machine,
+        poses: &[PoseIn],
+        ident_idx: &[usize],
+        robust: &identify::robust::RobustFit,
+        flagged_verify: &[usize],
+        (before, after): (&[[f64; 6]], &[[f64; 6]]),
+    ) -> Tables {
+        let verify_idx: Vec<usize> = (0..poses.len()).filter(|&i| poses[i].verify).collect();
+        let pick =
+            |r: &[[f64; 6]], idx: &mut dyn Iterator<Item = usize>| -> Vec<[f64; 6]> { idx.map(|i| r[i]).collect() };
+        let verify = |r: &[[f64; 6]]| pick(r, &mut verify_idx.iter().copied());
+        let verification = (!verify_idx.is_empty()).then(|| Table4::new(&verify(before), &verify(after)));
+        let unflagged =
+            |r: &[[f64; 6]]| pick(r, &mut verify_idx.iter().copied().filter(|i| !flagged_verify.contains(i)));
+        let unflagged = (!flagged_verify.is_empty() && flagged_verify.len() < verify_idx.len())
+            .then(|| Table4::new(&unflagged(before), &unflagged(after)));
+        let before_rejection = (!robust.rejected.is_empty() && !verify_idx.is_empty()).then(|| {
+            let verify_obs: Vec<Observation> = verify_idx.iter().map(|&i| poses[i].obs.clone()).collect();
+            let first_after = identify::residuals(machine, &robust.first.params, &verify_obs);
+            Table4::new(&verify(before), &first_after)
+        });
+        // in sample: the poses the final fit used
+        let mut kept = vec![false; poses.len()];
+        for &i in &robust.kept {
+            kept[ident_idx[i]] = true;
+        }
+        let in_fit = |r: &[[f64; 6]]| pick(r, &mut (0..poses.len()).filter(|&i| kept[i]));
+        let in_sample = Table4::new(&in_fit(before), &in_fit(after));
+        Tables { verification, unflagged, before_rejection, in_sample }
+    }
 }
 
 #[cfg(test)]

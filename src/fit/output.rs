@@ -155,7 +155,7 @@ pub fn fit_json(
             flagged: b.params.iter().filter(|p| p.flagged).map(|p| p.name.clone()).collect(),
         }),
         settings: fit_json::FitSettingsJson {
-            loss: settings.loss.as_str().into(),
+            loss: settings.loss,
             lambda_rule: settings.lm.rule,
             folds: settings.folds,
             bootstrap: settings.bootstrap,

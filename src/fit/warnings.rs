@@ -6,6 +6,7 @@ use super::verify::change;
 use super::{FitReport, PoseIn};
 use crate::machine::Machine;
 
+// Long: a list of independent checks, a paragraph each, in the order the report shows them.
 pub fn warnings(machine: &Machine, poses: &[PoseIn], rep: &FitReport) -> Vec<String> {
     let mut w = Vec::new();
     let f = &rep.fit;

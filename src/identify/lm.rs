@@ -260,6 +260,7 @@ impl Damped {
 }
 
 /// Run weighted LM from `x0`. Never fails: how it ended is in `termination`.
+// Long: the Levenberg-Marquardt iteration as one loop in the order of Nielsen's algorithm; its state (x, lambda, nu, the last Jacobian) would otherwise travel through every call.
 pub fn minimise<P: LeastSquares + ?Sized>(problem: &P, x0: &[f64], opts: &FitOptions) -> Solution {
     let m = problem.n_params();
     let n = problem.n_residuals();

@@ -118,6 +118,24 @@ pub enum IdentifyError {
     SearchBound { rounds: usize },
 }
 
+impl crate::error::Classified for IdentifyError {
+    fn kind(&self) -> crate::error::Kind {
+        use crate::error::Kind;
+        match self {
+            IdentifyError::NoPoses
+            | IdentifyError::TooFewPoses { .. }
+            | IdentifyError::JointCount { .. }
+            | IdentifyError::NonFinite { .. }
+            | IdentifyError::MixedOrientation { .. }
+            | IdentifyError::NothingFree
+            | IdentifyError::NotIdentifiable(_)
+            | IdentifyError::TooManyRejected { .. } => Kind::Data,
+            // the search's bound is meta's failure, not the session's
+            IdentifyError::SearchBound { .. } => Kind::Failure,
+        }
+    }
+}
+
 impl<'a> Problem<'a> {
     pub fn new(
         machine: &'a Machine,

@@ -67,6 +67,7 @@ pub const SEARCH_ROUNDS_PER_POSE: usize = 3;
 /// Identify with rejection of gross errors (or, with `reject.enabled == false`, just
 /// identify and diagnose). The identifiability of the free parameters is the caller's
 /// to check (`identifiability::analyse`): the refits here skip it.
+// Long: the rounds of the search share the poses kept and rejected, the fit and the bound; its pieces (set_aside_far, Refit) are out already.
 pub fn identify(
     machine: &Machine,
     obs: &[Observation],
@@ -92,11 +93,7 @@ pub fn identify(
     let mut kept: Vec<usize> = (0..obs.len()).collect();
     let mut rejected = Vec::new();
     let most = (reject.max_fraction * obs.len() as f64).floor() as usize;
-    // Several gross errors pull a least-squares fit towards them until none stands
-    // out (masking). Where the fit shows that it may be so (a reduced chi2 above 2, or
-    // a pose beyond the threshold), a robust fit first (Cauchy weights per pose) finds
-    // them all; those far from it are set aside at once, and the search below goes on
-    // from the fit of the rest. A clean session with the right sigmas skips it.
+    let refit = Refit { machine, obs, free, sigma, opts };
     // (the diagnosis of the first fit, kept for the search below when it is clean)
     let mut diagnosed = None;
     let suspicious = reject.enabled
@@ -107,34 +104,8 @@ pub fn identify(
             diagnosed = Some((stats, cov));
             far
         });
-    if suspicious {
-        let (robust, stats, cov) = cauchy(&problem, &first);
-        let thr = diagnostics::threshold(reject.alpha, obs.len(), cov.dof, cov.k);
-        // set aside at once only what is clearly far (twice the threshold): those are
-        // the errors that mask the rest. A pose near the threshold is left to the
-        // search one at a time with the ordinary covariance, which judges it without
-        // the robust estimate's few % of misreadings (and without a refit to bring it
-        // back when the final fit predicts it well)
-        let mut far: Vec<(usize, f64)> =
-            stats.iter().enumerate().filter(|(_, s)| s.external > FAR * thr).map(|(i, s)| (i, s.external)).collect();
-        far.sort_by(|a, b| b.1.total_cmp(&a.1));
-        if far.len() > most {
-            return Err(IdentifyError::TooManyRejected {
-                would: far.len(),
-                poses: obs.len(),
-                most,
-                share: reject.max_fraction,
-            });
-        }
-        if !far.is_empty() {
-            for &(i, q) in &far {
-                rejected.push(Rejection { index: i, studentized: q.sqrt(), threshold: thr.sqrt() });
-            }
-            kept.retain(|i| !far.iter().any(|f| f.0 == *i));
-            let sub: Vec<Observation> = kept.iter().map(|&i| obs[i].clone()).collect();
-            let p = Problem::new(machine, &sub, free.to_vec(), sigma)?;
-            fit = super::solve(&p, &robust, opts);
-        }
+    if suspicious && let Some(f) = set_aside_far(&problem, &first, &refit, reject, most, &mut kept, &mut rejected)? {
+        fit = f;
     }
     // Every round rejects a pose, brings one back or ends, and a pose comes back at
     // most once: at most n + n rejections and n comebacks, so the search ends within
@@ -168,9 +139,7 @@ pub fn identify(
                 }
                 rejected.push(Rejection { index: kept[w], studentized: q(s).sqrt(), threshold: thr.sqrt() });
                 kept.remove(w);
-                let sub: Vec<Observation> = kept.iter().map(|&i| obs[i].clone()).collect();
-                let p = Problem::new(machine, &sub, free.to_vec(), sigma)?;
-                fit = super::solve(&p, &fit.params, opts);
+                fit = refit.solve(&kept, &fit.params)?;
             }
             _ => {
                 // a pose set aside that the final fit predicts within its threshold
@@ -185,9 +154,7 @@ pub fn identify(
                     came_back[r.index] = true;
                     kept.push(r.index);
                     kept.sort();
-                    let sub: Vec<Observation> = kept.iter().map(|&i| obs[i].clone()).collect();
-                    let p = Problem::new(machine, &sub, free.to_vec(), sigma)?;
-                    fit = super::solve(&p, &fit.params, opts);
+                    fit = refit.solve(&kept, &fit.params)?;
                     continue;
                 }
                 let mut all = vec![None; obs.len()];
@@ -204,6 +171,63 @@ pub fn identify(
     }
     // not reached: see the bound above
     Err(IdentifyError::SearchBound { rounds: SEARCH_ROUNDS_PER_POSE * obs.len() + 1 })
+}
+
+/// The poses and the model the search refits on the poses it keeps.
+struct Refit<'a> {
+    machine: &'a Machine,
+    obs: &'a [Observation],
+    free: &'a [usize],
+    sigma: Sigma,
+    opts: &'a FitOptions,
+}
+
+impl Refit<'_> {
+    /// The fit of the poses `kept` (indices into `obs`) from `start`.
+    fn solve(&self, kept: &[usize], start: &[f64]) -> Result<FitOutcome, IdentifyError> {
+        let sub: Vec<Observation> = kept.iter().map(|&i| self.obs[i].clone()).collect();
+        let p = Problem::new(self.machine, &sub, self.free.to_vec(), self.sigma)?;
+        Ok(super::solve(&p, start, self.opts))
+    }
+}
+
+/// Several gross errors pull a least-squares fit towards them until none stands out
+/// (masking). Where the fit shows that it may be so (a reduced chi2 above 2, or a
+/// pose beyond the threshold), a robust fit first (Cauchy weights per pose) finds
+/// them all; those far from it are set aside at once (moved from `kept` to
+/// `rejected`), and the search goes on from the fit of the rest, returned. A clean
+/// session with the right sigmas skips this.
+fn set_aside_far(
+    problem: &Problem,
+    first: &FitOutcome,
+    refit: &Refit,
+    reject: &RejectOptions,
+    most: usize,
+    kept: &mut Vec<usize>,
+    rejected: &mut Vec<Rejection>,
+) -> Result<Option<FitOutcome>, IdentifyError> {
+    let n = refit.obs.len();
+    let (robust, stats, cov) = cauchy(problem, first);
+    let thr = diagnostics::threshold(reject.alpha, n, cov.dof, cov.k);
+    // set aside at once only what is clearly far (twice the threshold): those are the
+    // errors that mask the rest. A pose near the threshold is left to the search one
+    // at a time with the ordinary covariance, which judges it without the robust
+    // estimate's few % of misreadings (and without a refit to bring it back when the
+    // final fit predicts it well)
+    let mut far: Vec<(usize, f64)> =
+        stats.iter().enumerate().filter(|(_, s)| s.external > FAR * thr).map(|(i, s)| (i, s.external)).collect();
+    far.sort_by(|a, b| b.1.total_cmp(&a.1));
+    if far.len() > most {
+        return Err(IdentifyError::TooManyRejected { would: far.len(), poses: n, most, share: reject.max_fraction });
+    }
+    if far.is_empty() {
+        return Ok(None);
+    }
+    for &(i, q) in &far {
+        rejected.push(Rejection { index: i, studentized: q.sqrt(), threshold: thr.sqrt() });
+    }
+    kept.retain(|i| !far.iter().any(|f| f.0 == *i));
+    Ok(Some(refit.solve(kept, &robust)?))
 }
 
 /// A fit with Cauchy weights per pose, as far as the search for gross errors needs it:
@@ -273,6 +297,9 @@ pub enum Loss {
 }
 
 impl Loss {
+    pub const ALL: [Loss; 3] = [Loss::None, Loss::Huber, Loss::Cauchy];
+
+    /// The loss in the report's words (and fit.json's).
     pub fn as_str(self) -> &'static str {
         match self {
             Loss::None => "least squares",

@@ -42,6 +42,18 @@ pub enum AxisLogError {
     Header { source_name: String, line: usize, message: String },
 }
 
+impl crate::error::Classified for AxisLogError {
+    fn kind(&self) -> crate::error::Kind {
+        match self {
+            AxisLogError::Io { .. }
+            | AxisLogError::Empty { .. }
+            | AxisLogError::Binary { .. }
+            | AxisLogError::Encoding { .. }
+            | AxisLogError::Header { .. } => crate::error::Kind::Data,
+        }
+    }
+}
+
 /// Converted axis values are kept to 1e-9 of their unit: far below any CNC's
 /// resolution, and it makes `A[rad]` and `A[deg]` logs of the same program agree to
 /// the last bit.
@@ -71,6 +83,7 @@ enum Column {
     Ignored,
 }
 
+// Long: one pass over the log's lines with the header's column map.
 pub fn parse(mut reader: impl Read, source_name: &str, machine: &Machine) -> Result<AxisLog, AxisLogError> {
     let mut bytes = Vec::new();
     reader

@@ -1,10 +1,13 @@
 //! What an ingest is told: the names that give points their roles, and the options
-//! of the pairing, the frame, the split and the dwell windows.
+//! of the pairing, the frame, the split and the dwell windows; and where each comes
+//! from. An [`IngestLayer`] is what one source sets; [`IngestOptions::resolve`] lays
+//! them over the defaults in one order, the same for every command:
+//! the defaults < the pipeline < the session's `dataset.toml` < the command's flags.
 
 use super::frame::Construction;
 use std::collections::BTreeMap;
 
-/// Point names that give each point its role (formats.md defaults; a pipeline or a
+/// Point names that give each point its role (docs/formats.md defaults; a pipeline or a
 /// `dataset.toml` may override them).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -60,5 +63,81 @@ impl Default for IngestOptions {
             tracker: Default::default(),
             table: None,
         }
+    }
+}
+
+/// The ingest settings one source gives: a pipeline, a session's `dataset.toml` (this
+/// is its schema), or a command's flags. What a layer leaves out (`None`) stays as
+/// the layers below it set it.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IngestLayer {
+    pub roles: Option<Roles>,
+    /// File name of the axis log inside the session folder.
+    pub axes_file: Option<String>,
+    pub retract_tolerance_mm: Option<f64>,
+    pub frame: Option<Construction>,
+    /// Seed of the identify/verify split when the axis log has no set column.
+    pub seed: Option<u64>,
+    /// Dwell windows of a tracker-log session.
+    pub tracker: Option<super::tracker_log::TrackerOptions>,
+    /// A session given as one table of poses.
+    pub table: Option<super::table_session::TableSpec>,
+    /// Tracker clock minus machine clock (s): `meta ingest --clock-offset`, over the
+    /// `[tracker]` table's (a flag only: not read from a file).
+    #[serde(skip_deserializing)]
+    pub clock_offset_s: Option<f64>,
+}
+
+impl IngestOptions {
+    /// The options of `layers` over the defaults, lowest first; each layer is named
+    /// (the file, `flags`) in what it is refused for.
+    pub fn resolve(layers: &[(&str, &IngestLayer)]) -> Result<IngestOptions, String> {
+        let mut o = IngestOptions::default();
+        for (from, layer) in layers {
+            o.apply(from, layer)?;
+        }
+        Ok(o)
+    }
+
+    fn apply(&mut self, from: &str, l: &IngestLayer) -> Result<(), String> {
+        if let Some(r) = &l.roles {
+            self.roles = r.clone();
+        }
+        if let Some(a) = &l.axes_file {
+            self.axes_file = a.clone();
+        }
+        if let Some(t) = l.retract_tolerance_mm {
+            if !(t > 0.0 && t.is_finite()) {
+                return Err(format!("{from}: retract_tolerance_mm must be a positive number of mm"));
+            }
+            self.retract_tolerance_mm = t;
+        }
+        if let Some(s) = l.seed {
+            self.seed = s;
+        }
+        if let Some(t) = &l.tracker {
+            t.check().map_err(|e| format!("{from}: [tracker] {e}"))?;
+            self.tracker = *t;
+        }
+        if let Some(c) = l.clock_offset_s {
+            self.tracker.clock_offset_s = c;
+        }
+        if let Some(t) = &l.table {
+            self.table = Some(t.clone());
+            // a table has no lines to build a frame from
+            self.construction = Construction::Fit;
+        }
+        if let Some(f) = l.frame {
+            // a frame asked below the table's layer yields to it (the pipeline's, for
+            // every session); one asked in it or above it is refused
+            if self.table.is_some() && f != Construction::Fit {
+                return Err(format!(
+                    "{from}: a [table] session has no O / LX / LY points: its frame can only be \"fit\" (identified with the model)"
+                ));
+            }
+            self.construction = f;
+        }
+        Ok(())
     }
 }

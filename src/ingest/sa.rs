@@ -1,4 +1,4 @@
-//! Spatial Analyzer "Export ASCII Points" files, in every dialect formats.md lists:
+//! Spatial Analyzer "Export ASCII Points" files, in every dialect docs/formats.md lists:
 //! `//` comment header (all optional; the AXES line carries the length unit, the
 //! format line names the columns), comma-plus-spaces or tab separators, names
 //! `Collection, Group, Point` | `Group, Point` | `Point` | none, optional `Ux Uy Uz`
@@ -86,6 +86,20 @@ pub enum SaError {
     UnknownUnit { source_name: String, line: usize, unit: String },
     #[error("{source_name}: no point could be read (first problem: line {line}: {reason})")]
     NoPoints { source_name: String, line: usize, reason: String },
+}
+
+impl crate::error::Classified for SaError {
+    fn kind(&self) -> crate::error::Kind {
+        match self {
+            // an export that cannot be read is one the session names wrong
+            SaError::Io { .. }
+            | SaError::Empty { .. }
+            | SaError::Binary { .. }
+            | SaError::Encoding { .. }
+            | SaError::UnknownUnit { .. }
+            | SaError::NoPoints { .. } => crate::error::Kind::Data,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -209,6 +223,7 @@ pub fn parse(mut reader: impl Read, source_name: &str) -> Result<SaFile, SaError
     parse_bytes(&bytes, source_name)
 }
 
+// Long: one pass over the bytes, the hot path of ingest (docs/benchmarks.md): the line's state (its number, the header, the unit, the collection) stays in the loop's locals.
 pub fn parse_bytes(bytes: &[u8], source_name: &str) -> Result<SaFile, SaError> {
     let src = source_name.to_string();
     let bytes = bytes.strip_prefix(b"\xef\xbb\xbf").unwrap_or(bytes);
@@ -431,6 +446,7 @@ fn coord(text: &str, axis: &str, unit: LengthUnit) -> Result<f64, String> {
     }
 }
 
+// Long: the fields of a point's line, one after another.
 fn read_point(
     fields: &[&str],
     columns: Option<&[Col]>,

@@ -44,6 +44,16 @@ pub enum IngestError {
     FramePoint { prefix: String, origin: bool, message: String },
 }
 
+impl crate::error::Classified for IngestError {
+    fn kind(&self) -> crate::error::Kind {
+        match self {
+            IngestError::Sa(e) => e.kind(),
+            IngestError::Axes(e) => e.kind(),
+            IngestError::Session(_) | IngestError::FramePoint { .. } => crate::error::Kind::Data,
+        }
+    }
+}
+
 fn fatal(msg: String) -> IngestError {
     IngestError::Session(msg)
 }
@@ -185,28 +195,16 @@ pub fn ingest_parsed(
         });
     }
     let index = LogIndex::new(&log, axes_name);
-    let row_of = |id: &str| index.row_of(id);
 
+    let inputs = Inputs { located: &located, duplicate: &duplicate, index: &index, machine, opts };
     let base = if lineless {
         BaseFrame::fitted_without_lines()
     } else {
-        base_from_lines(
-            &located,
-            &line_groups,
-            &line_joints,
-            &duplicate,
-            &row_of,
-            &mut rejects,
-            &mut warnings,
-            machine,
-            opts,
-            &parsed_names,
-            axes_name,
-        )?
+        base_from_lines(&inputs, &line_groups, &line_joints, &parsed_names, &mut rejects, &mut warnings)?
     };
 
     // 7. poses; 8. identify / verify
-    let (poses, retractions) = pair_poses(&located, &index, &duplicate, &base, machine, opts, &mut rejects);
+    let (poses, retractions) = pair_poses(&inputs, &base, &mut rejects);
     let poses = split(poses, log.has_set_column, opts, &mut warnings);
     let points = located
         .into_iter()
@@ -224,23 +222,47 @@ pub fn ingest_parsed(
     Ok(Ingested { poses, points, rejects, frame: base, unit, warnings, retractions })
 }
 
+/// What the frame's and the poses' steps read: the points, their duplicates, the axis
+/// log, the machine and the options.
+struct Inputs<'a> {
+    located: &'a [Located],
+    duplicate: &'a FastMap<usize, String>,
+    index: &'a LogIndex<'a>,
+    machine: &'a Machine,
+    opts: &'a IngestOptions,
+}
+
 /// Sections 5 and 6 of [`ingest`]: the origin and the axis lines, and the base frame
 /// they make.
-#[allow(clippy::too_many_arguments)]
-fn base_from_lines<'r>(
-    located: &[Located],
+fn base_from_lines(
+    inp: &Inputs,
     line_groups: &[(usize, String)],
     line_joints: &[usize],
-    duplicate: &FastMap<usize, String>,
-    row_of: &dyn Fn(&str) -> Result<&'r AxisRow, String>,
+    sa_names: &[String],
     rejects: &mut Vec<Reject>,
     warnings: &mut Vec<String>,
-    machine: &Machine,
-    opts: &IngestOptions,
-    sa_names: &[String],
-    axes_name: &str,
 ) -> Result<BaseFrame, IngestError> {
-    // 5. origin
+    let origin = find_origin(inp, sa_names, warnings)?;
+    let mut fits = Vec::new();
+    for (j, group) in line_groups {
+        fits.push(fit_axis_line(inp, *j, group, &origin, rejects, warnings)?);
+    }
+    let second = fits.pop().ok_or_else(|| fatal("missing line".into()))?;
+    let first = fits.pop().ok_or_else(|| fatal("missing line".into()))?;
+    BaseFrame::build(
+        origin,
+        first,
+        second,
+        frame::model_direction(inp.machine, line_joints[0]),
+        frame::model_direction(inp.machine, line_joints[1]),
+        inp.opts.construction,
+    )
+    .map_err(fatal)
+}
+
+/// Section 5: the one origin point, measured with all axes at zero.
+fn find_origin(inp: &Inputs, sa_names: &[String], warnings: &mut Vec<String>) -> Result<Vector3<f64>, IngestError> {
+    let (located, opts) = (inp.located, inp.opts);
     let origins: Vec<usize> = (0..located.len()).filter(|&i| located[i].role == Some(Role::Origin)).collect();
     let origin_idx = match origins.as_slice() {
         [] => {
@@ -266,11 +288,11 @@ fn base_from_lines<'r>(
             )));
         }
     };
-    match row_of(located[origin_idx].key()) {
+    match inp.index.row_of(located[origin_idx].key()) {
         Ok(r) if r.q.iter().any(|v| v.abs() > 1e-9) => {
             return Err(fatal(format!(
                 "{}, line {}: the origin `{}` must be measured with all axes at zero, the log has {:?}",
-                axes_name, r.line, r.id, r.q
+                inp.index.name, r.line, r.id, r.q
             )));
         }
         Ok(_) => {}
@@ -278,86 +300,83 @@ fn base_from_lines<'r>(
             warnings.push(format!("no axis-log row for the origin `{}`: all axes at zero assumed", opts.roles.origin))
         }
     }
-    let origin = Vector3::from(located[origin_idx].point.xyz);
+    Ok(Vector3::from(located[origin_idx].point.xyz))
+}
 
-    // 6. lines
-    let mut fits = Vec::new();
-    for &(j, ref group) in line_groups {
-        let jname = &machine.joints[j].name;
-        let mut pts = Vec::new();
-        let mut vals = Vec::new();
-        let mut which = Vec::new();
-        for (i, l) in located.iter().enumerate().filter(|(_, l)| l.role == Some(Role::Line(j))) {
-            let reject = |reason: String| Reject {
-                source: l.source.to_string(),
-                line: Some(l.point.line),
-                name: l.point.name.to_string(),
-                reason,
-            };
-            if let Some(reason) = duplicate.get(&i) {
-                rejects.push(reject(reason.clone()));
-                continue;
-            }
-            match row_of(l.key()) {
-                Err(reason) => rejects.push(reject(reason)),
-                Ok(r) => {
-                    let others: Vec<&str> = (0..machine.joints.len())
-                        .filter(|&k| k != j && r.q[k].abs() > 1e-9)
-                        .map(|k| machine.joints[k].name.as_str())
-                        .collect();
-                    if others.is_empty() {
-                        pts.push(Vector3::from(l.point.xyz));
-                        vals.push(r.q[j]);
-                        which.push(i);
-                    } else {
-                        rejects.push(reject(format!(
-                            "line point of axis {jname}, but axis-log line {} moves {} too: a line point may move only its own axis",
-                            r.line,
-                            others.join(", ")
-                        )));
-                    }
+/// Section 6, one axis: the line of joint `j`'s points (group `group`), fitted
+/// robustly; a point off it, moving another axis too, or measured twice is a reject.
+fn fit_axis_line(
+    inp: &Inputs,
+    j: usize,
+    group: &str,
+    origin: &Vector3<f64>,
+    rejects: &mut Vec<Reject>,
+    warnings: &mut Vec<String>,
+) -> Result<frame::LineFit, IngestError> {
+    let (located, machine, opts, duplicate) = (inp.located, inp.machine, inp.opts, inp.duplicate);
+    let jname = &machine.joints[j].name;
+    let mut pts = Vec::new();
+    let mut vals = Vec::new();
+    let mut which = Vec::new();
+    for (i, l) in located.iter().enumerate().filter(|(_, l)| l.role == Some(Role::Line(j))) {
+        let reject = |reason: String| Reject {
+            source: l.source.to_string(),
+            line: Some(l.point.line),
+            name: l.point.name.to_string(),
+            reason,
+        };
+        if let Some(reason) = duplicate.get(&i) {
+            rejects.push(reject(reason.clone()));
+            continue;
+        }
+        match inp.index.row_of(l.key()) {
+            Err(reason) => rejects.push(reject(reason)),
+            Ok(r) => {
+                let others: Vec<&str> = (0..machine.joints.len())
+                    .filter(|&k| k != j && r.q[k].abs() > 1e-9)
+                    .map(|k| machine.joints[k].name.as_str())
+                    .collect();
+                if others.is_empty() {
+                    pts.push(Vector3::from(l.point.xyz));
+                    vals.push(r.q[j]);
+                    which.push(i);
+                } else {
+                    rejects.push(reject(format!(
+                        "line point of axis {jname}, but axis-log line {} moves {} too: a line point may move only its own axis",
+                        r.line,
+                        others.join(", ")
+                    )));
                 }
             }
         }
-        let (fit, outliers) = frame::fit_line_robust(jname, &pts, &vals).map_err(|e| IngestError::FramePoint {
-            prefix: group.clone(),
-            origin: false,
-            message: format!("{e} (group or prefix `{group}`): measure at least 3 points with {jname} moving alone"),
-        })?;
-        for o in outliers {
-            let l = &located[which[o.index]];
-            rejects.push(Reject {
-                source: l.source.to_string(),
-                line: Some(l.point.line),
-                name: l.point.name.to_string(),
-                reason: format!(
-                    "line point {:.4} mm from the fitted line of axis {jname}, more than {:.4} mm ({:.1} times the line's scatter of {:.4} mm): the SMR moved or the point is not on this line; measure it again",
-                    o.distance_mm,
-                    o.threshold_mm,
-                    o.threshold_mm / o.sigma_mm,
-                    o.sigma_mm
-                ),
-            });
-        }
-        if let Some((d, limit)) = frame::origin_off_line(&origin, &fit) {
-            warnings.push(format!(
-                "the origin `{}` is {d:.4} mm from the fitted line of axis {jname}, more than the {limit:.4} mm its and the line's uncertainty explain: at the zero pose it must lie on both lines; measure {} again with all axes at zero",
-                opts.roles.origin, opts.roles.origin
-            ));
-        }
-        fits.push(fit);
     }
-    let second = fits.pop().ok_or_else(|| fatal("missing line".into()))?;
-    let first = fits.pop().ok_or_else(|| fatal("missing line".into()))?;
-    BaseFrame::build(
-        origin,
-        first,
-        second,
-        frame::model_direction(machine, line_joints[0]),
-        frame::model_direction(machine, line_joints[1]),
-        opts.construction,
-    )
-    .map_err(fatal)
+    let (fit, outliers) = frame::fit_line_robust(jname, &pts, &vals).map_err(|e| IngestError::FramePoint {
+        prefix: group.to_string(),
+        origin: false,
+        message: format!("{e} (group or prefix `{group}`): measure at least 3 points with {jname} moving alone"),
+    })?;
+    for o in outliers {
+        let l = &located[which[o.index]];
+        rejects.push(Reject {
+            source: l.source.to_string(),
+            line: Some(l.point.line),
+            name: l.point.name.to_string(),
+            reason: format!(
+                "line point {:.4} mm from the fitted line of axis {jname}, more than {:.4} mm ({:.1} times the line's scatter of {:.4} mm): the SMR moved or the point is not on this line; measure it again",
+                o.distance_mm,
+                o.threshold_mm,
+                o.threshold_mm / o.sigma_mm,
+                o.sigma_mm
+            ),
+        });
+    }
+    if let Some((d, limit)) = frame::origin_off_line(origin, &fit) {
+        warnings.push(format!(
+            "the origin `{}` is {d:.4} mm from the fitted line of axis {jname}, more than the {limit:.4} mm its and the line's uncertainty explain: at the zero pose it must lie on both lines; measure {} again with all axes at zero",
+            opts.roles.origin, opts.roles.origin
+        ));
+    }
+    Ok(fit)
 }
 
 /// Step 2 of [`ingest`]: every point with its role (a point whose name fits no role is
@@ -501,14 +520,11 @@ impl<'a> LogIndex<'a> {
 /// refused for it.
 #[allow(clippy::type_complexity)]
 fn pair_poses(
-    located: &[Located],
-    index: &LogIndex,
-    duplicate: &FastMap<usize, String>,
+    inp: &Inputs,
     base: &BaseFrame,
-    machine: &Machine,
-    opts: &IngestOptions,
     rejects: &mut Vec<Reject>,
 ) -> (Vec<(Option<Set>, PoseRow)>, Vec<(f64, f64)>) {
+    let (located, index, opts) = (inp.located, inp.index, inp.opts);
     // Each tip and retracted tip finds its axis-log row by name (one lookup per
     // point); poses come in the axis log's order, then those not in it by name.
     let mut tip_of_row: Vec<Option<usize>> = vec![None; index.log.rows.len()];
@@ -534,97 +550,9 @@ fn pair_poses(
         .map(|r| (index.log.rows[r].id.as_str(), tip_of_row[r], ret_of_row[r]));
     let not_in_log = unlogged.iter().map(|(id, (t, r))| (*id, *t, *r));
     let entries: Vec<(&str, Option<usize>, Option<usize>)> = in_log.chain(not_in_log).collect();
-    // a pose refused for its retraction carries (measured, commanded): when every pose
-    // is refused so, their ratio tells a wrong length unit
-    type Refused = (Reject, Option<(f64, f64)>);
-    let one_pose = |&(id, ti, ri): &(&str, Option<usize>, Option<usize>)| -> Result<(Option<Set>, PoseRow), Refused> {
-        let t = ti.map(|i| &located[i]);
-        let r = ri.map(|i| &located[i]);
-        let reject = |reason: String| {
-            let any = t.or(r);
-            let r = Reject {
-                source: any.map(|l| l.source.to_string()).unwrap_or_default(),
-                line: any.map(|l| l.point.line),
-                name: id.to_string(),
-                reason,
-            };
-            (r, None)
-        };
-        let dup =
-            if duplicate.is_empty() { None } else { [ti, ri].iter().flatten().find_map(|i| duplicate.get(i)).cloned() };
-        if let Some(reason) = dup {
-            return Err(reject(reason));
-        }
-        let (t, r) = match (t, r) {
-            (Some(t), Some(r)) => (t, r),
-            (Some(_), None) => {
-                return Err(reject(format!(
-                    "tip without retracted tip: measure `{id}` again after retracting the spindle ({} group)",
-                    opts.roles.retracted
-                )));
-            }
-            (None, _) => {
-                return Err(reject(format!(
-                    "retracted tip without tip: the tip of `{id}` ({} group) is missing",
-                    opts.roles.tip
-                )));
-            }
-        };
-        let row = match index.row_of(id) {
-            Ok(row) => row,
-            Err(reason) => {
-                return Err(reject(reason));
-            }
-        };
-        if let Some(k) = (0..machine.joints.len()).find(|&k| {
-            let (lo, hi) = machine.joints[k].range;
-            row.q[k] < lo - 1e-9 || row.q[k] > hi + 1e-9
-        }) {
-            let jt = &machine.joints[k];
-            return Err(reject(format!(
-                "axis-log line {}: {} = {} is outside the axis range {}..{}",
-                row.line, jt.name, row.q[k], jt.range.0, jt.range.1
-            )));
-        }
-        let p = Vector3::from(t.point.xyz);
-        let pr = Vector3::from(r.point.xyz);
-        let d = pr - p;
-        let measured = d.norm();
-        if let Some(c) = row.retract
-            && !((measured - c).abs() <= opts.retract_tolerance_mm)
-        {
-            let (r, _) = reject(format!(
-                "measured retraction {measured:.3} mm differs from the commanded {c:.3} mm by more than {} mm: the spindle or the SMR moved",
-                opts.retract_tolerance_mm
-            ));
-            return Err((r, Some((measured, c))));
-        }
-        if measured < 1e-6 {
-            return Err(reject("tip and retracted tip coincide: no tool axis".into()));
-        }
-        let xyz = base.to_base(&p);
-        let ijk = base.dir_to_base(&d).normalize();
-        Ok((
-            row.set,
-            PoseRow {
-                pose: id.into(),
-                source: t.source.clone(),
-                line: t.point.line,
-                set: Set::Identify,
-                q: row.q.clone(),
-                xyz: xyz.into(),
-                ijk: ijk.into(),
-                retract_measured: measured,
-                retract_commanded: row.retract,
-                env: None,
-                std: None,
-                rot: None,
-            },
-        ))
-    };
     let mut poses = Vec::with_capacity(entries.len());
     let mut retractions = Vec::new();
-    for r in entries.par_iter().map(one_pose).collect::<Vec<_>>() {
+    for r in entries.par_iter().map(|&e| one_pose(inp, base, e)).collect::<Vec<_>>() {
         match r {
             Ok(p) => poses.push(p),
             Err((r, retraction)) => {
@@ -645,6 +573,104 @@ fn pair_poses(
         }
     }
     (poses, retractions)
+}
+
+/// A pose refused, and for its retraction (measured, commanded): when every pose is
+/// refused so, their ratio tells a wrong length unit.
+type Refused = (Reject, Option<(f64, f64)>);
+
+/// One pose of [`pair_poses`]: its tip `ti` and retracted tip `ri` (indices of
+/// located points) and its axis-log row, or why it cannot be used.
+// Long: the checks of one pose, in the order of their rejects.
+fn one_pose(
+    inp: &Inputs,
+    base: &BaseFrame,
+    (id, ti, ri): (&str, Option<usize>, Option<usize>),
+) -> Result<(Option<Set>, PoseRow), Refused> {
+    let (located, index, duplicate, machine, opts) = (inp.located, inp.index, inp.duplicate, inp.machine, inp.opts);
+    let t = ti.map(|i| &located[i]);
+    let r = ri.map(|i| &located[i]);
+    let reject = |reason: String| {
+        let any = t.or(r);
+        let r = Reject {
+            source: any.map(|l| l.source.to_string()).unwrap_or_default(),
+            line: any.map(|l| l.point.line),
+            name: id.to_string(),
+            reason,
+        };
+        (r, None)
+    };
+    let dup =
+        if duplicate.is_empty() { None } else { [ti, ri].iter().flatten().find_map(|i| duplicate.get(i)).cloned() };
+    if let Some(reason) = dup {
+        return Err(reject(reason));
+    }
+    let (t, r) = match (t, r) {
+        (Some(t), Some(r)) => (t, r),
+        (Some(_), None) => {
+            return Err(reject(format!(
+                "tip without retracted tip: measure `{id}` again after retracting the spindle ({} group)",
+                opts.roles.retracted
+            )));
+        }
+        (None, _) => {
+            return Err(reject(format!(
+                "retracted tip without tip: the tip of `{id}` ({} group) is missing",
+                opts.roles.tip
+            )));
+        }
+    };
+    let row = match index.row_of(id) {
+        Ok(row) => row,
+        Err(reason) => {
+            return Err(reject(reason));
+        }
+    };
+    if let Some(k) = (0..machine.joints.len()).find(|&k| {
+        let (lo, hi) = machine.joints[k].range;
+        row.q[k] < lo - 1e-9 || row.q[k] > hi + 1e-9
+    }) {
+        let jt = &machine.joints[k];
+        return Err(reject(format!(
+            "axis-log line {}: {} = {} is outside the axis range {}..{}",
+            row.line, jt.name, row.q[k], jt.range.0, jt.range.1
+        )));
+    }
+    let p = Vector3::from(t.point.xyz);
+    let pr = Vector3::from(r.point.xyz);
+    let d = pr - p;
+    let measured = d.norm();
+    if let Some(c) = row.retract
+        && !((measured - c).abs() <= opts.retract_tolerance_mm)
+    {
+        let (r, _) = reject(format!(
+            "measured retraction {measured:.3} mm differs from the commanded {c:.3} mm by more than {} mm: the spindle or the SMR moved",
+            opts.retract_tolerance_mm
+        ));
+        return Err((r, Some((measured, c))));
+    }
+    if measured < 1e-6 {
+        return Err(reject("tip and retracted tip coincide: no tool axis".into()));
+    }
+    let xyz = base.to_base(&p);
+    let ijk = base.dir_to_base(&d).normalize();
+    Ok((
+        row.set,
+        PoseRow {
+            pose: id.into(),
+            source: t.source.clone(),
+            line: t.point.line,
+            set: Set::Identify,
+            q: row.q.clone(),
+            xyz: xyz.into(),
+            ijk: ijk.into(),
+            retract_measured: measured,
+            retract_commanded: row.retract,
+            env: None,
+            std: None,
+            rot: None,
+        },
+    ))
 }
 
 /// Step 8 of [`ingest`]: identify / verify as logged, else a seeded split.

@@ -3,7 +3,7 @@
 //! `dataset.toml`, ingests, and writes the dataset's files whole (the folder is
 //! swapped in at once). Nothing is printed: what happened comes back as a summary.
 
-use super::session::{self, IngestOptions, Ingested, Roles};
+use super::session::{self, IngestOptions, Ingested};
 use super::tracker_log;
 use crate::dataset::{self, FrameJson, InputHash, MachineId, frame_json};
 use crate::error::{DataError, io_reason};
@@ -12,20 +12,8 @@ use crate::progress::Progress;
 use crate::table;
 use std::path::Path;
 
-/// Overrides a session folder may carry in `dataset.toml`.
-#[derive(Debug, Default, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DatasetFile {
-    pub roles: Option<Roles>,
-    pub axes_file: Option<String>,
-    pub retract_tolerance_mm: Option<f64>,
-    pub frame: Option<frame_json::Construction>,
-    pub seed: Option<u64>,
-    /// Dwell windows of a tracker-log session.
-    pub tracker: Option<tracker_log::TrackerOptions>,
-    /// A session given as one table of poses.
-    pub table: Option<super::table_session::TableSpec>,
-}
+/// What a session folder may carry in `dataset.toml`: a layer of its ingest settings.
+pub type DatasetFile = super::options::IngestLayer;
 
 /// The session's own settings file.
 pub const DATASET_TOML: &str = "dataset.toml";
@@ -136,53 +124,22 @@ pub fn read_session(dir: &Path, axes_name: &str) -> anyhow::Result<SessionFiles>
     Ok(SessionFiles { exports: sa, axes, skipped })
 }
 
-/// Options from the session's `dataset.toml` (if any) over `base`.
-pub fn resolve_options(raw: &Path, base: IngestOptions) -> anyhow::Result<IngestOptions> {
-    let mut opts = base;
+/// The session's own settings: its `dataset.toml`, or nothing.
+pub fn dataset_layer(raw: &Path) -> anyhow::Result<DatasetFile> {
     let ds = raw.join(DATASET_TOML);
     if !ds.exists() {
-        return Ok(opts);
+        return Ok(DatasetFile::default());
     }
     let text = crate::text::read(&session_file(raw, DATASET_TOML)?).map_err(DataError)?;
-    let d: DatasetFile =
-        toml::from_str(&text).map_err(|e| DataError(format!("{}: not a valid dataset file: {e}", ds.display())))?;
-    if let Some(r) = d.roles {
-        opts.roles = r;
-    }
-    if let Some(a) = d.axes_file {
-        opts.axes_file = a;
-    }
-    if let Some(t) = d.retract_tolerance_mm {
-        if !(t > 0.0) {
-            return Err(
-                DataError(format!("{}: retract_tolerance_mm must be a positive number of mm", ds.display())).into()
-            );
-        }
-        opts.retract_tolerance_mm = t;
-    }
-    if let Some(f) = d.frame {
-        opts.construction = f;
-    }
-    if let Some(s) = d.seed {
-        opts.seed = s;
-    }
-    if let Some(t) = d.tracker {
-        t.check().map_err(|e| DataError(format!("{}: [tracker] {e}", ds.display())))?;
-        opts.tracker = t;
-    }
-    if let Some(t) = d.table {
-        // a table has no lines to build a frame from
-        if d.frame.is_some_and(|f| f != frame_json::Construction::Fit) {
-            return Err(DataError(format!(
-                "{}: a [table] session has no O / LX / LY points: its frame can only be \"fit\" (identified with the model)",
-                ds.display()
-            ))
-            .into());
-        }
-        opts.construction = frame_json::Construction::Fit;
-        opts.table = Some(t);
-    }
-    Ok(opts)
+    Ok(toml::from_str(&text).map_err(|e| DataError(format!("{}: not a valid dataset file: {e}", ds.display())))?)
+}
+
+/// The ingest options of session `raw`: the defaults, `pipeline`, the session's
+/// `dataset.toml`, then `flags`, each over the one before.
+pub fn resolve_options(raw: &Path, pipeline: &DatasetFile, flags: &DatasetFile) -> anyhow::Result<IngestOptions> {
+    let dataset = dataset_layer(raw)?;
+    let ds = raw.join(DATASET_TOML).display().to_string();
+    Ok(IngestOptions::resolve(&[("pipeline", pipeline), (&ds, &dataset), ("flags", flags)]).map_err(DataError)?)
 }
 
 /// Name of the points made from dwell windows, as rejects and points.parquet cite them.

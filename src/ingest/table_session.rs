@@ -16,7 +16,7 @@ use rand::seq::SliceRandom;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-#[derive(Debug, Clone, serde::Deserialize, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct TableSpec {
     /// The CSV file, inside the session folder.
@@ -50,7 +50,7 @@ fn utf8() -> String {
     "utf-8".into()
 }
 
-#[derive(Debug, Clone, serde::Deserialize, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct TableUnits {
     /// Unit of revolute joints: "deg" or "rad" (prismatic joints: `position`).
@@ -76,7 +76,7 @@ fn mm() -> String {
     "mm".into()
 }
 
-#[derive(Debug, Clone, serde::Deserialize, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Measured {
     pub position: [String; 3],
@@ -97,210 +97,23 @@ pub const MAX_COORDINATE_MM: f64 = 1e7;
 
 /// Read the table session `spec` from `bytes` (the file's content, named `name`).
 pub fn ingest(bytes: &[u8], name: &str, spec: &TableSpec, machine: &Machine) -> Result<Ingested, String> {
-    let text = decode(bytes, &spec.encoding, name)?;
-    let sep = match spec.separator.as_bytes() {
-        [b] => *b,
-        _ if spec.separator == "\\t" => b'\t',
-        _ => return Err(format!("{name}: separator `{}` must be one character, e.g. \";\"", spec.separator)),
-    };
-    if spec.decimal_comma && sep == b',' {
-        return Err(format!("{name}: a decimal comma needs another separator (separator = \";\")"));
-    }
-    // every column as text: the numbers are parsed here, cell by cell
-    let df = CsvReadOptions::default()
-        .with_has_header(true)
-        .with_infer_schema_length(Some(0))
-        .with_parse_options(CsvParseOptions::default().with_separator(sep).with_truncate_ragged_lines(true))
-        .into_reader_with_file_handle(std::io::Cursor::new(text.as_bytes()))
-        .finish()
-        .map_err(|e| format!("{name}: not a readable CSV with separator `{}`: {e}", spec.separator))?;
-    let col = |c: &str, what: &str| -> Result<Vec<Option<String>>, String> {
-        let s = df.column(c).map_err(|_| {
-            let have: Vec<&str> = df.get_column_names().into_iter().map(|n| n.as_str()).collect();
-            format!("{name}: no column `{c}` ({what}); the header has {}", have.join(", "))
-        })?;
-        let s = s.str().map_err(|_| format!("{name}: column `{c}` is not text"))?;
-        Ok(s.iter().map(|v| v.map(str::to_string)).collect())
-    };
-    let mut joint_cols = Vec::new();
-    for j in &machine.joints {
-        let c = spec.joints.get(&j.name).ok_or_else(|| {
-            format!(
-                "[table.joints] names no column for joint {} of machine {}: add {} = \"<column>\"",
-                j.name, machine.name, j.name
-            )
-        })?;
-        joint_cols.push(col(c, &format!("joint {}", j.name))?);
-    }
-    if let Some(extra) = spec.joints.keys().find(|k| machine.joint_index(k).is_none()) {
-        let names: Vec<&str> = machine.joints.iter().map(|j| j.name.as_str()).collect();
-        return Err(format!(
-            "[table.joints]: machine {} has no joint `{extra}` (it has {})",
-            machine.name,
-            names.join(", ")
-        ));
-    }
-    let angle = match spec.units.joints.as_str() {
-        "deg" => 1.0,
-        "rad" => 180.0 / std::f64::consts::PI,
-        u => return Err(format!("[table.units] joints = \"{u}\" is unknown: use \"deg\" or \"rad\"")),
-    };
-    let length = crate::units::length(&spec.units.position)
-        .ok_or_else(|| {
-            format!("[table.units] position = \"{}\" is unknown: use mm, m, cm, um or in", spec.units.position)
-        })?
-        .mm;
-    let pos: Vec<Vec<Option<String>>> =
-        spec.measured.position.iter().map(|c| col(c, "measured position")).collect::<Result<_, _>>()?;
-    let std: Option<Vec<Vec<Option<String>>>> = match &spec.measured.position_std {
-        Some(cs) => Some(cs.iter().map(|c| col(c, "position std")).collect::<Result<_, _>>()?),
-        None => None,
-    };
-    let orientation = match &spec.measured.orientation {
-        Some(cs) => {
-            let conv = spec.measured.orientation_convention.as_deref().unwrap_or("XYZ");
-            let conv = Convention::parse(conv)?;
-            let want = if conv == Convention::QuaternionXyzw { 4 } else { 3 };
-            if cs.len() != want {
-                return Err(format!(
-                    "[table.measured] orientation names {} columns; this convention needs {want}",
-                    cs.len()
-                ));
-            }
-            let unit = match spec.units.orientation.as_str() {
-                "deg" => std::f64::consts::PI / 180.0,
-                "rad" => 1.0,
-                u => return Err(format!("[table.units] orientation = \"{u}\" is unknown: use \"deg\" or \"rad\"")),
-            };
-            let cols: Vec<Vec<Option<String>>> =
-                cs.iter().map(|c| col(c, "measured orientation")).collect::<Result<_, _>>()?;
-            Some((conv, unit, cols))
-        }
-        None => None,
-    };
-    let ids = match &spec.pose {
-        Some(c) => Some(col(c, "pose id")?),
-        None => None,
-    };
-    let sets = match &spec.set {
-        Some(c) => Some(col(c, "set")?),
-        None => None,
-    };
-
+    let df = read_cells(bytes, name, spec)?;
+    let cols = Columns::of(&df, name, spec, machine)?;
     let source: Arc<str> = Arc::from(name);
     let mut poses = Vec::new();
     let mut rejects = Vec::new();
-    let number = |v: &Option<String>| -> Result<f64, String> {
-        let v = v.as_deref().map(str::trim).unwrap_or("");
-        if v.is_empty() {
-            return Err("is missing".into());
-        }
-        let t = if spec.decimal_comma { v.replace(',', ".") } else { v.to_string() };
-        match t.parse::<f64>() {
-            Ok(x) if x.is_finite() => Ok(x),
-            _ => Err(format!("`{v}` is not a number")),
-        }
-    };
     for r in 0..df.height() {
         let line = r + 2;
-        let id = ids.as_ref().and_then(|c| c[r].clone()).unwrap_or_else(|| format!("{line:05}"));
+        let id = cols.ids.as_ref().and_then(|c| c[r].clone()).unwrap_or_else(|| format!("{line:05}"));
         let bad = |what: String| Reject { source: name.to_string(), line: Some(line), name: id.clone(), reason: what };
-        let mut q = Vec::with_capacity(machine.joints.len());
-        let mut err = None;
-        for (j, c) in machine.joints.iter().zip(&joint_cols) {
-            match number(&c[r]) {
-                Ok(v) => {
-                    let value = if j.kind == JointKind::Revolute { v * angle } else { v * length };
-                    let (lo, hi) = j.range;
-                    // in range (which a value that overflowed in the unit is not either)
-                    if !(value >= lo - 1e-9 && value <= hi + 1e-9) {
-                        err = Some(format!(
-                            "joint {} ({}) = {} {} is outside the axis range {lo}..{hi}",
-                            j.name,
-                            spec.joints[&j.name],
-                            value,
-                            j.kind.unit().as_str()
-                        ));
-                        break;
-                    }
-                    q.push(value);
-                }
-                Err(e) => {
-                    err = Some(format!("joint {} ({}) {e}", j.name, spec.joints[&j.name]));
-                    break;
-                }
+        let row = match cols.row(r, spec, machine) {
+            Ok(row) => row,
+            Err(e) => {
+                rejects.push(bad(e));
+                continue;
             }
-        }
-        let mut xyz = [0.0; 3];
-        if err.is_none() {
-            for k in 0..3 {
-                match number(&pos[k][r]) {
-                    // a tracker measures within metres, not kilometres: a value beyond
-                    // is a corrupt cell (a typo of the decimal mark, 1e29), not a point
-                    Ok(v) if !((v * length).abs() <= MAX_COORDINATE_MM) => {
-                        err = Some(format!(
-                            "position ({}) = {v} is {} mm from the tracker, beyond any measurement ({} km): a corrupt cell",
-                            spec.measured.position[k],
-                            v * length,
-                            MAX_COORDINATE_MM / 1e6
-                        ));
-                        break;
-                    }
-                    Ok(v) => xyz[k] = v * length,
-                    Err(e) => {
-                        err = Some(format!("position ({}) {e}", spec.measured.position[k]));
-                        break;
-                    }
-                }
-            }
-        }
-        let mut point_std = None;
-        if let (None, Some(s)) = (&err, &std) {
-            let mut v3 = [0.0; 3];
-            for k in 0..3 {
-                match number(&s[k][r]).and_then(|v| if v >= 0.0 { Ok(v) } else { Err(format!("{v} is negative")) }) {
-                    Ok(v) => v3[k] = v * length,
-                    Err(e) => {
-                        err = Some(format!("position std {e}"));
-                        break;
-                    }
-                }
-            }
-            point_std = Some(v3);
-        }
-        // the tool axis: the z axis of the measured orientation, where there is one;
-        // and the orientation itself as a rotation vector, where it is fitted
-        let mut ijk = [0.0, 0.0, 1.0];
-        let mut rot = None;
-        if let (None, Some((conv, unit, cols))) = (&err, &orientation) {
-            let mut a = [0.0; 4];
-            for (k, c) in cols.iter().enumerate() {
-                match number(&c[r]) {
-                    Ok(v) => a[k] = v,
-                    Err(e) => {
-                        err = Some(format!("orientation {e}"));
-                        break;
-                    }
-                }
-            }
-            let m = if err.is_none() { conv.rotation(a, *unit) } else { nalgebra::Matrix3::identity() };
-            // a zero quaternion (or an angle that overflowed) is no rotation
-            if err.is_none() && !(m.iter().all(|v| v.is_finite()) && (m.determinant() - 1.0).abs() < 1e-6) {
-                err = Some(format!("orientation {a:?} is not a rotation (a zero quaternion?)"));
-            }
-            if err.is_none() {
-                ijk = [m[(0, 2)], m[(1, 2)], m[(2, 2)]];
-                if spec.measured.fit_orientation.unwrap_or(true) {
-                    let v = crate::kinematics::so3::log(&m);
-                    rot = Some([v[0], v[1], v[2]]);
-                }
-            }
-        }
-        if let Some(e) = err {
-            rejects.push(bad(e));
-            continue;
-        }
-        let set = match &sets {
+        };
+        let set = match &cols.sets {
             Some(c) => match c[r].as_deref().map(str::trim) {
                 Some("identify") => Set::Identify,
                 Some("verify") => Set::Verify,
@@ -316,28 +129,18 @@ pub fn ingest(bytes: &[u8], name: &str, spec: &TableSpec, machine: &Machine) -> 
             source: source.clone(),
             line,
             set,
-            q,
-            xyz,
-            ijk,
+            q: row.q,
+            xyz: row.xyz,
+            ijk: row.ijk,
             retract_measured: f64::NAN,
             retract_commanded: None,
             env: None,
-            std: point_std,
-            rot,
+            std: row.std,
+            rot: row.rot,
         });
     }
-    if sets.is_none() {
-        // a seeded split, the same for the same file and seed
-        let share = spec.verify_fraction.unwrap_or(1.0 / 3.0);
-        if !(0.0..1.0).contains(&share) {
-            return Err(format!("[table] verify_fraction = {share} must be in [0, 1)"));
-        }
-        let mut order: Vec<usize> = (0..poses.len()).collect();
-        order.shuffle(&mut crate::rng::stream(spec.seed.unwrap_or(0), 0));
-        let n = (share * poses.len() as f64).round() as usize;
-        for &i in &order[..n] {
-            poses[i].set = Set::Verify;
-        }
+    if cols.sets.is_none() {
+        split(&mut poses, spec)?;
     }
     let mut seen = std::collections::HashSet::new();
     for p in &poses {
@@ -363,6 +166,221 @@ pub fn ingest(bytes: &[u8], name: &str, spec: &TableSpec, machine: &Machine) -> 
         warnings: Vec::new(),
         retractions: Vec::new(),
     })
+}
+
+/// A seeded identify / verify split of a table without a set column, the same for
+/// the same file and seed.
+fn split(poses: &mut [PoseRow], spec: &TableSpec) -> Result<(), String> {
+    let share = spec.verify_fraction.unwrap_or(1.0 / 3.0);
+    if !(0.0..1.0).contains(&share) {
+        return Err(format!("[table] verify_fraction = {share} must be in [0, 1)"));
+    }
+    let mut order: Vec<usize> = (0..poses.len()).collect();
+    order.shuffle(&mut crate::rng::stream(spec.seed.unwrap_or(0), 0));
+    let n = (share * poses.len() as f64).round() as usize;
+    for &i in &order[..n] {
+        poses[i].set = Set::Verify;
+    }
+    Ok(())
+}
+
+/// Every cell of the table as text: the numbers are parsed cell by cell, so that a
+/// bad cell is a reject naming its line and column.
+fn read_cells(bytes: &[u8], name: &str, spec: &TableSpec) -> Result<DataFrame, String> {
+    let text = decode(bytes, &spec.encoding, name)?;
+    let sep = match spec.separator.as_bytes() {
+        [b] => *b,
+        _ if spec.separator == "\\t" => b'\t',
+        _ => return Err(format!("{name}: separator `{}` must be one character, e.g. \";\"", spec.separator)),
+    };
+    if spec.decimal_comma && sep == b',' {
+        return Err(format!("{name}: a decimal comma needs another separator (separator = \";\")"));
+    }
+    CsvReadOptions::default()
+        .with_has_header(true)
+        .with_infer_schema_length(Some(0))
+        .with_parse_options(CsvParseOptions::default().with_separator(sep).with_truncate_ragged_lines(true))
+        .into_reader_with_file_handle(std::io::Cursor::new(text.as_bytes()))
+        .finish()
+        .map_err(|e| format!("{name}: not a readable CSV with separator `{}`: {e}", spec.separator))
+}
+
+/// A column's cells as text (None where empty).
+type Cells = Vec<Option<String>>;
+
+/// The columns `[table]` names, as text, with the units they are in.
+struct Columns {
+    joints: Vec<Cells>,
+    position: Vec<Cells>,
+    std: Option<Vec<Cells>>,
+    /// The convention, the factor to radians, the columns.
+    orientation: Option<(Convention, f64, Vec<Cells>)>,
+    ids: Option<Cells>,
+    sets: Option<Cells>,
+    /// Factors to deg (joint angles) and to mm (lengths).
+    angle: f64,
+    length: f64,
+}
+
+/// One row's values, in deg, mm and rad.
+struct Row {
+    q: Vec<f64>,
+    xyz: [f64; 3],
+    std: Option<[f64; 3]>,
+    ijk: [f64; 3],
+    rot: Option<[f64; 3]>,
+}
+
+impl Columns {
+    fn of(df: &DataFrame, name: &str, spec: &TableSpec, machine: &Machine) -> Result<Columns, String> {
+        let col = |c: &str, what: &str| -> Result<Cells, String> {
+            let s = df.column(c).map_err(|_| {
+                let have: Vec<&str> = df.get_column_names().into_iter().map(|n| n.as_str()).collect();
+                format!("{name}: no column `{c}` ({what}); the header has {}", have.join(", "))
+            })?;
+            let s = s.str().map_err(|_| format!("{name}: column `{c}` is not text"))?;
+            Ok(s.iter().map(|v| v.map(str::to_string)).collect())
+        };
+        let mut joints = Vec::new();
+        for j in &machine.joints {
+            let c = spec.joints.get(&j.name).ok_or_else(|| {
+                format!(
+                    "[table.joints] names no column for joint {} of machine {}: add {} = \"<column>\"",
+                    j.name, machine.name, j.name
+                )
+            })?;
+            joints.push(col(c, &format!("joint {}", j.name))?);
+        }
+        if let Some(extra) = spec.joints.keys().find(|k| machine.joint_index(k).is_none()) {
+            let names: Vec<&str> = machine.joints.iter().map(|j| j.name.as_str()).collect();
+            return Err(format!(
+                "[table.joints]: machine {} has no joint `{extra}` (it has {})",
+                machine.name,
+                names.join(", ")
+            ));
+        }
+        let angle = match spec.units.joints.as_str() {
+            "deg" => 1.0,
+            "rad" => 180.0 / std::f64::consts::PI,
+            u => return Err(format!("[table.units] joints = \"{u}\" is unknown: use \"deg\" or \"rad\"")),
+        };
+        let length = crate::units::length(&spec.units.position)
+            .ok_or_else(|| {
+                format!("[table.units] position = \"{}\" is unknown: use mm, m, cm, um or in", spec.units.position)
+            })?
+            .mm;
+        let position = spec.measured.position.iter().map(|c| col(c, "measured position")).collect::<Result<_, _>>()?;
+        let std = match &spec.measured.position_std {
+            Some(cs) => Some(cs.iter().map(|c| col(c, "position std")).collect::<Result<_, _>>()?),
+            None => None,
+        };
+        let orientation = match &spec.measured.orientation {
+            Some(cs) => {
+                let (conv, unit) = orientation_of(spec, cs.len())?;
+                Some((conv, unit, cs.iter().map(|c| col(c, "measured orientation")).collect::<Result<_, _>>()?))
+            }
+            None => None,
+        };
+        let ids = spec.pose.as_deref().map(|c| col(c, "pose id")).transpose()?;
+        let sets = spec.set.as_deref().map(|c| col(c, "set")).transpose()?;
+        Ok(Columns { joints, position, std, orientation, ids, sets, angle, length })
+    }
+
+    /// Row `r`'s values, or why the row cannot be used (the first bad cell).
+    fn row(&self, r: usize, spec: &TableSpec, machine: &Machine) -> Result<Row, String> {
+        let number = |v: &Option<String>| number(v, spec.decimal_comma);
+        let mut q = Vec::with_capacity(machine.joints.len());
+        for (j, c) in machine.joints.iter().zip(&self.joints) {
+            let v = number(&c[r]).map_err(|e| format!("joint {} ({}) {e}", j.name, spec.joints[&j.name]))?;
+            let value = if j.kind == JointKind::Revolute { v * self.angle } else { v * self.length };
+            let (lo, hi) = j.range;
+            // in range (which a value that overflowed in the unit is not either)
+            if !(value >= lo - 1e-9 && value <= hi + 1e-9) {
+                return Err(format!(
+                    "joint {} ({}) = {} {} is outside the axis range {lo}..{hi}",
+                    j.name,
+                    spec.joints[&j.name],
+                    value,
+                    j.kind.unit().as_str()
+                ));
+            }
+            q.push(value);
+        }
+        let mut xyz = [0.0; 3];
+        for (k, value) in xyz.iter_mut().enumerate() {
+            let column = &spec.measured.position[k];
+            let v = number(&self.position[k][r]).map_err(|e| format!("position ({column}) {e}"))?;
+            // a tracker measures within metres, not kilometres: a value beyond is a
+            // corrupt cell (a typo of the decimal mark, 1e29), not a point
+            if !((v * self.length).abs() <= MAX_COORDINATE_MM) {
+                return Err(format!(
+                    "position ({column}) = {v} is {} mm from the tracker, beyond any measurement ({} km): a corrupt cell",
+                    v * self.length,
+                    MAX_COORDINATE_MM / 1e6
+                ));
+            }
+            *value = v * self.length;
+        }
+        let mut std = None;
+        if let Some(s) = &self.std {
+            let mut v3 = [0.0; 3];
+            for k in 0..3 {
+                let v = number(&s[k][r])
+                    .and_then(|v| if v >= 0.0 { Ok(v) } else { Err(format!("{v} is negative")) })
+                    .map_err(|e| format!("position std {e}"))?;
+                v3[k] = v * self.length;
+            }
+            std = Some(v3);
+        }
+        // the tool axis: the z axis of the measured orientation, where there is one;
+        // and the orientation itself as a rotation vector, where it is fitted
+        let (mut ijk, mut rot) = ([0.0, 0.0, 1.0], None);
+        if let Some((conv, unit, cols)) = &self.orientation {
+            let mut a = [0.0; 4];
+            for (k, c) in cols.iter().enumerate() {
+                a[k] = number(&c[r]).map_err(|e| format!("orientation {e}"))?;
+            }
+            let m = conv.rotation(a, *unit);
+            // a zero quaternion (or an angle that overflowed) is no rotation
+            if !(m.iter().all(|v| v.is_finite()) && (m.determinant() - 1.0).abs() < 1e-6) {
+                return Err(format!("orientation {a:?} is not a rotation (a zero quaternion?)"));
+            }
+            ijk = [m[(0, 2)], m[(1, 2)], m[(2, 2)]];
+            if spec.measured.fit_orientation.unwrap_or(true) {
+                let v = crate::kinematics::so3::log(&m);
+                rot = Some([v[0], v[1], v[2]]);
+            }
+        }
+        Ok(Row { q, xyz, std, ijk, rot })
+    }
+}
+
+/// The orientation's convention and its factor to radians, for `columns` columns.
+fn orientation_of(spec: &TableSpec, columns: usize) -> Result<(Convention, f64), String> {
+    let conv = Convention::parse(spec.measured.orientation_convention.as_deref().unwrap_or("XYZ"))?;
+    let want = if conv == Convention::QuaternionXyzw { 4 } else { 3 };
+    if columns != want {
+        return Err(format!("[table.measured] orientation names {columns} columns; this convention needs {want}"));
+    }
+    let unit = match spec.units.orientation.as_str() {
+        "deg" => std::f64::consts::PI / 180.0,
+        "rad" => 1.0,
+        u => return Err(format!("[table.units] orientation = \"{u}\" is unknown: use \"deg\" or \"rad\"")),
+    };
+    Ok((conv, unit))
+}
+
+/// A cell's number: missing, not a number and not finite are refused.
+fn number(v: &Option<String>, decimal_comma: bool) -> Result<f64, String> {
+    let v = v.as_deref().map(str::trim).unwrap_or("");
+    if v.is_empty() {
+        return Err("is missing".into());
+    }
+    let t = if decimal_comma { v.replace(',', ".") } else { v.to_string() };
+    match t.parse::<f64>() {
+        Ok(x) if x.is_finite() => Ok(x),
+        _ => Err(format!("`{v}` is not a number")),
+    }
 }
 
 /// The text of a table in its encoding.

@@ -63,7 +63,7 @@ fn nominal_machine_noise_free_gives_the_model_frame_poses() {
             assert!((p.xyz[k] - t.pose[k]).abs() < 1e-6, "{} xyz {k}: {} vs {}", p.pose, p.xyz[k], t.pose[k]);
             assert!((p.ijk[k] - t.pose[3 + k]).abs() < 1e-9, "{} ijk {k}", p.pose);
         }
-        assert_eq!(p.set.as_str(), t.set);
+        assert_eq!(p.set, t.set);
     }
     assert!(ing.frame.squareness_deg.abs() < 1e-7);
 }

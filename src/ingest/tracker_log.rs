@@ -1,6 +1,6 @@
 //! Unattended sessions: a tracker log (time-stamped samples with uncertainties and
 //! temperature, pressure, humidity) and a timed axis log (arrive / leave per pose,
-//! `017'` for the retracted tip), no operator-named points (formats.md, last section).
+//! `017'` for the retracted tip), no operator-named points (docs/formats.md, last section).
 //!
 //! Points come from dwell windows: the samples between arrive + settle time and leave
 //! (shifted by the clock offset between the logs), averaged, their spread as the
@@ -160,7 +160,40 @@ struct Event {
 /// are rejects.
 pub fn convert(tracker: &[u8], axes: &[u8], machine: &Machine, opts: &TrackerOptions) -> Result<Converted, String> {
     let mut warnings = Vec::new();
-    // the axis log: events in file order
+    let (events, joint_units) = read_events(axes, machine)?;
+    let mut rejects = Vec::new();
+    let windows = dwell_windows(&events, opts, &mut rejects);
+    let (stats, samples) = window_stats(tracker, &windows)?;
+    if samples == 0 {
+        warnings.push(format!("{TRACKER_LOG}: no samples"));
+    }
+    let points = window_points(&stats, &windows, &events, opts, &mut rejects);
+    // the windows' points, typed, each at its arrive line, and the axis log's rows of
+    // the tips (the retracted tips share them)
+    let export = super::sa::SaFile {
+        unit: crate::units::MM,
+        unit_declared: true,
+        points: points
+            .iter()
+            .map(|p| super::sa::RawPoint {
+                line: p.line,
+                collection: None,
+                group: None,
+                name: p.name.as_str().into(),
+                xyz: p.xyz,
+                extra: Some(Box::new(super::sa::PointExtra { sigma: Some(p.spread), time: None })),
+            })
+            .collect(),
+        bad_lines: Vec::new(),
+        warnings: Vec::new(),
+    };
+    let log = tip_rows(&events, &joint_units, machine)?;
+    Ok(Converted { export, log, points, rejects, warnings })
+}
+
+/// The axis log's events in file order, and each joint's unit as the log gives it
+/// (`X[m]`, `A[rad]`).
+fn read_events(axes: &[u8], machine: &Machine) -> Result<(Vec<Event>, Vec<String>), String> {
     let adf = read_csv(axes, AXES_LOG, None)?;
     let at = times(&adf, AXES_LOG)?;
     let pose = adf
@@ -205,9 +238,13 @@ pub fn convert(tracker: &[u8], axes: &[u8], machine: &Machine, opts: &TrackerOpt
             values,
         });
     }
-    // windows: each arrive with the next leave of the same pose
-    let mut rejects = Vec::new();
-    let mut windows: Vec<(usize, i64, i64)> = Vec::new(); // (arrive event, start, end) in machine-clock ms
+    Ok((events, joint_units))
+}
+
+/// The dwell windows, each arrive with the next leave of the same pose, as (arrive
+/// event, start, end) in machine-clock ms, by start; a pose without one is a reject.
+fn dwell_windows(events: &[Event], opts: &TrackerOptions, rejects: &mut Vec<BadLine>) -> Vec<(usize, i64, i64)> {
+    let mut windows: Vec<(usize, i64, i64)> = Vec::new();
     let offset_ms = (opts.clock_offset_s * 1000.0).round() as i64;
     let settle_ms = (opts.settle_s * 1000.0).round() as i64;
     for (i, e) in events.iter().enumerate().filter(|(_, e)| e.arrive) {
@@ -236,7 +273,13 @@ pub fn convert(tracker: &[u8], axes: &[u8], machine: &Machine, opts: &TrackerOpt
     }
     windows.sort_by_key(|w| w.1);
 
-    // the tracker samples, matched to the windows by an as-of join
+    windows
+}
+
+/// The tracker samples matched to the windows by an as-of join, and each window's
+/// count, mean, spread and environment (one row per window that has samples); and
+/// how many samples the log has.
+fn window_stats(tracker: &[u8], windows: &[(usize, i64, i64)]) -> Result<(DataFrame, usize), String> {
     let used = |c: &str| ["time", "x", "y", "z", "temp", "pressure", "humidity"].contains(&split_header(c).0.as_str());
     let tdf = read_csv(tracker, TRACKER_LOG, Some(&used))?;
     let t = times(&tdf, TRACKER_LOG)?;
@@ -283,6 +326,18 @@ pub fn convert(tracker: &[u8], axes: &[u8], machine: &Machine, opts: &TrackerOpt
         .sort(["window"], Default::default())
         .collect()
         .map_err(|e| format!("{TRACKER_LOG}: {e}"))?;
+    Ok((stats, tdf.height()))
+}
+
+/// The windows' points; a window without enough samples, or whose samples spread, is
+/// a reject naming its arrive line.
+fn window_points(
+    stats: &DataFrame,
+    windows: &[(usize, i64, i64)],
+    events: &[Event],
+    opts: &TrackerOptions,
+    rejects: &mut Vec<BadLine>,
+) -> Vec<WindowPoint> {
     let get = |n: &str| -> Vec<f64> {
         stats
             .column(n)
@@ -346,33 +401,16 @@ pub fn convert(tracker: &[u8], axes: &[u8], machine: &Machine, opts: &TrackerOpt
             });
         }
     }
-    if tdf.height() == 0 {
-        warnings.push(format!("{TRACKER_LOG}: no samples"));
-    }
+    points
+}
 
-    // the windows' points, typed, each at its arrive line, and the axis log's rows of
-    // the tips (the retracted tips share them)
-    let export = super::sa::SaFile {
-        unit: crate::units::MM,
-        unit_declared: true,
-        points: points
-            .iter()
-            .map(|p| super::sa::RawPoint {
-                line: p.line,
-                collection: None,
-                group: None,
-                name: p.name.as_str().into(),
-                xyz: p.xyz,
-                extra: Some(Box::new(super::sa::PointExtra { sigma: Some(p.spread), time: None })),
-            })
-            .collect(),
-        bad_lines: Vec::new(),
-        warnings: Vec::new(),
-    };
+/// The axis log of the tips: each pose's first arrive, its joints in the model's units
+/// (the retracted tips share the rows); a value that is not a number is a bad line.
+fn tip_rows(events: &[Event], joint_units: &[String], machine: &Machine) -> Result<super::axes::AxisLog, String> {
     let factors: Vec<f64> = machine
         .joints
         .iter()
-        .zip(&joint_units)
+        .zip(joint_units)
         .map(|(j, unit)| {
             let prismatic = j.kind == crate::machine::JointKind::Prismatic;
             crate::units::joint_factor(prismatic, unit).ok_or_else(|| {
@@ -409,6 +447,5 @@ pub fn convert(tracker: &[u8], axes: &[u8], machine: &Machine, opts: &TrackerOpt
             Err(reason) => bad_lines.push(BadLine { line: e.line, name: Some(e.pose.clone()), reason }),
         }
     }
-    let log = super::axes::AxisLog { rows, bad_lines, warnings: Vec::new(), has_set_column: false };
-    Ok(Converted { export, log, points, rejects, warnings })
+    Ok(super::axes::AxisLog { rows, bad_lines, warnings: Vec::new(), has_set_column: false })
 }

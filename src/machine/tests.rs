@@ -138,9 +138,16 @@ fn unit_mismatch_is_refused() {
 #[test]
 fn other_definition_errors() {
     expect_err(&SMALL.replace("unit = \"mm\"", "unit = \"inch\""), &["parameter \"L\"", "unit `inch`"]);
-    expect_err(&SMALL.replace("kind = \"revolute\"", "kind = \"spherical\""), &["joint \"A\"", "spherical"]);
+    // an unknown kind or type: the line, the value and the values allowed
+    expect_err(
+        &SMALL.replace("kind = \"revolute\"", "kind = \"spherical\""),
+        &["line 12", "`spherical`", "`prismatic` or `revolute`"],
+    );
     expect_err(&SMALL.replace("d = \"X\"", "d = \"0\""), &["joint \"X\"", "no link uses it"]);
-    expect_err(&SMALL.replace("type = \"dh\"\ntheta = \"A\"", "type = \"xyz\"\ntheta = \"A\""), &["`xyz` is unknown"]);
+    expect_err(
+        &SMALL.replace("type = \"dh\"\ntheta = \"A\"", "type = \"xyz\"\ntheta = \"A\""),
+        &["unknown variant `xyz`", "`dh`"],
+    );
     expect_err("this is = not toml [", &["bad.toml", "not a valid machine definition"]);
 }
 

@@ -8,7 +8,7 @@
 //! documented maintenance (`meta run --rebaseline <session>`) writes a pending
 //! reference that starts at that session; the old one is kept beside it.
 
-use super::history::{self, Row};
+use super::history::{self, Judged, Row};
 use super::spc::{self, Alarm, Reference};
 use crate::pipeline::{Pipeline, ReferenceMode};
 use std::path::Path;
@@ -151,8 +151,7 @@ fn estimate(hist: &[Row], base: &[&str], processed: &Path, p: &Pipeline) -> anyh
     let k = names.len();
     let (sum, found) = mean_matrix(processed, base, crate::dataset::COVARIANCE, &names);
     if found == base.len() {
-        return spc::reference(&names, &sessions, &sum, p.drift.arl0, p.seed)
-            .map_err(|e| crate::error::DataError(e.to_string()).into());
+        return Ok(spc::reference(&names, &sessions, &sum, p.drift.arl0, p.seed)?);
     }
     let std: Vec<f64> = names
         .iter()
@@ -176,8 +175,7 @@ fn estimate(hist: &[Row], base: &[&str], processed: &Path, p: &Pipeline) -> anyh
                 .collect()
         })
         .collect();
-    spc::reference(&names, &sessions, &model, p.drift.arl0, p.seed)
-        .map_err(|e| crate::error::DataError(e.to_string()).into())
+    Ok(spc::reference(&names, &sessions, &model, p.drift.arl0, p.seed)?)
 }
 
 /// The mean of a square table (`file`, a column per name) over the sessions that have
@@ -223,11 +221,11 @@ pub struct Verdict {
 pub fn judge_session(hist: &mut [Row], stored: &Stored, session: &str) -> Option<Verdict> {
     let id = stored.id();
     let Some(r) = &stored.reference else {
-        mark(hist, session, "baseline", &id);
+        mark(hist, session, Judged::Baseline, &id);
         return None;
     };
     if r.sessions.iter().any(|s| s == session) || r.screened.iter().any(|s| s == session) {
-        let what = if r.screened.iter().any(|s| s == session) { "screened" } else { "baseline" };
+        let what = if r.screened.iter().any(|s| s == session) { Judged::Screened } else { Judged::Baseline };
         mark(hist, session, what, &id);
         return None;
     }
@@ -244,7 +242,12 @@ pub fn judge_session(hist: &mut [Row], stored: &Stored, session: &str) -> Option
     let xs: Option<Vec<Vec<f64>>> =
         after.iter().map(|s| r.names.iter().map(|n| by_session[s].get(n.as_str()).copied()).collect()).collect();
     let Some(judged) = xs.and_then(|xs| spc::judge(r, &xs)) else {
-        mark(hist, session, "none", &format!("{id} (not judged: other parameters than the reference's)"));
+        mark(
+            hist,
+            session,
+            Judged::Charts(spc::Alarm::None),
+            &format!("{id} (not judged: other parameters than the reference's)"),
+        );
         return None;
     };
     let j = judged.last()?;
@@ -253,7 +256,7 @@ pub fn judge_session(hist: &mut [Row], stored: &Stored, session: &str) -> Option
         row.t2_limit = r.limits.t2;
         row.mewma = j.mewma;
         row.mewma_limit = r.limits.mewma;
-        row.alarm = j.alarm.as_str().into();
+        row.alarm = Judged::Charts(j.alarm);
         row.reference = id.clone();
         if let Some(c) = r.names.iter().position(|n| *n == row.parameter) {
             row.z = j.z[c];
@@ -296,9 +299,9 @@ pub fn judge_session(hist: &mut [Row], stored: &Stored, session: &str) -> Option
     })
 }
 
-fn mark(hist: &mut [Row], session: &str, alarm: &str, reference: &str) {
+fn mark(hist: &mut [Row], session: &str, alarm: Judged, reference: &str) {
     for row in hist.iter_mut().filter(|x| x.session == session) {
-        row.alarm = alarm.into();
+        row.alarm = alarm;
         row.reference = reference.into();
     }
 }

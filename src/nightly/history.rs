@@ -2,11 +2,56 @@
 //! appended as each session completes. It is the commit point of a nightly run: a
 //! session counts as processed when its rows are here with the same input key.
 
+use super::spc::Alarm;
 use crate::table;
 use polars::prelude::*;
 use std::path::Path;
 
 pub const HISTORY_NAME: &str = "history.parquet";
+
+/// What the drift charts said of a session: the history's `alarm` column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Judged {
+    /// Not judged (yet): a `sessions` run, or no reference.
+    #[default]
+    Pending,
+    /// One of the reference's baseline sessions.
+    Baseline,
+    /// A session of the baseline window screened out of the reference as an outlier.
+    Screened,
+    /// Judged against the reference.
+    Charts(Alarm),
+}
+
+impl Judged {
+    pub const ALL: [Judged; 6] = [
+        Judged::Pending,
+        Judged::Baseline,
+        Judged::Screened,
+        Judged::Charts(Alarm::None),
+        Judged::Charts(Alarm::Shift),
+        Judged::Charts(Alarm::Trend),
+    ];
+
+    /// The cell's text (empty when not judged).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Judged::Pending => "",
+            Judged::Baseline => "baseline",
+            Judged::Screened => "screened",
+            Judged::Charts(a) => a.as_str(),
+        }
+    }
+
+    pub fn parse(text: &str) -> Option<Judged> {
+        Judged::ALL.into_iter().find(|j| j.as_str() == text)
+    }
+
+    /// Whether the charts raised an alarm (a shift or a trend).
+    pub fn is_alarm(self) -> bool {
+        matches!(self, Judged::Charts(Alarm::Shift | Alarm::Trend))
+    }
+}
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct Row {
@@ -43,8 +88,8 @@ pub struct Row {
     pub t2_limit: f64,
     pub mewma: f64,
     pub mewma_limit: f64,
-    /// "none", "shift" or "trend" ("baseline" for a session of the reference).
-    pub alarm: String,
+    /// What the charts said of the session.
+    pub alarm: Judged,
     /// The reference that judged the session (its baseline sessions), or the baseline
     /// it belongs to.
     pub reference: String,
@@ -82,7 +127,7 @@ impl Default for Row {
             t2_limit: f64::NAN,
             mewma: f64::NAN,
             mewma_limit: f64::NAN,
-            alarm: String::new(),
+            alarm: Judged::Pending,
             reference: String::new(),
             z: f64::NAN,
             ewma: f64::NAN,
@@ -91,6 +136,7 @@ impl Default for Row {
     }
 }
 
+// Long: a column per field of the row, each with its default for older histories.
 pub fn read(path: &Path) -> anyhow::Result<Vec<Row>> {
     if !path.exists() {
         return Ok(Vec::new());
@@ -115,7 +161,25 @@ pub fn read(path: &Path) -> anyhow::Result<Vec<Row>> {
     let nan = |n: &str| f(n).unwrap_or_else(|_| vec![f64::NAN; df.height()]);
     let (t2, t2_limit, mewma, mewma_limit) = (nan("t2"), nan("t2_limit"), nan("mewma"), nan("mewma_limit"));
     let (z, ewma, contribution) = (nan("z"), nan("ewma"), nan("contribution"));
-    let alarm = s("alarm").unwrap_or_else(|_| vec![String::new(); df.height()]);
+    let alarm = match s("alarm") {
+        Ok(cells) => cells
+            .iter()
+            .enumerate()
+            .map(|(r, c)| {
+                Judged::parse(c).ok_or_else(|| {
+                    crate::error::DataError(format!(
+                        "{}: row {}: alarm `{}` is none of {}: the history is damaged; restore it from a backup or move it away to rebuild it",
+                        path.display(),
+                        r + 1,
+                        crate::text::shown(c),
+                        Judged::ALL.map(|j| format!("`{}`", j.as_str())).join(", ")
+                    ))
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?,
+        // histories from before the charts judged nothing
+        Err(_) => vec![Judged::Pending; df.height()],
+    };
     let reference = s("reference").unwrap_or_else(|_| vec![String::new(); df.height()]);
     let (vpb, vpa, voa, red, temp) = (
         f("verify_position_before")?,
@@ -149,7 +213,7 @@ pub fn read(path: &Path) -> anyhow::Result<Vec<Row>> {
             t2_limit: t2_limit[r],
             mewma: mewma[r],
             mewma_limit: mewma_limit[r],
-            alarm: alarm[r].clone(),
+            alarm: alarm[r],
             reference: reference[r].clone(),
             z: z[r],
             ewma: ewma[r],
@@ -189,7 +253,7 @@ pub fn frame(rows: &[Row]) -> PolarsResult<DataFrame> {
             Column::new("t2_limit".into(), f(|r| r.t2_limit)),
             Column::new("mewma".into(), f(|r| r.mewma)),
             Column::new("mewma_limit".into(), f(|r| r.mewma_limit)),
-            Column::new("alarm".into(), s(|r| &r.alarm)),
+            Column::new("alarm".into(), s(|r| r.alarm.as_str())),
             Column::new("reference".into(), s(|r| &r.reference)),
             Column::new("z".into(), f(|r| r.z)),
             Column::new("ewma".into(), f(|r| r.ewma)),
@@ -203,7 +267,6 @@ pub fn write(path: &Path, rows: &[Row]) -> anyhow::Result<()> {
     table::write_parquet(path, &mut frame(rows)?).map(drop)
 }
 
-/// Sessions in history order (first appearance).
 /// The sessions of the history in the order they are processed (by name: a session
 /// processed again, appended last, keeps its place among the others).
 pub fn sessions(rows: &[Row]) -> Vec<&str> {
@@ -211,4 +274,33 @@ pub fn sessions(rows: &[Row]) -> Vec<&str> {
     out.sort_unstable();
     out.dedup();
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_judgement_reads_back_and_a_damaged_cell_is_a_data_error_naming_its_row() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(HISTORY_NAME);
+        let rows: Vec<Row> = Judged::ALL
+            .iter()
+            .enumerate()
+            .map(|(i, &alarm)| Row { session: format!("s{i}"), alarm, ..Row::default() })
+            .collect();
+        write(&path, &rows).unwrap();
+        let back = read(&path).unwrap();
+        assert_eq!(back.iter().map(|r| r.alarm).collect::<Vec<_>>(), Judged::ALL.to_vec());
+        assert!(Judged::ALL.iter().filter(|j| j.is_alarm()).count() == 2);
+        // a cell no meta writes
+        let mut df = frame(&rows).unwrap();
+        let cells: Vec<&str> = (0..rows.len()).map(|i| if i == 2 { "alarm!" } else { "none" }).collect();
+        df.with_column(Column::new("alarm".into(), cells)).unwrap();
+        table::write_parquet(&path, &mut df).unwrap();
+        let e = read(&path).unwrap_err();
+        let m = e.to_string();
+        assert!(e.downcast_ref::<crate::error::DataError>().is_some(), "{m}");
+        assert!(m.contains("history.parquet") && m.contains("row 3") && m.contains("`alarm!`"), "{m}");
+    }
 }

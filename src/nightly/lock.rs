@@ -19,6 +19,15 @@ pub enum LockError {
     Io { path: PathBuf, message: String },
 }
 
+impl crate::error::Classified for LockError {
+    fn kind(&self) -> crate::error::Kind {
+        match self {
+            LockError::Held { .. } => crate::error::Kind::Locked,
+            LockError::Io { .. } => crate::error::Kind::Failure,
+        }
+    }
+}
+
 /// Held while it lives.
 #[derive(Debug)]
 pub struct Lock {

@@ -38,25 +38,6 @@ pub struct Outcome {
     pub summaries: Vec<crate::pipeline::SessionSummary>,
 }
 
-/// The settings that decide a session's results, hashed into its key with the inputs.
-#[derive(serde::Serialize)]
-struct KeyedSettings<'a> {
-    meta_version: &'static str,
-    seed: u64,
-    folds: usize,
-    bootstrap: usize,
-    sigma: Option<[f64; 6]>,
-    frame: Option<crate::ingest::frame::Construction>,
-    fix: &'a [String],
-    free: &'a [String],
-    roles: &'a Option<crate::ingest::session::Roles>,
-    retract_tolerance_mm: Option<f64>,
-    drift: crate::pipeline::Drift,
-    reject: crate::identify::robust::RejectOptions,
-    loss: crate::identify::robust::Loss,
-    lambda_rule: crate::identify::LambdaRule,
-}
-
 /// Content key of a session: every file in its folder (by name), the settings and
 /// the machine file.
 pub fn session_key(dir: &Path, p: &Pipeline, machine_bytes: &[u8]) -> anyhow::Result<String> {
@@ -73,22 +54,9 @@ pub fn session_key(dir: &Path, p: &Pipeline, machine_bytes: &[u8]) -> anyhow::Re
         h.update(&std::fs::read(n)?);
         h.update(&[0]);
     }
-    let s = KeyedSettings {
-        meta_version: env!("CARGO_PKG_VERSION"),
-        seed: p.seed,
-        folds: p.folds,
-        bootstrap: p.bootstrap,
-        sigma: p.sigma,
-        frame: p.frame,
-        fix: &p.fix,
-        free: &p.free,
-        roles: &p.roles,
-        retract_tolerance_mm: p.retract_tolerance_mm,
-        drift: p.drift,
-        reject: p.reject,
-        loss: p.loss,
-        lambda_rule: p.lambda_rule,
-    };
+    // every stage's settings, as the stages take them: a setting added to a stage
+    // enters the key without a hand edit here
+    let s = p.stage_settings();
     h.update(serde_json::to_string(&s)?.as_bytes());
     h.update(machine_bytes);
     Ok(h.finalize().to_hex().to_string())
@@ -252,10 +220,7 @@ fn is_system_failure(e: &anyhow::Error) -> bool {
 pub fn run(p: &Pipeline, machine: &Machine, progress: &dyn Progress) -> anyhow::Result<Outcome> {
     let root = p.processed_dir();
     crate::atomic::check_apart(&[("processed root", &root), ("reports root", &p.reports_dir()), ("raw root", &p.raw)])?;
-    let _lock = lock::acquire(&root).map_err(|e| match e {
-        lock::LockError::Held { .. } => anyhow::Error::new(Locked(e.to_string())),
-        other => anyhow::Error::new(other),
-    })?;
+    let _lock = lock::acquire(&root)?;
     let mut out = Outcome::default();
     // `sessions` mode: every new session processed, no control limits
     let drift_on = p.mode == crate::pipeline::Mode::Nightly;

@@ -3,7 +3,8 @@
 //! parameter named in an alarm (value per session with its 2 sigma bar, its EWMA
 //! line and its shift chart's limits).
 
-use super::history::{self, Row};
+use super::history::{self, Judged, Row};
+use super::spc::Alarm;
 use crate::pipeline::Pipeline;
 use crate::report::page::{self, Block};
 use crate::report::plot as figures;
@@ -135,7 +136,12 @@ where
         .iter()
         .filter_map(|r| {
             let (v, l) = pick(r);
-            (v.is_finite() && l.is_finite()).then_some((figures::days(r.time_ms), v.max(1e-3), l, r.alarm != "none"))
+            (v.is_finite() && l.is_finite()).then_some((
+                figures::days(r.time_ms),
+                v.max(1e-3),
+                l,
+                r.alarm != Judged::Charts(Alarm::None),
+            ))
         })
         .collect();
     pts.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -154,6 +160,60 @@ where
     c.draw_series(pts.iter().map(|p| Circle::new((p.0, p.1), r, BLUE.filled())))?;
     c.draw_series(pts.iter().filter(|p| p.3 && p.1 > p.2).map(|p| Circle::new((p.0, p.1), 9, RED.stroke_width(3))))?;
     Ok(())
+}
+
+/// The table of the sessions that raised an alarm, with the parameters behind each,
+/// and the table of every session.
+fn alarms_and_sessions(hist: &[Row], first: &[&Row], b: &mut Vec<Block>) {
+    let alarms: Vec<&&Row> = first.iter().filter(|r| r.alarm.is_alarm()).collect();
+    b.push(Block::Heading(2, "Alarms".into()));
+    if alarms.is_empty() {
+        b.push(Block::Para("No session is out of control.".into()));
+    } else {
+        b.push(Block::Table(
+            ["session", "alarm", "T2 (limit)", "MEWMA (limit)", "behind it (z, EWMA)", "reference"]
+                .map(String::from)
+                .to_vec(),
+            alarms
+                .iter()
+                .map(|r| {
+                    let named: Vec<String> = hist
+                        .iter()
+                        .filter(|x| x.session == r.session && x.flagged)
+                        .map(|x| format!("{} ({:+.1}, {:+.1})", x.parameter, x.z, x.ewma))
+                        .collect();
+                    vec![
+                        r.session.clone(),
+                        r.alarm.as_str().to_string(),
+                        format!("{:.1} ({:.1})", r.t2, r.t2_limit),
+                        format!("{:.1} ({:.1})", r.mewma, r.mewma_limit),
+                        named.join(", "),
+                        r.reference.clone(),
+                    ]
+                })
+                .collect(),
+        ));
+    }
+    b.push(Block::Heading(2, "Sessions".into()));
+    b.push(Block::Table(
+        ["session", "verification position error after (mm)", "reduced chi2", "judged", "named"]
+            .map(String::from)
+            .to_vec(),
+        first
+            .iter()
+            .map(|r| {
+                let fl: Vec<&str> =
+                    hist.iter().filter(|x| x.session == r.session && x.flagged).map(|x| x.parameter.as_str()).collect();
+                vec![
+                    r.session.clone(),
+                    format!("{:.4}", r.verify_position_after),
+                    format!("{:.3}", r.reduced_chi2),
+                    r.alarm.as_str().to_string(),
+                    fl.join(", "),
+                ]
+            })
+            .collect(),
+    ));
 }
 
 /// A drift report folder.
@@ -185,55 +245,7 @@ pub fn write(out: &Path, hist: &[Row], p: &Pipeline) -> anyhow::Result<()> {
     )));
     b.push(Block::Figure("t2".into(), "Hotelling T2 per session against its limit".into()));
     b.push(Block::Figure("mewma".into(), "MEWMA per session against its limit".into()));
-    let alarms: Vec<&&Row> = first.iter().filter(|r| r.alarm == "shift" || r.alarm == "trend").collect();
-    b.push(Block::Heading(2, "Alarms".into()));
-    if alarms.is_empty() {
-        b.push(Block::Para("No session is out of control.".into()));
-    } else {
-        b.push(Block::Table(
-            ["session", "alarm", "T2 (limit)", "MEWMA (limit)", "behind it (z, EWMA)", "reference"]
-                .map(String::from)
-                .to_vec(),
-            alarms
-                .iter()
-                .map(|r| {
-                    let named: Vec<String> = hist
-                        .iter()
-                        .filter(|x| x.session == r.session && x.flagged)
-                        .map(|x| format!("{} ({:+.1}, {:+.1})", x.parameter, x.z, x.ewma))
-                        .collect();
-                    vec![
-                        r.session.clone(),
-                        r.alarm.clone(),
-                        format!("{:.1} ({:.1})", r.t2, r.t2_limit),
-                        format!("{:.1} ({:.1})", r.mewma, r.mewma_limit),
-                        named.join(", "),
-                        r.reference.clone(),
-                    ]
-                })
-                .collect(),
-        ));
-    }
-    b.push(Block::Heading(2, "Sessions".into()));
-    b.push(Block::Table(
-        ["session", "verification position error after (mm)", "reduced chi2", "judged", "named"]
-            .map(String::from)
-            .to_vec(),
-        first
-            .iter()
-            .map(|r| {
-                let fl: Vec<&str> =
-                    hist.iter().filter(|x| x.session == r.session && x.flagged).map(|x| x.parameter.as_str()).collect();
-                vec![
-                    r.session.clone(),
-                    format!("{:.4}", r.verify_position_after),
-                    format!("{:.3}", r.reduced_chi2),
-                    r.alarm.clone(),
-                    fl.join(", "),
-                ]
-            })
-            .collect(),
-    ));
+    alarms_and_sessions(hist, &first, &mut b);
     if !flagged_params.is_empty() {
         b.push(Block::Heading(2, "Trends of the parameters named in alarms".into()));
         for q in &flagged_params {
@@ -301,13 +313,12 @@ mod tests {
                     mewma: if judged { 1.0 + 30.0 * step } else { f64::NAN },
                     mewma_limit: if judged { 15.0 } else { f64::NAN },
                     alarm: if !judged {
-                        "baseline"
+                        Judged::Baseline
                     } else if step > 0.0 {
-                        "shift"
+                        Judged::Charts(Alarm::Shift)
                     } else {
-                        "none"
-                    }
-                    .into(),
+                        Judged::Charts(Alarm::None)
+                    },
                     ..Row::default()
                 });
             }

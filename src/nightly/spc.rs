@@ -85,6 +85,16 @@ pub enum SpcError {
     Arl0(f64),
 }
 
+impl crate::error::Classified for SpcError {
+    fn kind(&self) -> crate::error::Kind {
+        match self {
+            SpcError::TooFewSessions(_) | SpcError::Parameters(_) | SpcError::Model | SpcError::Arl0(_) => {
+                crate::error::Kind::Data
+            }
+        }
+    }
+}
+
 fn mat(v: &[Vec<f64>]) -> DMatrix<f64> {
     let p = v.len();
     DMatrix::from_fn(p, p, |i, j| v[i][j])

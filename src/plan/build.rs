@@ -4,7 +4,7 @@
 //! observability indices, and the curve of the criterion against the number of poses.
 
 use super::{Criterion, Indices};
-use crate::machine::{JointKind, Machine};
+use crate::machine::{JointKind, Machine, Sigma};
 use rand::seq::SliceRandom;
 
 /// What the predicted stds are held against.
@@ -88,12 +88,14 @@ pub struct Request {
 }
 
 /// One point of the curve that answers "how many poses?".
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CurvePoint {
     pub poses: usize,
     /// The largest predicted std over its target: the greedy D-optimal sequence's
     /// first `poses`, and the first `poses` random candidates.
+    #[serde(deserialize_with = "crate::dataset::json::f64_or_nan")]
     pub planned: f64,
+    #[serde(deserialize_with = "crate::dataset::json::f64_or_nan")]
     pub random: f64,
 }
 
@@ -174,6 +176,23 @@ pub enum PlanError {
     Unreachable { most: usize, best: f64, worst: String, candidates: usize, all: f64 },
 }
 
+impl crate::error::Classified for PlanError {
+    fn kind(&self) -> crate::error::Kind {
+        match self {
+            PlanError::TooManyPoses { .. }
+            | PlanError::NothingIdentified(_)
+            | PlanError::NotIdentifiable { .. }
+            | PlanError::RandomUndetermined { .. }
+            | PlanError::Undetermined { .. }
+            | PlanError::NoCandidates { .. }
+            | PlanError::TargetFile { .. }
+            | PlanError::RandomBeyondCandidates { .. }
+            | PlanError::TargetParameter { .. }
+            | PlanError::Unreachable { .. } => crate::error::Kind::Data,
+        }
+    }
+}
+
 /// Defaults of `meta plan` and a pipeline's `[plan]`: verify poses, candidates, the
 /// spindle retraction of P' (mm), the dwell at each pose in plan.nc (s).
 pub const DEFAULT_VERIFY: usize = 20;
@@ -185,39 +204,11 @@ pub const DEFAULT_DWELL_S: f64 = 3.0;
 const PASSES: usize = 3;
 
 /// The plan of `req` for `machine`.
+// Long: the steps share the candidates' blocks, the random pool and the targets, and
+// each is a call already.
 pub fn build(machine: &Machine, req: &Request) -> Result<Built, PlanError> {
     let sigma = if req.positions_only { crate::identify::position_only(machine.sigma) } else { machine.sigma };
-    // Halton points fill the strokes; the grid of their ends and middles adds what
-    // optimal designs favour, the boundary (compound5, 60 poses: 1.009 of the target
-    // from Halton points alone, 0.98 with the grid)
-    let halton = super::halton(&req.strokes, req.candidates, (req.seed as usize).wrapping_mul(7919) % 1_000_000);
-    let ranges: Vec<(f64, f64)> = machine.joints.iter().map(|j| j.range).collect();
-    let grid = super::stroke_grid(&req.strokes, &ranges, req.candidates);
-    // the spindle retracts inward for P' by itself (the paper's way, by hand); a
-    // program that retracts with the linear axes (plan.nc) must keep P' in their
-    // ranges, so a candidate whose retraction leaves one is dropped
-    let retract = (req.linear_retraction && crate::identify::axis_measured(&sigma)).then_some(req.retract);
-    let chain = crate::kinematics::Chain::new(machine, &machine.nominal());
-    let reachable = |q: &Vec<f64>| match retract.and_then(|r| super::retracted(machine, &chain, q, r)) {
-        Some(back) => back.iter().zip(&ranges).all(|(v, (lo, hi))| (*lo..=*hi).contains(v)),
-        None => true,
-    };
-    let generated = halton.len() + grid.len();
-    let mut cands: Vec<Vec<f64>> = halton.into_iter().filter(reachable).collect();
-    let count = cands.len();
-    cands.extend(grid.into_iter().filter(reachable));
-    let unreachable = generated - cands.len();
-    if count == 0 {
-        return Err(PlanError::NoCandidates { candidates: req.candidates, retract: req.retract });
-    }
-    if let Some(n) = req.poses
-        && n + req.verify > count
-    {
-        return Err(PlanError::TooManyPoses { poses: n, verify: req.verify, candidates: count });
-    }
-    if req.verify >= count {
-        return Err(PlanError::TooManyPoses { poses: 0, verify: req.verify, candidates: count });
-    }
+    let (cands, count, unreachable) = candidates(machine, req, sigma)?;
     // what the poses cannot determine is held, as the fit holds it; the analysis only
     // needs candidates that span the strokes, 500 of them
     let probe = &cands[..count.min(500)];
@@ -319,6 +310,45 @@ pub fn build(machine: &Machine, req: &Request) -> Result<Built, PlanError> {
         curve,
         search,
     })
+}
+
+/// The candidate poses: Halton points of the strokes, then a grid of their ends and
+/// middles, less those whose P' a linear retraction takes out of range; how many are
+/// Halton points (the random reference and verify poses are drawn from those), and
+/// how many were dropped. Refused when too few are left for the poses asked.
+fn candidates(machine: &Machine, req: &Request, sigma: Sigma) -> Result<(Vec<Vec<f64>>, usize, usize), PlanError> {
+    // Halton points fill the strokes; the grid of their ends and middles adds what
+    // optimal designs favour, the boundary (compound5, 60 poses: 1.009 of the target
+    // from Halton points alone, 0.98 with the grid)
+    let halton = super::halton(&req.strokes, req.candidates, (req.seed as usize).wrapping_mul(7919) % 1_000_000);
+    let ranges: Vec<(f64, f64)> = machine.joints.iter().map(|j| j.range).collect();
+    let grid = super::stroke_grid(&req.strokes, &ranges, req.candidates);
+    // the spindle retracts inward for P' by itself (the paper's way, by hand); a
+    // program that retracts with the linear axes (plan.nc) must keep P' in their
+    // ranges, so a candidate whose retraction leaves one is dropped
+    let retract = (req.linear_retraction && crate::identify::axis_measured(&sigma)).then_some(req.retract);
+    let chain = crate::kinematics::Chain::new(machine, &machine.nominal());
+    let reachable = |q: &Vec<f64>| match retract.and_then(|r| super::retracted(machine, &chain, q, r)) {
+        Some(back) => back.iter().zip(&ranges).all(|(v, (lo, hi))| (*lo..=*hi).contains(v)),
+        None => true,
+    };
+    let generated = halton.len() + grid.len();
+    let mut cands: Vec<Vec<f64>> = halton.into_iter().filter(reachable).collect();
+    let count = cands.len();
+    cands.extend(grid.into_iter().filter(reachable));
+    let unreachable = generated - cands.len();
+    if count == 0 {
+        return Err(PlanError::NoCandidates { candidates: req.candidates, retract: req.retract });
+    }
+    if let Some(n) = req.poses
+        && n + req.verify > count
+    {
+        return Err(PlanError::TooManyPoses { poses: n, verify: req.verify, candidates: count });
+    }
+    if req.verify >= count {
+        return Err(PlanError::TooManyPoses { poses: 0, verify: req.verify, candidates: count });
+    }
+    Ok((cands, count, unreachable))
 }
 
 /// The target std per parameter and how it was set, in words.

@@ -23,21 +23,34 @@ use nalgebra::{DMatrix, DVector, Vector3};
 use rayon::prelude::*;
 
 /// What a plan minimises.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Criterion {
-    /// The largest predicted std over its target.
+    /// The largest ratio of a parameter's predicted std to its target.
     Minimax,
-    /// -log det of the information (D-optimal).
+    /// D-optimal: the largest determinant of the information.
     D,
-    /// The trace of the relative covariance (A-optimal).
+    /// A-optimal: the smallest sum of the relative variances.
     A,
-    /// The smallest eigenvalue of the relative information (E-optimal, O3): the
-    /// worst-determined combination of parameters, in units of their targets.
+    /// E-optimal (O3): the largest smallest eigenvalue of the relative information,
+    /// the worst-determined combination of parameters in units of their targets.
     E,
-    /// Nahvi and Hollerbach's noise amplification index O4 of the relative
-    /// information, smallest^2 / largest eigenvalue.
+    /// The largest noise amplification index O4 of the relative information
+    /// (Nahvi and Hollerbach: smallest^2 / largest eigenvalue).
     O4,
+}
+
+impl Criterion {
+    /// The criterion as pipelines and plan.json name it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Criterion::Minimax => "minimax",
+            Criterion::D => "d",
+            Criterion::A => "a",
+            Criterion::E => "e",
+            Criterion::O4 => "o4",
+        }
+    }
 }
 
 /// The candidates measured exactly by the nominal model: what their Jacobians and
@@ -431,11 +444,15 @@ fn exchange(
 /// to unit columns so that mm and deg compare): the condition number, Borm and Menq's
 /// O1 (the geometric mean of the singular values over sqrt(poses)), O3 (the smallest
 /// singular value) and Nahvi and Hollerbach's O4 (smallest^2 / largest).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Indices {
+    #[serde(deserialize_with = "crate::dataset::json::f64_or_nan")]
     pub condition_number: f64,
+    #[serde(deserialize_with = "crate::dataset::json::f64_or_nan")]
     pub o1: f64,
+    #[serde(deserialize_with = "crate::dataset::json::f64_or_nan")]
     pub o3: f64,
+    #[serde(deserialize_with = "crate::dataset::json::f64_or_nan")]
     pub o4: f64,
 }
 

@@ -4,6 +4,7 @@
 //! whose joints are G-code axes, `plan.nc` (the program the machine runs).
 
 use super::build::Built;
+use crate::dataset::Set;
 use crate::machine::{JointKind, Machine};
 use crate::simulate::AxisRow;
 use polars::prelude::*;
@@ -14,14 +15,14 @@ use std::path::Path;
 /// then `V001..` verify poses. `retract`: the spindle retraction of P' (None for
 /// positions only).
 pub fn rows(built: &Built, retract: Option<f64>) -> Vec<AxisRow> {
-    let named = |prefix: &str, qs: &[Vec<f64>], set: &'static str| -> Vec<AxisRow> {
+    let named = |prefix: &str, qs: &[Vec<f64>], set: Set| -> Vec<AxisRow> {
         qs.iter()
             .enumerate()
             .map(|(k, q)| AxisRow { id: format!("{prefix}{:03}", k + 1), q: q.clone(), retract, set: Some(set) })
             .collect()
     };
-    let mut r = named("P", &built.identify, "identify");
-    r.extend(named("V", &built.verify, "verify"));
+    let mut r = named("P", &built.identify, Set::Identify);
+    r.extend(named("V", &built.verify, Set::Verify));
     r
 }
 
@@ -38,47 +39,117 @@ pub fn frame(machine: &Machine, rows: &[AxisRow]) -> PolarsResult<DataFrame> {
         cols.push(Column::new(name.into(), rows.iter().map(|r| r.q[j]).collect::<Vec<f64>>()));
     }
     cols.push(Column::new("retract[mm]".into(), rows.iter().map(|r| r.retract).collect::<Vec<Option<f64>>>()));
-    cols.push(Column::new("set".into(), rows.iter().map(|r| r.set.unwrap_or("")).collect::<Vec<_>>()));
+    cols.push(Column::new("set".into(), rows.iter().map(|r| r.set.map_or("", Set::as_str)).collect::<Vec<_>>()));
     DataFrame::new(rows.len(), cols)
 }
 
-/// `plan.json`.
-pub fn json(built: &Built, verify: usize, poses_asked: Option<usize>) -> serde_json::Value {
-    let finite = |v: &[f64]| -> Vec<Option<f64>> { v.iter().map(|x| x.is_finite().then_some(*x)).collect() };
-    serde_json::json!({
-        "machine": built.machine,
-        "criterion": format!("{:?}", built.criterion).to_lowercase(),
-        "poses": built.identify.len(),
-        "poses_asked": poses_asked,
-        "verify": verify,
-        "candidates": built.candidates,
-        "candidates_unreachable_by_plan_nc": built.unreachable,
-        "seed": built.seed,
-        "target": built.target,
-        "parameters": built.names,
-        "held": built.held,
-        "positions_only": built.positions_only,
-        "target_std": finite(&built.target_std),
-        "planned_std": built.planned_std,
-        "random_std": built.random_std,
-        "planned_max_ratio": built.planned_max_ratio,
-        "random_max_ratio": built.random_max_ratio,
-        "scatter": {
-            "about": "what the identified values will scatter by when the tracker measures P and P' with the position sigmas each (the sandwich of the fit's weighting with that noise; the fit's std_cluster)",
-            "target_std": finite(&built.scatter_target),
-            "planned_std": built.scatter_std,
-            "random_std": built.scatter_random_std,
-            "planned_max_ratio": built.scatter_max_ratio,
-            "random_max_ratio": built.scatter_random_max_ratio,
-        },
-        "planned_indices": built.planned_indices,
-        "random_indices": built.random_indices,
-        "exchanges": built.exchanges,
-        "travel_time_s": built.travel_time_s,
-        "travel_time_unsequenced_s": built.travel_time_unsequenced_s,
-        "curve": built.curve,
-        "search": built.search.iter().map(|(n, r)| serde_json::json!({"poses": n, "max_ratio": r})).collect::<Vec<_>>(),
-    })
+/// What the plan's poses will scatter by with the tips' noise (see [`Built`]).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ScatterJson {
+    pub about: String,
+    #[serde(deserialize_with = "crate::dataset::json::f64s_or_nan")]
+    pub target_std: Vec<f64>,
+    pub planned_std: Option<Vec<f64>>,
+    pub random_std: Option<Vec<f64>>,
+    pub planned_max_ratio: Option<f64>,
+    pub random_max_ratio: Option<f64>,
+}
+
+/// One plan tried in the search for the fewest poses.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SearchPoint {
+    pub poses: usize,
+    #[serde(deserialize_with = "crate::dataset::json::f64_or_nan")]
+    pub max_ratio: f64,
+}
+
+/// `plan.json`: the plan's criterion, target, predicted stds, indices and curve,
+/// written whole and read back as this struct, its schema checked (a damaged or older
+/// file is a data error that names it).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PlanJson {
+    pub schema: u32,
+    /// meta version and git commit.
+    pub written_by: String,
+    pub machine: String,
+    pub criterion: super::Criterion,
+    pub poses: usize,
+    pub poses_asked: Option<usize>,
+    pub verify: usize,
+    pub candidates: usize,
+    pub candidates_unreachable_by_plan_nc: usize,
+    pub seed: u64,
+    /// How the target was set, in words.
+    pub target: String,
+    pub parameters: Vec<String>,
+    pub held: Vec<String>,
+    pub positions_only: bool,
+    /// The std asked per parameter (`null`: none asked).
+    #[serde(deserialize_with = "crate::dataset::json::f64s_or_nan")]
+    pub target_std: Vec<f64>,
+    #[serde(deserialize_with = "crate::dataset::json::f64s_or_nan")]
+    pub planned_std: Vec<f64>,
+    pub random_std: Option<Vec<f64>>,
+    #[serde(deserialize_with = "crate::dataset::json::f64_or_nan")]
+    pub planned_max_ratio: f64,
+    pub random_max_ratio: Option<f64>,
+    pub scatter: ScatterJson,
+    pub planned_indices: super::Indices,
+    pub random_indices: super::Indices,
+    pub exchanges: usize,
+    pub travel_time_s: f64,
+    pub travel_time_unsequenced_s: f64,
+    pub curve: Vec<super::build::CurvePoint>,
+    pub search: Vec<SearchPoint>,
+}
+
+/// The words plan.json gives the scatter.
+const SCATTER_ABOUT: &str = "what the identified values will scatter by when the tracker measures P and P' with the position sigmas each (the sandwich of the fit's weighting with that noise; the fit's std_cluster)";
+
+impl PlanJson {
+    pub fn of(built: &Built, verify: usize, poses_asked: Option<usize>) -> PlanJson {
+        PlanJson {
+            schema: crate::dataset::SCHEMA,
+            written_by: crate::dataset::writer(),
+            machine: built.machine.clone(),
+            criterion: built.criterion,
+            poses: built.identify.len(),
+            poses_asked,
+            verify,
+            candidates: built.candidates,
+            candidates_unreachable_by_plan_nc: built.unreachable,
+            seed: built.seed,
+            target: built.target.clone(),
+            parameters: built.names.clone(),
+            held: built.held.clone(),
+            positions_only: built.positions_only,
+            target_std: built.target_std.clone(),
+            planned_std: built.planned_std.clone(),
+            random_std: built.random_std.clone(),
+            planned_max_ratio: built.planned_max_ratio,
+            random_max_ratio: built.random_max_ratio,
+            scatter: ScatterJson {
+                about: SCATTER_ABOUT.into(),
+                target_std: built.scatter_target.clone(),
+                planned_std: built.scatter_std.clone(),
+                random_std: built.scatter_random_std.clone(),
+                planned_max_ratio: built.scatter_max_ratio,
+                random_max_ratio: built.scatter_random_max_ratio,
+            },
+            planned_indices: built.planned_indices,
+            random_indices: built.random_indices,
+            exchanges: built.exchanges,
+            travel_time_s: built.travel_time_s,
+            travel_time_unsequenced_s: built.travel_time_unsequenced_s,
+            curve: built.curve.clone(),
+            search: built.search.iter().map(|&(poses, max_ratio)| SearchPoint { poses, max_ratio }).collect(),
+        }
+    }
+
+    /// Read a plan folder's plan.json, its schema checked.
+    pub fn read(path: &Path) -> anyhow::Result<PlanJson> {
+        crate::dataset::json::read(path, "plan", |p: &PlanJson| p.schema)
+    }
 }
 
 /// G-code axis letters a joint may be named.
@@ -96,6 +167,14 @@ pub enum NcError {
         "plan.nc: retracting {retract} mm at pose {pose} takes {joint} to {value:.3}, outside its range {lo}..{hi}: lower --retract"
     )]
     OutOfRange { retract: f64, pose: String, joint: String, value: f64, lo: f64, hi: f64 },
+}
+
+impl crate::error::Classified for NcError {
+    fn kind(&self) -> crate::error::Kind {
+        match self {
+            NcError::NotAnAxis(..) | NcError::NoRetraction(..) | NcError::OutOfRange { .. } => crate::error::Kind::Data,
+        }
+    }
 }
 
 /// `plan.nc`: absolute G01 moves to each pose, a dwell for the tracker, and where the
@@ -126,7 +205,7 @@ pub fn nc(machine: &Machine, rows: &[AxisRow], speeds: &[f64], dwell_s: f64, hea
     );
     let _ = writeln!(s, "G90 G21 G94");
     for row in rows {
-        let _ = writeln!(s, "({} {})", row.id, row.set.unwrap_or(""));
+        let _ = writeln!(s, "({} {})", row.id, row.set.map_or("", Set::as_str));
         let _ = writeln!(s, "G01 {} F{feed:.0}", words(&row.q));
         let _ = writeln!(s, "G04 P{dwell_s}");
         if let Some(r) = row.retract {
@@ -157,13 +236,7 @@ pub fn nc(machine: &Machine, rows: &[AxisRow], speeds: &[f64], dwell_s: f64, hea
 
 /// Writes plan.csv, plan.parquet and plan.json into `dir` (and `nc` as plan.nc), each
 /// through a temporary file.
-pub fn write(
-    dir: &Path,
-    machine: &Machine,
-    rows: &[AxisRow],
-    json: &serde_json::Value,
-    nc: Option<&str>,
-) -> anyhow::Result<()> {
+pub fn write(dir: &Path, machine: &Machine, rows: &[AxisRow], json: &PlanJson, nc: Option<&str>) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir)?;
     crate::atomic::write(&dir.join("plan.csv"), &crate::simulate::sa_writer::axes_csv(machine, rows))?;
     crate::table::write_parquet(&dir.join("plan.parquet"), &mut frame(machine, rows)?)?;
@@ -176,6 +249,6 @@ pub fn write(
         },
     }
     // plan.json last: a reader that finds it finds the plan's other files
-    crate::atomic::write(&dir.join("plan.json"), serde_json::to_string_pretty(json)?.as_bytes())?;
+    crate::atomic::write(&dir.join("plan.json"), crate::dataset::json::to_string(json)?.as_bytes())?;
     Ok(())
 }

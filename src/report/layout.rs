@@ -92,6 +92,12 @@ pub fn problems<'a>(
 #[error("layout recorder: {0}")]
 pub struct RecordError(String);
 
+impl crate::error::Classified for RecordError {
+    fn kind(&self) -> crate::error::Kind {
+        crate::error::Kind::Failure
+    }
+}
+
 impl DrawingBackend for Recorder {
     type ErrorType = RecordError;
 

@@ -74,17 +74,45 @@ fn std_note(d: &Dataset) -> String {
 
 pub fn blocks(d: &Dataset) -> Vec<Block> {
     let fit = &d.fit;
-    let frame = &d.frame;
-    let machine = &d.machine;
     let mut b = vec![Block::Heading(1, format!("Calibration report: {}", d.name))];
     b.push(Block::Para(format!(
         "Machine {}, {} identify and {} verify poses, {} rejected. Written by meta {} from the outputs of meta ingest and meta fit.",
-        machine.name,
+        d.machine.name,
         fit.poses_identify,
         fit.poses_verify,
         d.rejects.len(),
         crate::version::VERSION
     )));
+    b.push(Block::List(summary(d)));
+    let w = warnings(d);
+    b.push(Block::Heading(2, "Warnings".into()));
+    if w.is_empty() {
+        b.push(Block::Para(
+            "None: chi2, cross-validation, correlations, bootstrap and pose placement are as expected.".into(),
+        ));
+    } else {
+        b.push(Block::List(w));
+    }
+    parameters(d, &mut b);
+    if let Some(v) = &fit.verification {
+        b.push(Block::Heading(2, "Verification (Table 4)".into()));
+        b.push(table4(v));
+    }
+    gross_errors(d, &mut b);
+    frame_and_identifiability(d, &mut b);
+    folds_and_rejects(d, &mut b);
+    b.push(Block::Heading(2, "Figures".into()));
+    for fig in figures::all() {
+        b.push(Block::Figure(fig.stem.into(), fig.title.into()));
+    }
+    b.push(Block::Para(format!("Written by meta {}.", crate::version::long())));
+    b
+}
+
+/// The report's first lines: the verification, the identification, the
+/// cross-validation, in a sentence each.
+fn summary(d: &Dataset) -> Vec<String> {
+    let fit = &d.fit;
     let mut summary = Vec::new();
     if let Some(v) = &fit.verification {
         let (pb, pa) = (v.before.position_mean, v.after.position_mean);
@@ -105,10 +133,10 @@ pub fn blocks(d: &Dataset) -> Vec<Block> {
     }
     summary.push(format!(
         "Identification ({}): {} after {} iterations, reduced chi2 {}.",
-        if fit.settings.loss == "least squares" {
+        if fit.settings.loss == crate::identify::robust::Loss::None {
             "weighted least squares".to_string()
         } else {
-            format!("robust {} loss by IRLS, sandwich covariance", fit.settings.loss)
+            format!("robust {} loss by IRLS, sandwich covariance", fit.settings.loss.as_str())
         },
         fit.termination_note,
         fit.iterations,
@@ -124,18 +152,12 @@ pub fn blocks(d: &Dataset) -> Vec<Block> {
             cv.position_ratio
         ));
     }
-    b.push(Block::List(summary));
+    summary
+}
 
-    let w = warnings(d);
-    b.push(Block::Heading(2, "Warnings".into()));
-    if w.is_empty() {
-        b.push(Block::Para(
-            "None: chi2, cross-validation, correlations, bootstrap and pose placement are as expected.".into(),
-        ));
-    } else {
-        b.push(Block::List(w));
-    }
-
+/// Table 3: each parameter with its std, from the frame and the bootstrap.
+fn parameters(d: &Dataset, b: &mut Vec<Block>) {
+    let machine = &d.machine;
     b.push(Block::Heading(2, "Parameters (Table 3)".into()));
     b.push(Block::Table(
         [
@@ -176,23 +198,23 @@ pub fn blocks(d: &Dataset) -> Vec<Block> {
     if !fixed.is_empty() {
         b.push(Block::Para(format!("Held at nominal (not identified): {}.", fixed.join(", "))));
     }
+}
 
-    let table4 = |v: &crate::dataset::fit_json::Verification| {
-        Block::Table(
-            ["error", "unit", "before", "after", "reduction %"].map(String::from).to_vec(),
-            v.table4
-                .iter()
-                .map(|r| {
-                    vec![r.error.clone(), r.unit.clone(), num(r.before, 4), num(r.after, 4), num(r.reduction_pct, 1)]
-                })
-                .collect(),
-        )
-    };
-    if let Some(v) = &fit.verification {
-        b.push(Block::Heading(2, "Verification (Table 4)".into()));
-        b.push(table4(v));
-    }
+/// The paper's Table 4: each error before and after.
+fn table4(v: &crate::dataset::fit_json::Verification) -> Block {
+    Block::Table(
+        ["error", "unit", "before", "after", "reduction %"].map(String::from).to_vec(),
+        v.table4
+            .iter()
+            .map(|r| vec![r.error.clone(), r.unit.clone(), num(r.before, 4), num(r.after, 4), num(r.reduction_pct, 1)])
+            .collect(),
+    )
+}
 
+/// The search for gross errors: its threshold, what it rejected, the verify poses it
+/// flagged (and Table 4 without them).
+fn gross_errors(d: &Dataset, b: &mut Vec<Block>) {
+    let fit = &d.fit;
     b.push(Block::Heading(2, "Gross errors".into()));
     let rj = &fit.rejection;
     let mut items = vec![if !rj.enabled {
@@ -227,7 +249,11 @@ pub fn blocks(d: &Dataset) -> Vec<Block> {
     if let Some(v) = &fit.verification_unflagged {
         b.push(table4(v));
     }
+}
 
+/// The base frame's construction and lines, and the Jacobian's condition.
+fn frame_and_identifiability(d: &Dataset, b: &mut Vec<Block>) {
+    let (fit, frame) = (&d.fit, &d.frame);
     b.push(Block::Heading(2, "Base frame".into()));
     let mut items = vec![
         format!("Construction: {} ({}).", frame.construction.as_str(), frame.construction_note),
@@ -253,7 +279,10 @@ pub fn blocks(d: &Dataset) -> Vec<Block> {
         num(sv.first().copied().unwrap_or(f64::NAN), 3),
         fit.identifiability.undetermined
     )));
+}
 
+/// The cross-validation's folds and the rejected points (the first 50).
+fn folds_and_rejects(d: &Dataset, b: &mut Vec<Block>) {
     if !d.folds.is_empty() {
         b.push(Block::Heading(2, "Cross-validation".into()));
         b.push(Block::Table(
@@ -298,13 +327,6 @@ pub fn blocks(d: &Dataset) -> Vec<Block> {
             b.push(Block::Para(format!("... and {} more in {}.", d.rejects.len() - shown, crate::dataset::REJECTS)));
         }
     }
-
-    b.push(Block::Heading(2, "Figures".into()));
-    for fig in figures::all() {
-        b.push(Block::Figure(fig.stem.into(), fig.title.into()));
-    }
-    b.push(Block::Para(format!("Written by meta {}.", crate::version::long())));
-    b
 }
 
 /// Draw every figure into `dir/figures` (PNG and SVG).

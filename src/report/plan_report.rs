@@ -5,9 +5,10 @@
 
 use super::page::{self, Block};
 use super::plot as figures;
+use crate::error::DataError;
+use crate::plan::output::PlanJson;
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use serde_json::Value;
 use std::path::Path;
 
 type DrawResult = Result<(), Box<dyn std::error::Error>>;
@@ -29,44 +30,31 @@ struct Read {
     planned_max: f64,
 }
 
-fn numbers(v: &Value) -> Vec<f64> {
-    v.as_array().map(|a| a.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect()).unwrap_or_default()
-}
-
-fn read(json: &Value, path: &Path) -> anyhow::Result<Read> {
-    let missing = |k: &str| anyhow::anyhow!("{}: no `{k}`; plan again with this version of meta", path.display());
-    let names: Vec<String> = json["parameters"]
-        .as_array()
-        .ok_or_else(|| missing("parameters"))?
-        .iter()
-        .map(|v| v.as_str().unwrap_or("?").to_string())
-        .collect();
-    let target = numbers(&json["target_std"]);
-    let over = |v: Vec<f64>| -> Vec<f64> { v.iter().zip(&target).map(|(a, t)| a / t).collect() };
-    let planned = over(numbers(&json["planned_std"]));
-    let random = over(numbers(&json["random_std"]));
-    if planned.len() != names.len() {
-        return Err(missing("planned_std"));
+/// The report's view of plan.json: the stds over their targets, the curve, the search.
+fn read(j: &PlanJson, path: &Path) -> anyhow::Result<Read> {
+    let over = |v: &[f64]| -> Vec<f64> { v.iter().zip(&j.target_std).map(|(a, t)| a / t).collect() };
+    let planned = over(&j.planned_std);
+    let random = j.random_std.as_deref().map(over).unwrap_or_default();
+    if planned.len() != j.parameters.len() || j.target_std.len() != j.parameters.len() {
+        return Err(DataError(format!(
+            "{}: {} planned and {} target stds for {} parameters: the file is damaged; plan again",
+            path.display(),
+            j.planned_std.len(),
+            j.target_std.len(),
+            j.parameters.len()
+        ))
+        .into());
     }
-    let point = |p: &Value, k: &str| p[k].as_f64().unwrap_or(f64::NAN);
-    let curve = json["curve"]
-        .as_array()
-        .map(|a| a.iter().map(|p| (point(p, "poses"), point(p, "planned"), point(p, "random"))).collect())
-        .unwrap_or_default();
-    let search = json["search"]
-        .as_array()
-        .map(|a| a.iter().map(|p| (point(p, "poses"), point(p, "max_ratio"))).collect())
-        .unwrap_or_default();
     Ok(Read {
-        machine: json["machine"].as_str().unwrap_or("?").into(),
-        target: json["target"].as_str().unwrap_or("?").into(),
-        poses: json["poses"].as_u64().unwrap_or(0) as usize,
-        names,
+        machine: j.machine.clone(),
+        target: j.target.clone(),
+        poses: j.poses,
+        names: j.parameters.clone(),
         planned,
         random,
-        curve,
-        search,
-        planned_max: json["planned_max_ratio"].as_f64().unwrap_or(f64::NAN),
+        curve: j.curve.iter().map(|p| (p.poses as f64, p.planned, p.random)).collect(),
+        search: j.search.iter().map(|s| (s.poses as f64, s.max_ratio)).collect(),
+        planned_max: j.planned_max_ratio,
     })
 }
 
@@ -170,55 +158,60 @@ pub const KIND: crate::atomic::Kind =
 pub fn write(plan_dir: &Path, out: &Path) -> anyhow::Result<()> {
     super::register_font()?;
     let path = plan_dir.join(PLAN_JSON);
-    let text = std::fs::read_to_string(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    let json: Value = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let json = PlanJson::read(&path)?;
     let r = read(&json, &path)?;
-    let f = |v: &Value| {
-        v.as_f64().map_or("-".to_string(), |x| {
-            if x != 0.0 && x.abs() < 0.01 { format!("{x:.3e}") } else { format!("{x:.3}") }
-        })
+    let f = |x: f64| {
+        if !x.is_finite() {
+            "-".to_string()
+        } else if x != 0.0 && x.abs() < 0.01 {
+            format!("{x:.3e}")
+        } else {
+            format!("{x:.3}")
+        }
     };
+    let g = |x: Option<f64>| x.map_or("-".to_string(), f);
+    let (pi, ri) = (&json.planned_indices, &json.random_indices);
     let mut b = vec![
         Block::Heading(1, format!("Plan: {}, {} poses", r.machine, r.poses)),
         Block::List(vec![
-            format!("criterion: {}; target: {}", json["criterion"].as_str().unwrap_or("?"), r.target),
+            format!("criterion: {}; target: {}", json.criterion.as_str(), r.target),
             format!(
                 "largest predicted std over its target: {} planned, {} for {} random poses",
-                f(&json["planned_max_ratio"]),
-                f(&json["random_max_ratio"]),
+                f(json.planned_max_ratio),
+                g(json.random_max_ratio),
                 r.poses
             ),
             format!(
                 "with the tips' noise (P and P' measured; what the fitted values scatter by): {} planned, {} random",
-                f(&json["scatter"]["planned_max_ratio"]),
-                f(&json["scatter"]["random_max_ratio"])
+                g(json.scatter.planned_max_ratio),
+                g(json.scatter.random_max_ratio)
             ),
             format!(
                 "condition number {} planned, {} random; O1 {} / {}, O3 {} / {}, O4 {} / {}",
-                f(&json["planned_indices"]["condition_number"]),
-                f(&json["random_indices"]["condition_number"]),
-                f(&json["planned_indices"]["o1"]),
-                f(&json["random_indices"]["o1"]),
-                f(&json["planned_indices"]["o3"]),
-                f(&json["random_indices"]["o3"]),
-                f(&json["planned_indices"]["o4"]),
-                f(&json["random_indices"]["o4"])
+                f(pi.condition_number),
+                f(ri.condition_number),
+                f(pi.o1),
+                f(ri.o1),
+                f(pi.o3),
+                f(ri.o3),
+                f(pi.o4),
+                f(ri.o4)
             ),
             format!(
                 "axis travel {} s sequenced, {} s in the order chosen",
-                f(&json["travel_time_s"]),
-                f(&json["travel_time_unsequenced_s"])
+                f(json.travel_time_s),
+                f(json.travel_time_unsequenced_s)
             ),
         ]),
         Block::Figure("plan_std".into(), "Predicted std per parameter over its target: planned and random".into()),
         Block::Figure("plan_curve".into(), "How many poses: the largest predicted std over its target".into()),
     ];
-    let std = |k: &str| numbers(&json[k]);
-    let (t, p, q) = (std("target_std"), std("planned_std"), std("random_std"));
+    let (t, p) = (&json.target_std, &json.planned_std);
+    let q = json.random_std.clone().unwrap_or_default();
     let cell = |v: &[f64], i: usize| v.get(i).filter(|x| x.is_finite()).map_or("-".to_string(), |x| format!("{x:.5}"));
     b.push(Block::Table(
         ["parameter", "target std", "planned std", "random std"].map(String::from).to_vec(),
-        r.names.iter().enumerate().map(|(i, n)| vec![n.clone(), cell(&t, i), cell(&p, i), cell(&q, i)]).collect(),
+        r.names.iter().enumerate().map(|(i, n)| vec![n.clone(), cell(t, i), cell(p, i), cell(&q, i)]).collect(),
     ));
     crate::atomic::replace_dir(out, KIND, |dir| -> anyhow::Result<()> {
         let figs = dir.join("figures");

@@ -13,6 +13,7 @@ pub mod output;
 pub mod sa_writer;
 pub mod tracker_writer;
 
+use crate::dataset::Set;
 use crate::identify::Observation;
 use crate::kinematics::{self, Pose};
 use crate::machine::Machine;
@@ -78,14 +79,14 @@ pub struct AxisRow {
     /// Joint values in chain order, mm and deg.
     pub q: Vec<f64>,
     pub retract: Option<f64>,
-    pub set: Option<&'static str>,
+    pub set: Option<Set>,
 }
 
 /// A simulated pose in the model frame (truth, without noise).
 #[derive(Debug, Clone)]
 pub struct TruePose {
     pub id: String,
-    pub set: &'static str,
+    pub set: Set,
     pub q: Vec<f64>,
     pub pose: Pose,
 }
@@ -202,7 +203,7 @@ pub fn simulate(machine: &Machine, spec: &SimSpec) -> Session {
     };
     let mut poses = Vec::new();
     for (id, q, identify) in drawn {
-        let set = if identify { "identify" } else { "verify" };
+        let set = if identify { Set::Identify } else { Set::Verify };
         let (p, z) = tcp(&q);
         let tip = measure(p, &mut noise_rng);
         let retracted = measure(p + z * spec.retract_mm, &mut noise_rng);
@@ -217,7 +218,7 @@ pub fn simulate(machine: &Machine, spec: &SimSpec) -> Session {
 /// The measured poses of a simulated session as the model frame sees them when the
 /// tracker frame is known exactly (P, and normalize(P' - P)): what `--fit` shows
 /// before ingest builds the base frame itself.
-pub fn observations_known_frame(session: &Session, placement: &Placement, set: &str) -> Vec<Observation> {
+pub fn observations_known_frame(session: &Session, placement: &Placement, set: Set) -> Vec<Observation> {
     let r = placement.rotation();
     let t = Vector3::from(placement.translation_mm);
     let back = |p: &Vector3<f64>| r.transpose() * (p - t);

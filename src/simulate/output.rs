@@ -4,6 +4,7 @@
 
 use super::tracker_writer::{self, TrackerLogSpec};
 use super::{Dialect, Placement, Session, SimSpec, sa_writer};
+use crate::dataset::Set;
 use crate::identify::{self, FitOptions, FitOutcome, IdentifyError, Problem};
 use crate::machine::Machine;
 use std::path::Path;
@@ -137,8 +138,8 @@ pub fn fit_known_frame(
     spec: &SimSpec,
     free: Vec<usize>,
 ) -> Result<KnownFrameFit, IdentifyError> {
-    let ident = super::observations_known_frame(session, &spec.placement, "identify");
-    let verify = super::observations_known_frame(session, &spec.placement, "verify");
+    let ident = super::observations_known_frame(session, &spec.placement, Set::Identify);
+    let verify = super::observations_known_frame(session, &spec.placement, Set::Verify);
     let problem = Problem::new(machine, &ident, free, machine.sigma)?;
     let fit = identify::identify(&problem, &machine.nominal(), &FitOptions::default())?;
     let mean = |params: &[f64]| {

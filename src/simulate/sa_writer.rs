@@ -1,8 +1,9 @@
 //! Writes a simulated session the way Spatial Analyzer and a CNC log write them, in
-//! any of the dialects that ingest must read (formats.md): separator, name format,
+//! any of the dialects that ingest must read (docs/formats.md): separator, name format,
 //! length unit, header or none, BOM, line ends, one file or several.
 
 use super::{AxisRow, Role, Session};
+use crate::dataset::Set;
 use crate::machine::{JointKind, Machine};
 use std::fmt::Write as _;
 
@@ -212,7 +213,7 @@ fn axes_file(machine: &Machine, rows: &[AxisRow], d: &Dialect) -> Vec<u8> {
         }
         if d.write_set {
             s.push(',');
-            s.push_str(row.set.unwrap_or(""));
+            s.push_str(row.set.map_or("", Set::as_str));
         }
         s.push_str(nl);
     }

@@ -28,7 +28,7 @@ fn session_has_every_point_and_axis_row() {
     // O + 2 lines of 8 + 12 poses of 2 points
     assert_eq!(s.points.len(), 1 + 16 + 24);
     assert_eq!(s.axes.len(), 1 + 16 + 12);
-    assert_eq!(s.poses.iter().filter(|p| p.set == "verify").count(), 2);
+    assert_eq!(s.poses.iter().filter(|p| p.set == Set::Verify).count(), 2);
     // lines: the first two prismatic joints, Y then X
     let groups: Vec<&str> = s.points.iter().map(|p| p.group.as_str()).collect();
     assert!(groups.contains(&"LY") && groups.contains(&"LX"));
@@ -43,7 +43,7 @@ fn noise_free_known_frame_gives_the_true_poses() {
     let m = compound5();
     let sp = spec(&m);
     let s = simulate(&m, &sp);
-    let obs = observations_known_frame(&s, &sp.placement, "identify");
+    let obs = observations_known_frame(&s, &sp.placement, Set::Identify);
     assert_eq!(obs.len(), 10);
     for (o, t) in obs.iter().zip(s.poses.iter()) {
         for r in 0..6 {

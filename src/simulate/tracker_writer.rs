@@ -1,5 +1,5 @@
 //! A simulated unattended session: the tracker's time-stamped log and the timed axis
-//! log (formats.md, last section). Each measured point is a dwell: the machine
+//! log (docs/formats.md, last section). Each measured point is a dwell: the machine
 //! arrives, settles (a decaying motion at the start of the dwell), holds, leaves; the
 //! tracker samples all the time at its rate, on its own clock (offset from the
 //! machine's), and the beam breaks now and then.
