@@ -75,7 +75,6 @@ fn kind_of(cause: &(dyn std::error::Error + 'static)) -> Option<Kind> {
     }
     classified!(
         crate::error::DataError,
-        crate::error::Locked,
         crate::error::UsageError,
         crate::atomic::Refused,
         crate::machine::MachineError,
@@ -139,6 +138,28 @@ pub fn main() -> ExitCode {
             // escaped (a folder named with a newline cannot forge a log line)
             eprintln!("error: {}", crate::text::shown_lines(&crate::error::chain_message(&e)));
             ExitCode::from(exit_code(&e))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_kind_of_error_has_its_exit_code_whatever_wraps_it() {
+        let held = crate::nightly::lock::LockError::Held { path: "/r/.lock".into(), holder: "pid 1".into() };
+        let io = std::io::Error::new(std::io::ErrorKind::StorageFull, "disk full");
+        let cases: Vec<(anyhow::Error, u8)> = vec![
+            (anyhow::Error::new(held).context("nightly run"), EXIT_LOCKED),
+            (anyhow::Error::new(crate::plan::build::PlanError::NothingIdentified("m".into())), EXIT_DATA),
+            (anyhow::Error::new(crate::error::UsageError("--fix".into())).context("fit"), EXIT_USAGE),
+            (anyhow::Error::new(crate::identify::IdentifyError::SearchBound { rounds: 4 }), EXIT_FAILURE),
+            (anyhow::Error::new(io).context("writing"), EXIT_FAILURE),
+            (anyhow::anyhow!("a bug"), EXIT_FAILURE),
+        ];
+        for (e, code) in cases {
+            assert_eq!(exit_code(&e), code, "{e:#}");
         }
     }
 }

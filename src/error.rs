@@ -30,12 +30,6 @@ impl Classified for DataError {
     }
 }
 
-impl Classified for Locked {
-    fn kind(&self) -> Kind {
-        Kind::Locked
-    }
-}
-
 impl Classified for UsageError {
     fn kind(&self) -> Kind {
         Kind::Usage
@@ -52,11 +46,6 @@ impl DataError {
         DataError(message.into())
     }
 }
-
-/// Another run holds the lock of a processed root (exit code 5).
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct Locked(pub String);
 
 /// The message of an I/O error without the path the caller already names: `std`'s
 /// messages are short (`No such file or directory (os error 2)`), and printing the

@@ -14,7 +14,6 @@ pub mod lock;
 pub mod report;
 pub mod spc;
 
-pub use crate::error::Locked;
 use crate::machine::Machine;
 use crate::pipeline::Pipeline;
 use crate::progress::Progress;
