@@ -156,7 +156,15 @@ pub fn clean_leftovers(target: &Path) {
     for e in entries.flatten() {
         let entry = e.file_name().to_string_lossy().into_owned();
         let path = e.path();
-        if entry.ends_with(".lock") {
+        if let Some(folder) = entry.strip_suffix(".lock") {
+            // a run killed after taking its lock and before making its folder leaves
+            // the lock alone: removed once free (a folder's own lock goes with it below)
+            if folders.iter().any(|p| entry.starts_with(p.as_str()))
+                && !path.with_file_name(folder).exists()
+                && lock_free(&path)
+            {
+                let _ = fs::remove_file(&path);
+            }
             continue;
         }
         if folders.iter().any(|p| entry.starts_with(p.as_str())) {

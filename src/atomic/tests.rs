@@ -120,6 +120,8 @@ fn leftovers_of_a_dead_run_are_cleaned_and_a_live_runs_are_kept() {
     fs::create_dir_all(dir.path().join(".out.old.4000000")).unwrap();
     fs::create_dir_all(dir.path().join(".out.partial.4000001")).unwrap();
     fs::write(dir.path().join(".out.partial.4000001.lock"), "").unwrap();
+    // one killed after taking its lock, before making its folder (a kill -9 found it)
+    fs::write(dir.path().join(".out.partial.4000003.lock"), "").unwrap();
     // a live run's staging folder: its lock is held
     let live = dir.path().join(".out.partial.4000002");
     fs::create_dir_all(&live).unwrap();
@@ -128,7 +130,9 @@ fn leftovers_of_a_dead_run_are_cleaned_and_a_live_runs_are_kept() {
     assert!(!dir.path().join(".out.old.4000000").exists());
     assert!(!dir.path().join(".out.partial.4000001").exists());
     assert!(!dir.path().join(".out.partial.4000001.lock").exists());
+    assert!(!dir.path().join(".out.partial.4000003.lock").exists(), "a lock without its folder");
     assert!(live.exists(), "a live run's staging folder is not touched");
+    assert!(dir.path().join(".out.partial.4000002.lock").exists(), "nor its lock");
     drop(held);
     assert_eq!(fs::read_to_string(t.join("x")).unwrap(), "1");
 }
