@@ -186,6 +186,17 @@ fn a_rebaseline_after_maintenance_starts_a_new_reference_and_keeps_the_old() {
     assert_eq!(std::fs::read(root.join("processed/reference.json")).unwrap(), before);
     // --rebaseline is for nightly pipelines
     meta().args(["run", "pipelines/demo.toml", "--rebaseline", "x"]).assert().code(2);
+    // a start that no session reaches (a typo: day 99) is refused, and the reference
+    // stays as it was: it would otherwise judge nothing from then on
+    meta()
+        .arg("run")
+        .arg(&pipeline)
+        .args(["--rebaseline", "2026-12-99"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("--rebaseline 2026-12-99: no session folder"))
+        .stderr(predicate::str::contains("the latest:"));
+    assert_eq!(std::fs::read(root.join("processed/reference.json")).unwrap(), before);
 }
 
 #[test]

@@ -76,6 +76,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
             ))
             .into());
         }
+        crate::nightly::check_rebaseline(&p.raw, s)?;
         crate::nightly::drift::rebaseline(&p.processed_dir(), s)?;
         println!("re-baseline: a new in-control reference starts at session {s}");
     }

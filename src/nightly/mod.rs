@@ -61,6 +61,26 @@ pub fn session_key(dir: &Path, p: &Pipeline, machine_bytes: &[u8]) -> anyhow::Re
     Ok(h.finalize().to_hex().to_string())
 }
 
+/// Where a re-baseline may start: a session folder of the raw root `raw`, or the time
+/// of a session still to come (`YYYY-MM-DD`, optionally `THHMM[SS]`). Anything else
+/// is refused: a typo would start a baseline that no session reaches, and the charts
+/// would judge nothing from then on.
+pub fn check_rebaseline(raw: &Path, session: &str) -> Result<(), crate::error::UsageError> {
+    let (dirs, _) = session_dirs(raw).map_err(|e| crate::error::UsageError(format!("--rebaseline: {e}")))?;
+    let names: Vec<String> =
+        dirs.iter().filter_map(|d| d.file_name()).map(|n| n.to_string_lossy().into_owned()).collect();
+    if names.iter().any(|n| n == session) || parse_name_time(session).is_some() {
+        return Ok(());
+    }
+    let last: Vec<&str> = names.iter().rev().take(3).map(String::as_str).collect();
+    Err(crate::error::UsageError(format!(
+        "--rebaseline {}: no session folder of that name in {}, nor a session time (YYYY-MM-DD or YYYY-MM-DDTHHMM): give the first session after the maintenance{}",
+        crate::text::shown(session),
+        raw.display(),
+        if last.is_empty() { String::new() } else { format!(" (the latest: {})", last.join(", ")) }
+    )))
+}
+
 /// When a session was measured: a `YYYY-MM-DD` (optionally `THHMM[SS]`) prefix of
 /// its folder name, else the newest modification time of its files.
 pub fn session_time_ms(dir: &Path) -> i64 {
