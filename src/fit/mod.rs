@@ -341,8 +341,14 @@ pub fn run(
     let all: Vec<Observation> = poses.iter().map(|p| p.obs.clone()).collect();
     let residuals_before = identify::residuals(machine, &nominal, &all);
     let residuals_after = identify::residuals(machine, &fit.params, &all);
-    let tables =
-        Tables::new(machine, poses, &ident_idx, &robust, &flagged_verify, (&residuals_before, &residuals_after));
+    let tables = Tables::new(
+        machine,
+        (&verify_idx, &verify),
+        &ident_idx,
+        &robust,
+        &flagged_verify,
+        (&residuals_before, &residuals_after),
+    );
 
     progress.start("folds and bootstrap", (settings.folds + settings.bootstrap) as u64);
     let folds = resample::cross_validate(machine, &ident, settings, progress);
@@ -421,35 +427,30 @@ struct Tables {
 }
 
 impl Tables {
+    /// `before`/`after`: every pose's residuals; `verify_idx`, `verify`: the verify
+    /// poses and their observations, as `run` has them.
     fn new(
         machine: &Machine,
-        poses: &[PoseIn],
+        (verify_idx, verify): (&[usize], &[Observation]),
         ident_idx: &[usize],
         robust: &identify::robust::RobustFit,
         flagged_verify: &[usize],
         (before, after): (&[[f64; 6]], &[[f64; 6]]),
     ) -> Tables {
-        let verify_idx: Vec<usize> = (0..poses.len()).filter(|&i| poses[i].verify).collect();
-        let pick =
-            |r: &[[f64; 6]], idx: &mut dyn Iterator<Item = usize>| -> Vec<[f64; 6]> { idx.map(|i| r[i]).collect() };
-        let verify = |r: &[[f64; 6]]| pick(r, &mut verify_idx.iter().copied());
-        let verification = (!verify_idx.is_empty()).then(|| Table4::new(&verify(before), &verify(after)));
-        let unflagged =
-            |r: &[[f64; 6]]| pick(r, &mut verify_idx.iter().copied().filter(|i| !flagged_verify.contains(i)));
+        let rows = |r: &[[f64; 6]], idx: &[usize]| -> Vec<[f64; 6]> { idx.iter().map(|&i| r[i]).collect() };
+        let verification =
+            (!verify_idx.is_empty()).then(|| Table4::new(&rows(before, verify_idx), &rows(after, verify_idx)));
+        let unflagged_idx: Vec<usize> = verify_idx.iter().copied().filter(|i| !flagged_verify.contains(i)).collect();
         let unflagged = (!flagged_verify.is_empty() && flagged_verify.len() < verify_idx.len())
-            .then(|| Table4::new(&unflagged(before), &unflagged(after)));
+            .then(|| Table4::new(&rows(before, &unflagged_idx), &rows(after, &unflagged_idx)));
         let before_rejection = (!robust.rejected.is_empty() && !verify_idx.is_empty()).then(|| {
-            let verify_obs: Vec<Observation> = verify_idx.iter().map(|&i| poses[i].obs.clone()).collect();
-            let first_after = identify::residuals(machine, &robust.first.params, &verify_obs);
-            Table4::new(&verify(before), &first_after)
+            let first_after = identify::residuals(machine, &robust.first.params, verify);
+            Table4::new(&rows(before, verify_idx), &first_after)
         });
-        // in sample: the poses the final fit used
-        let mut kept = vec![false; poses.len()];
-        for &i in &robust.kept {
-            kept[ident_idx[i]] = true;
-        }
-        let in_fit = |r: &[[f64; 6]]| pick(r, &mut (0..poses.len()).filter(|&i| kept[i]));
-        let in_sample = Table4::new(&in_fit(before), &in_fit(after));
+        // in sample: the poses the final fit used, in pose order
+        let mut kept_idx: Vec<usize> = robust.kept.iter().map(|&i| ident_idx[i]).collect();
+        kept_idx.sort_unstable();
+        let in_sample = Table4::new(&rows(before, &kept_idx), &rows(after, &kept_idx));
         Tables { verification, unflagged, before_rejection, in_sample }
     }
 }
