@@ -8,7 +8,7 @@
 //! Only two columns of the suffix products are needed (the position and the z axis),
 //! so the cost is one pass forward and one pass backward over the chain.
 
-use crate::machine::{LinkKind, MAX_FIELDS, Machine};
+use crate::machine::{LinkKind, MAX_FIELDS, Machine, Motion as UrdfMotion};
 use nalgebra::{Matrix3, Matrix4, Vector3};
 
 pub mod so3;
@@ -138,6 +138,40 @@ impl Frame {
         self.rot_z(rz);
     }
 
+    /// `self * Trans(x,y,z) Rot(z,yaw) Rot(y,pitch) Rot(x,roll)`: a URDF origin.
+    fn apply_origin(&mut self, t: [f64; 3], roll: (f64, f64), pitch: (f64, f64), yaw: (f64, f64)) {
+        self.o += self.x * t[0] + self.y * t[1] + self.z * t[2];
+        self.rot_z(yaw);
+        self.rot_y(pitch);
+        self.rot_x(roll);
+    }
+
+    /// The direction of `axis` (in this frame's coordinates) in base coordinates.
+    fn along(&self, axis: &Vector3<f64>) -> Vector3<f64> {
+        self.x * axis.x + self.y * axis.y + self.z * axis.z
+    }
+
+    /// `self * Rot(axis, angle)` for a unit `axis` of this frame (Rodrigues).
+    fn rot_axis(&mut self, axis: &Vector3<f64>, (s, c): (f64, f64)) {
+        let turn = |v: Vector3<f64>| v * c + axis.cross(&v) * s + axis * (axis.dot(&v) * (1.0 - c));
+        let (x, y, z) = (turn(Vector3::x()), turn(Vector3::y()), turn(Vector3::z()));
+        let r = (self.x, self.y, self.z);
+        let to_base = |v: Vector3<f64>| r.0 * v.x + r.1 * v.y + r.2 * v.z;
+        self.x = to_base(x);
+        self.y = to_base(y);
+        self.z = to_base(z);
+    }
+
+    /// A URDF joint: its origin, then its motion by `v[6]`.
+    fn apply_urdf(&mut self, v: &[f64; MAX_FIELDS], trig: &[(f64, f64); MAX_FIELDS], axis: &Axis) {
+        self.apply_origin([v[0], v[1], v[2]], trig[3], trig[4], trig[5]);
+        match axis.motion {
+            UrdfMotion::Fixed => {}
+            UrdfMotion::Revolute => self.rot_axis(&axis.dir, trig[6]),
+            UrdfMotion::Prismatic => self.o += self.along(&axis.dir) * v[6],
+        }
+    }
+
     /// `self * Trans(z,d) Rot(x,alpha) Rot(y,beta)`.
     fn apply_hm(&mut self, d: f64, (sa, ca): (f64, f64), (sb, cb): (f64, f64)) {
         self.o += self.z * d;
@@ -201,6 +235,24 @@ struct PreparedLink<'a> {
     kind: Kind,
     /// Which fields are angles.
     angle: [bool; MAX_FIELDS],
+    /// A `urdf` link's motion and axis.
+    axis: Axis,
+}
+
+/// The motion of a `urdf` link after its origin (for other links: fixed, unused).
+#[derive(Clone, Copy)]
+struct Axis {
+    motion: UrdfMotion,
+    dir: Vector3<f64>,
+}
+
+impl Axis {
+    fn of(kind: &LinkKind) -> Axis {
+        match kind {
+            LinkKind::Urdf { axis, motion, .. } => Axis { motion: *motion, dir: Vector3::from(*axis) },
+            _ => Axis { motion: UrdfMotion::Fixed, dir: Vector3::z() },
+        }
+    }
 }
 
 /// The link type, for the hot loop.
@@ -210,6 +262,7 @@ enum Kind {
     Hm,
     Mdh,
     Frame,
+    Urdf,
 }
 
 impl Kind {
@@ -219,12 +272,14 @@ impl Kind {
             LinkKind::Hm { .. } => Kind::Hm,
             LinkKind::Mdh { .. } => Kind::Mdh,
             LinkKind::Frame { .. } => Kind::Frame,
+            LinkKind::Urdf { .. } => Kind::Urdf,
         }
     }
 }
 
-fn apply(f: &mut Frame, kind: Kind, v: &[f64; MAX_FIELDS], trig: &[(f64, f64); MAX_FIELDS]) {
+fn apply(f: &mut Frame, kind: Kind, v: &[f64; MAX_FIELDS], trig: &[(f64, f64); MAX_FIELDS], axis: &Axis) {
     match kind {
+        Kind::Urdf => f.apply_urdf(v, trig, axis),
         Kind::Dh => f.apply_dh(trig[0], v[1], v[2], trig[3]),
         Kind::Hm => f.apply_hm(v[0], trig[1], trig[2]),
         Kind::Mdh => f.apply_mdh(trig[0], v[1], trig[2], v[3]),
@@ -254,12 +309,13 @@ impl<'a> Chain<'a> {
                     joints.extend(field.joints.iter().map(|&(j, c)| (fi, j, c * scale)));
                     smooth.extend(field.smooth.iter().map(|(p, f)| (fi, f, scale * p.map_or(1.0, |p| params[p]))));
                 }
+                let axis = Axis::of(&link.kind);
                 let fixed = (joints.is_empty() && smooth.is_empty()).then(|| {
                     let mut f = Frame::identity();
-                    apply(&mut f, kind, &base, &trig);
+                    apply(&mut f, kind, &base, &trig, &axis);
                     f
                 });
-                PreparedLink { base, trig, joints, smooth, fixed, kind, angle }
+                PreparedLink { base, trig, joints, smooth, fixed, kind, angle, axis }
             })
             .collect();
         Chain { machine: std::marker::PhantomData, links }
@@ -272,7 +328,7 @@ impl<'a> Chain<'a> {
             return;
         }
         let (v, trig) = self.values(link, q);
-        apply(f, link.kind, &v, &trig);
+        apply(f, link.kind, &v, &trig, &link.axis);
     }
 
     /// The link's field values and their (sin, cos) at `q`.
@@ -391,6 +447,28 @@ enum Motion {
     Rotate(Vector3<f64>, Vector3<f64>),
 }
 
+/// How field `fi` of a URDF joint moves what follows, given the frame `before` the
+/// link and the frame after its origin (with the yaw's sine and cosine): the
+/// translations along the axes before; yaw about z before, pitch about y after the
+/// yaw, roll about x after the pitch, all through the new origin; the motion about or
+/// along the axis of the origin frame.
+fn urdf_motion(before: &Frame, origin: Option<&(Frame, (f64, f64))>, fi: usize, axis: &Axis) -> Motion {
+    let Some((o, (s, c))) = origin else { return Motion::Translate(Vector3::zeros()) };
+    match fi {
+        0 => Motion::Translate(before.x),
+        1 => Motion::Translate(before.y),
+        2 => Motion::Translate(before.z),
+        3 => Motion::Rotate(o.x, o.o),
+        4 => Motion::Rotate(before.y * *c - before.x * *s, o.o),
+        5 => Motion::Rotate(before.z, o.o),
+        _ => match axis.motion {
+            UrdfMotion::Revolute => Motion::Rotate(o.along(&axis.dir), o.o),
+            UrdfMotion::Prismatic => Motion::Translate(o.along(&axis.dir)),
+            UrdfMotion::Fixed => Motion::Translate(Vector3::zeros()),
+        },
+    }
+}
+
 /// Pose and its Jacobian with respect to the free parameters, written row-major into
 /// `jac` (6 rows, `cols.count` columns), in the parameters' units (mm, deg).
 ///
@@ -434,8 +512,16 @@ impl Chain<'_> {
         for (k, prepared) in self.links.iter().enumerate() {
             let before = f;
             self.advance(&mut f, prepared, q);
+            // a URDF joint's origin frame, between its origin and its motion
+            let origin = (prepared.kind == Kind::Urdf && !cols.active[k].is_empty()).then(|| {
+                let (v, trig) = self.values(prepared, q);
+                let mut o = before;
+                o.apply_origin([v[0], v[1], v[2]], trig[3], trig[4], trig[5]);
+                (o, trig[5])
+            });
             for (fi, cols, smooth) in &cols.active[k] {
                 let motion = match (prepared.kind, fi) {
+                    (Kind::Urdf, _) => urdf_motion(&before, origin.as_ref(), *fi, &prepared.axis),
                     (Kind::Dh, 0) => Motion::Rotate(before.z, before.o),
                     (Kind::Dh, 1) => Motion::Translate(before.z),
                     (Kind::Dh, 2) => Motion::Translate(f.x),

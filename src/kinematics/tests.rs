@@ -199,7 +199,7 @@ fn trans(t: [f64; 3]) -> Matrix4<f64> {
 
 /// A random serial chain as a machine file: 2-8 joints, prismatic or revolute, each
 /// driving one field of its own D-H, H-M, modified D-H or frame link, every field its
-/// own parameter, some fixed links between them.
+/// own parameter, some fixed links between them; or of a `urdf` link, its motion `q`.
 fn random_chain_toml(spec: &[(bool, u8, u8, bool)], values: &[f64]) -> String {
     let mut s = String::from("[machine]\nname = \"random\"\n");
     let mut params = String::new();
@@ -215,16 +215,30 @@ fn random_chain_toml(spec: &[(bool, u8, u8, bool)], values: &[f64]) -> String {
             if prismatic { "prismatic" } else { "revolute" }
         );
         // (field, unit) of the link; the joint drives one field of its unit
-        let (type_name, fields): (&str, &[(&str, &str)]) = match kind % 4 {
+        let want = if prismatic { "mm" } else { "deg" };
+        let urdf_fields: &[(&str, &str)] =
+            &[("x", "mm"), ("y", "mm"), ("z", "mm"), ("roll", "deg"), ("pitch", "deg"), ("yaw", "deg"), ("q", want)];
+        let (type_name, fields): (&str, &[(&str, &str)]) = match kind % 5 {
             0 => ("dh", &[("theta", "deg"), ("d", "mm"), ("a", "mm"), ("alpha", "deg")]),
             1 => ("hm", &[("d", "mm"), ("alpha", "deg"), ("beta", "deg")]),
             2 => ("mdh", &[("alpha", "deg"), ("a", "mm"), ("theta", "deg"), ("d", "mm")]),
-            _ => ("frame", &[("x", "mm"), ("y", "mm"), ("z", "mm"), ("rx", "deg"), ("ry", "deg"), ("rz", "deg")]),
+            3 => ("frame", &[("x", "mm"), ("y", "mm"), ("z", "mm"), ("rx", "deg"), ("ry", "deg"), ("rz", "deg")]),
+            _ => ("urdf", urdf_fields),
         };
-        let want = if prismatic { "mm" } else { "deg" };
         let candidates: Vec<&str> = fields.iter().filter(|f| f.1 == want).map(|f| f.0).collect();
-        let driven = candidates[field as usize % candidates.len()];
+        let driven = if type_name == "urdf" { "q" } else { candidates[field as usize % candidates.len()] };
         links += &format!("[[link]]\nname = \"l{k}\"\ntype = \"{type_name}\"\n");
+        if type_name == "urdf" {
+            // a slanted axis of any length (the reader makes it a unit vector)
+            let (a, b, c) = (next("mm"), next("mm"), next("mm"));
+            links += &format!(
+                "motion = \"{}\"\naxis = [{}, {}, {}]\n",
+                if prismatic { "prismatic" } else { "revolute" },
+                a,
+                b,
+                c + 1.0
+            );
+        }
         for (f, unit) in fields {
             let p = format!("{f}_{k}");
             params += &format!(
@@ -267,7 +281,7 @@ proptest::proptest! {
     /// Jacobian is the derivative of the pose (central differences).
     #[test]
     fn analytic_jacobian_matches_central_differences_on_random_chains(
-        spec in proptest::collection::vec((proptest::bool::ANY, 0u8..4, 0u8..4, proptest::bool::ANY), 2..=8),
+        spec in proptest::collection::vec((proptest::bool::ANY, 0u8..5, 0u8..4, proptest::bool::ANY), 2..=8),
         values in proptest::collection::vec(-1.0f64..1.0, 8..40),
         q in proptest::collection::vec(-90.0f64..90.0, 8),
     ) {

@@ -124,7 +124,15 @@ fn read_params(
 
 /// A link's transform: its type's fields, each resolved, and no field of another type.
 fn link_kind(l: &RawLink, ctx: &FieldCtx) -> Result<LinkKind, MachineError> {
-    let t = l.kind.ok_or_else(|| ctx.err("type", "missing: add type = \"dh\", \"mdh\", \"hm\" or \"frame\"".into()))?;
+    let t = l
+        .kind
+        .ok_or_else(|| ctx.err("type", "missing: add type = \"dh\", \"mdh\", \"hm\", \"frame\" or \"urdf\"".into()))?;
+    if t == LinkType::Urdf {
+        return urdf_link(l, ctx);
+    }
+    if let Some(extra) = [("axis", l.axis.is_some()), ("motion", l.motion.is_some())].iter().find(|f| f.1) {
+        return Err(ctx.err(extra.0, format!("only a `urdf` link has `{}`", extra.0)));
+    }
     let (fields, form) = t.form();
     if let Some(extra) = l.given().find(|f| !fields.contains(f)) {
         return Err(
@@ -144,7 +152,63 @@ fn link_kind(l: &RawLink, ctx: &FieldCtx) -> Result<LinkKind, MachineError> {
         LinkType::Hm => LinkKind::Hm { d: next(), alpha: next(), beta: next() },
         LinkType::Mdh => LinkKind::Mdh { alpha: next(), a: next(), theta: next(), d: next() },
         LinkType::Frame => LinkKind::Frame { x: next(), y: next(), z: next(), rx: next(), ry: next(), rz: next() },
+        LinkType::Urdf => unreachable!("read by urdf_link"),
     })
+}
+
+/// A `urdf` link: an origin whose missing fields are zero (as in URDF), a unit axis and
+/// the motion `q`, which a fixed link has not.
+fn urdf_link(l: &RawLink, ctx: &FieldCtx) -> Result<LinkKind, MachineError> {
+    let (fields, form) = LinkType::Urdf.form();
+    if let Some(extra) = l.given().find(|f| !fields.contains(f)) {
+        return Err(ctx.err(extra, format!("a `urdf` link is {form}: it has only the fields {}", fields.join(", "))));
+    }
+    let motion = match l.motion {
+        None => return Err(ctx.err("motion", "missing: add motion = \"revolute\", \"prismatic\" or \"fixed\"".into())),
+        Some(RawMotion::Fixed) => Motion::Fixed,
+        Some(RawMotion::Revolute) => Motion::Revolute,
+        Some(RawMotion::Prismatic) => Motion::Prismatic,
+    };
+    let zero = Some("0".to_string());
+    let mut origin = Vec::with_capacity(6);
+    for f in ["x", "y", "z", "roll", "pitch", "yaw"] {
+        let unit = if matches!(f, "roll" | "pitch" | "yaw") { Unit::Deg } else { Unit::Mm };
+        let src = l.source(f);
+        origin.push(ctx.field(f, if src.is_some() { src } else { &zero }, unit)?);
+    }
+    let (q, axis) = match motion {
+        Motion::Fixed => {
+            if let Some(extra) = [("q", l.q.is_some()), ("axis", l.axis.is_some())].iter().find(|f| f.1) {
+                return Err(ctx.err(extra.0, format!("a fixed `urdf` link does not move: remove `{}`", extra.0)));
+            }
+            (Field::default(), [0.0, 0.0, 1.0])
+        }
+        Motion::Revolute | Motion::Prismatic => {
+            let unit = if motion == Motion::Revolute { Unit::Deg } else { Unit::Mm };
+            let q = ctx.field("q", &l.q, unit)?;
+            let a = l
+                .axis
+                .ok_or_else(|| ctx.err("axis", "missing: give the joint's axis, e.g. axis = [0, 0, 1]".into()))?;
+            let norm = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+            if !(norm.is_finite() && norm > 1e-9) {
+                return Err(
+                    ctx.err("axis", format!("{a:?} is not a direction: give a non-zero vector, e.g. [0, 0, 1]"))
+                );
+            }
+            (q, [a[0] / norm, a[1] / norm, a[2] / norm])
+        }
+    };
+    let mut o = origin.into_iter();
+    let mut next = || o.next().unwrap_or_default();
+    Ok(LinkKind::Urdf { x: next(), y: next(), z: next(), roll: next(), pitch: next(), yaw: next(), q, axis, motion })
+}
+
+#[derive(Deserialize, Clone, Copy)]
+#[serde(rename_all = "lowercase")]
+enum RawMotion {
+    Fixed,
+    Revolute,
+    Prismatic,
 }
 
 /// Each joint drives exactly one field: mark the joints `link` uses as its.
@@ -227,6 +291,7 @@ enum LinkType {
     Hm,
     Mdh,
     Frame,
+    Urdf,
 }
 
 impl LinkType {
@@ -237,6 +302,10 @@ impl LinkType {
             LinkType::Hm => (&["d", "alpha", "beta"], "Trans(z,d) Rot(x,alpha) Rot(y,beta)"),
             LinkType::Mdh => (&["alpha", "a", "theta", "d"], "Rot(x,alpha) Trans(x,a) Rot(z,theta) Trans(z,d)"),
             LinkType::Frame => (&["x", "y", "z", "rx", "ry", "rz"], "Trans(x,y,z) Rot(x,rx) Rot(y,ry) Rot(z,rz)"),
+            LinkType::Urdf => (
+                &["x", "y", "z", "roll", "pitch", "yaw", "q"],
+                "Trans(x,y,z) Rot(z,yaw) Rot(y,pitch) Rot(x,roll), then a turn or slide q about or along axis",
+            ),
         }
     }
 
@@ -246,6 +315,7 @@ impl LinkType {
             LinkType::Hm => "hm",
             LinkType::Mdh => "mdh",
             LinkType::Frame => "frame",
+            LinkType::Urdf => "urdf",
         }
     }
 }
@@ -311,6 +381,12 @@ struct RawLink {
     rx: Option<String>,
     ry: Option<String>,
     rz: Option<String>,
+    roll: Option<String>,
+    pitch: Option<String>,
+    yaw: Option<String>,
+    q: Option<String>,
+    axis: Option<[f64; 3]>,
+    motion: Option<RawMotion>,
 }
 
 impl RawLink {
@@ -327,6 +403,10 @@ impl RawLink {
             "z" => &self.z,
             "rx" => &self.rx,
             "ry" => &self.ry,
+            "roll" => &self.roll,
+            "pitch" => &self.pitch,
+            "yaw" => &self.yaw,
+            "q" => &self.q,
             _ => &self.rz,
         }
     }
@@ -345,6 +425,10 @@ impl RawLink {
             ("rx", &self.rx),
             ("ry", &self.ry),
             ("rz", &self.rz),
+            ("roll", &self.roll),
+            ("pitch", &self.pitch),
+            ("yaw", &self.yaw),
+            ("q", &self.q),
         ]
         .into_iter()
         .filter(|(_, v)| v.is_some())

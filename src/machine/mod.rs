@@ -10,6 +10,7 @@ pub mod builtin;
 mod definition;
 pub mod expr;
 pub mod tracker_frame;
+pub mod urdf;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -127,6 +128,29 @@ pub enum LinkKind {
     /// A fixed 6-DoF transform (a base or a tool):
     /// `Trans(x,y,z) Rot(x,rx) Rot(y,ry) Rot(z,rz)` (intrinsic XYZ).
     Frame { x: Field, y: Field, z: Field, rx: Field, ry: Field, rz: Field },
+    /// A URDF joint, one link: its origin `Trans(x,y,z) Rz(yaw) Ry(pitch) Rx(roll)`
+    /// (rpy as URDF writes it: roll about the fixed x, then pitch, then yaw), then its
+    /// motion: a turn by `q` about the unit `axis` (of the frame after the origin), a
+    /// slide by `q` along it, or none.
+    Urdf {
+        x: Field,
+        y: Field,
+        z: Field,
+        roll: Field,
+        pitch: Field,
+        yaw: Field,
+        q: Field,
+        axis: [f64; 3],
+        motion: Motion,
+    },
+}
+
+/// How a `urdf` link moves after its origin.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Motion {
+    Fixed,
+    Revolute,
+    Prismatic,
 }
 
 impl LinkKind {
@@ -137,6 +161,7 @@ impl LinkKind {
             LinkKind::Hm { .. } => "hm",
             LinkKind::Mdh { .. } => "mdh",
             LinkKind::Frame { .. } => "frame",
+            LinkKind::Urdf { .. } => "urdf",
         }
     }
 
@@ -147,12 +172,13 @@ impl LinkKind {
             LinkKind::Hm { .. } => i == 1 || i == 2,
             LinkKind::Mdh { .. } => i == 0 || i == 2,
             LinkKind::Frame { .. } => i >= 3,
+            LinkKind::Urdf { motion, .. } => (3..6).contains(&i) || (i == 6 && *motion == Motion::Revolute),
         }
     }
 }
 
-/// The most fields a link has (a frame's six).
-pub const MAX_FIELDS: usize = 6;
+/// The most fields a link has (a URDF joint's seven).
+pub const MAX_FIELDS: usize = 7;
 
 #[derive(Debug, Clone)]
 pub struct Link {
@@ -195,6 +221,9 @@ pub enum MachineError {
     Field { path: PathBuf, link: String, field: String, message: String },
     #[error("{path}: {what}: {message}")]
     Definition { path: PathBuf, what: String, message: String },
+    /// A URDF file that cannot be imported; `line` where one element is at fault.
+    #[error("{path}{}: {message}", line.map(|l| format!(", line {l}")).unwrap_or_default())]
+    Urdf { path: PathBuf, line: Option<u32>, message: String },
 }
 
 impl crate::error::Classified for MachineError {
@@ -206,7 +235,8 @@ impl crate::error::Classified for MachineError {
             MachineError::Encoding { .. }
             | MachineError::Syntax { .. }
             | MachineError::Field { .. }
-            | MachineError::Definition { .. } => Kind::Data,
+            | MachineError::Definition { .. }
+            | MachineError::Urdf { .. } => Kind::Data,
         }
     }
 }
@@ -333,17 +363,38 @@ impl LinkKind {
     /// The fields of this link type with their names, in the order of the transform.
     pub fn fields(&self) -> impl Iterator<Item = (&'static str, &Field)> {
         let (all, n): ([(&'static str, &Field); MAX_FIELDS], usize) = match self {
-            LinkKind::Dh { theta, d, a, alpha } => {
-                ([("theta", theta), ("d", d), ("a", a), ("alpha", alpha), ("alpha", alpha), ("alpha", alpha)], 4)
-            }
-            LinkKind::Hm { d, alpha, beta } => {
-                ([("d", d), ("alpha", alpha), ("beta", beta), ("beta", beta), ("beta", beta), ("beta", beta)], 3)
-            }
+            LinkKind::Dh { theta, d, a, alpha } => (
+                [
+                    ("theta", theta),
+                    ("d", d),
+                    ("a", a),
+                    ("alpha", alpha),
+                    ("alpha", alpha),
+                    ("alpha", alpha),
+                    ("alpha", alpha),
+                ],
+                4,
+            ),
+            LinkKind::Hm { d, alpha, beta } => (
+                [
+                    ("d", d),
+                    ("alpha", alpha),
+                    ("beta", beta),
+                    ("beta", beta),
+                    ("beta", beta),
+                    ("beta", beta),
+                    ("beta", beta),
+                ],
+                3,
+            ),
             LinkKind::Mdh { alpha, a, theta, d } => {
-                ([("alpha", alpha), ("a", a), ("theta", theta), ("d", d), ("d", d), ("d", d)], 4)
+                ([("alpha", alpha), ("a", a), ("theta", theta), ("d", d), ("d", d), ("d", d), ("d", d)], 4)
             }
             LinkKind::Frame { x, y, z, rx, ry, rz } => {
-                ([("x", x), ("y", y), ("z", z), ("rx", rx), ("ry", ry), ("rz", rz)], 6)
+                ([("x", x), ("y", y), ("z", z), ("rx", rx), ("ry", ry), ("rz", rz), ("rz", rz)], 6)
+            }
+            LinkKind::Urdf { x, y, z, roll, pitch, yaw, q, .. } => {
+                ([("x", x), ("y", y), ("z", z), ("roll", roll), ("pitch", pitch), ("yaw", yaw), ("q", q)], 7)
             }
         };
         all.into_iter().take(n)
