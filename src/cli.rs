@@ -61,6 +61,9 @@ pub enum Command {
     Run(cmd::run::Args),
     /// Write a simulated calibration session (SA export(s), axes.csv, truth.toml).
     Simulate(cmd::simulate::Args),
+    /// Check a calibration on another session: its chain kept, the base frame and the
+    /// tool point identified again (`meta verify NEW --model FITTED`).
+    Verify(cmd::verify::Args),
 }
 
 /// The kind of one cause of an error, if it is of a type of the library. Every error
@@ -130,6 +133,7 @@ pub fn main() -> ExitCode {
         Command::Report(args) => cmd::report::run(args),
         Command::Run(args) => cmd::run::run(args),
         Command::Simulate(args) => cmd::simulate::run(args),
+        Command::Verify(args) => cmd::verify::run(args),
     };
     match result {
         Ok(o) => ExitCode::from(outcome_code(o)),

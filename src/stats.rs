@@ -247,3 +247,15 @@ mod tests {
         assert!((over - 0.05).abs() < 2e-3, "{over}");
     }
 }
+
+/// The `p` quantile of sorted values, linear between order statistics (NaN when empty).
+pub fn quantile_sorted(sorted: &[f64], p: f64) -> f64 {
+    match sorted.len() {
+        0 => f64::NAN,
+        n => {
+            let at = p.clamp(0.0, 1.0) * (n - 1) as f64;
+            let (lo, hi) = (at.floor() as usize, at.ceil() as usize);
+            sorted[lo] + (sorted[hi] - sorted[lo]) * (at - lo as f64)
+        }
+    }
+}

@@ -15,6 +15,7 @@ pub mod progress;
 pub mod report;
 pub mod run;
 pub mod simulate;
+pub mod verify;
 
 use std::str::FromStr;
 

@@ -11,6 +11,7 @@
 
 pub mod fit_json;
 pub mod fit_tables;
+pub mod fitted;
 pub mod frame_json;
 pub mod json;
 pub mod records;

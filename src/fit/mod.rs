@@ -11,6 +11,7 @@ pub mod frame_policy;
 pub mod frame_uncertainty;
 pub mod output;
 pub mod resample;
+pub mod reverify;
 pub mod stage;
 pub mod thresholds;
 pub mod verify;
@@ -191,6 +192,9 @@ pub struct FitReport {
     pub bootstrap: Option<BootstrapSummary>,
     /// Identify poses rejected as gross errors: (index into `poses`, rejection).
     pub rejected: Vec<(usize, Rejection)>,
+    /// Identify poses beyond the threshold but within the spread of the others, kept
+    /// (`identify::robust::far_fence`).
+    pub within_spread: usize,
     /// The statistics of every pose against the final fit (identify poses in it or
     /// rejected, verify poses as predictions).
     pub stats: Vec<PoseStats>,
@@ -376,6 +380,7 @@ pub fn run(
         replicates,
         bootstrap,
         rejected,
+        within_spread: robust.within_spread,
         stats,
         threshold: robust.threshold,
         verify_threshold,

@@ -196,12 +196,7 @@ pub fn bootstrap(
 
 /// Percentile by linear interpolation between order statistics (numpy's default).
 pub fn percentile(sorted: &[f64], p: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    let h = p * (sorted.len() - 1) as f64;
-    let (lo, hi) = (h.floor() as usize, h.ceil() as usize);
-    sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo])
+    crate::stats::quantile_sorted(sorted, p)
 }
 
 /// `scale`: the factor of the covariance std the bootstrap is judged against

@@ -44,6 +44,12 @@ pub fn warnings(machine: &Machine, poses: &[PoseIn], rep: &FitReport) -> Vec<Str
             names.join(", ")
         ));
     }
+    if rep.within_spread > 0 {
+        w.push(format!(
+            "{} identify poses are beyond the gross-error threshold ({:.1}) but within the spread of the others (Tukey's far fence of the session's statistics): the model's own misfit, kept; a richer model (a compliance term, more error parameters) may describe them",
+            rep.within_spread, rep.threshold
+        ));
+    }
     if !rep.flagged_verify.is_empty() {
         let names: Vec<&str> = rep.flagged_verify.iter().map(|&i| poses[i].pose.as_str()).collect();
         w.push(format!(

@@ -4,6 +4,15 @@
 //! refit from the current solution; repeat. More rejections than `max_fraction` of the
 //! poses stop with an error: then the model or the sigmas do not describe the session.
 //!
+//! A pose is gross when it stands out from the others, not only from the model's
+//! distribution of the statistic: its sqrt must also lie beyond Tukey's far fence of
+//! the session's own statistics, `Q3 + 3 IQR`. Where the model fits, the fence lies
+//! below the threshold and changes nothing; where the model's own misfit is spread
+//! over every pose (backlash, compliance, encoder errors the model lacks), the
+//! statistics spread with it and the worst of them are not taken for gross errors:
+//! rejecting them would make the held-out error worse. The statistics are studentized,
+//! so none of this depends on the scale of the sigmas.
+//!
 //! A refit starts from the last solution, so that a rejection costs a couple of
 //! iterations, not a fit from nominal.
 
@@ -59,6 +68,21 @@ pub struct RobustFit {
     pub threshold: f64,
     /// The residual covariance the poses were judged with.
     pub covariance: diagnostics::ResidualCovariance,
+    /// Poses of the final fit beyond the threshold but within the spread of the others
+    /// (the fence): the model's misfit, kept.
+    pub within_spread: usize,
+}
+
+/// Tukey's far fence `Q3 + 3 IQR` of the sqrt of the statistics `q` (finite ones).
+pub fn far_fence(q: &[f64]) -> f64 {
+    let mut v: Vec<f64> = q.iter().filter(|x| x.is_finite()).map(|x| x.max(0.0).sqrt()).collect();
+    if v.len() < 4 {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    let at = |p: f64| crate::stats::quantile_sorted(&v, p);
+    let (q1, q3) = (at(0.25), at(0.75));
+    q3 + 3.0 * (q3 - q1)
 }
 
 /// The search for gross errors takes at most this many rounds per pose (and one).
@@ -126,9 +150,11 @@ pub fn identify(
         let thr = diagnostics::threshold(reject.alpha, kept.len(), cov.dof, cov.k);
         // a pose whose statistic is not finite (its residual overflows) is the worst
         let q = |s: &diagnostics::PoseStats| if s.external.is_nan() { f64::INFINITY } else { s.external };
+        let fence = far_fence(&stats.iter().map(|s| s.external).collect::<Vec<_>>());
+        let gross = |s: &diagnostics::PoseStats| q(s) > thr && q(s).sqrt() > fence;
         let worst = stats.iter().enumerate().max_by(|a, b| q(a.1).total_cmp(&q(b.1)));
         match worst {
-            Some((w, s)) if reject.enabled && q(s) > thr => {
+            Some((w, s)) if reject.enabled && gross(s) => {
                 if rejected.len() + 1 > most {
                     return Err(IdentifyError::TooManyRejected {
                         would: rejected.len() + 1,
@@ -161,11 +187,22 @@ pub fn identify(
                 for (k, &i) in kept.iter().enumerate() {
                     all[i] = Some(stats[k]);
                 }
+                let within_spread = stats.iter().filter(|s| q(s) > thr && !gross(s)).count();
+                let mut all = all;
                 for (r, s) in rejected.iter().zip(predicted) {
                     all[r.index] = Some(s);
                 }
                 let stats = all.into_iter().map(|s| s.unwrap_or(diagnostics::UNKNOWN)).collect();
-                return Ok(RobustFit { fit, first, kept, rejected, stats, threshold: thr.sqrt(), covariance: cov });
+                return Ok(RobustFit {
+                    fit,
+                    first,
+                    kept,
+                    rejected,
+                    stats,
+                    threshold: thr.sqrt(),
+                    covariance: cov,
+                    within_spread,
+                });
             }
         }
     }
@@ -214,8 +251,13 @@ fn set_aside_far(
     // at a time with the ordinary covariance, which judges it without the robust
     // estimate's few % of misreadings (and without a refit to bring it back when the
     // final fit predicts it well)
-    let mut far: Vec<(usize, f64)> =
-        stats.iter().enumerate().filter(|(_, s)| s.external > FAR * thr).map(|(i, s)| (i, s.external)).collect();
+    let fence = far_fence(&stats.iter().map(|s| s.external).collect::<Vec<_>>());
+    let mut far: Vec<(usize, f64)> = stats
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.external > FAR * thr && s.external.sqrt() > fence)
+        .map(|(i, s)| (i, s.external))
+        .collect();
     far.sort_by(|a, b| b.1.total_cmp(&a.1));
     if far.len() > most {
         return Err(IdentifyError::TooManyRejected { would: far.len(), poses: n, most, share: reject.max_fraction });

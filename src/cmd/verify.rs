@@ -1,0 +1,49 @@
+//! `meta verify NEW --model FITTED [--register base,tool]`: a calibration checked on
+//! another session, its chain kept and the frames named identified again.
+
+use super::Outcome;
+use crate::fit::reverify;
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The new session, ingested (`meta ingest`) with the model's machine.
+    pub dataset: PathBuf,
+    /// The fitted dataset whose calibration is judged (after `meta fit`).
+    #[arg(long)]
+    pub model: PathBuf,
+    /// What is identified again on the new session: `base` (the base frame), `tool`
+    /// (the tool point; its rotation too where the poses measure orientation), or
+    /// parameter names.
+    #[arg(long, value_delimiter = ',', default_value = "base,tool")]
+    pub register: Vec<String>,
+}
+
+pub fn run(args: Args) -> anyhow::Result<Outcome> {
+    let progress = super::progress::Terminal::new();
+    crate::progress::Progress::stage(&progress, &format!("verify {}", args.dataset.display()));
+    let (machine, v) = reverify::reverify_dataset(&args.dataset, &args.model, &args.register)?;
+    let names: Vec<&str> = v.register.iter().map(|&i| machine.params[i].name.as_str()).collect();
+    println!(
+        "verified the calibration of {} on {}: {} poses, {} identified again ({})",
+        args.model.display(),
+        args.dataset.display(),
+        v.poses.len(),
+        args.register.join(" and "),
+        names.join(" ")
+    );
+    println!(
+        "position error RMS: {:.4} mm nominal -> {:.4} mm calibrated ({}); the calibration's own frames carried over: {:.4} mm",
+        v.rms.before,
+        v.rms.after,
+        crate::fit::verify::change(v.rms.before, v.rms.after),
+        v.rms.transfer
+    );
+    println!("{:<28} {:>5} {:>12} {:>12} {:>10}", "Table 4 (every pose)", "unit", "before", "after", "reduction");
+    for r in v.table.rows() {
+        println!("{:<28} {:>5} {:>12.5} {:>12.5} {:>9.1}%", r.error, r.unit, r.before, r.after, r.reduction_pct);
+    }
+    let path = reverify::write(&args.dataset, &args.model, &machine, &v)?;
+    println!("wrote {}", path.display());
+    Ok(Outcome::Done)
+}
