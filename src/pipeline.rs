@@ -60,6 +60,9 @@ pub struct Pipeline {
     /// What `mode = "plan"` plans (`meta plan`'s flags).
     #[serde(default)]
     pub plan: PlanStage,
+    /// What `mode = "verify"` judges.
+    #[serde(default)]
+    pub verify: VerifyStage,
     /// Rejection of gross errors in the identification.
     #[serde(default)]
     pub reject: crate::identify::robust::RejectOptions,
@@ -86,6 +89,26 @@ pub enum Mode {
     Sessions,
     Nightly,
     Plan,
+    /// Each session under `raw` judged against the calibration of one of them
+    /// (`[verify] model`): the chain kept, the frames identified again.
+    Verify,
+}
+
+/// What `mode = "verify"` judges: every session of the raw root against the
+/// calibration of the session `model`, the parameters `register` identified again.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VerifyStage {
+    /// The session folder (under `raw`) whose calibration is frozen and judged.
+    pub model: String,
+    /// `base`, `tool` or parameter names (`meta verify --register`).
+    pub register: Vec<String>,
+}
+
+impl Default for VerifyStage {
+    fn default() -> Self {
+        VerifyStage { model: String::new(), register: vec!["base".into(), "tool".into()] }
+    }
 }
 
 /// A plan stage: `meta plan` as a pipeline. Paths are relative to the pipeline file;
@@ -200,6 +223,13 @@ impl Pipeline {
         if p.mode != Mode::Plan && p.raw.as_os_str().is_empty() {
             return Err(DataError(format!(
                 "{}: no `raw`: name the session folder (or the root of session folders) the pipeline processes",
+                path.display()
+            ))
+            .into());
+        }
+        if p.mode == Mode::Verify && p.verify.model.is_empty() {
+            return Err(DataError(format!(
+                "{}: mode = \"verify\" needs [verify] model = \"SESSION\": the session folder under `raw` whose calibration the others are judged against",
                 path.display()
             ))
             .into());

@@ -71,6 +71,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
                 match p.mode {
                     Mode::Single => "single",
                     Mode::Plan => "plan",
+                    Mode::Verify => "verify",
                     _ => "sessions",
                 }
             ))
@@ -84,7 +85,63 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         Mode::Single => single(&p, &machine),
         Mode::Sessions | Mode::Nightly => nightly(&p, &machine),
         Mode::Plan => plan(&p, &machine),
+        Mode::Verify => verify(&p, &machine),
     }
+}
+
+/// `mode = "verify"`: the model session processed (ingest, fit, report), then every
+/// other session of the raw root processed and its poses judged against the model's
+/// calibration, the frames named identified again (`meta verify`).
+fn verify(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
+    let progress = super::progress::Terminal::new();
+    let (sessions, not_sessions) = crate::nightly::session_dirs(&p.raw)?;
+    let model_raw = p.raw.join(&p.verify.model);
+    if !sessions.contains(&model_raw) {
+        return Err(crate::error::UsageError(format!(
+            "[verify] model = \"{}\" is not a session folder of {}: name one of {}",
+            p.verify.model,
+            p.raw.display(),
+            sessions.iter().filter_map(|s| s.file_name()).map(|n| n.to_string_lossy()).collect::<Vec<_>>().join(", ")
+        ))
+        .into());
+    }
+    let processed_root = p.processed_dir();
+    let reports_root = p.reports_dir();
+    let run = |raw: &std::path::Path| {
+        let name = raw.file_name().unwrap_or_default();
+        let (processed, reports) = (processed_root.join(name), reports_root.join(name));
+        crate::pipeline::run_session(raw, &processed, &reports, p, machine, &[], &progress).map(|r| (r, processed))
+    };
+    let (model_run, model_dir) = run(&model_raw)?;
+    print_session(&model_run.summary(&model_raw, &model_dir, &reports_root.join(&p.verify.model)));
+    let mut failed = 0;
+    for raw in sessions.iter().filter(|s| **s != model_raw) {
+        let judged = run(raw).and_then(|(_, dir)| {
+            let (m, v) = crate::fit::reverify::reverify_dataset(&dir, &model_dir, &p.verify.register)?;
+            crate::fit::reverify::write(&dir, &model_dir, &m, &v)?;
+            Ok(v)
+        });
+        match judged {
+            Ok(v) => say!(
+                "verify {}: {} poses, position error RMS {:.4} mm nominal -> {:.4} mm with the calibration of {} ({}), {} identified again",
+                raw.display(),
+                v.poses.len(),
+                v.rms.before,
+                v.rms.after,
+                p.verify.model,
+                crate::fit::verify::change(v.rms.before, v.rms.after),
+                p.verify.register.join(" and ")
+            ),
+            Err(e) => {
+                failed += 1;
+                say!("failed: {}: {}", raw.display(), crate::error::chain_message(&e));
+            }
+        }
+    }
+    for (s, why) in &not_sessions {
+        say!("skipped: {s}: {why}");
+    }
+    Ok(if failed > 0 { Outcome::SessionsFailed } else { Outcome::Done })
 }
 
 /// `mode = "plan"`: `meta plan` with the pipeline's `[plan]`, and its report.

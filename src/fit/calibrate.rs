@@ -6,7 +6,7 @@
 use super::frame_policy::FramePolicy;
 use super::{FitReport, PoseIn, Request, Settings};
 use crate::dataset::FrameJson;
-use crate::machine::Machine;
+use crate::machine::{Machine, Selection};
 use crate::progress::Progress;
 
 /// A fit as it came out, with the settings it ran with and its warnings.
@@ -31,7 +31,17 @@ pub fn calibrate(
     let policy = FramePolicy::of(frame, poses);
     policy.prepare(frame, machine, poses, &mut settings).map_err(crate::error::DataError)?;
     let mut warnings = Vec::new();
-    if machine.auto_identify {
+    let mut selection = None;
+    if machine.identify == Selection::Auto {
+        let (free, chosen) =
+            super::select::select(machine, poses, &settings).map_err(|e| crate::error::DataError(e.to_string()))?;
+        settings.free = free;
+        // the model is the one that predicts best: a direction the poses determine
+        // poorly is in it because it predicts, not refused
+        settings.lm.identifiability.practical_std = f64::INFINITY;
+        warnings.push(selection_note(&chosen, policy.held_at()));
+        selection = Some(chosen);
+    } else if machine.identify == Selection::Structural {
         let (free, fixed) =
             super::auto_free(machine, poses, &settings).map_err(|e| crate::error::DataError(e.to_string()))?;
         settings.free = free;
@@ -46,6 +56,32 @@ pub fn calibrate(
     let mut report =
         super::run(machine, poses, &settings, progress).map_err(|e| crate::error::DataError(e.to_string()))?;
     policy.finish(&mut report);
+    report.selection = selection;
     warnings.extend(super::warnings::warnings(machine, poses, &report));
     Ok(Calibration { report, settings, warnings })
+}
+
+/// What `identify = "auto"` held, and why, in one line.
+fn selection_note(s: &super::select::ModelSelection, held_at: &str) -> String {
+    let c = |size: usize| s.candidates.iter().find(|c| c.size == size);
+    let (taken, best) = (c(s.chosen), c(s.best));
+    let mut note = format!(
+        "identify = \"auto\": {} of {} parameters taken, the smallest model whose {}-fold cross-validated prediction error is within one standard error of the best ({} parameters{})",
+        s.chosen,
+        s.order.len() + s.held_structural.len(),
+        s.folds,
+        s.best,
+        match (taken, best) {
+            (Some(t), Some(b)) =>
+                format!(", held-out position RMS {:.4} mm taken, {:.4} mm best", t.position_rms, b.position_rms),
+            _ => String::new(),
+        }
+    );
+    if !s.held_structural.is_empty() {
+        note += &format!("; held at {held_at}, as the model cannot separate them: {}", s.held_structural.join(", "));
+    }
+    if !s.held_by_prediction.is_empty() {
+        note += &format!("; held as they do not predict better: {}", s.held_by_prediction.join(", "));
+    }
+    note
 }

@@ -12,6 +12,7 @@ pub mod frame_uncertainty;
 pub mod output;
 pub mod resample;
 pub mod reverify;
+pub mod select;
 pub mod stage;
 pub mod thresholds;
 pub mod verify;
@@ -195,6 +196,8 @@ pub struct FitReport {
     /// Identify poses beyond the threshold but within the spread of the others, kept
     /// (`identify::robust::far_fence`).
     pub within_spread: usize,
+    /// `identify = "auto"`: the candidate models and the one taken.
+    pub selection: Option<select::ModelSelection>,
     /// The statistics of every pose against the final fit (identify poses in it or
     /// rejected, verify poses as predictions).
     pub stats: Vec<PoseStats>,
@@ -381,6 +384,7 @@ pub fn run(
         bootstrap,
         rejected,
         within_spread: robust.within_spread,
+        selection: None,
         stats,
         threshold: robust.threshold,
         verify_threshold,

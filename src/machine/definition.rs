@@ -36,7 +36,7 @@ pub(super) fn read(text: &str, path: &Path) -> Result<Machine, MachineError> {
         return Err(def("[sigma]".into(), "every sigma must be a positive number".into()));
     }
     Ok(Machine {
-        auto_identify: raw.machine.identify == Selection::Auto,
+        identify: raw.machine.identify,
         name: raw.machine.name,
         description: raw.machine.description,
         source: path.to_path_buf(),
@@ -265,17 +265,6 @@ fn check_chain_order(
 }
 
 // ---- the TOML schema -------------------------------------------------------------
-/// Which parameters a fit identifies.
-#[derive(Deserialize, Default, Clone, Copy, PartialEq, Eq)]
-#[serde(rename_all = "lowercase")]
-enum Selection {
-    /// The parameters marked `identify = true`.
-    #[default]
-    Listed,
-    /// Those, less what the identifiability analysis finds the poses cannot determine.
-    Auto,
-}
-
 #[derive(Deserialize, Clone, Copy)]
 #[serde(rename_all = "lowercase")]
 enum RawJointKind {

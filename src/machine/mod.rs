@@ -201,9 +201,32 @@ pub struct Machine {
     pub sigma: Sigma,
     /// The definition's text, as read: what a dataset copies and hashes.
     pub text: String,
-    /// `identify = "auto"`: fix what the poses cannot determine (and say so) instead
-    /// of refusing.
-    pub auto_identify: bool,
+    /// Which parameters a fit identifies.
+    pub identify: Selection,
+}
+
+/// A machine file's `identify`: which of its parameters a fit identifies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Selection {
+    /// The parameters marked `identify = true`; a set the poses cannot determine is
+    /// refused.
+    #[default]
+    Listed,
+    /// Those, less what the identifiability analysis finds the poses cannot determine
+    /// (exactly, or with a std above 1 mm or 1 deg), said in a warning.
+    Structural,
+    /// Those, less what the model cannot separate, and of the rest the smallest nested
+    /// model (in pivoted-QR order) whose cross-validated prediction error is within one
+    /// standard error of the best.
+    Auto,
+}
+
+impl Selection {
+    /// Whether parameters the poses cannot determine are held instead of refused.
+    pub fn holds(self) -> bool {
+        self != Selection::Listed
+    }
 }
 
 /// A machine file that cannot be used. The message names the file, the link or

@@ -39,7 +39,7 @@ pub fn added_parameters(machine: &Machine) -> Vec<String> {
 
 /// The machine with a base frame link in front, or the machine itself when it has one.
 /// The text (what a dataset keeps as machine.toml) is the file's, with the parameters,
-/// the link and `identify = "auto"` added.
+/// the link and `identify = "structural"` added.
 pub fn with_base_frame(machine: &Machine) -> Result<Machine, MachineError> {
     if has_base_frame(machine) {
         return Ok(machine.clone());
@@ -80,8 +80,12 @@ pub fn with_base_frame(machine: &Machine) -> Result<Machine, MachineError> {
     };
     prepend(&mut doc, "parameter", params);
     prepend(&mut doc, "link", vec![table(&link)]);
-    if let Some(toml::Value::Table(m)) = doc.get_mut("machine") {
-        m.insert("identify".into(), s("auto"));
+    // the chain's parameters the frame makes redundant are held; a machine that
+    // chooses its model by prediction keeps doing so
+    if let Some(toml::Value::Table(m)) = doc.get_mut("machine")
+        && machine.identify != super::Selection::Auto
+    {
+        m.insert("identify".into(), s("structural"));
     }
     let text = format!(
         "# {} with a base frame link added by frame = \"fit\" (the tracker's coordinates)\n{}",
@@ -103,7 +107,7 @@ mod tests {
                 .unwrap();
         assert!(!has_base_frame(&m));
         let f = with_base_frame(&m).unwrap();
-        assert!(has_base_frame(&f) && f.auto_identify);
+        assert!(has_base_frame(&f) && f.identify == crate::machine::Selection::Structural);
         assert_eq!(f.links.len(), m.links.len() + 1);
         assert_eq!(f.params.len(), m.params.len() + 6);
         assert_eq!(

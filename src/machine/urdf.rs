@@ -298,8 +298,16 @@ pub fn machine_text(robot: &Robot, base: &str, tip: &str, errors: Errors, source
     out += &joints;
     out += &params;
     out += &links;
+    out += SIGMA;
     Ok(out)
 }
+
+/// A robot's sigmas are the same along every axis (the paper's per-axis ones are a
+/// machine tool's): the defaults' means, 0.05 mm and 0.3 mrad. A fit is the same for
+/// any common factor of them (only their ratio weighs positions against orientations).
+const SIGMA: &str = "# the measurement's standard deviations: x y z (mm), i j k (rad, of a measured\n\
+# orientation); only their ratio matters to the fit and the model chosen\n\
+[sigma]\nx = 0.05\ny = 0.05\nz = 0.05\ni = 0.0003\nj = 0.0003\nk = 0.0003\n";
 
 fn header(robot: &Robot, base: &str, tip: &str, errors: Errors, source: &str, n: usize) -> String {
     let what = match errors {

@@ -212,7 +212,7 @@ pub fn build(machine: &Machine, req: &Request) -> Result<Built, PlanError> {
     // what the poses cannot determine is held, as the fit holds it; the analysis only
     // needs candidates that span the strokes, 500 of them
     let probe = &cands[..count.min(500)];
-    let (free, held) = super::identified_free(machine, &machine.identified(), sigma, probe, machine.auto_identify)
+    let (free, held) = super::identified_free(machine, &machine.identified(), sigma, probe, machine.identify.holds())
         .map_err(|why| PlanError::NotIdentifiable { machine: machine.name.clone(), why })?;
     if free.is_empty() {
         return Err(PlanError::NothingIdentified(machine.name.clone()));

@@ -1,0 +1,207 @@
+//! `identify = "auto"`: the model chosen by its prediction. What the model cannot
+//! separate (an exact null direction of the Jacobian) is held first. The rest is put
+//! in the order of QR with column pivoting on the Jacobian with unit-norm columns (the
+//! frame's parameters first: every candidate registers the base and the tool), and
+//! each prefix of that order is a candidate model. Each is scored by K-fold
+//! cross-validation on the identify poses: fitted on K - 1 folds, it predicts the
+//! held-out poses, scored by their weighted squared residuals per residual. The model
+//! taken is the smallest whose mean score is within one standard error of the best's,
+//! the standard error of the difference of the two fold by fold (the folds are the
+//! same for every candidate, so the spread they share cancels): a parameter that does
+//! not predict better than that is noise.
+//!
+//! Multiplying every sigma by one factor multiplies every score by its square and
+//! leaves the pivoting (unit-norm columns) unchanged: the choice does not depend on
+//! the scale of the sigmas, only on their ratios.
+
+use super::{PoseIn, Settings, observations, resample};
+use crate::identify::identifiability::{self, IdentifiabilityOptions};
+use crate::identify::{self, IdentifyError, Observation, Problem};
+use crate::machine::Machine;
+use rayon::prelude::*;
+
+/// Folds the selection uses where the fit runs none.
+pub const DEFAULT_FOLDS: usize = 5;
+
+/// One candidate model: the first `size` parameters of the order.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Candidate {
+    pub size: usize,
+    /// The parameter this candidate adds to the one before (None for the first).
+    pub added: Option<String>,
+    /// Mean over the folds of the held-out weighted squared residual per residual.
+    pub score: f64,
+    /// Its standard error over the folds.
+    pub se: f64,
+    /// The standard error of its difference to the best candidate's score, fold by
+    /// fold (the folds are shared, so their own spread cancels).
+    pub se_to_best: f64,
+    /// Mean over the folds of the held-out position error RMS (mm).
+    pub position_rms: f64,
+}
+
+/// What the selection found.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ModelSelection {
+    pub folds: usize,
+    /// The parameters in the order the candidates add them.
+    pub order: Vec<String>,
+    pub candidates: Vec<Candidate>,
+    /// The size taken (smallest within one standard error of the best).
+    pub chosen: usize,
+    /// The size with the best score.
+    pub best: usize,
+    /// Held because the model cannot separate them from the others.
+    pub held_structural: Vec<String>,
+    /// Held because adding them does not predict better.
+    pub held_by_prediction: Vec<String>,
+}
+
+/// The free set of the selection's model, and the selection.
+pub fn select(
+    machine: &Machine,
+    poses: &[PoseIn],
+    settings: &Settings,
+) -> Result<(Vec<usize>, ModelSelection), IdentifyError> {
+    let ident = observations(poses, false);
+    let start = settings.start.clone().unwrap_or_else(|| machine.nominal());
+    let keep = frame_names(machine);
+    // the exact null directions first: held, at the start
+    let structural_only =
+        IdentifiabilityOptions { practical_std: f64::INFINITY, ..settings.lm.identifiability.clone() };
+    let mut free = settings.free.clone();
+    let mut held_structural = Vec::new();
+    for _ in 0..machine.params.len() {
+        let problem = Problem::new(machine, &ident, free.clone(), settings.sigma)?;
+        let a = identifiability::analyse_keeping(&problem, &start, &structural_only, &keep);
+        if a.is_identifiable() || a.proposed_fix.is_empty() {
+            break;
+        }
+        free.retain(|&i| !a.proposed_fix.contains(&machine.params[i].name));
+        held_structural.extend(a.proposed_fix);
+    }
+    let order = pivot_order(machine, &ident, &free, settings, &start, &keep)?;
+    let first = order.iter().take_while(|&&i| keep.contains(&machine.params[i].name)).count().max(1);
+    let folds = if settings.folds >= 2 { settings.folds } else { DEFAULT_FOLDS };
+    let fold = resample::fold_assignment(ident.len(), folds, settings.seed);
+    let sizes: Vec<usize> = (first..=order.len()).collect();
+    let jobs: Vec<(usize, usize)> = sizes.iter().flat_map(|&s| (0..folds).map(move |f| (s, f))).collect();
+    let scores: Vec<(f64, f64)> = jobs
+        .par_iter()
+        .map(|&(size, f)| fold_score(machine, &ident, &fold, f, &order[..size], settings, &start))
+        .collect();
+    let per_fold = |c: usize| -> Vec<f64> { scores[c * folds..(c + 1) * folds].iter().map(|x| x.0).collect() };
+    let mut candidates: Vec<Candidate> = sizes
+        .iter()
+        .enumerate()
+        .map(|(c, &size)| {
+            let (score, se) = mean_se(&per_fold(c));
+            let rms: Vec<f64> = scores[c * folds..(c + 1) * folds].iter().map(|x| x.1).collect();
+            let added = (size > first).then(|| machine.params[order[size - 1]].name.clone());
+            Candidate { size, added, score, se, se_to_best: f64::NAN, position_rms: mean_se(&rms).0 }
+        })
+        .collect();
+    if let Some(b) = candidates
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.score.is_finite())
+        .min_by(|a, b| a.1.score.total_cmp(&b.1.score))
+        .map(|(i, _)| i)
+    {
+        let best_scores = per_fold(b);
+        for (c, cand) in candidates.iter_mut().enumerate() {
+            let d: Vec<f64> = per_fold(c).iter().zip(&best_scores).map(|(x, y)| x - y).collect();
+            cand.se_to_best = mean_se(&d).1;
+        }
+    }
+    let (best, chosen) = choose(&candidates);
+    let names = |idx: &[usize]| idx.iter().map(|&i| machine.params[i].name.clone()).collect::<Vec<_>>();
+    let mut chosen_free = order[..chosen].to_vec();
+    chosen_free.sort_unstable();
+    let selection = ModelSelection {
+        folds,
+        order: names(&order),
+        candidates,
+        chosen,
+        best,
+        held_structural,
+        held_by_prediction: names(&order[chosen..]),
+    };
+    Ok((chosen_free, selection))
+}
+
+/// The base and tool frames' parameters (those only `frame` links use): every
+/// candidate has them.
+fn frame_names(machine: &Machine) -> Vec<String> {
+    let mut keep = crate::machine::tracker_frame::added_parameters(machine);
+    keep.extend(machine.frame_parameters().into_iter().map(|i| machine.params[i].name.clone()));
+    keep
+}
+
+/// `free` in the order of QR with column pivoting on the unit-norm columns of the
+/// weighted Jacobian at `start`, the parameters named in `keep` first.
+fn pivot_order(
+    machine: &Machine,
+    ident: &[Observation],
+    free: &[usize],
+    settings: &Settings,
+    start: &[f64],
+    keep: &[String],
+) -> Result<Vec<usize>, IdentifyError> {
+    let problem = Problem::new(machine, ident, free.to_vec(), settings.sigma)?;
+    let jw = problem.linearise(start).jw();
+    let keep: Vec<bool> = free.iter().map(|&i| keep.contains(&machine.params[i].name)).collect();
+    let order = identifiability::pivot_order(&jw, &keep);
+    Ok(order.into_iter().map(|c| free[c]).collect())
+}
+
+/// Fold `f`'s held-out score of the model `free`: (weighted squared residual per
+/// residual, position RMS in mm). A fit that fails scores infinity.
+fn fold_score(
+    machine: &Machine,
+    ident: &[Observation],
+    fold: &[usize],
+    f: usize,
+    free: &[usize],
+    settings: &Settings,
+    start: &[f64],
+) -> (f64, f64) {
+    let pick = |test: bool| -> Vec<Observation> {
+        ident.iter().zip(fold).filter(|(_, g)| (**g == f) == test).map(|(o, _)| o.clone()).collect()
+    };
+    let (train, test) = (pick(false), pick(true));
+    let mut sorted = free.to_vec();
+    sorted.sort_unstable();
+    let Ok(problem) = Problem::new(machine, &train, sorted, settings.sigma) else {
+        return (f64::INFINITY, f64::INFINITY);
+    };
+    let fit = identify::solve(&problem, start, &settings.lm);
+    if !fit.params.iter().all(|v| v.is_finite()) || test.is_empty() {
+        return (f64::INFINITY, f64::INFINITY);
+    }
+    let Ok(test_problem) = Problem::new(machine, &test, problem.free.clone(), settings.sigma) else {
+        return (f64::INFINITY, f64::INFINITY);
+    };
+    let lin = test_problem.linearise(&fit.params);
+    let score = lin.rw.norm_squared() / lin.rw.len().max(1) as f64;
+    let r = identify::residuals(machine, &fit.params, &test);
+    (score, super::reverify::position_rms(&r))
+}
+
+fn mean_se(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    (mean, (var / n).sqrt())
+}
+
+/// (best size, chosen size): the smallest candidate whose score is within one
+/// standard error of the best's, the standard error of their difference fold by fold.
+fn choose(candidates: &[Candidate]) -> (usize, usize) {
+    let Some(best) = candidates.iter().filter(|c| c.score.is_finite()).min_by(|a, b| a.score.total_cmp(&b.score))
+    else {
+        return candidates.last().map_or((0, 0), |c| (c.size, c.size));
+    };
+    let chosen = candidates.iter().find(|c| c.score - best.score <= c.se_to_best).map_or(best.size, |c| c.size);
+    (best.size, chosen)
+}
