@@ -42,6 +42,8 @@ pub struct Cli {
 pub enum Command {
     /// Corrected axis commands for targets (poses or nominal commands), and a grid table.
     Compensate(cmd::compensate::Args),
+    /// The identified machine in a file another program loads (`--format urdf`).
+    Export(cmd::export::Args),
     /// Read a raw session folder (SA exports + axis log) into poses in the base frame.
     Ingest(cmd::ingest::Args),
     /// Set up a measurement project in a folder: pipelines, data and report folders,
@@ -125,6 +127,7 @@ pub fn main() -> ExitCode {
     };
     let result = match cli.command {
         Command::Compensate(args) => cmd::compensate::run(args),
+        Command::Export(args) => cmd::export::run(args),
         Command::Ingest(args) => cmd::ingest::run(args),
         Command::Init(args) => cmd::init::run(args),
         Command::Machines(args) => cmd::machines::run(args),

@@ -9,7 +9,7 @@
 //!    [`atomic`], [`version`], [`stats`], [`text`], then [`table`]
 //! 2. the model: [`machine`], [`kinematics`], [`identify`]
 //! 3. the dataset contract and the simulator: [`dataset`], [`simulate`]
-//! 4. the stages: [`ingest`], [`fit`], [`compensate`], then [`report`]
+//! 4. the stages: [`ingest`], [`fit`], [`compensate`], [`export`], then [`report`]
 //! 5. a session in memory: [`calibration`] (a session's files in; a fit, its report
 //!    and compensated commands out, nothing read from or written to disk)
 //! 6. sequences of stages: [`pipeline`] and [`project`], then [`nightly`]
@@ -57,6 +57,7 @@ pub mod cmd;
 pub mod compensate;
 pub mod dataset;
 pub mod error;
+pub mod export;
 pub mod fit;
 pub mod identify;
 pub mod ingest;

@@ -585,8 +585,10 @@ mod tests {
     #[test]
     fn every_pipeline_key_that_changes_results_changes_the_nightly_key() {
         // keys that change no session's results: where things go, what is done with
-        // the sessions (`mode`, `plan`), words for people
-        const NOT_RESULTS: &[&str] = &["description", "mode", "machine", "raw", "processed", "reports", "plan"];
+        // the sessions (`mode`, `plan`, `verify`: which calibration judges the others
+        // changes no session's own fit), words for people
+        const NOT_RESULTS: &[&str] =
+            &["description", "mode", "machine", "raw", "processed", "reports", "plan", "verify"];
         // another value of each key that changes results
         const OTHER: &[(&str, &str)] = &[
             ("seed", "seed = 7"),

@@ -16,7 +16,7 @@ const LAYERS: &[&[&str]] = &[
     &["identify"],
     &["dataset"],
     &["simulate"],
-    &["ingest", "fit", "compensate", "plan"],
+    &["ingest", "fit", "compensate", "plan", "export"],
     &["report"],
     &["calibration"],
     &["pipeline"],

@@ -49,6 +49,7 @@ const PIPELINES: &[(&str, &str)] = &[
     ("nightly.toml", "nightly_runs_as_shipped_and_flags_a_step"),
     ("ur10.toml", "ur10_runs_as_shipped"),
     ("plan.toml", "plan_runs_as_shipped"),
+    ("tiago-pro.toml", "tiago_pro_runs_as_shipped_and_verifies_on_other_days"),
 ];
 
 /// Files under pipelines/ that are not pipelines, and the run that reads each.
@@ -65,6 +66,7 @@ const MACHINES: &[(&str, &str)] = &[
     ("compound5.toml", "demo_runs_as_shipped (built in as compound5)"),
     ("ur10.toml", "ur10_runs_as_shipped (built in as ur10)"),
     ("ur10-compliance.toml", "the_ur10_compliance_machine_fits_as_shipped"),
+    ("tiago-pro.toml", "tiago_pro_runs_as_shipped_and_verifies_on_other_days"),
 ];
 
 fn listed(dir: &Path) -> Vec<String> {
@@ -145,6 +147,31 @@ fn ur10_runs_as_shipped() {
     // the registered nominal and 0.40 mm after the geometric fit
     assert!((0.9..1.15).contains(&before) && after < 0.45, "{before} -> {after}: {out}");
     assert!(p.path().join("reports/ur10-ipa-b/figures/parameters.png").exists());
+}
+
+#[test]
+fn tiago_pro_runs_as_shipped_and_verifies_on_other_days() {
+    let p = project(&["tiago-pro"]);
+    let run = meta_in(p.path()).args(["run", "pipelines/tiago-pro.toml"]).assert().success();
+    let out = stdout(&run);
+    // independent references: the nominal model registered (base 6 + tool point 3) on
+    // each session alone, 28.56 and 28.06 mm (the data's README, and the numpy fit of
+    // tests/reference/tiago_cv.py); the peer's full model re-registered, 20.49 and
+    // 17.50 mm (its published figures, data/raw/tiago-pro/README.md). meta's model,
+    // chosen by cross-validation on 08-05 alone, measured 20.97 and 17.99 mm: within 5 %
+    // of the peer's, whose model was chosen by hand
+    for (day, nominal, peer) in [("2026-07-01T0913", 28.56, 20.49), ("2026-07-02T0756", 28.06, 17.50)] {
+        let line =
+            out.lines().find(|l| l.starts_with("verify ") && l.contains(day)).unwrap_or_else(|| panic!("{day}: {out}"));
+        let before = number_after(line, "position error RMS");
+        let after = number_after(line, "mm nominal ->");
+        assert!((before - nominal).abs() < 0.01, "{day}: nominal {before} vs {nominal}: {line}");
+        assert!(after < peer * 1.05, "{day}: calibrated {after} vs the peer's {peer}: {line}");
+        assert!(after < 0.8 * nominal, "{day}: the calibration carries over: {after} vs nominal {nominal}: {line}");
+        let json = p.path().join("data/processed/tiago-pro").join(day).join("verify.json");
+        assert!(std::fs::read_to_string(json).unwrap().contains("\"position_rms_mm\""));
+    }
+    assert!(out.contains("identify = \"auto\": "), "the model chosen by prediction is said: {out}");
 }
 
 #[test]

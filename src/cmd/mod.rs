@@ -6,6 +6,7 @@
 //! usage error (exit 2) before anything runs.
 
 pub mod compensate;
+pub mod export;
 pub mod fit;
 pub mod ingest;
 pub mod init;

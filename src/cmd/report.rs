@@ -55,13 +55,15 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         return Ok(Outcome::Done);
     }
     let warnings = crate::report::report_dataset(&args.dataset, &out, machine.as_ref(), &progress)?;
+    let figures = std::fs::read_dir(out.join("figures"))
+        .map_or(0, |d| d.filter_map(Result::ok).filter(|e| e.path().extension().is_some_and(|x| x == "png")).count());
     for w in &warnings {
         println!("warning: {w}");
     }
     println!(
         "wrote {} (and report.html, {} figures as PNG and SVG in figures/)",
         out.join("report.md").display(),
-        crate::report::figures::all().len()
+        figures
     );
     Ok(Outcome::Done)
 }

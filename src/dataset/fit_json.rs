@@ -169,6 +169,49 @@ pub struct RejectionJson {
     #[serde(deserialize_with = "f64_or_nan")]
     pub verify_threshold: f64,
     pub flagged_verify: Vec<String>,
+    /// Identify poses above the threshold that did not stand out from the others' own
+    /// misfit (Tukey's far fence): kept, as the model's misfit, not gross errors.
+    #[serde(default)]
+    pub within_spread: usize,
+}
+
+/// One candidate model: the first `size` parameters of the order.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Candidate {
+    pub size: usize,
+    /// The parameter this candidate adds to the one before (None for the first).
+    pub added: Option<String>,
+    /// Mean over the folds of the held-out weighted squared residual per residual.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub score: f64,
+    /// Its standard error over the folds.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub se: f64,
+    /// The standard error of its difference to the best candidate's score, fold by
+    /// fold (the folds are shared, so their own spread cancels).
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub se_to_best: f64,
+    /// Mean over the folds of the held-out position error RMS (mm).
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub position_rms: f64,
+}
+
+/// What `identify = "auto"` found: the candidate models along the pivoted-QR order,
+/// their cross-validated scores, the one taken and what was held and why.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ModelSelection {
+    pub folds: usize,
+    /// The parameters in the order the candidates add them.
+    pub order: Vec<String>,
+    pub candidates: Vec<Candidate>,
+    /// The size taken (smallest within one standard error of the best).
+    pub chosen: usize,
+    /// The size with the best score.
+    pub best: usize,
+    /// Held because the model cannot separate them from the others.
+    pub held_structural: Vec<String>,
+    /// Held because adding them does not predict better.
+    pub held_by_prediction: Vec<String>,
 }
 
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -211,6 +254,9 @@ pub struct FitJson {
     /// reads it. Empty in a fit.json from before it existed.
     #[serde(default)]
     pub outputs: Vec<InputHash>,
+    /// The model selection of `identify = "auto"` (absent otherwise).
+    #[serde(default)]
+    pub model_selection: Option<ModelSelection>,
 }
 
 impl FitJson {

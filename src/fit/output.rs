@@ -145,6 +145,7 @@ pub fn fit_json(
                 .collect(),
             verify_threshold: rep.verify_threshold,
             flagged_verify: rep.flagged_verify.iter().map(|&i| poses[i].pose.clone()).collect(),
+            within_spread: rep.within_spread,
         },
         in_sample: rep.in_sample.after,
         cv: rep.cv.clone(),
@@ -166,6 +167,7 @@ pub fn fit_json(
         warnings: warnings.to_vec(),
         inputs: inputs.to_vec(),
         outputs: Vec::new(),
+        model_selection: rep.selection.clone(),
     }
 }
 

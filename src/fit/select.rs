@@ -15,7 +15,6 @@
 //! the scale of the sigmas, only on their ratios.
 
 use super::{PoseIn, Settings, observations, resample};
-use crate::identify::identifiability::{self, IdentifiabilityOptions};
 use crate::identify::{self, IdentifyError, Observation, Problem};
 use crate::machine::Machine;
 use rayon::prelude::*;
@@ -23,39 +22,7 @@ use rayon::prelude::*;
 /// Folds the selection uses where the fit runs none.
 pub const DEFAULT_FOLDS: usize = 5;
 
-/// One candidate model: the first `size` parameters of the order.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Candidate {
-    pub size: usize,
-    /// The parameter this candidate adds to the one before (None for the first).
-    pub added: Option<String>,
-    /// Mean over the folds of the held-out weighted squared residual per residual.
-    pub score: f64,
-    /// Its standard error over the folds.
-    pub se: f64,
-    /// The standard error of its difference to the best candidate's score, fold by
-    /// fold (the folds are shared, so their own spread cancels).
-    pub se_to_best: f64,
-    /// Mean over the folds of the held-out position error RMS (mm).
-    pub position_rms: f64,
-}
-
-/// What the selection found.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct ModelSelection {
-    pub folds: usize,
-    /// The parameters in the order the candidates add them.
-    pub order: Vec<String>,
-    pub candidates: Vec<Candidate>,
-    /// The size taken (smallest within one standard error of the best).
-    pub chosen: usize,
-    /// The size with the best score.
-    pub best: usize,
-    /// Held because the model cannot separate them from the others.
-    pub held_structural: Vec<String>,
-    /// Held because adding them does not predict better.
-    pub held_by_prediction: Vec<String>,
-}
+pub use crate::dataset::fit_json::{Candidate, ModelSelection};
 
 /// The free set of the selection's model, and the selection.
 pub fn select(
@@ -66,21 +33,10 @@ pub fn select(
     let ident = observations(poses, false);
     let start = settings.start.clone().unwrap_or_else(|| machine.nominal());
     let keep = frame_names(machine);
-    // the exact null directions first: held, at the start
-    let structural_only =
-        IdentifiabilityOptions { practical_std: f64::INFINITY, ..settings.lm.identifiability.clone() };
-    let mut free = settings.free.clone();
-    let mut held_structural = Vec::new();
-    for _ in 0..machine.params.len() {
-        let problem = Problem::new(machine, &ident, free.clone(), settings.sigma)?;
-        let a = identifiability::analyse_keeping(&problem, &start, &structural_only, &keep);
-        if a.is_identifiable() || a.proposed_fix.is_empty() {
-            break;
-        }
-        free.retain(|&i| !a.proposed_fix.contains(&machine.params[i].name));
-        held_structural.extend(a.proposed_fix);
-    }
-    let order = pivot_order(machine, &ident, &free, settings, &start, &keep)?;
+    // one pivoting orders every free parameter; past the rank of the Jacobian (its
+    // exact null directions) they are held, at the start
+    let (order, dependent) = pivot_order(machine, &ident, &settings.free, settings, &start, &keep)?;
+    let held_structural: Vec<String> = dependent.iter().map(|&i| machine.params[i].name.clone()).collect();
     let first = order.iter().take_while(|&&i| keep.contains(&machine.params[i].name)).count().max(1);
     let folds = if settings.folds >= 2 { settings.folds } else { DEFAULT_FOLDS };
     let fold = resample::fold_assignment(ident.len(), folds, settings.seed);
@@ -139,7 +95,8 @@ fn frame_names(machine: &Machine) -> Vec<String> {
 }
 
 /// `free` in the order of QR with column pivoting on the unit-norm columns of the
-/// weighted Jacobian at `start`, the parameters named in `keep` first.
+/// weighted Jacobian at `start`, the parameters named in `keep` first; and apart,
+/// those the model cannot separate from the ones before them.
 fn pivot_order(
     machine: &Machine,
     ident: &[Observation],
@@ -147,12 +104,58 @@ fn pivot_order(
     settings: &Settings,
     start: &[f64],
     keep: &[String],
-) -> Result<Vec<usize>, IdentifyError> {
+) -> Result<(Vec<usize>, Vec<usize>), IdentifyError> {
     let problem = Problem::new(machine, ident, free.to_vec(), settings.sigma)?;
     let jw = problem.linearise(start).jw();
     let keep: Vec<bool> = free.iter().map(|&i| keep.contains(&machine.params[i].name)).collect();
-    let order = identifiability::pivot_order(&jw, &keep);
-    Ok(order.into_iter().map(|c| free[c]).collect())
+    let tolerance = settings.lm.identifiability.structural_rel.sqrt();
+    let (order, dependent) = greedy_pivots(&jw, &keep, tolerance);
+    Ok((order.into_iter().map(|c| free[c]).collect(), dependent.into_iter().map(|c| free[c]).collect()))
+}
+
+/// The column order of QR with column pivoting (modified Gram-Schmidt on unit-norm
+/// columns, the largest remaining norm next), the columns of `first` before the
+/// others. Norms within a relative 1e-9 of the largest are a tie, taken in column
+/// order: the order is then the same for sigmas of any common scale, whose rounding
+/// would otherwise decide between columns the poses cannot tell apart. A column whose
+/// remaining norm is below `tolerance` when it is taken lies in the span of those
+/// before it: it goes to the second list.
+fn greedy_pivots(jw: &nalgebra::DMatrix<f64>, first: &[bool], tolerance: f64) -> (Vec<usize>, Vec<usize>) {
+    let m = jw.ncols();
+    let biggest = jw.column_iter().map(|c| c.norm()).fold(0.0, f64::max);
+    let mut cols: Vec<nalgebra::DVector<f64>> = jw
+        .column_iter()
+        .map(|c| {
+            let n = c.norm();
+            if n > 1e-10 * biggest { c / n } else { c * 0.0 }
+        })
+        .collect();
+    let mut order = Vec::with_capacity(m);
+    let mut dependent = Vec::new();
+    let mut left: Vec<usize> = (0..m).collect();
+    while !left.is_empty() {
+        let group: Vec<usize> = match left.iter().copied().filter(|&c| first[c]).collect::<Vec<_>>() {
+            g if !g.is_empty() => g,
+            _ => left.clone(),
+        };
+        let top = group.iter().map(|&c| cols[c].norm_squared()).fold(0.0, f64::max);
+        let pick = group.iter().copied().find(|&c| cols[c].norm_squared() >= top * (1.0 - 1e-9)).unwrap_or(group[0]);
+        left.retain(|&c| c != pick);
+        let n = cols[pick].norm();
+        if n < tolerance {
+            dependent.push(pick);
+            continue;
+        }
+        order.push(pick);
+        {
+            let q = &cols[pick] / n;
+            for &c in &left {
+                let d = q.dot(&cols[c]);
+                cols[c] -= &q * d;
+            }
+        }
+    }
+    (order, dependent)
 }
 
 /// Fold `f`'s held-out score of the model `free`: (weighted squared residual per

@@ -165,7 +165,7 @@ fn analyse_jw(jw: &DMatrix<f64>, names: &[String], poses: usize, opts: &Identifi
 
 /// Column order of QR with column pivoting on `jw` with unit-norm columns:
 /// most independent first.
-pub fn pivot_order(jw: &DMatrix<f64>, keep: &[bool]) -> Vec<usize> {
+fn pivot_order(jw: &DMatrix<f64>, keep: &[bool]) -> Vec<usize> {
     let mut scaled = jw.clone();
     // a column of rounding only (a parameter the measurement cannot see, e.g. a tool
     // rotation with positions only: its u x (p - c) cancels to ulps of p) is zero, not

@@ -11,6 +11,7 @@ mod definition;
 pub mod expr;
 pub mod tracker_frame;
 pub mod urdf;
+pub mod urdf_out;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

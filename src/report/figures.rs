@@ -29,6 +29,7 @@ pub enum Kind {
     BaseFrame,
     Studentized,
     QQ,
+    ModelSelection,
 }
 
 impl Figure {
@@ -42,6 +43,8 @@ impl Figure {
     }
 }
 
+/// The figures every report draws; [`of`] adds the model selection's for a fit with
+/// `identify = "auto"`.
 pub fn all() -> Vec<Figure> {
     use Kind::*;
     let f = |stem, title, size, kind| Figure { stem, title, size, kind };
@@ -90,6 +93,25 @@ pub fn all() -> Vec<Figure> {
     ]
 }
 
+/// The figures of `d`'s report.
+pub fn of(d: &Dataset) -> Vec<Figure> {
+    let mut figs = all();
+    if d.fit.model_selection.is_some() {
+        figs.push(model_selection());
+    }
+    figs
+}
+
+/// The CV curve of `identify = "auto"`.
+pub fn model_selection() -> Figure {
+    Figure {
+        stem: "model_selection",
+        title: "Model selection: cross-validated error against the number of parameters",
+        size: (1400, 560),
+        kind: Kind::ModelSelection,
+    }
+}
+
 /// Draw figure `kind` on any backend.
 pub fn draw<DB: DrawingBackend>(kind: Kind, area: &DrawingArea<DB, Shift>, d: &Dataset) -> DrawResult
 where
@@ -107,6 +129,7 @@ where
         Kind::BaseFrame => base_frame(area, d),
         Kind::Studentized => super::diagnostic_figures::studentized(area, d),
         Kind::QQ => super::diagnostic_figures::qq(area, d),
+        Kind::ModelSelection => super::selection_figure::cv_curve(area, d),
     }
 }
 

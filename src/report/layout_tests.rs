@@ -26,6 +26,34 @@ fn dataset(dir: &Path, n_verify: usize, frame: Construction) -> data::Dataset {
     data::load(&processed, None).unwrap()
 }
 
+/// A model selection of `n` candidates (1 .. n parameters), the scores falling then
+/// rising, as the CV curve of a real selection does.
+fn selection(n: usize) -> crate::dataset::fit_json::ModelSelection {
+    let candidates = (1..=n)
+        .map(|size| {
+            let x = size as f64 / n as f64;
+            crate::dataset::fit_json::Candidate {
+                size,
+                added: (size > 1).then(|| format!("p{size}")),
+                score: 1.0 + 30.0 * (x - 0.6).powi(2),
+                se: 0.3,
+                se_to_best: 0.2,
+                position_rms: 0.1 + 0.5 * (x - 0.6).powi(2),
+            }
+        })
+        .collect();
+    let best = (0.6 * n as f64).round().max(1.0) as usize;
+    crate::dataset::fit_json::ModelSelection {
+        folds: 5,
+        order: (1..=n).map(|i| format!("p{i}")).collect(),
+        candidates,
+        chosen: best.saturating_sub(2).max(1),
+        best,
+        held_structural: vec!["tool_rz".into()],
+        held_by_prediction: (best.saturating_sub(2).max(1) + 1..=n).map(|i| format!("p{i}")).collect(),
+    }
+}
+
 #[test]
 fn calibration_figures_stay_readable_from_one_pose_to_a_thousand() {
     super::register_font().unwrap();
@@ -36,9 +64,10 @@ fn calibration_figures_stay_readable_from_one_pose_to_a_thousand() {
         (1000, Construction::Fit),
     ] {
         let dir = tempfile::tempdir().unwrap();
-        let d = dataset(dir.path(), n, frame);
+        let mut d = dataset(dir.path(), n, frame);
+        d.fit.model_selection = Some(selection(n.min(120)));
         let mut problems = Vec::new();
-        for fig in figures::all() {
+        for fig in figures::of(&d) {
             let found = super::layout::problems(fig.size_for(&d), Some(fig.title), &|a| figures::draw(fig.kind, a, &d))
                 .unwrap();
             problems.extend(found.into_iter().map(|p| format!("{} ({n} verify poses): {p}", fig.stem)));

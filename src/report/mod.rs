@@ -9,6 +9,7 @@ pub mod page;
 pub mod parameter_figures;
 pub mod plan_report;
 pub mod plot;
+pub mod selection_figure;
 
 #[cfg(test)]
 mod layout_tests;
@@ -100,9 +101,10 @@ pub fn blocks(d: &Dataset) -> Vec<Block> {
     }
     gross_errors(d, &mut b);
     frame_and_identifiability(d, &mut b);
+    model_selection(d, &mut b);
     folds_and_rejects(d, &mut b);
     b.push(Block::Heading(2, "Figures".into()));
-    for fig in figures::all() {
+    for fig in figures::of(d) {
         b.push(Block::Figure(fig.stem.into(), fig.title.into()));
     }
     b.push(Block::Para(format!("Written by meta {}.", crate::version::long())));
@@ -281,6 +283,36 @@ fn frame_and_identifiability(d: &Dataset, b: &mut Vec<Block>) {
     )));
 }
 
+/// What `identify = "auto"` chose, and what it held and why.
+fn model_selection(d: &Dataset, b: &mut Vec<Block>) {
+    let Some(sel) = &d.fit.model_selection else { return };
+    b.push(Block::Heading(2, "Model selection".into()));
+    let score = |size: usize| sel.candidates.iter().find(|c| c.size == size);
+    let rms = |size: usize| score(size).map_or(f64::NAN, |c| c.position_rms);
+    b.push(Block::Para(format!(
+        "identify = \"auto\": {} candidate models, nested along the pivoted-QR order of the parameters (the frames first), each scored by {}-fold cross-validation on the identify poses. The best predicts with {} parameters (held-out position RMS {} mm); the smallest within one paired standard error of it has {} (held-out {} mm) and is the one fitted.",
+        sel.candidates.len(),
+        sel.folds,
+        sel.best,
+        num(rms(sel.best), 4),
+        sel.chosen,
+        num(rms(sel.chosen), 4)
+    )));
+    let mut rows: Vec<Vec<String>> = sel
+        .held_structural
+        .iter()
+        .map(|n| vec![n.clone(), "the poses cannot separate it from the parameters before it (structural)".into()])
+        .collect();
+    rows.extend(sel.held_by_prediction.iter().map(|n| {
+        vec![n.clone(), "adding it does not predict the held-out poses better than one standard error".into()]
+    }));
+    if rows.is_empty() {
+        b.push(Block::Para("Nothing was held: every parameter is in the model.".into()));
+    } else {
+        b.push(Block::Table(["held at its nominal", "why"].map(String::from).to_vec(), rows));
+    }
+}
+
 /// The cross-validation's folds and the rejected points (the first 50).
 fn folds_and_rejects(d: &Dataset, b: &mut Vec<Block>) {
     if !d.folds.is_empty() {
@@ -334,7 +366,7 @@ pub fn draw_figures(dir: &Path, d: &Dataset) -> anyhow::Result<()> {
     register_font()?;
     let figs = dir.join("figures");
     std::fs::create_dir_all(&figs)?;
-    for fig in figures::all() {
+    for fig in figures::of(d) {
         plot::render(&figs, fig.stem, fig.size_for(d), Some(fig.title), &|a| figures::draw(fig.kind, a, d), &|a| {
             figures::draw(fig.kind, a, d)
         })?;
@@ -358,7 +390,7 @@ pub fn render(d: &Dataset) -> anyhow::Result<Rendered> {
     register_font()?;
     let blocks = blocks(d);
     let mut figures = Vec::new();
-    for fig in figures::all() {
+    for fig in figures::of(d) {
         let svg = plot::svg(fig.size_for(d), Some(fig.title), &|a| figures::draw(fig.kind, a, d))?;
         figures.push((fig.stem.to_string(), svg));
     }
