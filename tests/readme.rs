@@ -21,6 +21,12 @@
 //! | figures readable at 1 to 1000 poses and sessions; frames apart in parameters.png | `report::layout_tests`, `nightly::report::tests` |
 //! | one order of the ingest settings: flag > dataset.toml > pipeline > default | `pipeline::tests::flags_go_over_a_sessions_dataset_toml_which_goes_over_the_pipeline` |
 //! | the gross-error refusal names the ways out | `robust::too_many_gross_errors_is_a_data_error_that_names_the_ways_out` |
+//! | `urdf` links; `machines import` writes a machine that moves as its URDF; refusals | `urdf::*` |
+//! | `identify = "auto"`: nested models along the pivoted-QR order, 5-fold CV, one standard error; the same model for every sigma times 10 | `model_selection::*` |
+//! | the CV curve and the held list in the report | `shipped::tiago_pro_runs_as_shipped_and_verifies_on_other_days`, `report::layout_tests` |
+//! | `meta export --format urdf`: the calibrated robot, offsets folded into the origins, `measurement` link, refusals, the user's file kept | `urdf_export::*` |
+//! | `meta verify`: the chain kept, the frames identified again, `verify.json` | `cli_verify::a_calibration_carries_over_to_another_session_of_the_machine` |
+//! | `verify` pipelines (`pipelines/tiago-pro.toml`) | `shipped::tiago_pro_runs_as_shipped_and_verifies_on_other_days` |
 
 use assert_cmd::Command;
 use clap::CommandFactory;
@@ -58,9 +64,14 @@ fn every_command_and_flag_in_the_readme_exists() {
     let mut named = Vec::new();
     for r in &rows {
         let usage = r[0].trim_matches('`');
-        let name = usage.split_whitespace().nth(1).unwrap_or_else(|| panic!("{usage}"));
-        let sub =
+        let mut words = usage.split_whitespace().skip(1);
+        let name = words.next().unwrap_or_else(|| panic!("{usage}"));
+        let mut sub =
             cli.find_subcommand(name).unwrap_or_else(|| panic!("README names `meta {name}`, which does not exist"));
+        // `meta machines import ...`: the flags are the nested subcommand's
+        if let Some(nested) = words.next().and_then(|w| sub.find_subcommand(w)) {
+            sub = nested;
+        }
         for f in flags(usage) {
             assert!(
                 sub.get_arguments().any(|a| a.get_long() == Some(&f[2..])),

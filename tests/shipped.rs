@@ -172,6 +172,10 @@ fn tiago_pro_runs_as_shipped_and_verifies_on_other_days() {
         assert!(std::fs::read_to_string(json).unwrap().contains("\"position_rms_mm\""));
     }
     assert!(out.contains("identify = \"auto\": "), "the model chosen by prediction is said: {out}");
+    let report = p.path().join("reports/tiago-pro/2026-08-05T1246");
+    assert!(report.join("figures/model_selection.png").exists(), "the CV curve is drawn");
+    let md = std::fs::read_to_string(report.join("report.md")).unwrap();
+    assert!(md.contains("## Model selection") && md.contains("held at its nominal"), "{md}");
 }
 
 #[test]

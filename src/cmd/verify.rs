@@ -24,13 +24,16 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
     crate::progress::Progress::stage(&progress, &format!("verify {}", args.dataset.display()));
     let (machine, v) = reverify::reverify_dataset(&args.dataset, &args.model, &args.register)?;
     let names: Vec<&str> = v.register.iter().map(|&i| machine.params[i].name.as_str()).collect();
+    let again = if names.is_empty() {
+        "nothing identified again: the machine has no base or tool frame link, so the calibration is carried over in each session's own base frame, its construction's error included (ingest both sessions with --frame fit to identify the base again)".into()
+    } else {
+        format!("{} identified again ({})", args.register.join(" and "), names.join(" "))
+    };
     println!(
-        "verified the calibration of {} on {}: {} poses, {} identified again ({})",
+        "verified the calibration of {} on {}: {} poses, {again}",
         args.model.display(),
         args.dataset.display(),
-        v.poses.len(),
-        args.register.join(" and "),
-        names.join(" ")
+        v.poses.len()
     );
     println!(
         "position error RMS: {:.4} mm nominal -> {:.4} mm calibrated ({}); the calibration's own frames carried over: {:.4} mm",

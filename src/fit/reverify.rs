@@ -61,7 +61,9 @@ pub fn register_set(machine: &Machine, names: &[String], orientation: bool) -> R
             Some(kind @ LinkKind::Frame { .. }) => {
                 Ok(kind.fields().take(fields).flat_map(|(_, f)| f.params.iter().map(|p| p.0)).collect())
             }
-            _ => Err(format!("machine {} has no such frame link", machine.name)),
+            // a machine without that frame link (a machine tool whose base frame each
+            // session's ingest builds from its own lines): nothing to identify again
+            _ => Ok(Vec::new()),
         }
     };
     let mut out = Vec::new();
@@ -79,9 +81,6 @@ pub fn register_set(machine: &Machine, names: &[String], orientation: bool) -> R
     }
     out.sort_unstable();
     out.dedup();
-    if out.is_empty() {
-        return Err("--register names no parameter: give base, tool or parameter names".into());
-    }
     Ok(out)
 }
 
@@ -95,6 +94,9 @@ fn register(
     sigma: Sigma,
     lm: &FitOptions,
 ) -> Result<Vec<f64>, DataError> {
+    if register.is_empty() {
+        return Ok(model.to_vec());
+    }
     let start = match registration::start(machine, model, obs) {
         Ok(r) => r.start,
         Err(_) => model.to_vec(),
