@@ -50,6 +50,7 @@ fn a_calibration_carries_over_to_another_session_of_the_machine() {
     assert!(out.contains("Table 4"), "{out}");
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("tuesday/verify.json")).unwrap()).unwrap();
+    assert!(d.join("tuesday/verify.png").exists() && d.join("tuesday/verify.svg").exists(), "the figure");
     assert!((json["position_rms_mm"]["after"].as_f64().unwrap() - after).abs() < 1e-3, "{json}");
 
     // a machine without a frame link: carried over as it is, and said

@@ -169,7 +169,8 @@ fn tiago_pro_runs_as_shipped_and_verifies_on_other_days() {
         assert!(after < peer * 1.05, "{day}: calibrated {after} vs the peer's {peer}: {line}");
         assert!(after < 0.8 * nominal, "{day}: the calibration carries over: {after} vs nominal {nominal}: {line}");
         let json = p.path().join("data/processed/tiago-pro").join(day).join("verify.json");
-        assert!(std::fs::read_to_string(json).unwrap().contains("\"position_rms_mm\""));
+        assert!(std::fs::read_to_string(&json).unwrap().contains("\"position_rms_mm\""));
+        assert!(json.with_file_name("verify.png").exists(), "{day}: the figure beside verify.json");
     }
     assert!(out.contains("identify = \"auto\": "), "the model chosen by prediction is said: {out}");
     let report = p.path().join("reports/tiago-pro/2026-08-05T1246");

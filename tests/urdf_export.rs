@@ -130,6 +130,9 @@ fn meta_export_writes_the_urdf_and_its_record_and_keeps_a_users_file() {
     assert!(err.contains("robot.urdf") && err.contains("--force"), "{err}");
     assert_eq!(std::fs::read_to_string(d.join("robot.urdf")).unwrap(), "<robot name=\"mine\"/>");
     meta_in(d).args(["export", "ds", "--format", "urdf", "--out", "robot.urdf", "--force"]).assert().success();
+    // a folder is no file, --force or not
+    let e = meta_in(d).args(["export", "ds", "--format", "urdf", "--out", "raw", "--force"]).assert().code(2);
+    assert!(String::from_utf8_lossy(&e.get_output().stderr).contains("is a folder"));
     // a dataset that was not fitted: what to run
     meta_in(d).args(["ingest", "raw", "--out", "unfitted"]).assert().success();
     let e = meta_in(d).args(["export", "unfitted", "--format", "urdf"]).assert().failure();

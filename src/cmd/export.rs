@@ -22,6 +22,8 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<Outcome> {
+    let progress = super::progress::Terminal::new();
+    crate::progress::Progress::stage(&progress, &format!("export {}", args.dataset.display()));
     let done = export::export(&args.dataset, args.format, args.out.as_deref(), args.force)?;
     println!(
         "wrote {} ({} of {}, fit.json blake3 {}; units {}) and {}",

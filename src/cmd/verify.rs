@@ -43,10 +43,16 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         v.rms.transfer
     );
     println!("{:<28} {:>5} {:>12} {:>12} {:>10}", "Table 4 (every pose)", "unit", "before", "after", "reduction");
-    for r in v.table.rows() {
+    for r in v.rows() {
         println!("{:<28} {:>5} {:>12.5} {:>12.5} {:>9.1}%", r.error, r.unit, r.before, r.after, r.reduction_pct);
     }
     let path = reverify::write(&args.dataset, &args.model, &machine, &v)?;
-    println!("wrote {}", path.display());
+    let model_name = args.model.file_name().unwrap_or_default().to_string_lossy().into_owned();
+    crate::report::verify_figure::write(&args.dataset, &model_name, &v)?;
+    println!(
+        "wrote {} and {} (.svg)",
+        path.display(),
+        args.dataset.join(format!("{}.png", crate::report::verify_figure::STEM)).display()
+    );
     Ok(Outcome::Done)
 }

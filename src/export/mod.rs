@@ -94,6 +94,14 @@ pub fn export(dir: &Path, format: Format, out: Option<&Path>, force: bool) -> an
 /// An existing `file` that meta's export did not write is the user's: kept unless
 /// `force`.
 fn refuse_foreign(file: &Path, force: bool) -> anyhow::Result<()> {
+    if file.is_dir() {
+        return Err(UsageError(format!(
+            "--out {}: is a folder: give a file name, e.g. {}/robot.urdf",
+            file.display(),
+            file.display()
+        ))
+        .into());
+    }
     if force || !file.exists() {
         return Ok(());
     }

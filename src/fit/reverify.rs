@@ -35,6 +35,20 @@ pub struct Reverified {
     pub poses: Vec<String>,
     /// RMS of the 3-D position error (mm): before, after, and carried over.
     pub rms: Rms,
+    /// Whether the new session measured orientation (else its rows are left out).
+    pub orientation: bool,
+}
+
+impl Reverified {
+    /// Table 4's rows of what the session measured: positions only leave the
+    /// orientation rows out (their numbers would be of the nominal tool axis).
+    pub fn rows(&self) -> Vec<crate::dataset::fit_json::Table4Row> {
+        rows_measured(&self.table, self.orientation)
+    }
+}
+
+fn rows_measured(t: &Table4, orientation: bool) -> Vec<crate::dataset::fit_json::Table4Row> {
+    t.rows().into_iter().filter(|r| orientation || r.unit != "rad").collect()
 }
 
 /// The root mean square of the position error norms (mm), the figure robot
@@ -145,6 +159,7 @@ pub fn reverify(
         params_after,
         transfer,
         poses: poses.iter().map(|p| p.pose.clone()).collect(),
+        orientation: obs.iter().all(|o| o.rot.is_some()),
     })
 }
 
@@ -209,8 +224,8 @@ pub fn write(new: &Path, model: &Path, machine: &Machine, v: &Reverified) -> any
             .map(|&i| (machine.params[i].name.as_str(), [v.params_before[i], v.params_after[i]]))
             .collect(),
         position_rms_mm: v.rms,
-        table4: v.table.rows(),
-        transfer: v.transfer.as_ref().map(|t| t.rows()),
+        table4: v.rows(),
+        transfer: v.transfer.as_ref().map(|t| rows_measured(t, v.orientation)),
         per_pose: v
             .poses
             .iter()

@@ -188,7 +188,6 @@ pub fn identify(
                     all[i] = Some(stats[k]);
                 }
                 let within_spread = stats.iter().filter(|s| q(s) > thr && !gross(s)).count();
-                let mut all = all;
                 for (r, s) in rejected.iter().zip(predicted) {
                     all[r.index] = Some(s);
                 }

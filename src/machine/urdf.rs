@@ -16,7 +16,8 @@ use std::path::Path;
 /// What the imported machine identifies beyond its base frame and tool point.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Errors {
-    /// The base frame (6) and the tool point (3) only: a registration.
+    /// The base frame (6) and the tool frame only (its point, 3, and its rotation, 3,
+    /// which positions-only poses leave at nominal): a registration.
     None,
     /// And a zero offset per joint.
     Offsets,
@@ -427,7 +428,12 @@ mod tests {
 
     #[test]
     fn an_origin_and_its_xyz_rpy_are_inverse() {
-        for rpy in [[0.3, -1.2, 2.5], [1.5707963, 0.0, -1.5707963], [-2.0679, -0.0, -1.91989], [0.1, 1.4, -3.0]] {
+        for rpy in [
+            [0.3, -1.2, 2.5],
+            [std::f64::consts::FRAC_PI_2, 0.0, -std::f64::consts::FRAC_PI_2],
+            [-2.0679, -0.0, -1.91989],
+            [0.1, 1.4, -3.0],
+        ] {
             let m = origin([0.1, -0.2, 0.3], rpy);
             let (xyz, back) = xyz_rpy(&m);
             let again = origin(xyz, back);
@@ -439,7 +445,7 @@ mod tests {
     fn numbers_are_written_short_and_exact() {
         assert_eq!(num(0.08976 * 1000.0), "89.76");
         assert_eq!(num(-0.0), "0");
-        let v = 1.5707963f64.to_degrees();
+        let v = 1.2345678f64.to_degrees();
         assert!((num(v).parse::<f64>().unwrap() - v).abs() <= 1e-14 * v);
     }
 }

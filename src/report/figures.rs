@@ -187,7 +187,7 @@ where
 }
 
 /// Per-pose values of several series on one chart, pose index on x.
-fn index_chart<DB: DrawingBackend>(
+pub(super) fn index_chart<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     caption: &str,
     y_desc: &str,

@@ -10,6 +10,7 @@ pub mod parameter_figures;
 pub mod plan_report;
 pub mod plot;
 pub mod selection_figure;
+pub mod verify_figure;
 
 #[cfg(test)]
 mod layout_tests;

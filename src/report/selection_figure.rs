@@ -36,10 +36,11 @@ where
         .candidates
         .iter()
         .filter(|c| c.score.is_finite())
-        .map(|c| (c.size as f64, c.score, if c.se.is_finite() { c.se } else { 0.0 }))
+        .map(|c| (c.size as f64, c.score, if c.se_to_best.is_finite() { c.se_to_best } else { 0.0 }))
         .collect();
-    let best = sel.candidates.iter().find(|c| c.size == sel.best);
-    let band = best.map(|b| b.score + b.se_to_best.max(0.0)).filter(|v| v.is_finite());
+    // the rule: a candidate qualifies when its score less one paired standard error
+    // of its difference to the best reaches the best's score
+    let band = sel.candidates.iter().find(|c| c.size == sel.best).map(|b| b.score).filter(|v| v.is_finite());
     let ys = headroom(with_zero(span(pts.iter().flat_map(|p| [p.1 - p.2, p.1 + p.2]).chain(band))));
     let xs = sizes(sel);
     let mut chart = ChartBuilder::on(area)
@@ -60,7 +61,7 @@ where
         .draw()?;
     chart
         .draw_series(pts.iter().map(|&(x, y, se)| PathElement::new(vec![(x, y - se), (x, y + se)], IDENTIFY.mix(0.5))))?
-        .label("one standard error over the folds")
+        .label("one paired standard error of the difference to the best")
         .legend(|(x, y)| PathElement::new(vec![(x + 7, y - 6), (x + 7, y + 6)], IDENTIFY.mix(0.5)));
     chart.draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), IDENTIFY.mix(0.6)))?;
     chart
@@ -70,7 +71,7 @@ where
     if let Some(v) = band {
         chart
             .draw_series(std::iter::once(PathElement::new(vec![(xs.start, v), (xs.end, v)], VERIFY.stroke_width(1))))?
-            .label(format!("best ({} parameters) + one paired standard error", sel.best))
+            .label(format!("the best score ({} parameters): the smallest model reaching it is taken", sel.best))
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], VERIFY.stroke_width(1)));
     }
     if let Some(c) = sel.candidates.iter().find(|c| c.size == sel.chosen).filter(|c| c.score.is_finite()) {
