@@ -206,6 +206,18 @@ pub fn t_isf2(p: f64, nu: f64) -> f64 {
     tail_quantile(p, |t| t_sf2(t, nu), 0.0, 1.0)
 }
 
+/// The `p` quantile of sorted values, linear between order statistics (NaN when empty).
+pub fn quantile_sorted(sorted: &[f64], p: f64) -> f64 {
+    match sorted.len() {
+        0 => f64::NAN,
+        n => {
+            let at = p.clamp(0.0, 1.0) * (n - 1) as f64;
+            let (lo, hi) = (at.floor() as usize, at.ceil() as usize);
+            sorted[lo] + (sorted[hi] - sorted[lo]) * (at - lo as f64)
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -245,17 +257,5 @@ mod tests {
         let q = f_isf(0.05, 6.0, 50.0);
         let over = (0..n).filter(|_| f.sample(&mut rng) > q).count() as f64 / n as f64;
         assert!((over - 0.05).abs() < 2e-3, "{over}");
-    }
-}
-
-/// The `p` quantile of sorted values, linear between order statistics (NaN when empty).
-pub fn quantile_sorted(sorted: &[f64], p: f64) -> f64 {
-    match sorted.len() {
-        0 => f64::NAN,
-        n => {
-            let at = p.clamp(0.0, 1.0) * (n - 1) as f64;
-            let (lo, hi) = (at.floor() as usize, at.ceil() as usize);
-            sorted[lo] + (sorted[hi] - sorted[lo]) * (at - lo as f64)
-        }
     }
 }
