@@ -54,9 +54,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         println!("wrote {} (and plan.html, 2 figures as PNG and SVG in figures/)", dir.join("plan.md").display());
         return Ok(Outcome::Done);
     }
-    let warnings = crate::report::report_dataset(&args.dataset, &out, machine.as_ref(), &progress)?;
-    let figures = std::fs::read_dir(out.join("figures"))
-        .map_or(0, |d| d.filter_map(Result::ok).filter(|e| e.path().extension().is_some_and(|x| x == "png")).count());
+    let (warnings, figures) = crate::report::report_dataset(&args.dataset, &out, machine.as_ref(), &progress)?;
     for w in &warnings {
         println!("warning: {w}");
     }

@@ -118,9 +118,7 @@ fn verify(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
     for raw in sessions.iter().filter(|s| **s != model_raw) {
         let judged = run(raw).and_then(|(_, dir)| {
             let (m, v) = crate::fit::reverify::reverify_dataset(&dir, &model_dir, &p.verify.register)?;
-            crate::fit::reverify::write(&dir, &model_dir, &m, &v)?;
-            let model_name = model_dir.file_name().unwrap_or_default().to_string_lossy().into_owned();
-            crate::report::verify_figure::write(&dir, &model_name, &v)?;
+            super::verify::write(&dir, &model_dir, &m, &v)?;
             Ok(v)
         });
         match judged {

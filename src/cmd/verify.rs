@@ -46,13 +46,25 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
     for r in v.rows() {
         println!("{:<28} {:>5} {:>12.5} {:>12.5} {:>9.1}%", r.error, r.unit, r.before, r.after, r.reduction_pct);
     }
-    let path = reverify::write(&args.dataset, &args.model, &machine, &v)?;
-    let model_name = args.model.file_name().unwrap_or_default().to_string_lossy().into_owned();
-    crate::report::verify_figure::write(&args.dataset, &model_name, &v)?;
+    let path = write(&args.dataset, &args.model, &machine, &v)?;
     println!(
         "wrote {} and {} (.svg)",
         path.display(),
         args.dataset.join(format!("{}.png", crate::report::verify_figure::STEM)).display()
     );
     Ok(Outcome::Done)
+}
+
+/// What a verification writes beside the new session's poses: `verify.json` (its
+/// path returned) and the figure; for `meta verify` and `verify` pipelines.
+pub fn write(
+    dataset: &std::path::Path,
+    model: &std::path::Path,
+    machine: &crate::machine::Machine,
+    v: &reverify::Reverified,
+) -> anyhow::Result<PathBuf> {
+    let path = reverify::write(dataset, model, machine, v)?;
+    let model_name = model.file_name().unwrap_or_default().to_string_lossy().into_owned();
+    crate::report::verify_figure::write(dataset, &model_name, v)?;
+    Ok(path)
 }

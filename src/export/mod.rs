@@ -17,14 +17,8 @@ pub enum Format {
 }
 
 impl Format {
-    /// The format's name, as `--format` takes it.
+    /// The format's name, as `--format` takes it, and the extension of its file.
     pub fn name(self) -> &'static str {
-        match self {
-            Format::Urdf => "urdf",
-        }
-    }
-
-    fn extension(self) -> &'static str {
         match self {
             Format::Urdf => "urdf",
         }
@@ -64,7 +58,7 @@ pub fn export(dir: &Path, format: Format, out: Option<&Path>, force: bool) -> an
     let params = fitted::identified_params(&ds, &machine)?;
     let fit_bytes = dataset::read_bytes(&ds.path(dataset::FIT), "fit")?;
     let fit_blake3 = dataset::hash(dataset::FIT, &fit_bytes).blake3;
-    let file = out.map_or_else(|| dir.join(format!("{}.{}", machine.name, format.extension())), Path::to_path_buf);
+    let file = out.map_or_else(|| dir.join(format!("{}.{}", machine.name, format.name())), Path::to_path_buf);
     refuse_foreign(&file, force)?;
     let record = Exported {
         format,

@@ -141,7 +141,8 @@ pub fn reverify(
     if obs.len() < 3 {
         return Err(DataError(format!("{} poses: a registration needs at least 3", obs.len())));
     }
-    let sigma = if obs.iter().all(|o| o.rot.is_some()) { sigma } else { identify::position_only(sigma) };
+    let orientation = obs.iter().all(|o| o.rot.is_some());
+    let sigma = if orientation { sigma } else { identify::position_only(sigma) };
     let params_before = register(machine, &machine.nominal(), &obs, register_idx, sigma, lm)?;
     let params_after = register(machine, calibrated, &obs, register_idx, sigma, lm)?;
     let before = identify::residuals(machine, &params_before, &obs);
@@ -159,7 +160,7 @@ pub fn reverify(
         params_after,
         transfer,
         poses: poses.iter().map(|p| p.pose.clone()).collect(),
-        orientation: obs.iter().all(|o| o.rot.is_some()),
+        orientation,
     })
 }
 

@@ -147,12 +147,10 @@ fn greedy_pivots(jw: &nalgebra::DMatrix<f64>, first: &[bool], tolerance: f64) ->
             continue;
         }
         order.push(pick);
-        {
-            let q = &cols[pick] / n;
-            for &c in &left {
-                let d = q.dot(&cols[c]);
-                cols[c] -= &q * d;
-            }
+        let q = &cols[pick] / n;
+        for &c in &left {
+            let d = q.dot(&cols[c]);
+            cols[c] -= &q * d;
         }
     }
     (order, dependent)

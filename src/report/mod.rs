@@ -422,16 +422,17 @@ pub fn fill(dir: &Path, d: &Dataset) -> anyhow::Result<()> {
 }
 
 /// The report stage: the report of the fitted dataset `dataset` into `out`; returns
-/// its warnings. `explicit` is a machine given on the command line, which must be the
+/// its warnings and the number of figures drawn. `explicit` is a machine given on the command line, which must be the
 /// dataset's own.
 pub fn report_dataset(
     dataset: &Path,
     out: &Path,
     explicit: Option<&crate::machine::Machine>,
     progress: &dyn crate::progress::Progress,
-) -> anyhow::Result<Vec<String>> {
+) -> anyhow::Result<(Vec<String>, usize)> {
     progress.stage(&format!("report {}", out.display()));
     crate::atomic::check_apart(&[("report folder", out), ("dataset", dataset)])?;
     let d = data::load(dataset, explicit)?;
-    write(out, &d).map_err(|e| e.context(format!("writing the report to {}", out.display())))
+    let warnings = write(out, &d).map_err(|e| e.context(format!("writing the report to {}", out.display())))?;
+    Ok((warnings, figures::of(&d).len()))
 }
