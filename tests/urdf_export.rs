@@ -88,14 +88,18 @@ fn what_urdf_cannot_say_is_refused_with_the_reason() {
 fn the_urdf_rpy_of_a_rotation_gives_the_rotation_back() {
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     for i in 0..500 {
-        // near the gimbal lock too
-        let pitch =
-            if i % 5 == 0 { std::f64::consts::FRAC_PI_2 * [1.0, -1.0][i % 2] } else { rng.random_range(-1.5..1.5) };
+        // at the gimbal lock, and within 1e-12 .. 1e-4 rad of it
+        let lock = std::f64::consts::FRAC_PI_2 * [1.0, -1.0][i % 2];
+        let pitch = match i % 5 {
+            0 => lock,
+            1 => lock - lock.signum() * 10f64.powf(rng.random_range(-12.0..-4.0)),
+            _ => rng.random_range(-1.5..1.5),
+        };
         let (roll, yaw) = (rng.random_range(-3.1..3.1), rng.random_range(-3.1..3.1));
         let r = nalgebra::Rotation3::from_euler_angles(roll, pitch, yaw).into_inner();
         let [a, b, c] = urdf_out::rpy(&r);
         let back = nalgebra::Rotation3::from_euler_angles(a, b, c).into_inner();
-        assert!((r - back).abs().max() < 1e-9, "{roll} {pitch} {yaw} -> {a} {b} {c}");
+        assert!((r - back).abs().max() < 1e-12, "{roll} {pitch} {yaw} -> {a} {b} {c}");
     }
 }
 

@@ -204,10 +204,7 @@ fn origin(xyz: [f64; 3], rpy: [f64; 3]) -> Matrix4<f64> {
 /// The xyz and rpy of a transform, as URDF writes them (the inverse of [`origin`]).
 fn xyz_rpy(m: &Matrix4<f64>) -> ([f64; 3], [f64; 3]) {
     let r: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
-    let pitch = (-r[(2, 0)]).clamp(-1.0, 1.0).asin();
-    let roll = r[(2, 1)].atan2(r[(2, 2)]);
-    let yaw = r[(1, 0)].atan2(r[(0, 0)]);
-    ([m[(0, 3)], m[(1, 3)], m[(2, 3)]], [roll, pitch, yaw])
+    ([m[(0, 3)], m[(1, 3)], m[(2, 3)]], super::urdf_out::rpy(&r))
 }
 
 /// One link of the machine: a moving joint with the fixed ones before it folded in, or

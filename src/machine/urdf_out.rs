@@ -160,15 +160,17 @@ pub fn joints(machine: &Machine, params: &[f64]) -> Result<Vec<UrdfJointOut>, St
     Ok(out)
 }
 
-/// URDF's rpy of a rotation: R = Rz(yaw) Ry(pitch) Rx(roll).
+/// URDF's rpy of a rotation: R = Rz(yaw) Ry(pitch) Rx(roll), to rounding everywhere,
+/// the gimbal lock (pitch at +-90 deg) included. Roll comes from R's last row; near
+/// the lock it is poorly determined, but then only roll - yaw (or + yaw) matters to R,
+/// so yaw and pitch are read from R Rx(-roll) = Rz(yaw) Ry(pitch), whose columns of
+/// unit size carry them whole: whatever roll's rounding, the three give R back.
 pub fn rpy(r: &Matrix3<f64>) -> [f64; 3] {
-    let pitch = (-r[(2, 0)]).clamp(-1.0, 1.0).asin();
-    if r[(2, 0)].abs() < 1.0 - 1e-12 {
-        [r[(2, 1)].atan2(r[(2, 2)]), pitch, r[(1, 0)].atan2(r[(0, 0)])]
-    } else {
-        // gimbal lock: only roll - yaw (or + yaw) is defined; roll is taken 0
-        [0.0, pitch, (-r[(0, 1)]).atan2(r[(1, 1)])]
-    }
+    let roll = r[(2, 1)].atan2(r[(2, 2)]);
+    let m = r * Rotation3::from_axis_angle(&Vector3::x_axis(), -roll).matrix();
+    let yaw = (-m[(0, 1)]).atan2(m[(1, 1)]);
+    let pitch = (-m[(2, 0)]).atan2(m[(2, 2)]);
+    [roll, pitch, yaw]
 }
 
 /// The URDF text of `machine` at `params`, `header` a comment put first.
