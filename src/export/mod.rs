@@ -3,6 +3,8 @@
 //! the units and the sign convention), in the file where the format has comments and
 //! in `<file>.export.json` beside it.
 
+pub mod iso230;
+
 use crate::dataset::{self, Dataset, fitted};
 use crate::error::UsageError;
 use std::path::{Path, PathBuf};
