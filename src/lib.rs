@@ -6,7 +6,7 @@
 //! `tests/architecture.rs`, holds them to it):
 //!
 //! 1. foundations: [`error`], then [`units`], [`time`], [`rng`], [`progress`],
-//!    [`atomic`], [`version`], [`stats`], [`text`], then [`table`]
+//!    [`atomic`], [`version`], [`stats`], [`text`], [`nc`], then [`table`]
 //! 2. the model: [`machine`], [`kinematics`], [`identify`]
 //! 3. the dataset contract and the simulator: [`dataset`], [`simulate`]
 //! 4. the stages: [`ingest`], [`fit`], [`compensate`], [`export`], then [`report`]
@@ -63,6 +63,7 @@ pub mod identify;
 pub mod ingest;
 pub mod kinematics;
 pub mod machine;
+pub mod nc;
 pub mod nightly;
 pub mod pipeline;
 pub mod plan;

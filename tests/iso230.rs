@@ -39,7 +39,7 @@ fn cartesian_errors_are_the_closed_forms() {
     let m = machine("tests/machines/cartesian3.toml");
     let (g, b, sx, ex) = (0.01_f64, -0.02_f64, 5e-5, 0.003_f64);
     let p = set(&m, &[("g", g), ("b", b), ("sx", sx), ("ex", ex)]);
-    let e = iso230::errors(&m, &p, &grid(&m, 81)).unwrap();
+    let e = iso230::errors(&m, &m.nominal(), &p, &grid(&m, 81)).unwrap();
     let letters: String = e.axes.iter().map(|a| a.letter).collect();
     assert_eq!(letters, "XYZ");
     assert!((e.location("EC0Y") - g.to_radians()).abs() < 1e-12, "EC0Y {}", e.location("EC0Y"));
@@ -76,7 +76,7 @@ fn five_axis_machine_is_rebuilt_from_its_location_errors() {
             .iter()
             .map(|q| q.nominal + rng.random_range(-1.0..1.0) * if q.unit == Unit::Deg { 0.05 } else { 0.5 })
             .collect();
-        let e = iso230::errors(&m, &p, &grid(&m, 5)).unwrap();
+        let e = iso230::errors(&m, &m.nominal(), &p, &grid(&m, 5)).unwrap();
         assert_eq!(e.axes.iter().map(|a| a.letter).collect::<String>(), "YXZAB");
         let most = e.components.iter().flat_map(|t| t.values.iter().flatten()).fold(0.0_f64, |a, v| a.max(v.abs()));
         assert!(most < 1e-9, "a rigid model has component errors up to {most}");
@@ -95,7 +95,7 @@ fn five_axis_machine_is_rebuilt_from_its_location_errors() {
 fn cartesian_machine_is_rebuilt_within_the_tables_interpolation() {
     let m = machine("tests/machines/cartesian3.toml");
     let p = set(&m, &[("g", 0.01), ("b", -0.02), ("sx", 5e-5), ("ex", 0.003)]);
-    let e = iso230::errors(&m, &p, &grid(&m, 801)).unwrap();
+    let e = iso230::errors(&m, &m.nominal(), &p, &grid(&m, 801)).unwrap();
     let chain = Chain::new(&m, &p);
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     for _ in 0..200 {
@@ -111,6 +111,6 @@ fn cartesian_machine_is_rebuilt_within_the_tables_interpolation() {
 #[test]
 fn a_robot_is_refused_with_the_reason() {
     let m = machine("pipelines/machines/ur10.toml");
-    let err = iso230::errors(&m, &m.nominal(), &grid(&m, 3)).unwrap_err();
+    let err = iso230::errors(&m, &m.nominal(), &m.nominal(), &grid(&m, 3)).unwrap_err();
     assert!(err.contains("ISO 230-1") && err.contains("urdf"), "{err}");
 }

@@ -215,12 +215,12 @@ fn turn(from: &Vector3<f64>, to: &Vector3<f64>) -> Vector3<f64> {
     c * (s.atan2(from.dot(to)) / s)
 }
 
-/// The ISO 230-1 errors of `machine` at `params` against its nominal, each axis'
-/// component errors at `positions[axis]` (joint units, increasing).
-pub fn errors(machine: &Machine, params: &[f64], positions: &[Vec<f64>]) -> Result<Iso230, String> {
+/// The ISO 230-1 errors of `machine` at `params` against `nominal` (the machine's
+/// nominal, or that with the base frame as identified), each axis' component errors at
+/// `positions[axis]` (joint units, increasing).
+pub fn errors(machine: &Machine, nominal: &[f64], params: &[f64], positions: &[Vec<f64>]) -> Result<Iso230, String> {
     let axes = axes(machine)?;
-    let nominal = machine.nominal();
-    let (nchain, cchain) = (Chain::new(machine, &nominal), Chain::new(machine, params));
+    let (nchain, cchain) = (Chain::new(machine, nominal), Chain::new(machine, params));
     let n = machine.joints.len();
     let (nh, ch) = (Home::new(&nchain, n), Home::new(&cchain, n));
     let tool_nominal = nh.t0.fixed_view::<3, 1>(0, 3).into_owned();
@@ -365,7 +365,6 @@ pub fn interpolate(xs: &[f64], ys: &[f64], x: f64) -> f64 {
 /// joints' motions over a deterministic spread of configurations (the corners and
 /// centre of the strokes and 64 points of a Halton set in them).
 fn cross_axis(machine: &Machine, home: &Home) -> f64 {
-    let n = machine.joints.len();
     let tool = home.t0.fixed_view::<3, 1>(0, 3).into_owned();
     let mut worst: f64 = 0.0;
     for k in 0..64usize {
@@ -379,8 +378,8 @@ fn cross_axis(machine: &Machine, home: &Home) -> f64 {
             })
             .collect();
         let mut m = Matrix4::identity();
-        for j in 0..n {
-            m *= home.motion(j, q[j]);
+        for (j, x) in q.iter().enumerate() {
+            m *= home.motion(j, *x);
         }
         let direct = home.chain.transform(&q).fixed_view::<3, 1>(0, 3).into_owned();
         worst = worst.max((point_of(&m, &tool) - direct).norm());

@@ -1,0 +1,56 @@
+//! ISG kernel / Beckhoff TwinCAT CNC volumetric compensation (VOLCOMP): the `.lis`
+//! configuration and an `ISG_CSV` error file in ISO 230-1's names (ISG writes the
+//! location errors without the `E`: `C0Y`), offsets in mm and angles in rad,
+//! positions of linear axes in mm and of rotary axes in degrees (Beckhoff infosys,
+//! tf5280_volumetric_comp). VOLCOMP compensates the tool's position only, not its
+//! orientation.
+
+use super::iso230::Iso230;
+use std::fmt::Write;
+
+fn number(x: f64) -> String {
+    let s = format!("{x:.9}");
+    if s.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') { "0.000000000".into() } else { s }
+}
+
+/// The error file: the location errors as one block, then each axis' component
+/// errors at its positions.
+pub fn csv(iso: &Iso230, header: &str) -> String {
+    let mut s = String::new();
+    for line in header.lines() {
+        let _ = writeln!(s, "// {line}");
+    }
+    let _ = writeln!(
+        s,
+        "// location errors (mm, rad), then per axis its component errors against its position (mm or deg)"
+    );
+    let located: Vec<_> = iso.location.iter().filter(|l| l.axis.is_some()).collect();
+    let names: Vec<String> = located.iter().map(|l| l.name.trim_start_matches('E').to_string()).collect();
+    let _ = writeln!(s, "{}", names.join(" "));
+    let _ = writeln!(s, "{}", located.iter().map(|l| number(l.value)).collect::<Vec<_>>().join(" "));
+    for t in &iso.components {
+        s.push_str("#\n");
+        let cols: Vec<String> = (0..6).map(|k| t.name(k)).collect();
+        let _ = writeln!(s, "{} {}", t.axis.letter, cols.join(" "));
+        for (i, p) in t.positions.iter().enumerate() {
+            let vals: Vec<String> = (0..6).map(|k| number(t.values[k][i])).collect();
+            let _ = writeln!(s, "{} {}", number(*p), vals.join(" "));
+        }
+    }
+    s
+}
+
+/// The `.lis` configuration naming the error file `csv_path`. Logical axis numbers
+/// are the machine file's order (1 first): check them against the channel's.
+pub fn lis(iso: &Iso230, csv_path: &str) -> String {
+    let mut s = String::new();
+    for (k, a) in iso.axes.iter().enumerate() {
+        let _ = writeln!(s, "{} {}", a.letter, k + 1);
+    }
+    let chain: String = iso.axes.iter().map(|a| a.letter).collect();
+    let _ = writeln!(
+        s,
+        "chain        {chain}\nworkpiece_axes 0\ninterpolation GRID\nfile[0]        {csv_path}\nfile_format[0] ISG_CSV"
+    );
+    s
+}
