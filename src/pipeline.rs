@@ -129,6 +129,8 @@ pub struct PlanStage {
     pub positions_only: bool,
     /// Also write plan.nc.
     pub nc: bool,
+    /// plan.nc's dialect: "linuxcnc" (default), "fanuc", "sinumerik", "heidenhain".
+    pub nc_dialect: crate::nc::Dialect,
     pub dwell: f64,
     /// Candidate strokes per joint, NAME = [LO, HI] (default: the machine's `measure`).
     pub stroke: std::collections::BTreeMap<String, [f64; 2]>,
@@ -148,6 +150,7 @@ impl Default for PlanStage {
             retract: crate::plan::build::DEFAULT_RETRACT_MM,
             positions_only: false,
             nc: false,
+            nc_dialect: crate::nc::Dialect::Linuxcnc,
             dwell: crate::plan::build::DEFAULT_DWELL_S,
             stroke: Default::default(),
             speed: Default::default(),

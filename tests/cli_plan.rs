@@ -131,8 +131,8 @@ fn a_target_std_finds_the_fewest_poses_and_a_program_the_machine_runs() {
     // plan.nc: a move and a dwell per pose, the retraction and its dwell, the end
     let nc = std::fs::read_to_string(out.join("plan.nc")).unwrap();
     let count = |w: &str| nc.lines().filter(|l| l.starts_with(w)).count() as u64;
-    assert_eq!(count("G01 "), 2 * (n + 5), "{nc}");
-    assert_eq!(count("G04 P3"), 2 * (n + 5));
+    assert_eq!(count("G53 G1 "), 2 * (n + 5), "{nc}");
+    assert_eq!(count("G4 P3"), 2 * (n + 5));
     assert!(nc.contains("(P001' retracted 150 mm)") && nc.trim_end().ends_with('%'));
     // no --nc: an earlier program does not stay behind
     meta().args(["plan", "--poses", "20", "--candidates", "500", "--out"]).arg(&out).assert().success();

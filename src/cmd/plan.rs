@@ -47,9 +47,14 @@ pub struct Args {
     /// Plan for positions only (an SMR, a table of TCPs): the tool axis is not measured.
     #[arg(long)]
     pub positions_only: bool,
-    /// Also write plan.nc, the G-code program (joints named X, Y, Z, A, B, C, ...).
+    /// Also write plan.nc, the G-code program (joints named X, Y, Z, A, B, C, ...),
+    /// its moves in machine coordinates.
     #[arg(long)]
     pub nc: bool,
+    /// plan.nc's dialect: machine-coordinate moves and the dwell in the control's own
+    /// words and unit.
+    #[arg(long, value_enum, default_value_t = crate::nc::Dialect::Linuxcnc)]
+    pub nc_dialect: crate::nc::Dialect,
     /// Dwell at each pose in plan.nc for the tracker (s).
     #[arg(long, default_value_t = build::DEFAULT_DWELL_S, value_parser = positive)]
     pub dwell: f64,
@@ -89,7 +94,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         criterion: args.criterion,
         positions_only: args.positions_only,
         retract: args.retract,
-        nc: args.nc.then_some(NcSettings { dwell_s: args.dwell }),
+        nc: args.nc.then_some(NcSettings { dwell_s: args.dwell, dialect: args.nc_dialect }),
     };
     for line in execute(&machine, &settings, &args.out)? {
         println!("{line}");
@@ -154,6 +159,7 @@ pub fn execute(machine: &crate::machine::Machine, settings: &Settings, out: &Pat
 #[derive(Debug, Clone, Copy)]
 pub struct NcSettings {
     pub dwell_s: f64,
+    pub dialect: crate::nc::Dialect,
 }
 
 /// Writes the plan's files into `out`; returns their names.
@@ -176,7 +182,7 @@ pub fn write(
                 built.verify.len(),
                 built.seed
             );
-            Some(output::nc(machine, &rows, &req.speeds, n.dwell_s, &header)?)
+            Some(output::nc(machine, &rows, &req.speeds, n.dwell_s, n.dialect, &header)?)
         }
         None => None,
     };

@@ -159,7 +159,7 @@ fn plan(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
         criterion: s.criterion,
         positions_only: s.positions_only,
         retract: s.retract,
-        nc: s.nc.then_some(super::plan::NcSettings { dwell_s: s.dwell }),
+        nc: s.nc.then_some(super::plan::NcSettings { dwell_s: s.dwell, dialect: s.nc_dialect }),
     };
     for line in super::plan::execute(machine, &settings, &out)? {
         println!("{line}");

@@ -260,10 +260,13 @@ fn refuse_foreign(file: &Path, force: bool) -> anyhow::Result<()> {
     .into())
 }
 
-/// Whether the export.json beside `file` (in its folder) lists it.
+/// Whether a record of meta's lists `file`: its own `<file>.export.json`, or the
+/// export.json of its folder (files without comments: CSV, parquet, LinuxCNC's).
 fn named_by_record(file: &Path) -> bool {
-    let Some(dir) = file.parent() else { return false };
-    let Ok(text) = std::fs::read_to_string(dir.join("export.json")) else { return false };
-    let Ok(json) = serde_json::from_str::<serde_json::Value>(&text) else { return false };
-    json["files"].as_array().is_some_and(|f| f.iter().any(|p| p.as_str().map(Path::new) == Some(file)))
+    let folder = file.parent().map(|d| d.join("export.json"));
+    [Some(record_path(file, false)), folder].into_iter().flatten().any(|record| {
+        let Ok(text) = std::fs::read_to_string(record) else { return false };
+        let Ok(json) = serde_json::from_str::<serde_json::Value>(&text) else { return false };
+        json["files"].as_array().is_some_and(|f| f.iter().any(|p| p.as_str().map(Path::new) == Some(file)))
+    })
 }

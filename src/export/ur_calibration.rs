@@ -90,6 +90,8 @@ pub fn yaml(machine: &Machine, params: &[f64], header: &str, hash: &str) -> Resu
     s.push_str("kinematics:\n");
     for (name, o) in NAMES.iter().zip(&origins) {
         let r = rpy(&o.fixed_view::<3, 3>(0, 0).into_owned());
+        // + 0.0: a negative zero is written 0
+        let (o, r) = (o.map(|v| v + 0.0), r.map(|v| v + 0.0));
         let _ = writeln!(
             s,
             "  {name}:\n    x: {}\n    y: {}\n    z: {}\n    roll: {}\n    pitch: {}\n    yaw: {}",

@@ -6,9 +6,9 @@
 use super::build::Built;
 use crate::dataset::Set;
 use crate::machine::{JointKind, Machine};
+use crate::nc::{Block, Dialect};
 use crate::simulate::AxisRow;
 use polars::prelude::*;
-use std::fmt::Write as _;
 use std::path::Path;
 
 /// The plan's poses as axis rows: `P001..` identify poses in the order of measurement,
@@ -177,10 +177,17 @@ impl crate::error::Classified for NcError {
     }
 }
 
-/// `plan.nc`: absolute G01 moves to each pose, a dwell for the tracker, and where the
-/// tool axis is measured the retraction to P' with its dwell. The feed is the slowest
-/// linear axis' speed (mm/min).
-pub fn nc(machine: &Machine, rows: &[AxisRow], speeds: &[f64], dwell_s: f64, header: &str) -> Result<String, NcError> {
+/// `plan.nc`: moves in machine coordinates to each pose, a dwell for the tracker, and
+/// where the tool axis is measured the retraction to P' with its dwell, in `dialect`.
+/// The feed is the slowest linear axis' speed (mm/min).
+pub fn nc(
+    machine: &Machine,
+    rows: &[AxisRow],
+    speeds: &[f64],
+    dwell_s: f64,
+    dialect: Dialect,
+    header: &str,
+) -> Result<String, NcError> {
     let order = machine.axis_column_order();
     if let Some(j) = machine.joints.iter().find(|j| !LETTERS.contains(&j.name.as_str())) {
         return Err(NcError::NotAnAxis(j.name.clone(), machine.name.clone()));
@@ -190,24 +197,16 @@ pub fn nc(machine: &Machine, rows: &[AxisRow], speeds: &[f64], dwell_s: f64, hea
         .map(|j| speeds[j] * 60.0)
         .fold(f64::INFINITY, f64::min);
     let feed = if feed.is_finite() { feed } else { 1000.0 };
-    let words = |q: &[f64]| -> String {
-        order.iter().map(|&j| format!("{}{:.4}", machine.joints[j].name, q[j])).collect::<Vec<_>>().join(" ")
-    };
+    let words =
+        |q: &[f64]| -> Vec<(String, f64)> { order.iter().map(|&j| (machine.joints[j].name.clone(), q[j])).collect() };
     let chain = crate::kinematics::Chain::new(machine, &machine.nominal());
-    let mut s = String::new();
-    let _ = writeln!(s, "%");
-    for line in header.lines() {
-        let _ = writeln!(s, "({})", line.replace(['(', ')'], ""));
-    }
-    let _ = writeln!(
-        s,
-        "(each pose: move, dwell {dwell_s} s for the tracker; P' is the tip retracted along the tool axis)"
-    );
-    let _ = writeln!(s, "G90 G21 G94");
+    let mut blocks = vec![Block::Comment(format!(
+        "each pose: move, dwell {dwell_s} s for the tracker; P' is the tip retracted along the tool axis. The values are machine axis positions"
+    ))];
     for row in rows {
-        let _ = writeln!(s, "({} {})", row.id, row.set.map_or("", Set::as_str));
-        let _ = writeln!(s, "G01 {} F{feed:.0}", words(&row.q));
-        let _ = writeln!(s, "G04 P{dwell_s}");
+        blocks.push(Block::Comment(format!("{} {}", row.id, row.set.map_or("", Set::as_str))));
+        blocks.push(Block::Move(words(&row.q), feed));
+        blocks.push(Block::Dwell(dwell_s));
         if let Some(r) = row.retract {
             let q = super::retracted(machine, &chain, &row.q, r)
                 .ok_or_else(|| NcError::NoRetraction(machine.name.clone(), row.id.clone()))?;
@@ -224,14 +223,12 @@ pub fn nc(machine: &Machine, rows: &[AxisRow], speeds: &[f64], dwell_s: f64, hea
                     });
                 }
             }
-            let _ = writeln!(s, "({}' retracted {r} mm)", row.id);
-            let _ = writeln!(s, "G01 {}", words(&q));
-            let _ = writeln!(s, "G04 P{dwell_s}");
+            blocks.push(Block::Comment(format!("{}' retracted {r} mm", row.id)));
+            blocks.push(Block::Move(words(&q), feed));
+            blocks.push(Block::Dwell(dwell_s));
         }
     }
-    let _ = writeln!(s, "M30");
-    let _ = writeln!(s, "%");
-    Ok(s)
+    Ok(crate::nc::program(dialect, "PLAN", header, &blocks))
 }
 
 /// Writes plan.csv, plan.parquet and plan.json into `dir` (and `nc` as plan.nc), each
