@@ -13,6 +13,9 @@
 //!   the model assumes LEC's, as the files say);
 //! - SINUMERIK swivel data: CYCLE800's chain of the two rotary axes' vectors and
 //!   offsets;
+//! - ISG VOLCOMP (our reading of the documentation): the tool's error predicted from
+//!   the location and component errors on the controller's nominal lines, taken off
+//!   the linear axes;
 //! - ROS ur_calibration: the YAML's joint origins chained with each joint's turn.
 //!
 //! Commands are drawn between the table points (held out), and the remaining error is
@@ -494,4 +497,127 @@ fn frame_of(m: &Machine, p: &[f64]) -> Matrix4<f64> {
     let mut one = m.clone();
     one.links.truncate(1);
     Chain::new(&one, p).transform(&[0.0; 6])
+}
+
+/// The ISG_CSV file read as VOLCOMP reads it (our reading of the ISG documentation,
+/// [I] in the reference): location errors by name, and per axis letter its component
+/// errors against its position.
+struct IsgFile {
+    location: BTreeMap<String, f64>,
+    components: BTreeMap<char, (Vec<f64>, Vec<[f64; 6]>)>,
+}
+
+fn isg_file(text: &str) -> IsgFile {
+    let lines: Vec<&str> = text.lines().filter(|l| !l.starts_with("//")).collect();
+    let blocks: Vec<&[&str]> = lines.split(|l| *l == "#").collect();
+    let names: Vec<&str> = blocks[0][0].split_whitespace().collect();
+    let values: Vec<f64> = blocks[0][1].split_whitespace().map(|v| v.parse().unwrap()).collect();
+    let location = names.iter().map(|n| n.to_string()).zip(values).collect();
+    let mut components = BTreeMap::new();
+    for b in &blocks[1..] {
+        let head: Vec<&str> = b[0].split_whitespace().collect();
+        let letter = head[0].chars().next().unwrap();
+        assert_eq!(head[1..], ["X", "Y", "Z", "A", "B", "C"].map(|c| format!("E{c}{letter}")));
+        let rows: Vec<Vec<f64>> =
+            b[1..].iter().map(|r| r.split_whitespace().map(|v| v.parse().unwrap()).collect()).collect();
+        components.insert(
+            letter,
+            (rows.iter().map(|r| r[0]).collect(), rows.iter().map(|r| [r[1], r[2], r[3], r[4], r[5], r[6]]).collect()),
+        );
+    }
+    IsgFile { location, components }
+}
+
+/// A joint's nominal axis line at home, as the controller's kinematics knows it: unit
+/// direction and (rotary) the point nearest the tool.
+fn nominal_line(nom: &Chain, j: usize, rotary: bool, tool: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let t0 = nom.transform(&[0.0; 5]);
+    let motion = |x: f64| {
+        let mut q = [0.0; 5];
+        q[j] = x;
+        nom.transform(&q) * t0.try_inverse().unwrap()
+    };
+    let d = (motion(1e-4) - motion(-1e-4)) / 2e-4;
+    let w = Vector3::new(d[(2, 1)], d[(0, 2)], d[(1, 0)]);
+    let v = Vector3::new(d[(0, 3)], d[(1, 3)], d[(2, 3)]);
+    if !rotary {
+        return (v.normalize(), *tool);
+    }
+    let u = w.normalize();
+    let p = w.cross(&v) / w.norm_squared();
+    (u, p + u * (tool - p).dot(&u))
+}
+
+#[test]
+fn isg_volcomp_corrects_the_tool_position_everywhere() {
+    let (m, _, p) = pitched();
+    let f = files(&m, &p, Format::Isg);
+    assert!(f["volcomp.lis"].contains("chain        YXZAB") && f["volcomp.lis"].contains("file_format[0] ISG_CSV"));
+    let isg = isg_file(&f["errors.csv"]);
+    let nom = Chain::new(&m, &m.nominal());
+    let tool_n = position(&nom, &[0.0; 5]);
+    let tool = tool_n + Vector3::new(isg.location["P0X"], isg.location["P0Y"], isg.location["P0Z"]);
+    let letters = ['Y', 'X', 'Z', 'A', 'B'];
+    // the calibrated lines: each nominal line tilted and (rotary) moved by its location
+    // errors, named by the frame axes
+    let lines: Vec<(Vector3<f64>, Vector3<f64>, bool)> = letters
+        .iter()
+        .enumerate()
+        .map(|(j, &c)| {
+            let rotary = "ABC".contains(c);
+            let (u, point) = nominal_line(&nom, j, rotary, &tool_n);
+            let get = |name: String| isg.location.get(&name).copied().unwrap_or(0.0);
+            let tilt = Vector3::new(get(format!("A0{c}")), get(format!("B0{c}")), get(format!("C0{c}")));
+            let shift = Vector3::new(get(format!("X0{c}")), get(format!("Y0{c}")), get(format!("Z0{c}")));
+            let u = Rotation3::new(tilt) * u;
+            (u, if rotary { point + shift } else { tool }, rotary)
+        })
+        .collect();
+    // the tool point the errors predict at q: each axis' ideal motion about its
+    // calibrated line, then its component errors, last axis first
+    let predicted = |q: &[f64]| -> Vector3<f64> {
+        let mut x = tool;
+        for j in (0..5).rev() {
+            let (u, point, rotary) = lines[j];
+            let (pos, rows) = &isg.components[&letters[j]];
+            let e: Vec<f64> =
+                (0..6).map(|k| interp(pos, &rows.iter().map(|r| r[k]).collect::<Vec<_>>(), q[j])).collect();
+            let (moved, pivot) = if rotary {
+                let r = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(u), q[j].to_radians());
+                (point + r * (x - point), point)
+            } else {
+                (x + u * q[j], point + u * q[j])
+            };
+            let r = Rotation3::new(Vector3::new(e[3], e[4], e[5]));
+            x = pivot + r * (moved - pivot) + Vector3::new(e[0], e[1], e[2]);
+        }
+        x
+    };
+    // VOLCOMP takes the predicted error off the linear axes (their nominal directions
+    // are the frame's y, x, z here)
+    let lin: Vec<(usize, Vector3<f64>)> = (0..3).map(|j| (j, lines_nominal(&nom, j))).collect();
+    let fig = run(
+        &m,
+        &p,
+        &commands(&m, 300, false),
+        |q| {
+            let err = predicted(q) - position(&nom, q);
+            let mut s = q.to_vec();
+            for (j, u) in &lin {
+                s[*j] -= err.dot(u);
+            }
+            s
+        },
+        |_| Vector3::zeros(),
+    );
+    // one correction, not iterated: the error's change over the correction is left
+    // (0.2 mm times a slope of 1e-3 at most), and the tables' interpolation
+    let bound = 3e-4;
+    report("isg (VOLCOMP), all five axes", &fig, bound);
+    assert!(fig.file < bound, "{} mm", fig.file);
+    assert!(fig.file < fig.uncorrected / 100.0);
+}
+
+fn lines_nominal(nom: &Chain, j: usize) -> Vector3<f64> {
+    nominal_line(nom, j, false, &Vector3::zeros()).0
 }

@@ -24,7 +24,9 @@ pub fn csv(iso: &Iso230, header: &str) -> String {
         s,
         "// location errors (mm, rad), then per axis its component errors against its position (mm or deg)"
     );
-    let located: Vec<_> = iso.location.iter().filter(|l| l.axis.is_some()).collect();
+    // the axes' location errors and the tool's zero point (ISG's P0X..); the tool's
+    // axis does not move the tool point, which is all VOLCOMP corrects
+    let located: Vec<_> = iso.location.iter().filter(|l| l.axis.is_some() || l.name.starts_with("P0")).collect();
     let names: Vec<String> = located.iter().map(|l| l.name.trim_start_matches('E').to_string()).collect();
     let _ = writeln!(s, "{}", names.join(" "));
     let _ = writeln!(s, "{}", located.iter().map(|l| number(l.value)).collect::<Vec<_>>().join(" "));
