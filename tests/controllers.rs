@@ -118,6 +118,8 @@ struct Figures {
     file: f64,
     /// max |file residual - the part the format cannot carry|
     beside_expected: f64,
+    /// max |uncorrected error - that part|: what the format can carry, uncorrected
+    carried: f64,
 }
 
 /// Apply `setpoint` (the controller's change of the commands) on the true machine;
@@ -132,10 +134,11 @@ fn run(
     let nominal = m.nominal();
     let (nom, tru) = (Chain::new(m, &nominal), Chain::new(m, p));
     let meta_rows = compensate::compensate(m, &nominal, p, &Targets::Commands(cmds.to_vec()), &IkOptions::default());
-    let mut f = Figures { uncorrected: 0.0, meta: 0.0, file: 0.0, beside_expected: 0.0 };
+    let mut f = Figures { uncorrected: 0.0, meta: 0.0, file: 0.0, beside_expected: 0.0, carried: 0.0 };
     for (q, row) in cmds.iter().zip(&meta_rows) {
         let target = position(&nom, q);
         f.uncorrected = f.uncorrected.max((position(&tru, q) - target).norm());
+        f.carried = f.carried.max((position(&tru, q) - target - expected(q)).norm());
         f.meta = f.meta.max((position(&tru, &row.corrected) - target).norm());
         let residual = position(&tru, &setpoint(q)) - target;
         f.file = f.file.max(residual.norm());
@@ -146,9 +149,9 @@ fn run(
 
 fn report(name: &str, f: &Figures, bound: f64) {
     eprintln!(
-        "{name}: max error uncorrected {:.5} mm, meta compensate {:.2e} mm, through the file {:.5} mm, \
-         beside what it cannot carry {:.2e} mm (bound {bound:.2e})",
-        f.uncorrected, f.meta, f.file, f.beside_expected
+        "{name}: max error uncorrected {:.5} mm, meta compensate {:.2e} mm, through the file {:.5} mm; \
+         of what the format carries: {:.5} mm uncorrected, {:.2e} mm through the file (bound {bound:.2e})",
+        f.uncorrected, f.meta, f.file, f.carried, f.beside_expected
     );
 }
 

@@ -25,6 +25,8 @@
 //! | `identify = "auto"`: nested models along the pivoted-QR order, 5-fold CV, one standard error; the same model for every sigma times 10 | `model_selection::*` |
 //! | the CV curve and the held list in the report | `shipped::tiago_pro_runs_as_shipped_and_verifies_on_other_days`, `report::layout_tests` |
 //! | `meta export --format urdf`: the calibrated robot, offsets folded into the origins, `measurement` link, refusals, the user's file kept | `urdf_export::*` |
+//! | `meta export` to controllers: ISO 230-1 names through the axis lines, limits that say what fits, signs, sign tests, what is not carried | `iso230::*`, `controllers::*`, `cli_export::*` |
+//! | `meta plan --nc-dialect`: machine coordinates and each dialect's dwell unit | `nc_dialects::*` |
 //! | `meta verify`: the chain kept, the frames identified again, `verify.json` | `cli_verify::a_calibration_carries_over_to_another_session_of_the_machine` |
 //! | `verify` pipelines (`pipelines/tiago-pro.toml`) | `shipped::tiago_pro_runs_as_shipped_and_verifies_on_other_days` |
 
