@@ -4,6 +4,7 @@
 pub mod data;
 pub mod diagnostic_figures;
 pub mod figures;
+pub mod iso_table;
 pub mod layout;
 pub mod page;
 pub mod parameter_figures;
@@ -103,6 +104,7 @@ pub fn blocks(d: &Dataset) -> Vec<Block> {
     gross_errors(d, &mut b);
     frame_and_identifiability(d, &mut b);
     model_selection(d, &mut b);
+    iso_table::section(d, &mut b);
     folds_and_rejects(d, &mut b);
     b.push(Block::Heading(2, "Figures".into()));
     for fig in figures::of(d) {
