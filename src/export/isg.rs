@@ -6,6 +6,8 @@
 //! orientation.
 
 use super::iso230::Iso230;
+use crate::kinematics::Chain;
+use crate::machine::Machine;
 use std::fmt::Write;
 
 fn number(x: f64) -> String {
@@ -54,5 +56,39 @@ pub fn lis(iso: &Iso230, csv_path: &str) -> String {
         s,
         "chain        {chain}\nworkpiece_axes 0\ninterpolation GRID\nfile[0]        {csv_path}\nfile_format[0] ISG_CSV"
     );
+    s
+}
+
+/// The sign test as a target list (VOLCOMP has no program dialect of meta's): each
+/// axis at both ends of its travel, the others at 0, the five points of the largest
+/// predicted error first; per point the change of the measured tool position
+/// (mm, frame x y z) when `#VOLCOMP ON` is switched on: minus the predicted error.
+pub fn sign_test(iso: &Iso230, machine: &Machine, nominal: &[f64]) -> String {
+    let chain = Chain::new(machine, nominal);
+    let mut points: Vec<(Vec<f64>, [f64; 3])> = Vec::new();
+    for (j, joint) in machine.joints.iter().enumerate() {
+        for end in [joint.range.0, joint.range.1] {
+            let mut q: Vec<f64> = machine.joints.iter().map(|jt| 0.0_f64.clamp(jt.range.0, jt.range.1)).collect();
+            q[j] = end;
+            let p = chain.pose(&q);
+            let e = iso.tool_at(&q) - nalgebra::Vector3::new(p[0], p[1], p[2]);
+            points.push((q, [-e[0], -e[1], -e[2]]));
+        }
+    }
+    let size = |c: &[f64; 3]| c.iter().map(|v| v * v).sum::<f64>();
+    points.sort_by(|a, b| size(&b.1).total_cmp(&size(&a.1)));
+    let mut s = String::from("point");
+    for j in &machine.joints {
+        let unit = if j.kind == crate::machine::JointKind::Prismatic { "mm" } else { "deg" };
+        let _ = write!(s, ",{}[{unit}]", j.name);
+    }
+    s.push_str(",change_x[mm],change_y[mm],change_z[mm]\n");
+    for (k, (q, c)) in points.iter().take(5).enumerate() {
+        let _ = write!(s, "S{}", k + 1);
+        for v in q {
+            let _ = write!(s, ",{v}");
+        }
+        let _ = writeln!(s, ",{:.6},{:.6},{:.6}", c[0], c[1], c[2]);
+    }
     s
 }

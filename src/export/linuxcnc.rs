@@ -25,6 +25,19 @@ pub fn comp_file(t: &AxisTable) -> Result<String, String> {
     if t.positions.len() > MAX_POINTS {
         return Err(format!("{} has {} points; LinuxCNC takes at most {MAX_POINTS}", t.name, t.positions.len()));
     }
+    // the actual positions must increase too: a correction that changes faster than the
+    // axis moves would turn the joint back
+    if let Some(w) = t.positions.windows(2).zip(t.positioning.windows(2)).position(|(p, e)| p[1] + e[1] <= p[0] + e[0])
+    {
+        return Err(format!(
+            "{}: the correction changes faster than the axis moves between {} and {} {}: the model's error there is not a \
+             positioning error a table can carry",
+            t.name,
+            t.positions[w],
+            t.positions[w + 1],
+            t.unit()
+        ));
+    }
     let mut s = String::new();
     let mut last: Option<f64> = None;
     for (p, e) in t.positions.iter().zip(&t.positioning) {

@@ -269,10 +269,15 @@ fn isg_files(f: &Fitted, req: &GridRequest, header: &str) -> Result<Rendered, St
     let (iso, _) = errors(f, Format::Isg, req, 100_000, grid::DEFAULT_POINTS)?;
     let csv = isg::csv(&iso, header);
     let lis = isg::lis(&iso, "errors.csv");
+    let sign = isg::sign_test(&iso, &f.machine, &f.nominal);
     let mut left_out = vec!["the tool's orientation (VOLCOMP compensates position only)".to_string()];
     left_out.extend(cross_axis(&iso));
     Ok(Rendered {
-        files: vec![("errors.csv".into(), csv.into_bytes()), ("volcomp.lis".into(), lis.into_bytes())],
+        files: vec![
+            ("errors.csv".into(), csv.into_bytes()),
+            ("volcomp.lis".into(), lis.into_bytes()),
+            ("sign-test.csv".into(), sign.into_bytes()),
+        ],
         units: ISO_UNITS.into(),
         sign_convention: ISO_SIGN.into(),
         left_out,
