@@ -42,7 +42,8 @@ pub struct Cli {
 pub enum Command {
     /// Corrected axis commands for targets (poses or nominal commands), and a grid table.
     Compensate(cmd::compensate::Args),
-    /// The identified machine in a file another program loads (`--format urdf`).
+    /// The identified machine in a file a controller or another program loads: ISO 230-1
+    /// errors, LinuxCNC, SINUMERIK, ISG, Heidenhain tables, URDF, ur_calibration.
     Export(cmd::export::Args),
     /// Read a raw session folder (SA exports + axis log) into poses in the base frame.
     Ingest(cmd::ingest::Args),

@@ -92,6 +92,43 @@ fn a_machine_tool_exports_to_every_controller_and_its_limits_are_usage_errors() 
     // the table stops short of the travel: its end values are 0
     assert!(lec.contains("$AA_ENC_COMP[0,0,X]=0.0000000") && lec.contains("$AA_ENC_COMP[0,20,X]=0.0000000"), "{lec}");
     assert!(lec.contains("$AA_ENC_COMP_MIN[0,X]=-300.0000000") && lec.contains("$AA_ENC_COMP_STEP[0,X]=10.0000000"));
+    // the LEC sign test stays in the travel (the default table's last point is past it)
+    let sign = std::fs::read_to_string(d.join("ds/AX_EEC.INI.sign-test.mpf")).unwrap();
+    for line in sign.lines().filter(|l| l.starts_with("G1 SUPA")) {
+        for w in line.split_whitespace().skip(2).filter(|w| "YXZAB".contains(&w[..1])) {
+            let v: f64 = w[1..].parse().unwrap();
+            let ok = match &w[..1] {
+                "Y" => (-1280.0..=0.0).contains(&v),
+                "X" => (-560.0..=0.0).contains(&v),
+                "Z" => (-480.0..=0.0).contains(&v),
+                _ => (-14.0..=14.0).contains(&v),
+            };
+            assert!(ok, "the sign test commands {w}, beyond the travel: {line}");
+        }
+    }
+    // with --range the sign test names a value the file holds (its zeroed ends are not)
+    let xs = std::fs::read_to_string(d.join("x.ini.sign-test.mpf")).unwrap();
+    assert!(!xs.contains("at X = -300.0000;") && !xs.contains("at X = -100.0000;"), "{xs}");
+    // no negative zeros; positions as meant
+    let comp = std::fs::read_to_string(d.join("ds/linuxcnc/Z.comp")).unwrap();
+    assert!(!comp.contains("-0.000000 ") && !comp.ends_with("-0.000000\n"), "{comp}");
+    let csv = std::fs::read_to_string(d.join("ds/compound5.iso230.csv")).unwrap();
+    assert!(!csv.contains("99999999") && !csv.contains("00000001,"), "positions not as meant");
+    assert!(!std::fs::read_to_string(d.join("ds/compound5.urdf")).unwrap().contains("-0 "));
+    // the dataset's own files are never an output, --force or not
+    let fit = std::fs::read(d.join("ds/fit.json")).unwrap();
+    let e = meta_in(d).args(["export", "ds", "--format", "iso230", "--out", "ds/fit.json", "--force"]).assert().code(2);
+    assert!(stderr(&e).contains("dataset's own files"), "{}", stderr(&e));
+    assert_eq!(std::fs::read(d.join("ds/fit.json")).unwrap(), fit);
+    // table flags on a format without tables; a folder for a file format
+    let e = meta_in(d).args(["export", "ds", "--format", "urdf", "--step", "3"]).assert().code(2);
+    assert!(stderr(&e).contains("writes none"), "{}", stderr(&e));
+    let e = meta_in(d).args(["export", "ds", "--format", "sinumerik-lec", "--out", "ds"]).assert().code(2);
+    assert!(stderr(&e).contains("is a folder") && stderr(&e).contains("AX_EEC.INI"), "{}", stderr(&e));
+    let e = meta_in(d).args(["export", "ds", "--format", "heidenhain", "--axis", "A"]).assert().code(2);
+    assert!(stderr(&e).contains("its tables are for Y, X, Z"), "{}", stderr(&e));
+    let e = meta_in(d).args(["export", "ds", "--format", "ur-calibration"]).assert().code(2);
+    assert!(stderr(&e).contains("not a Universal Robots arm"), "{}", stderr(&e));
     // a file of the user's in the folder is kept
     std::fs::create_dir_all(d.join("mine")).unwrap();
     std::fs::write(d.join("mine/Y.comp"), "my table\n").unwrap();
@@ -113,6 +150,15 @@ fn a_robot_exports_urdf_and_ur_calibration_and_is_refused_iso_names() {
         assert!(yaml.contains(&format!("  {name}:\n    x: ")), "{name}: {yaml}");
     }
     assert!(!yaml.contains(": -0\n"), "{yaml}");
+    // what the YAML leaves out: the base frame and the tool, with their values
+    let record: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("ds/ur10_calibration.yaml.export.json")).unwrap())
+            .unwrap();
+    let left = record["left_out"].to_string();
+    assert!(left.contains("the base frame") && left.contains("set it as the TCP"), "{left}");
+    // plan.nc needs G-code axes: said before planning, no panic
+    let e = meta_in(d).args(["plan", "--machine", "ur10", "--poses", "30", "--nc", "--out", "p"]).assert().code(3);
+    assert!(stderr(&e).contains("not a G-code axis"), "{}", stderr(&e));
     for format in ["iso230", "linuxcnc", "sinumerik-lec", "heidenhain"] {
         let e = meta_in(d).args(["export", "ds", "--format", format]).assert().code(2);
         assert!(stderr(&e).contains("for a robot, export urdf or ur-calibration"), "{format}: {}", stderr(&e));

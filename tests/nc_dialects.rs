@@ -79,6 +79,20 @@ fn parse(dialect: &str, text: &str) -> Parsed {
 }
 
 #[test]
+fn a_dialect_without_nc_and_a_dwell_below_a_millisecond_are_usage_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    for args in [&["--nc-dialect", "fanuc"][..], &["--nc", "--dwell", "0.0004"][..]] {
+        Command::cargo_bin("meta")
+            .unwrap()
+            .args(["plan", "--poses", "20", "--candidates", "500", "--out"])
+            .arg(dir.path().join("p"))
+            .args(args)
+            .assert()
+            .code(2);
+    }
+}
+
+#[test]
 fn every_dialect_moves_in_machine_coordinates_and_dwells_3_s() {
     let dir = tempfile::tempdir().unwrap();
     for dialect in ["linuxcnc", "fanuc", "sinumerik", "heidenhain"] {

@@ -53,10 +53,10 @@ pub struct Args {
     pub nc: bool,
     /// plan.nc's dialect: machine-coordinate moves and the dwell in the control's own
     /// words and unit.
-    #[arg(long, value_enum, default_value_t = crate::nc::Dialect::Linuxcnc)]
+    #[arg(long, value_enum, default_value_t = crate::nc::Dialect::Linuxcnc, requires = "nc")]
     pub nc_dialect: crate::nc::Dialect,
     /// Dwell at each pose in plan.nc for the tracker (s).
-    #[arg(long, default_value_t = build::DEFAULT_DWELL_S, value_parser = positive)]
+    #[arg(long, default_value_t = build::DEFAULT_DWELL_S, value_parser = dwell)]
     pub dwell: f64,
     /// Output folder (plan.csv, plan.parquet, plan.json, plan.nc).
     #[arg(long)]
@@ -67,6 +67,15 @@ fn positive(s: &str) -> Result<f64, String> {
     let v: f64 = s.trim().parse().map_err(|_| format!("`{s}` is not a number"))?;
     if !(v > 0.0 && v.is_finite()) {
         return Err(format!("{v} must be positive"));
+    }
+    Ok(v)
+}
+
+/// A dwell of at least 1 ms (Fanuc's unit).
+fn dwell(s: &str) -> Result<f64, String> {
+    let v = positive(s)?;
+    if v < 1e-3 {
+        return Err(format!("{v} s is below the 1 ms a control's dwell can say"));
     }
     Ok(v)
 }
@@ -120,6 +129,10 @@ pub struct Settings {
 
 /// Plans with `settings`, writes the plan into `out`; returns what to tell the user.
 pub fn execute(machine: &crate::machine::Machine, settings: &Settings, out: &Path) -> anyhow::Result<Vec<String>> {
+    if settings.nc.is_some() {
+        // before planning: the plan with --nc keeps only poses its program can retract
+        crate::plan::output::nc_axes(machine)?;
+    }
     let target = match &settings.target_std {
         Some(path) => {
             let text = crate::text::read(path).map_err(|e| DataError(format!("--target-std: {e}")))?;

@@ -80,7 +80,11 @@ pub fn grids(
                 format!("--axis {name}: the machine has no such axis; {format} tables are for {}", names.join(", "))
             })?;
             if !carried.contains(&j) {
-                return Err(format!("--axis {name}: {format} carries no table for this axis"));
+                let names: Vec<&str> = carried.iter().map(|&j| joints[j].name.as_str()).collect();
+                return Err(format!(
+                    "--axis {name}: {format} carries no table for this axis; its tables are for {}",
+                    names.join(", ")
+                ));
             }
             vec![j]
         }
@@ -126,7 +130,8 @@ fn grid(
             joint.name
         ));
     }
-    let positions: Vec<f64> = (0..points).map(|k| lo + k as f64 * step).collect();
+    // rounded to 1e-9: -12.88, not -12.879999999999999
+    let positions: Vec<f64> = (0..points).map(|k| ((lo + k as f64 * step) * 1e9).round() / 1e9 + 0.0).collect();
     let last = positions[points - 1];
     let covers_travel = lo <= joint.range.0 + 1e-9 && last >= joint.range.1 - 1e-9;
     Ok(AxisGrid { joint: j, positions, step, covers_travel })

@@ -15,7 +15,7 @@ pub const MAX_POINTS: usize = 256;
 const WIDTH: usize = 16;
 
 fn cell(x: f64) -> String {
-    format!("{:<WIDTH$}", format!("{x:+.5}"))
+    format!("{:<WIDTH$}", super::tables::signed(x, 5))
 }
 
 /// The `.COM` table `name` of `input`'s positions: `columns` are (axis name, values).

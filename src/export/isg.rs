@@ -11,8 +11,7 @@ use crate::machine::Machine;
 use std::fmt::Write;
 
 fn number(x: f64) -> String {
-    let s = format!("{x:.9}");
-    if s.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') { "0.000000000".into() } else { s }
+    super::tables::fixed(x, 9)
 }
 
 /// The error file: the location errors as one block, then each axis' component

@@ -17,7 +17,7 @@ pub const MAX_POINTS: usize = 256;
 
 /// The digits written: 1 nm, 1e-7 deg.
 fn number(v: f64, linear: bool) -> String {
-    if linear { format!("{v:.6}") } else { format!("{v:.7}") }
+    super::tables::fixed(v, if linear { 6 } else { 7 })
 }
 
 /// One joint's COMP_FILE, or why it cannot be written.

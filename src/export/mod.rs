@@ -86,6 +86,12 @@ impl Format {
         }
     }
 
+    /// Whether the format writes tables (and takes --axis, --step, --range,
+    /// --points-max).
+    pub fn has_tables(self) -> bool {
+        !matches!(self, Format::Urdf | Format::UrCalibration | Format::SinumerikCarr)
+    }
+
     /// Whether `--out` is a folder of several files.
     pub fn is_folder(self) -> bool {
         matches!(self, Format::Linuxcnc | Format::Isg | Format::Heidenhain)
@@ -163,6 +169,13 @@ pub fn export(
     force: bool,
     req: &GridRequest,
 ) -> anyhow::Result<Exported> {
+    if !format.has_tables() && *req != GridRequest::default() {
+        return Err(UsageError(format!(
+            "--axis, --step, --range and --points-max shape tables; {} writes none: leave them out",
+            format.name()
+        ))
+        .into());
+    }
     let f = fitted(dir)?;
     let out = out.map_or_else(|| dir.join(format.default_out(&f.machine.name)), Path::to_path_buf);
     let provenance =
@@ -194,7 +207,8 @@ pub fn export(
         .into());
     }
     for p in &paths {
-        refuse_foreign(p, force)?;
+        refuse_inputs(p, dir)?;
+        refuse_foreign(p, force, &format.default_out(&f.machine.name))?;
     }
     let record_file = record_path(&out, folder);
     let mut files = paths.clone();
@@ -234,15 +248,35 @@ fn sibling(file: &Path, suffix: &str) -> PathBuf {
     file.with_file_name(name)
 }
 
+/// The dataset's own files are never an export's output, `--force` or not.
+fn refuse_inputs(file: &Path, dir: &Path) -> anyhow::Result<()> {
+    let (Some(parent), Some(name)) = (file.parent(), file.file_name().and_then(|n| n.to_str())) else { return Ok(()) };
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    let own = dataset::INGEST_FILES.iter().chain(dataset::FIT_FILES.iter()).any(|f| *f == name)
+        || [dataset::RUN, dataset::RUN_KEY, dataset::COMPENSATED, dataset::COMPENSATION_GRID].contains(&name);
+    let parent = if parent.as_os_str().is_empty() { Path::new(".") } else { parent };
+    if own && same(parent, dir) {
+        return Err(UsageError(format!(
+            "--out {}: is one of the dataset's own files: choose another name",
+            file.display()
+        ))
+        .into());
+    }
+    Ok(())
+}
+
 /// An existing `file` that meta's export did not write is the user's: kept unless
 /// `force`. Files without comments (LinuxCNC's, Heidenhain's) are meta's when the
 /// folder's export.json names them.
-fn refuse_foreign(file: &Path, force: bool) -> anyhow::Result<()> {
+fn refuse_foreign(file: &Path, force: bool, example: &str) -> anyhow::Result<()> {
     if file.is_dir() {
         return Err(UsageError(format!(
-            "--out {}: is a folder: give a file name, e.g. {}/robot.urdf",
+            "--out {}: is a folder: give a file name, e.g. {}",
             file.display(),
-            file.display()
+            file.join(example).display()
         ))
         .into());
     }

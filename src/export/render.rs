@@ -34,7 +34,9 @@ pub fn render(
         Format::UrCalibration => {
             let hash = &f.fit_blake3[..12];
             let text = ur_calibration::yaml(m, &f.identified, &header, hash)?;
-            Ok(one(text, "m and rad (URDF's rpy)", "the identified joint origins themselves, not corrections"))
+            let mut r = one(text, "m and rad (URDF's rpy)", "the identified joint origins themselves, not corrections");
+            r.left_out = ur_calibration::left_out(m, &f.identified)?;
+            Ok(r)
         }
         Format::Iso230 => {
             let (iso, _) = errors(f, Format::Iso230, req, usize::MAX, grid::DEFAULT_POINTS)?;
@@ -163,7 +165,10 @@ fn linuxcnc_files(f: &Fitted, req: &GridRequest, header: &str) -> Result<Rendere
         names.push(name);
     }
     files.push(("linuxcnc.ini".into(), linuxcnc::ini(&tables, &names, header).into_bytes()));
-    files.push(("sign-test.ngc".into(), positioning_sign_test(&f.machine, Dialect::Linuxcnc, header, &tables, -1.0)));
+    files.push((
+        "sign-test.ngc".into(),
+        positioning_sign_test(&f.machine, Dialect::Linuxcnc, header, &tables, -1.0, false),
+    ));
     let mut left_out = largest_location(&iso, None);
     left_out.insert(0, "every error but each joint's own positioning: squareness, straightness, angular and rotary-axis location errors".into());
     left_out.extend(cross_axis(&iso));
@@ -176,14 +181,22 @@ fn linuxcnc_files(f: &Fitted, req: &GridRequest, header: &str) -> Result<Rendere
     })
 }
 
-fn positioning_sign_test(m: &Machine, d: Dialect, header: &str, tables: &[AxisTable], sign: f64) -> Vec<u8> {
+/// `zero_ends`: the format writes 0 at the ends of a table short of the travel.
+fn positioning_sign_test(
+    m: &Machine,
+    d: Dialect,
+    header: &str,
+    tables: &[AxisTable],
+    sign: f64,
+    zero_ends: bool,
+) -> Vec<u8> {
     let rows: Vec<_> = tables
         .iter()
         .map(|t| SignRow {
             what: format!("positioning of {}", t.name),
             joint: t.joint,
             positions: t.positions.clone(),
-            values: t.positioning.clone(),
+            values: tables::ends_zeroed(&t.positioning, t.covers_travel || !zero_ends),
             sign,
         })
         .collect();
@@ -203,7 +216,10 @@ fn lec(f: &Fitted, req: &GridRequest, header: &str) -> Result<Rendered, String> 
     Ok(Rendered {
         files: vec![
             (String::new(), text.into_bytes()),
-            ("sign-test.mpf".into(), positioning_sign_test(&f.machine, Dialect::Sinumerik, header, &tables, -1.0)),
+            (
+                "sign-test.mpf".into(),
+                positioning_sign_test(&f.machine, Dialect::Sinumerik, header, &tables, -1.0, true),
+            ),
         ],
         units: "mm (linear axes), deg (rotary axes)".into(),
         sign_convention: DEVIATION.into(),
@@ -229,7 +245,7 @@ fn cec(f: &Fitted, req: &GridRequest, header: &str) -> Result<Rendered, String> 
             what: format!("{} error of {}'s motion", c.output.name, c.input.name),
             joint: c.input.joint,
             positions: c.input.positions.clone(),
-            values: c.values.clone(),
+            values: tables::ends_zeroed(&c.values, c.input.covers_travel),
             sign: -1.0,
         })
         .collect();

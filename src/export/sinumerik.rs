@@ -17,7 +17,7 @@
 //!   [`carr`].
 
 use super::iso230::Iso230;
-use super::tables::{AxisTable, along};
+use super::tables::{AxisTable, along, ends_zeroed};
 use std::fmt::Write;
 
 /// The most LEC points meta writes per axis (MD38000's maximum is not public; the
@@ -38,8 +38,7 @@ fn comment(s: &mut String, header: &str) {
 
 /// A value in the file: 0.1 nm or 1e-7 deg is below any control's resolution.
 fn v(x: f64) -> String {
-    let s = format!("{x:.7}");
-    if s.starts_with("-0.0000000") { "0.0000000".into() } else { s }
+    super::tables::fixed(x, 7)
 }
 
 /// `%_N_AX_EEC_INI` for the axes of `tables`.
@@ -55,10 +54,9 @@ pub fn lec(tables: &[AxisTable], header: &str) -> String {
     for t in tables {
         let _ = writeln!(s, "; axis {} ({}): {} points", t.name, t.unit(), t.positions.len());
         let n = t.positions.len();
-        for (i, e) in t.positioning.iter().enumerate() {
-            // the ends act over the rest of the travel: 0 where the table stops short
-            let e = if !t.covers_travel && (i == 0 || i + 1 == n) { 0.0 } else { *e };
-            let _ = writeln!(s, "$AA_ENC_COMP[0,{i},{}]={}", t.name, v(e));
+        // the ends act over the rest of the travel: 0 where the table stops short
+        for (i, e) in ends_zeroed(&t.positioning, t.covers_travel).iter().enumerate() {
+            let _ = writeln!(s, "$AA_ENC_COMP[0,{i},{}]={}", t.name, v(*e));
         }
         let _ = writeln!(s, "$AA_ENC_COMP_STEP[0,{}]={}", t.name, v(t.step));
         let _ = writeln!(s, "$AA_ENC_COMP_MIN[0,{}]={}", t.name, v(t.positions[0]));
@@ -104,9 +102,8 @@ pub fn cec(cec: &[CecTable], header: &str) -> String {
     for (t, c) in cec.iter().enumerate() {
         let n = c.input.positions.len();
         let _ = writeln!(s, "; table {t}: {} error of axis {}'s motion", c.output.name, c.input.name);
-        for (i, e) in c.values.iter().enumerate() {
-            let e = if !c.input.covers_travel && (i == 0 || i + 1 == n) { 0.0 } else { *e };
-            let _ = writeln!(s, "$AN_CEC[{t},{i}]={}", v(e));
+        for (i, e) in ends_zeroed(&c.values, c.input.covers_travel).iter().enumerate() {
+            let _ = writeln!(s, "$AN_CEC[{t},{i}]={}", v(*e));
         }
         let _ = writeln!(s, "$AN_CEC_INPUT_AXIS[{t}]=({})", c.input.name);
         let _ = writeln!(s, "$AN_CEC_OUTPUT_AXIS[{t}]=({})", c.output.name);
@@ -135,7 +132,7 @@ pub fn carr(iso: &Iso230, set: usize, kind: char, header: &str) -> Result<String
     let i1 = l2.point - l1.point;
     let i2 = iso.tool - l2.point;
     let i3 = -(i1 + i2);
-    let mut s = String::new();
+    let mut s = String::from("%_N_TC_CARR_SPF\n");
     comment(&mut s, header);
     let _ = writeln!(
         s,
@@ -147,7 +144,7 @@ pub fn carr(iso: &Iso230, set: usize, kind: char, header: &str) -> Result<String
     // 1e-9: a direction to 1e-7 would move a tool 400 mm away by 40 nm
     let put = |s: &mut String, first: usize, x: &nalgebra::Vector3<f64>| {
         for k in 0..3 {
-            let _ = writeln!(s, "$TC_CARR{}[{set}]={:.9}", first + k, x[k]);
+            let _ = writeln!(s, "$TC_CARR{}[{set}]={}", first + k, super::tables::fixed(x[k], 9));
         }
     };
     put(&mut s, 1, &i1);

@@ -89,10 +89,37 @@ pub fn along(iso: &Iso230, t: &AxisTable, onto: usize) -> Vec<f64> {
     (0..t.positions.len()).map(|i| t.motion[0][i] * u[0] + t.motion[1][i] * u[1] + t.motion[2][i] * u[2]).collect()
 }
 
-/// The largest absolute value of `v` and its index.
-fn largest(v: &[f64]) -> (usize, f64) {
-    v.iter().enumerate().fold((0, 0.0), |b, (i, x)| if x.abs() > b.1.abs() { (i, *x) } else { b })
+/// `x` with `decimals` digits, a value that rounds to zero written without its sign.
+pub fn fixed(x: f64, decimals: usize) -> String {
+    let s = format!("{x:.decimals$}");
+    if s.trim_start_matches(['-', '+']).chars().all(|c| c == '0' || c == '.') { s.replace('-', "") } else { s }
 }
+
+/// `x` as [`fixed`] with its sign always written (`+0.00000` for a zero).
+pub fn signed(x: f64, decimals: usize) -> String {
+    let s = fixed(x, decimals);
+    if s.starts_with('-') { s } else { format!("+{s}") }
+}
+
+/// `values` as a format whose end values act beyond the table writes them: 0 at both
+/// ends where the table does not cover the travel.
+pub fn ends_zeroed(values: &[f64], covers_travel: bool) -> Vec<f64> {
+    let n = values.len();
+    values.iter().enumerate().map(|(i, v)| if !covers_travel && (i == 0 || i + 1 == n) { 0.0 } else { *v }).collect()
+}
+
+/// The largest absolute value of `v` at a position inside `range`, and its index.
+fn largest(positions: &[f64], v: &[f64], range: (f64, f64)) -> (usize, f64) {
+    let inside = |i: usize| positions[i] >= range.0 - 1e-9 && positions[i] <= range.1 + 1e-9;
+    v.iter()
+        .enumerate()
+        .filter(|(i, _)| inside(*i))
+        .fold((0, 0.0), |b, (i, x)| if x.abs() > b.1.abs() { (i, *x) } else { b })
+}
+
+/// Below this (mm or deg) a sign test cannot tell a sign: a tracker resolves about a
+/// micrometre.
+const RESOLVED: f64 = 1e-3;
 
 /// One table of a sign test: what it is, the axis whose position indexes it, the
 /// positions and values, and the sign of the move the control makes per unit value.
@@ -115,12 +142,14 @@ pub fn sign_test(machine: &Machine, dialect: Dialect, name: &str, header: &str, 
     )];
     let feed = 1000.0;
     for SignRow { what, joint, positions, values, sign: correction_sign } in tables {
-        let (i, v) = largest(values);
-        if v.abs() < 1e-9 {
-            blocks.push(Block::Comment(format!("{what}: every value is 0, nothing to test")));
+        let unit = if machine.joints[*joint].kind == crate::machine::JointKind::Prismatic { "mm" } else { "deg" };
+        let (i, v) = largest(positions, values, machine.joints[*joint].range);
+        if v.abs() < RESOLVED {
+            blocks.push(Block::Comment(format!(
+                "{what}: the largest value in the travel is {v:+.6} {unit}, below what a measurement resolves: nothing to test"
+            )));
             continue;
         }
-        let unit = if machine.joints[*joint].kind == crate::machine::JointKind::Prismatic { "mm" } else { "deg" };
         let words: Vec<(String, f64)> = machine
             .joints
             .iter()
@@ -130,8 +159,8 @@ pub fn sign_test(machine: &Machine, dialect: Dialect, name: &str, header: &str, 
             })
             .collect();
         blocks.push(Block::Comment(format!(
-            "{what}: table value {v:+.4} {unit} at {} = {:.4}; with the table on, the compensated axis must move by \
-             {:+.4} {unit}",
+            "{what}: table value {v:+.6} {unit} at {} = {:.4}; with the table on, the compensated axis must move by \
+             {:+.6} {unit}",
             machine.joints[*joint].name,
             positions[i],
             correction_sign * v

@@ -32,7 +32,8 @@ fn dh_links(machine: &Machine, params: &[f64]) -> Result<Vec<[f64; 4]>, String> 
                 let still = [d, a, alpha].iter().all(|f| f.joints.is_empty() && f.smooth.is_empty());
                 if !(own && still) {
                     return Err(format!(
-                        "link {}: a UR joint link is `theta = \"theta + q\"` with d, a and alpha constant",
+                        "not a Universal Robots arm: link {}: a UR joint link is `theta = \"theta + q\"` with d, a and \
+                         alpha constant",
                         link.name
                     ));
                 }
@@ -46,14 +47,18 @@ fn dh_links(machine: &Machine, params: &[f64]) -> Result<Vec<[f64; 4]>, String> 
             LinkKind::Frame { .. } if out.is_empty() || out.len() == 6 => {}
             _ => {
                 return Err(format!(
-                    "link {}: a UR arm is six D-H links (a base and a tool frame around them)",
+                    "not a Universal Robots arm: link {}: a UR arm is six D-H links (a base and a tool frame around them)",
                     link.name
                 ));
             }
         }
     }
     if out.len() != 6 || machine.joints.len() != 6 {
-        return Err(format!("a UR arm has six revolute D-H joints; machine {} has {}", machine.name, out.len()));
+        return Err(format!(
+            "not a Universal Robots arm: a UR arm has six revolute D-H joints; machine {} has {}",
+            machine.name,
+            out.len()
+        ));
     }
     Ok(out)
 }
@@ -105,4 +110,36 @@ pub fn yaml(machine: &Machine, params: &[f64], header: &str, hash: &str) -> Resu
     }
     let _ = writeln!(s, "  hash: calib_meta_{hash}");
     Ok(s)
+}
+
+/// What the YAML does not hold, with its values: the base frame, the flange's passive
+/// part and the tool.
+pub fn left_out(machine: &Machine, params: &[f64]) -> Result<Vec<String>, String> {
+    let dh = dh_links(machine, params)?;
+    let mut out = Vec::new();
+    let frame_at = |k: &LinkKind| -> Option<[f64; 6]> {
+        match k {
+            LinkKind::Frame { x, y, z, rx, ry, rz } => Some([x, y, z, rx, ry, rz].map(|f| f.static_value(params))),
+            _ => None,
+        }
+    };
+    if let Some(b) = machine.links.first().and_then(|l| frame_at(&l.kind)) {
+        out.push(format!(
+            "the base frame (measurement -> robot base): {:.3} {:.3} {:.3} mm, {:.4} {:.4} {:.4} deg: the robot's \
+             placement, not in the robot description",
+            b[0], b[1], b[2], b[3], b[4], b[5]
+        ));
+    }
+    let [_, _, a6, alpha6] = dh[5];
+    if a6 != 0.0 || alpha6 != 0.0 {
+        out.push(format!(
+            "the flange's passive part a6 = {a6:.4} mm, alpha6 = {alpha6:.5} deg: ur_description's flange is fixed"
+        ));
+    }
+    if machine.links.len() > 1
+        && let Some(t) = machine.links.last().and_then(|l| frame_at(&l.kind))
+    {
+        out.push(format!("the tool: {:.3} {:.3} {:.3} mm from the flange: set it as the TCP", t[0], t[1], t[2]));
+    }
+    Ok(out)
 }

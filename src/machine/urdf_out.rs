@@ -182,8 +182,9 @@ pub fn text(machine: &Machine, params: &[f64], header: &str) -> Result<String, S
     s += &format!("<robot name=\"{}\">\n  <link name=\"measurement\"/>\n", esc(&machine.name));
     for j in &joints {
         let o = &j.origin;
-        let xyz = [o[(0, 3)] / 1000.0, o[(1, 3)] / 1000.0, o[(2, 3)] / 1000.0];
-        let r = rpy(&o.fixed_view::<3, 3>(0, 0).into_owned());
+        // + 0.0: a negative zero is written 0
+        let xyz = [o[(0, 3)] / 1000.0 + 0.0, o[(1, 3)] / 1000.0 + 0.0, o[(2, 3)] / 1000.0 + 0.0];
+        let r = rpy(&o.fixed_view::<3, 3>(0, 0).into_owned()).map(|v| v + 0.0);
         let kind = match j.motion {
             None => "fixed",
             Some((_, true, _)) => "prismatic",

@@ -68,6 +68,10 @@ pub fn retracted(machine: &Machine, chain: &crate::kinematics::Chain, q: &[f64],
     let f = chain.pose(q);
     let (p, z) = (Vector3::new(f[0], f[1], f[2]), Vector3::new(f[3], f[4], f[5]));
     let lin: Vec<usize> = (0..q.len()).filter(|&j| machine.joints[j].kind == JointKind::Prismatic).collect();
+    if lin.len() < 3 {
+        // three linear axes at least retract along any tool axis
+        return None;
+    }
     let mut a = DMatrix::zeros(3, lin.len());
     for (c, &j) in lin.iter().enumerate() {
         let mut qj = q.to_vec();

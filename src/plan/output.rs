@@ -153,7 +153,7 @@ impl PlanJson {
 }
 
 /// G-code axis letters a joint may be named.
-const LETTERS: [&str; 9] = ["X", "Y", "Z", "A", "B", "C", "U", "V", "W"];
+pub const LETTERS: [&str; 9] = ["X", "Y", "Z", "A", "B", "C", "U", "V", "W"];
 
 #[derive(Debug, thiserror::Error)]
 pub enum NcError {
@@ -180,6 +180,14 @@ impl crate::error::Classified for NcError {
 /// `plan.nc`: moves in machine coordinates to each pose, a dwell for the tracker, and
 /// where the tool axis is measured the retraction to P' with its dwell, in `dialect`.
 /// The feed is the slowest linear axis' speed (mm/min).
+/// Whether plan.nc can name `machine`'s joints (G-code axes), or why not.
+pub fn nc_axes(machine: &Machine) -> Result<(), NcError> {
+    match machine.joints.iter().find(|j| !LETTERS.contains(&j.name.as_str())) {
+        Some(j) => Err(NcError::NotAnAxis(j.name.clone(), machine.name.clone())),
+        None => Ok(()),
+    }
+}
+
 pub fn nc(
     machine: &Machine,
     rows: &[AxisRow],
@@ -189,9 +197,7 @@ pub fn nc(
     header: &str,
 ) -> Result<String, NcError> {
     let order = machine.axis_column_order();
-    if let Some(j) = machine.joints.iter().find(|j| !LETTERS.contains(&j.name.as_str())) {
-        return Err(NcError::NotAnAxis(j.name.clone(), machine.name.clone()));
-    }
+    nc_axes(machine)?;
     let feed = (0..machine.joints.len())
         .filter(|&j| machine.joints[j].kind == JointKind::Prismatic)
         .map(|j| speeds[j] * 60.0)
