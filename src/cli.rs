@@ -9,6 +9,7 @@
 //! - 4: drift alarm: a session of a nightly run is out of control (a shift or a trend)
 //! - 5: another `meta run` holds the lock of the processed root
 
+use crate::cmd::say_err;
 use crate::cmd::{self, Outcome};
 use crate::error::{Classified, Kind};
 use clap::{Parser, Subcommand};
@@ -144,7 +145,7 @@ pub fn main() -> ExitCode {
         Err(e) => {
             // a name or path in the message is shown with its control characters
             // escaped (a folder named with a newline cannot forge a log line)
-            eprintln!("error: {}", crate::text::shown_lines(&crate::error::chain_message(&e)));
+            say_err!("error: {}", crate::text::shown_lines(&crate::error::chain_message(&e)));
             ExitCode::from(exit_code(&e))
         }
     }

@@ -192,7 +192,9 @@ fn only_the_command_line_prints_or_exits() {
         }
         // unit tests at the end of a file may print what they measured
         let library = code.split("#[cfg(test)]").next().unwrap_or("");
-        for bad in ["println!", "eprintln!", "print!(", "eprint!(", "process::exit", "indicatif::"] {
+        for bad in
+            ["println!", "eprintln!", "print!(", "eprint!(", "say!(", "say_err!(", "process::exit", "indicatif::"]
+        {
             if library.contains(bad) {
                 problems
                     .push(format!("{}: `{bad}` in the library (pass a Progress, return the outcome)", file.display()));

@@ -40,17 +40,17 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         &progress,
     )?;
     let (ok, range, unreachable) = stage::counts(&s.rows);
-    println!(
+    say!(
         "compensated {} targets ({}): {ok} ok, {range} out of an axis' range, {unreachable} unreachable -> {} (and .parquet)",
         s.rows.len(),
         s.kind,
         s.out.display()
     );
     for (i, r) in s.rows.iter().enumerate().filter(|(_, r)| r.status != crate::compensate::Status::Ok).take(10) {
-        println!("  target {}: {}", i + 1, r.status.as_str());
+        say!("  target {}: {}", i + 1, r.status.as_str());
     }
     if let Some((nodes, path, ok)) = &s.grid {
-        println!(
+        say!(
             "grid compensation table: {nodes} nodes ({} per axis over the measured workspace), {ok} ok -> {} (and .parquet)",
             args.grid,
             path.display()

@@ -46,7 +46,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
     crate::progress::Progress::stage(&progress, &format!("export {}", args.dataset.display()));
     let req = GridRequest { axis: args.axis, step: args.step, range: args.range, points_max: args.points_max };
     let done = export::export(&args.dataset, args.format, args.out.as_deref(), args.force, &req)?;
-    println!(
+    say!(
         "wrote {} ({} of {}, fit.json blake3 {}; units {})",
         done.file.display(),
         done.format.name(),
@@ -55,11 +55,11 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         done.units
     );
     for f in done.files.iter().filter(|f| **f != done.file) {
-        println!("wrote {}", f.display());
+        say!("wrote {}", f.display());
     }
-    println!("sign convention: {}", done.sign_convention);
+    say!("sign convention: {}", done.sign_convention);
     for l in &done.left_out {
-        println!("not carried: {l}");
+        say!("not carried: {l}");
     }
     Ok(Outcome::Done)
 }

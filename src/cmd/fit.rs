@@ -160,6 +160,6 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
     };
     let progress = super::progress::Terminal::new();
     let f = crate::fit::fit_dataset(&args.dataset, machine.as_ref(), &request, &progress)?;
-    println!("{}", summary(&f.machine, &f.report, &f.warnings, &args.dataset));
+    say!("{}", summary(&f.machine, &f.report, &f.warnings, &args.dataset));
     Ok(Outcome::Done)
 }

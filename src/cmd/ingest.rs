@@ -42,13 +42,13 @@ pub fn print_rejects(rejects: &[Reject], table: &Path) {
     if rejects.is_empty() {
         return;
     }
-    eprintln!("{} rejected (reasons in {}):", rejects.len(), table.display());
+    say_err!("{} rejected (reasons in {}):", rejects.len(), table.display());
     for r in rejects.iter().take(20) {
         let line = r.line.map(|l| format!(", line {l}")).unwrap_or_default();
-        eprintln!("  {}{line}: {}: {}", r.source, r.name, r.reason);
+        say_err!("  {}{line}: {}: {}", r.source, r.name, r.reason);
     }
     if rejects.len() > 20 {
-        eprintln!("  ... and {} more", rejects.len() - 20);
+        say_err!("  ... and {} more", rejects.len() - 20);
     }
 }
 
@@ -66,9 +66,9 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
     let progress = super::progress::Terminal::new();
     let s = crate::ingest::ingest_folder(&args.raw, &out, &machine, &opts, &progress)?;
     for w in &s.warnings {
-        eprintln!("warning: {w}");
+        say_err!("warning: {w}");
     }
     print_rejects(&s.rejects, &out.join(crate::dataset::REJECTS));
-    println!("{}", s.line(&args.raw, &out));
+    say!("{}", s.line(&args.raw, &out));
     Ok(Outcome::Done)
 }

@@ -20,12 +20,12 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
     let done = project::init(&args.dir, &args.machine, &meta)?;
     for d in &done {
         match d {
-            Done::Written(p) => println!("wrote {}", p.display()),
-            Done::Kept(p) => println!("kept {} (it exists)", p.display()),
+            Done::Written(p) => say!("wrote {}", p.display()),
+            Done::Kept(p) => say!("kept {} (it exists)", p.display()),
         }
     }
     let dir = crate::pipeline::absolute(&args.dir);
-    println!(
+    say!(
         "project for {} in {}: copy a session into {}/data/raw/<name>, then run `meta run` there",
         args.machine,
         dir.display(),

@@ -49,7 +49,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         None => {
             for (name, _) in builtin::BUILTIN {
                 let m = builtin::builtin(name).ok_or_else(|| anyhow::anyhow!("built-in {name} missing"))??;
-                println!(
+                say!(
                     "{name:<12} {} ({} joints, {} parameters, {} identified)",
                     m.description,
                     m.joints.len(),
@@ -60,7 +60,10 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         }
         Some(Action::Show { name }) => {
             let text = builtin::text(&name).ok_or_else(|| builtin::unknown(&name))?;
-            print!("{text}");
+            {
+                use std::io::Write as _;
+                let _ = write!(std::io::stdout(), "{text}");
+            }
         }
         Some(Action::Import { urdf: path, base, tip, errors, out, force }) => {
             import(&path, &base, &tip, errors, out, force)?
@@ -98,8 +101,8 @@ fn import(
         .into());
     }
     crate::atomic::write(&out, toml.as_bytes()).map_err(|e| anyhow::anyhow!("cannot write {}: {e}", out.display()))?;
-    eprintln!("meta: machines import {}", path.display());
-    println!(
+    say_err!("meta: machines import {}", path.display());
+    say!(
         "{}: {} joints, {} parameters ({} to identify), chain {base} -> {tip}",
         out.display(),
         machine.joints.len(),

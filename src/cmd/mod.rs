@@ -5,6 +5,25 @@
 //! Flag values are checked here by clap value parsers, so that a bad value is a
 //! usage error (exit 2) before anything runs.
 
+/// `println!` that does not panic when standard output is gone (`meta verify | head`):
+/// a command's work is its files, and its words are lost with the pipe, not the run.
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+
+/// `eprintln!` that does not panic when standard error is gone.
+macro_rules! say_err {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($t)*);
+    }};
+}
+
+pub(crate) use {say, say_err};
+
 pub mod compensate;
 pub mod export;
 pub mod fit;

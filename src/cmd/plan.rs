@@ -106,7 +106,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         nc: args.nc.then_some(NcSettings { dwell_s: args.dwell, dialect: args.nc_dialect }),
     };
     for line in execute(&machine, &settings, &args.out)? {
-        println!("{line}");
+        say!("{line}");
     }
     Ok(Outcome::Done)
 }

@@ -41,7 +41,7 @@ impl Default for Terminal {
 
 impl Progress for Terminal {
     fn stage(&self, what: &str) {
-        eprintln!("meta: {what}");
+        say_err!("meta: {what}");
         if let Some((stage, session)) = &self.crash_at
             && let Ok(mut current) = self.session.lock()
         {

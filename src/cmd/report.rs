@@ -37,7 +37,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         progress.stage(&format!("drift report {}", out.display()));
         crate::nightly::report::write(&out.join("drift"), &rows, &p)
             .map_err(|e| e.context(format!("writing the drift report to {}", out.display())))?;
-        println!(
+        say!(
             "wrote {} ({} sessions, {} flags)",
             out.join("drift/drift.md").display(),
             crate::nightly::history::sessions(&rows).len(),
@@ -51,17 +51,13 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         progress.stage(&format!("plan report {}", dir.display()));
         crate::report::plan_report::write(&args.dataset, &dir)
             .map_err(|e| e.context(format!("writing the plan report to {}", dir.display())))?;
-        println!("wrote {} (and plan.html, 2 figures as PNG and SVG in figures/)", dir.join("plan.md").display());
+        say!("wrote {} (and plan.html, 2 figures as PNG and SVG in figures/)", dir.join("plan.md").display());
         return Ok(Outcome::Done);
     }
     let (warnings, figures) = crate::report::report_dataset(&args.dataset, &out, machine.as_ref(), &progress)?;
     for w in &warnings {
-        println!("warning: {w}");
+        say!("warning: {w}");
     }
-    println!(
-        "wrote {} (and report.html, {} figures as PNG and SVG in figures/)",
-        out.join("report.md").display(),
-        figures
-    );
+    say!("wrote {} (and report.html, {} figures as PNG and SVG in figures/)", out.join("report.md").display(), figures);
     Ok(Outcome::Done)
 }

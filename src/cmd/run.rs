@@ -9,11 +9,11 @@ use std::path::PathBuf;
 
 use crate::text::shown;
 
-/// `println!` with control characters escaped: a session's name or path (a folder
+/// `say!` with control characters escaped: a session's name or path (a folder
 /// named with a newline) cannot forge a line of the cron log.
 macro_rules! say {
     ($($t:tt)*) => {
-        println!("{}", shown(&format!($($t)*)))
+        crate::cmd::say!("{}", shown(&format!($($t)*)))
     };
 }
 
@@ -79,7 +79,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         }
         crate::nightly::check_rebaseline(&p.raw, s)?;
         crate::nightly::drift::rebaseline(&p.processed_dir(), s)?;
-        println!("re-baseline: a new in-control reference starts at session {s}");
+        say!("re-baseline: a new in-control reference starts at session {s}");
     }
     match p.mode {
         Mode::Single => single(&p, &machine),
@@ -162,12 +162,12 @@ fn plan(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
         nc: s.nc.then_some(super::plan::NcSettings { dwell_s: s.dwell, dialect: s.nc_dialect }),
     };
     for line in super::plan::execute(machine, &settings, &out)? {
-        println!("{line}");
+        say!("{line}");
     }
     let reports = p.reports_dir().join("plan");
     crate::report::plan_report::write(&out, &reports)
         .map_err(|e| e.context(format!("writing the plan report to {}", reports.display())))?;
-    println!("report: {}", reports.join("plan.md").display());
+    say!("report: {}", reports.join("plan.md").display());
     Ok(Outcome::Done)
 }
 
@@ -198,7 +198,7 @@ fn single(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
 /// fit and verification lines, the report's warnings and where the report is.
 fn print_session(s: &crate::pipeline::SessionSummary) {
     for w in &s.ingest.warnings {
-        eprintln!("warning: {}", shown(w));
+        say_err!("warning: {}", shown(w));
     }
     super::ingest::print_rejects(&s.ingest.rejects, &s.processed.join(crate::dataset::REJECTS));
     say!("{}", s.ingest.line(&s.raw, &s.processed));

@@ -167,7 +167,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
     });
     let files = simulate::output::files(&machine, &session, &spec, &dialect, tracker.as_ref())?;
     simulate::output::write(&args.out, &files)?;
-    println!(
+    say!(
         "wrote {} ({} identify + {} verify poses, {} points) to {}",
         machine.name,
         session.poses.iter().filter(|p| p.set == crate::dataset::Set::Identify).count(),
@@ -185,20 +185,26 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
 
 fn print_fit(machine: &Machine, k: &simulate::output::KnownFrameFit, truth: &[f64]) {
     let fit = &k.fit;
-    println!(
+    say!(
         "\nidentified from {} poses (tracker frame known): {}, {} iterations, reduced chi2 {:.3}",
         k.identify_poses,
         fit.termination.describe(),
         fit.iterations,
         fit.reduced_chi2
     );
-    println!(
+    say!(
         "{:<8} {:>6} {:>12} {:>12} {:>12} {:>10} {:>8}",
-        "param", "unit", "nominal", "truth", "identified", "std", "z"
+        "param",
+        "unit",
+        "nominal",
+        "truth",
+        "identified",
+        "std",
+        "z"
     );
     for (c, &i) in fit.free.iter().enumerate() {
         let p = &machine.params[i];
-        println!(
+        say!(
             "{:<8} {:>6} {:>12.4} {:>12.4} {:>12.4} {:>10.5} {:>8.2}",
             p.name,
             p.unit.as_str(),
@@ -210,7 +216,7 @@ fn print_fit(machine: &Machine, k: &simulate::output::KnownFrameFit, truth: &[f6
         );
     }
     if let Some((n, (pb, ob), (pa, oa))) = k.verification {
-        println!(
+        say!(
             "verification on {n} poses: position error {pb:.4} -> {pa:.4} mm, orientation error {ob:.3e} -> {oa:.3e} rad"
         );
     }

@@ -29,25 +29,25 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
     } else {
         format!("{} identified again ({})", args.register.join(" and "), names.join(" "))
     };
-    println!(
+    say!(
         "verified the calibration of {} on {}: {} poses, {again}",
         args.model.display(),
         args.dataset.display(),
         v.poses.len()
     );
-    println!(
+    say!(
         "position error RMS: {:.4} mm nominal -> {:.4} mm calibrated ({}); the calibration's own frames carried over: {:.4} mm",
         v.rms.before,
         v.rms.after,
         crate::fit::verify::change(v.rms.before, v.rms.after),
         v.rms.transfer
     );
-    println!("{:<28} {:>5} {:>12} {:>12} {:>10}", "Table 4 (every pose)", "unit", "before", "after", "reduction");
+    say!("{:<28} {:>5} {:>12} {:>12} {:>10}", "Table 4 (every pose)", "unit", "before", "after", "reduction");
     for r in v.rows() {
-        println!("{:<28} {:>5} {:>12.5} {:>12.5} {:>9.1}%", r.error, r.unit, r.before, r.after, r.reduction_pct);
+        say!("{:<28} {:>5} {:>12.5} {:>12.5} {:>9.1}%", r.error, r.unit, r.before, r.after, r.reduction_pct);
     }
     let path = write(&args.dataset, &args.model, &machine, &v)?;
-    println!(
+    say!(
         "wrote {} and {} (.svg)",
         path.display(),
         args.dataset.join(format!("{}.png", crate::report::verify_figure::STEM)).display()
