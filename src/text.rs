@@ -65,6 +65,11 @@ pub fn read(path: &Path) -> Result<String, String> {
     decode(bytes, &path.display().to_string())
 }
 
+/// `n` with its noun in the right number: "1 pose", "120 poses".
+pub fn count(n: usize, one: &str, many: &str) -> String {
+    if n == 1 { format!("1 {one}") } else { format!("{n} {many}") }
+}
+
 /// A name or path as a message shows it: control characters (a newline in a folder
 /// name) escaped, so that a name cannot forge lines in a log.
 pub fn shown(s: &str) -> String {

@@ -59,7 +59,7 @@ fn init_then_run_on_a_copied_session_and_the_nightly_pipeline_from_root() {
         .arg("run")
         .assert()
         .success()
-        .stdout(predicate::str::contains("1 sessions processed"))
+        .stdout(predicate::str::contains("1 session processed"))
         .stdout(predicate::str::contains("reports/session1/report.md"));
     assert!(proj.join("reports/session1/report.md").exists());
     assert!(proj.join("data/processed/session1/fit.json").exists());
@@ -84,7 +84,7 @@ fn init_then_run_on_a_copied_session_and_the_nightly_pipeline_from_root() {
         .assert()
         .success()
         .stdout(predicate::str::contains("nightly"))
-        .stdout(predicate::str::contains("1 sessions processed"));
+        .stdout(predicate::str::contains("1 session processed"));
     assert!(proj.join("data/processed/nightly/history.parquet").exists());
     assert!(proj.join("reports/nightly/drift/drift.md").exists());
     let cron = std::fs::read_to_string(proj.join("pipelines/nightly.cron")).unwrap();

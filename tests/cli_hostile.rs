@@ -271,10 +271,7 @@ fn a_reprocessed_baseline_night_rebuilds_the_frozen_reference() {
         .arg(d.join("raw/2026-12-02"))
         .assert()
         .success();
-    meta_in(d)
-        .args(["run", "n.toml"])
-        .assert()
-        .stdout(predicate::str::contains("1 sessions processed, 3 already done"));
+    meta_in(d).args(["run", "n.toml"]).assert().stdout(predicate::str::contains("1 session processed, 3 already done"));
     let after = std::fs::read_to_string(d.join("processed/reference.json")).unwrap();
     assert_ne!(before, after, "the reference is estimated again from the night as it is now");
     let stored: serde_json::Value = serde_json::from_str(&after).unwrap();

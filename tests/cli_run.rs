@@ -266,7 +266,7 @@ fn a_bad_session_is_a_data_error_and_the_others_go_on() {
         .arg(nightly_pipeline(root))
         .assert()
         .code(3)
-        .stdout(predicate::str::contains("1 sessions processed, 0 already done, 1 failed"))
+        .stdout(predicate::str::contains("1 session processed, 0 already done, 1 failed"))
         .stdout(predicate::str::contains("failed: 2026-12-01"));
     assert_eq!(history(root).height(), 16);
 }

@@ -251,7 +251,7 @@ fn nightly_runs_as_shipped_and_flags_a_step() {
     night(d, root, 13, 5.0 * sigma);
     let run = meta_in(d).args(["run", "pipelines/nightly.toml"]).assert().code(4);
     let out = stdout(&run);
-    assert!(out.contains("1 sessions processed, 12 already done"), "{out}");
+    assert!(out.contains("1 session processed, 12 already done"), "{out}");
     let line = out.lines().find(|l| l.starts_with("DRIFT")).unwrap_or_else(|| panic!("no DRIFT line: {out}"));
     assert!(line.contains("2026-12-13T0230") && line.contains("behind it: L4"), "{line}");
     // the change in the parameter's own unit, about the step
@@ -382,7 +382,7 @@ fn everything_meta_init_writes_runs_from_a_folder_with_spaces() {
         .assert()
         .success();
     meta_in(&proj).arg("run").assert().success().stdout(
-        predicate::str::contains("1 sessions processed").and(predicate::str::contains("verification on 10 poses")),
+        predicate::str::contains("1 session processed").and(predicate::str::contains("verification on 10 poses")),
     );
     // nightly.toml through the cron line as written (quoted paths, cron's `%`)
     for n in 1..=3 {

@@ -55,9 +55,9 @@ pub struct Args {
 pub fn summary(machine: &Machine, rep: &FitReport, warnings: &[String], dir: &Path) -> String {
     let f = &rep.fit;
     let mut s = format!(
-        "identified {} parameters from {} poses: {}, {} iterations, reduced chi2 {:.3}\n",
-        f.names.len(),
-        rep.n_identify,
+        "identified {} from {}: {}, {} iterations, reduced chi2 {:.3}\n",
+        crate::text::count(f.names.len(), "parameter", "parameters"),
+        crate::text::count(rep.n_identify, "pose", "poses"),
         f.termination.describe(),
         f.iterations,
         f.reduced_chi2
@@ -93,8 +93,8 @@ pub fn summary(machine: &Machine, rep: &FitReport, warnings: &[String], dir: &Pa
     match &rep.verification {
         Some(t) => {
             s += &format!(
-                "verification on {} poses: position error {:.4} -> {:.4} mm ({}), {}orientation error {:.3e} -> {:.3e} rad ({})\n",
-                rep.n_verify,
+                "verification on {}: position error {:.4} -> {:.4} mm ({}), {}orientation error {:.3e} -> {:.3e} rad ({})\n",
+                crate::text::count(rep.n_verify, "pose", "poses"),
                 t.before.position_mean,
                 t.after.position_mean,
                 change(t.before.position_mean, t.after.position_mean),

@@ -123,9 +123,9 @@ fn verify(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
         });
         match judged {
             Ok(v) => say!(
-                "verify {}: {} poses, position error RMS {:.4} mm nominal -> {:.4} mm with the calibration of {} ({}), {} identified again",
+                "verify {}: {}, position error RMS {:.4} mm nominal -> {:.4} mm with the calibration of {} ({}), {} identified again",
                 raw.display(),
-                v.poses.len(),
+                crate::text::count(v.poses.len(), "pose", "poses"),
                 v.rms.before,
                 v.rms.after,
                 p.verify.model,
@@ -205,8 +205,8 @@ fn print_session(s: &crate::pipeline::SessionSummary) {
     say!("fit: {}, reduced chi2 {:.3}", s.termination, s.reduced_chi2);
     if let Some(t) = &s.verification {
         say!(
-            "verification on {} poses: position error {:.4} -> {:.4} mm ({}), {}orientation error {:.3e} -> {:.3e} rad ({})",
-            s.n_verify,
+            "verification on {}: position error {:.4} -> {:.4} mm ({}), {}orientation error {:.3e} -> {:.3e} rad ({})",
+            crate::text::count(s.n_verify, "pose", "poses"),
             t.before.position_mean,
             t.after.position_mean,
             crate::fit::verify::change(t.before.position_mean, t.after.position_mean),
@@ -231,9 +231,9 @@ fn nightly(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
         print_session(s);
     }
     say!(
-        "{what} {}: {} sessions processed, {} already done, {} failed",
+        "{what} {}: {} processed, {} already done, {} failed",
         p.raw.display(),
-        out.processed.len(),
+        crate::text::count(out.processed.len(), "session", "sessions"),
         out.skipped.len(),
         out.failed.len()
     );

@@ -186,8 +186,8 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
 fn print_fit(machine: &Machine, k: &simulate::output::KnownFrameFit, truth: &[f64]) {
     let fit = &k.fit;
     say!(
-        "\nidentified from {} poses (tracker frame known): {}, {} iterations, reduced chi2 {:.3}",
-        k.identify_poses,
+        "\nidentified from {} (tracker frame known): {}, {} iterations, reduced chi2 {:.3}",
+        crate::text::count(k.identify_poses, "pose", "poses"),
         fit.termination.describe(),
         fit.iterations,
         fit.reduced_chi2

@@ -30,10 +30,10 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         format!("{} identified again ({})", args.register.join(" and "), names.join(" "))
     };
     say!(
-        "verified the calibration of {} on {}: {} poses, {again}",
+        "verified the calibration of {} on {}: {}, {again}",
         args.model.display(),
         args.dataset.display(),
-        v.poses.len()
+        crate::text::count(v.poses.len(), "pose", "poses")
     );
     say!(
         "position error RMS: {:.4} mm nominal -> {:.4} mm calibrated ({}); the calibration's own frames carried over: {:.4} mm",

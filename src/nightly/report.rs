@@ -238,8 +238,8 @@ pub fn write(out: &Path, hist: &[Row], p: &Pipeline) -> anyhow::Result<()> {
     let mut b = vec![Block::Heading(1, format!("Drift report: {machine}"))];
     let reference = first.iter().rev().find(|r| !r.reference.is_empty()).map_or("none yet", |r| r.reference.as_str());
     b.push(Block::Para(format!(
-        "{} sessions processed. The in-control reference (the latest: {reference}) is the mean and session-to-session covariance of the first {} sessions (outliers among them screened out), shrunk toward the fits' covariance. Each later session is judged by Hotelling T2 and a chart per parameter (a shift), a MEWMA and an EWMA per parameter (a trend), with limits calibrated by simulation for at most one false alarm in {} nights.",
-        sessions.len(),
+        "{} processed. The in-control reference (the latest: {reference}) is the mean and session-to-session covariance of the first {} sessions (outliers among them screened out), shrunk toward the fits' covariance. Each later session is judged by Hotelling T2 and a chart per parameter (a shift), a MEWMA and an EWMA per parameter (a trend), with limits calibrated by simulation for at most one false alarm in {} nights.",
+        crate::text::count(sessions.len(), "session", "sessions"),
         p.drift.baseline,
         p.drift.arl0
     )));
