@@ -6,7 +6,8 @@
 //! `tests/architecture.rs`, holds them to it):
 //!
 //! 1. foundations: [`error`], then [`units`], [`time`], [`rng`], [`progress`],
-//!    [`atomic`], [`version`], [`stats`], [`text`], [`nc`], then [`table`]
+//!    [`atomic`], [`version`], [`stats`], [`text`], [`nc`], then [`accuracy`] and
+//!    [`table`]
 //! 2. the model: [`machine`], [`kinematics`], [`identify`]
 //! 3. the dataset contract and the simulator: [`dataset`], [`simulate`]
 //! 4. the stages: [`ingest`], [`fit`], [`compensate`], [`export`], then [`report`]
@@ -50,6 +51,7 @@
 // lint asks for (`partial_cmp`) would hide that intent
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod accuracy;
 pub mod atomic;
 pub mod calibration;
 pub mod cli;

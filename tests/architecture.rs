@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 /// Layers, bottom first. A module may import modules of lower layers only.
 const LAYERS: &[&[&str]] = &[
     &["error"],
-    &["units", "time", "rng", "progress", "atomic", "version", "stats", "text", "nc"],
+    &["units", "time", "rng", "progress", "atomic", "version", "stats", "text", "nc", "accuracy"],
     &["table"],
     &["machine"],
     &["kinematics"],

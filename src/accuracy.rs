@@ -1,0 +1,225 @@
+//! The standards' accuracy figures and the ISO 14253-1 decision, as plain numbers
+//! (no machine, no files): ISO 230-2 positioning figures of an NC axis from
+//! bidirectional runs, ISO 9283 pose accuracy and repeatability of a robot from its
+//! cycles at a pose, and the conformity decision of a measured value with its expanded
+//! uncertainty against a limit. Formulas: `../shared/reference/controllers-and-
+//! uncertainty.md` section 3 (ISO 230-2 as commonly implemented, ISO 9283's AP and
+//! RP) and section 2 (ISO 14253-1: the uncertainty counts against whoever claims).
+
+/// ISO 230-2's figures of one axis (units of the deviations: mm or deg).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Positioning {
+    /// Per target: mean deviation approaching up and down, their standard deviations,
+    /// the reversal value B_i and the bidirectional repeatability R_i.
+    pub mean_up: Vec<f64>,
+    pub mean_down: Vec<f64>,
+    pub s_up: Vec<f64>,
+    pub s_down: Vec<f64>,
+    pub reversal: Vec<f64>,
+    pub repeatability: Vec<f64>,
+    /// A: bidirectional accuracy; A↑, A↓ unidirectional.
+    pub a: f64,
+    pub a_up: f64,
+    pub a_down: f64,
+    /// E: bidirectional systematic positioning error; E↑, E↓.
+    pub e: f64,
+    pub e_up: f64,
+    pub e_down: f64,
+    /// R: bidirectional repeatability (the largest R_i); R↑ = max 4 s↑, R↓.
+    pub r: f64,
+    pub r_up: f64,
+    pub r_down: f64,
+    /// M: mean bidirectional positioning error (range of the targets' means).
+    pub m: f64,
+    /// B: the largest |B_i|; B̄ its mean.
+    pub b: f64,
+    pub b_mean: f64,
+}
+
+fn mean(x: &[f64]) -> f64 {
+    x.iter().sum::<f64>() / x.len() as f64
+}
+
+fn sample_std(x: &[f64]) -> f64 {
+    let m = mean(x);
+    (x.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (x.len() - 1) as f64).sqrt()
+}
+
+fn range(lo: impl Iterator<Item = f64>, hi: impl Iterator<Item = f64>) -> f64 {
+    hi.fold(f64::NEG_INFINITY, f64::max) - lo.fold(f64::INFINITY, f64::min)
+}
+
+/// ISO 230-2 from the deviations `up[i][j]` and `down[i][j]` (actual minus target
+/// position, run j at target i, approaching in the positive and the negative sense).
+/// Every target needs at least two runs each way.
+pub fn positioning(up: &[Vec<f64>], down: &[Vec<f64>]) -> Result<Positioning, String> {
+    if up.is_empty() || up.len() != down.len() {
+        return Err("ISO 230-2 needs the same targets approached up and down".into());
+    }
+    if up.iter().chain(down).any(|r| r.len() < 2) {
+        return Err("ISO 230-2 needs at least two runs each way at every target (the standard: five)".into());
+    }
+    let mean_up: Vec<f64> = up.iter().map(|r| mean(r)).collect();
+    let mean_down: Vec<f64> = down.iter().map(|r| mean(r)).collect();
+    let s_up: Vec<f64> = up.iter().map(|r| sample_std(r)).collect();
+    let s_down: Vec<f64> = down.iter().map(|r| sample_std(r)).collect();
+    let n = mean_up.len();
+    let reversal: Vec<f64> = (0..n).map(|i| mean_up[i] - mean_down[i]).collect();
+    let repeatability: Vec<f64> = (0..n)
+        .map(|i| (2.0 * s_up[i] + 2.0 * s_down[i] + reversal[i].abs()).max(4.0 * s_up[i]).max(4.0 * s_down[i]))
+        .collect();
+    let idx = || 0..n;
+    let bi: Vec<f64> = idx().map(|i| 0.5 * (mean_up[i] + mean_down[i])).collect();
+    Ok(Positioning {
+        a: range(
+            idx().flat_map(|i| [mean_up[i] - 2.0 * s_up[i], mean_down[i] - 2.0 * s_down[i]]),
+            idx().flat_map(|i| [mean_up[i] + 2.0 * s_up[i], mean_down[i] + 2.0 * s_down[i]]),
+        ),
+        a_up: range(idx().map(|i| mean_up[i] - 2.0 * s_up[i]), idx().map(|i| mean_up[i] + 2.0 * s_up[i])),
+        a_down: range(idx().map(|i| mean_down[i] - 2.0 * s_down[i]), idx().map(|i| mean_down[i] + 2.0 * s_down[i])),
+        e: range(mean_up.iter().chain(&mean_down).copied(), mean_up.iter().chain(&mean_down).copied()),
+        e_up: range(mean_up.iter().copied(), mean_up.iter().copied()),
+        e_down: range(mean_down.iter().copied(), mean_down.iter().copied()),
+        r: repeatability.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        r_up: s_up.iter().map(|s| 4.0 * s).fold(f64::NEG_INFINITY, f64::max),
+        r_down: s_down.iter().map(|s| 4.0 * s).fold(f64::NEG_INFINITY, f64::max),
+        m: range(bi.iter().copied(), bi.iter().copied()),
+        b: reversal.iter().map(|b| b.abs()).fold(f64::NEG_INFINITY, f64::max),
+        b_mean: mean(&reversal),
+        mean_up,
+        mean_down,
+        s_up,
+        s_down,
+        reversal,
+        repeatability,
+    })
+}
+
+/// ISO 9283's position figures of one commanded pose.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoseFigures {
+    /// AP_P: the distance from the commanded position to the attained barycentre.
+    pub ap: f64,
+    /// AP_x, AP_y, AP_z: the barycentre minus the commanded position.
+    pub ap_xyz: [f64; 3],
+    /// RP_l = l̄ + 3 S_l: the radius of the sphere about the barycentre.
+    pub rp: f64,
+}
+
+/// ISO 9283 from the positions attained in `cycles` (n >= 2) at the commanded
+/// position `commanded`.
+pub fn pose(commanded: [f64; 3], cycles: &[[f64; 3]]) -> Result<PoseFigures, String> {
+    if cycles.len() < 2 {
+        return Err("ISO 9283 needs at least two cycles at a pose (the standard: 30)".into());
+    }
+    let bary: [f64; 3] = std::array::from_fn(|k| cycles.iter().map(|c| c[k]).sum::<f64>() / cycles.len() as f64);
+    let ap_xyz: [f64; 3] = std::array::from_fn(|k| bary[k] - commanded[k]);
+    let ap = ap_xyz.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let l: Vec<f64> = cycles.iter().map(|c| (0..3).map(|k| (c[k] - bary[k]).powi(2)).sum::<f64>().sqrt()).collect();
+    Ok(PoseFigures { ap, ap_xyz, rp: mean(&l) + 3.0 * sample_std(&l) })
+}
+
+/// An ISO 14253-1 decision.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Decision {
+    /// The value plus U is inside the limit: conformity proven.
+    Conforms,
+    /// The value minus U is outside the limit: non-conformity proven.
+    DoesNotConform,
+    /// In between: neither is proven.
+    NotProven,
+}
+
+impl Decision {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Decision::Conforms => "conforms",
+            Decision::DoesNotConform => "does not conform",
+            Decision::NotProven => "not proven",
+        }
+    }
+}
+
+/// The decision for a measured `value` with expanded uncertainty `u` (k = 2) against
+/// an upper `limit` (an error, a figure: smaller is better).
+pub fn decide(value: f64, u: f64, limit: f64) -> Decision {
+    if value + u <= limit {
+        Decision::Conforms
+    } else if value - u > limit {
+        Decision::DoesNotConform
+    } else {
+        Decision::NotProven
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+
+    #[test]
+    fn the_reference_examples_decide_as_stated() {
+        // ../shared/reference section 2: limit 20 µm, U = 2.9 µm
+        assert_eq!(decide(16.8, 2.9, 20.0), Decision::Conforms);
+        assert_eq!(decide(17.6, 2.9, 20.0), Decision::NotProven);
+        assert_eq!(decide(22.9, 2.9, 20.0), Decision::NotProven);
+        assert_eq!(decide(23.0, 2.9, 20.0), Decision::DoesNotConform);
+    }
+
+    #[test]
+    fn a_failing_machine_is_accepted_at_most_2_5_percent_of_the_time() {
+        // truth at and just beyond the limit; measured = truth + N(0, u); U = 2u.
+        // "conforms" needs measured <= limit - 2u: P <= P(N < -2) = 2.28 %
+        let (limit, u) = (20.0, 1.5);
+        let noise = Normal::new(0.0, u).unwrap();
+        for truth in [limit, limit + 0.1, limit + 1.0] {
+            let n = 200_000;
+            let mut accepted = 0;
+            for seed in 0..n {
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+                let measured = truth + noise.sample(&mut rng);
+                accepted += (decide(measured, 2.0 * u, limit) == Decision::Conforms) as usize;
+            }
+            let rate = accepted as f64 / n as f64;
+            println!("truth {truth} against the limit {limit} (u = {u}): accepted {rate:.4} of {n}");
+            // the binomial's 4-sigma band about the 2.28 % bound at the limit
+            assert!(rate <= 0.0228 + 4.0 * (0.0228 * 0.9772 / n as f64).sqrt(), "truth {truth}: {rate}");
+        }
+    }
+
+    #[test]
+    fn iso_230_2_figures_of_a_hand_computed_axis() {
+        // two targets, three runs each way; deviations in µm
+        let up = vec![vec![1.0, 2.0, 3.0], vec![4.0, 4.0, 4.0]];
+        let down = vec![vec![-1.0, 0.0, 1.0], vec![2.0, 3.0, 4.0]];
+        let p = positioning(&up, &down).unwrap();
+        assert_eq!(p.mean_up, vec![2.0, 4.0]);
+        assert_eq!(p.mean_down, vec![0.0, 3.0]);
+        assert_eq!((p.s_up[0], p.s_up[1], p.s_down[0], p.s_down[1]), (1.0, 0.0, 1.0, 1.0));
+        assert_eq!(p.reversal, vec![2.0, 1.0]);
+        // R_i = max(2 s↑ + 2 s↓ + |B_i|, 4 s↑, 4 s↓)
+        assert_eq!(p.repeatability, vec![6.0, 4.0]);
+        assert_eq!((p.r, p.r_up, p.r_down), (6.0, 4.0, 4.0));
+        // A = max(x̄ + 2s) - min(x̄ - 2s) over both senses: max(4, 5) - min(0, -2) = 7
+        assert_eq!((p.a, p.a_up, p.a_down), (7.0, 4.0, 7.0));
+        assert_eq!((p.e, p.e_up, p.e_down), (4.0, 2.0, 3.0));
+        // M over the targets' bidirectional means 1.0 and 3.5
+        assert_eq!((p.m, p.b, p.b_mean), (2.5, 2.0, 1.5));
+        assert!(positioning(&up, &down[..1]).is_err());
+        assert!(positioning(&[vec![1.0]], &[vec![1.0]]).is_err());
+    }
+
+    #[test]
+    fn iso_9283_of_a_hand_computed_pose() {
+        // four cycles on a square of side 2 about (1, 1, 0); commanded at the origin
+        let c = [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 2.0, 0.0], [2.0, 2.0, 0.0]];
+        let f = pose([0.0; 3], &c).unwrap();
+        assert_eq!(f.ap_xyz, [1.0, 1.0, 0.0]);
+        assert!((f.ap - 2f64.sqrt()).abs() < 1e-15);
+        // every l_j is sqrt 2: S_l = 0, RP = sqrt 2
+        assert!((f.rp - 2f64.sqrt()).abs() < 1e-12);
+        assert!(pose([0.0; 3], &c[..1]).is_err());
+    }
+}
