@@ -6,8 +6,8 @@
 //! `tests/architecture.rs`, holds them to it):
 //!
 //! 1. foundations: [`error`], then [`units`], [`time`], [`rng`], [`progress`],
-//!    [`atomic`], [`version`], [`stats`], [`text`], [`nc`], then [`accuracy`] and
-//!    [`table`]
+//!    [`atomic`], [`version`], [`stats`], [`text`], [`nc`], then [`accuracy`],
+//!    [`uncertainty`] and [`table`]
 //! 2. the model: [`machine`], [`kinematics`], [`identify`]
 //! 3. the dataset contract and the simulator: [`dataset`], [`simulate`]
 //! 4. the stages: [`ingest`], [`fit`], [`compensate`], [`export`], then [`report`]
@@ -78,5 +78,6 @@ pub mod stats;
 pub mod table;
 pub mod text;
 pub mod time;
+pub mod uncertainty;
 pub mod units;
 pub mod version;

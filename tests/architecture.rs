@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 /// Layers, bottom first. A module may import modules of lower layers only.
 const LAYERS: &[&[&str]] = &[
     &["error"],
-    &["units", "time", "rng", "progress", "atomic", "version", "stats", "text", "nc", "accuracy"],
+    &["units", "time", "rng", "progress", "atomic", "version", "stats", "text", "nc", "accuracy", "uncertainty"],
     &["table"],
     &["machine"],
     &["kinematics"],
