@@ -14,6 +14,7 @@ pub mod resample;
 pub mod reverify;
 pub mod select;
 pub mod stage;
+pub mod tcp_uncertainty;
 pub mod thresholds;
 pub mod verify;
 pub mod warnings;
