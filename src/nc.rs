@@ -100,8 +100,7 @@ pub fn program(dialect: Dialect, name: &str, header: &str, blocks: &[Block]) -> 
     }
     comment(&mut s, &format!("dialect {}: {}", dialect.name(), dialect.assumptions()));
     match dialect {
-        Dialect::Linuxcnc => s.push_str("G90 G21 G94\n"),
-        Dialect::Fanuc => s.push_str("G90 G21 G94\n"),
+        Dialect::Linuxcnc | Dialect::Fanuc => s.push_str("G90 G21 G94\n"),
         Dialect::Sinumerik => s.push_str("G90 G71 G94\n"),
         Dialect::Heidenhain => {}
     }

@@ -20,10 +20,7 @@ fn machine(path: &str) -> Machine {
 }
 
 fn grid(m: &Machine, n: usize) -> Vec<Vec<f64>> {
-    m.joints
-        .iter()
-        .map(|j| (0..n).map(|i| j.range.0 + (j.range.1 - j.range.0) * i as f64 / (n - 1) as f64).collect())
-        .collect()
+    m.joints.iter().map(|j| j.spaced(n)).collect()
 }
 
 fn set(m: &Machine, values: &[(&str, f64)]) -> Vec<f64> {

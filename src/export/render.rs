@@ -123,8 +123,7 @@ fn errors_of(
     // those of the whole travel (for what is left out)
     for a in &axes {
         if positions[a.joint].is_empty() {
-            let j = &m.joints[a.joint];
-            positions[a.joint] = (0..=20).map(|k| j.range.0 + (j.range.1 - j.range.0) * k as f64 / 20.0).collect();
+            positions[a.joint] = m.joints[a.joint].spaced(21);
         }
     }
     let iso = iso230::errors(m, &f.nominal, &f.identified, &positions)?;
@@ -142,9 +141,9 @@ fn cross_axis(iso: &Iso230) -> Vec<String> {
     }
 }
 
-/// The largest absolute location error of a linear (`linear`) or rotary axis, with
-/// its name, and the tool's, for the list of what a format leaves out.
-fn largest_location(iso: &Iso230, linear: Option<bool>) -> Vec<String> {
+/// The non-zero location errors of the linear (`Some(true)`), rotary (`Some(false)`)
+/// or all axes, each with its name and value, for the list of what a format leaves out.
+fn location_errors(iso: &Iso230, linear: Option<bool>) -> Vec<String> {
     let mut out = Vec::new();
     for a in iso.axes.iter().filter(|a| linear.is_none_or(|l| a.linear == l)) {
         for l in iso.location.iter().filter(|l| l.axis == Some(a.joint) && l.value.abs() > 1e-9) {
@@ -169,7 +168,7 @@ fn linuxcnc_files(f: &Fitted, req: &GridRequest, header: &str) -> Result<Rendere
         "sign-test.ngc".into(),
         positioning_sign_test(&f.machine, Dialect::Linuxcnc, header, &tables, -1.0, false),
     ));
-    let mut left_out = largest_location(&iso, None);
+    let mut left_out = location_errors(&iso, None);
     left_out.insert(0, "every error but each joint's own positioning: squareness, straightness, angular and rotary-axis location errors".into());
     left_out.extend(cross_axis(&iso));
     Ok(Rendered {
@@ -207,7 +206,7 @@ fn lec(f: &Fitted, req: &GridRequest, header: &str) -> Result<Rendered, String> 
     let (iso, grids) = errors(f, Format::SinumerikLec, req, sinumerik::LEC_MAX_POINTS, sinumerik::LEC_DEFAULT_POINTS)?;
     let tables = tables::axis_tables(&iso, &grids);
     let text = sinumerik::lec(&tables, header);
-    let mut left_out = largest_location(&iso, None);
+    let mut left_out = location_errors(&iso, None);
     left_out.insert(
         0,
         "every error but each axis' own positioning (export sinumerik-cec for the linear axes' cross errors)".into(),
@@ -229,9 +228,8 @@ fn lec(f: &Fitted, req: &GridRequest, header: &str) -> Result<Rendered, String> 
 
 fn cec(f: &Fitted, req: &GridRequest, header: &str) -> Result<Rendered, String> {
     let (iso, grids) = errors_of(f, Format::SinumerikCec, req, usize::MAX, sinumerik::CEC_DEFAULT_POINTS, true)?;
-    let all = linear_tables(&iso, f)?;
     let tables = tables::axis_tables(&iso, &grids);
-    let cec = sinumerik::cec_tables(&iso, &tables, &all);
+    let cec = sinumerik::cec_tables(&iso, &tables);
     if cec.is_empty() {
         return Err("cross compensation needs two linear axes".into());
     }
@@ -251,7 +249,7 @@ fn cec(f: &Fitted, req: &GridRequest, header: &str) -> Result<Rendered, String> 
         .collect();
     let sign = tables::sign_test(&f.machine, Dialect::Sinumerik, "SIGNTEST", header, &rows).into_bytes();
     let mut left_out = vec!["each axis' own positioning (export sinumerik-lec)".to_string()];
-    left_out.extend(largest_location(&iso, Some(false)));
+    left_out.extend(location_errors(&iso, Some(false)));
     left_out.push("the angular errors' Abbe terms away from the tool point at home".into());
     left_out.extend(cross_axis(&iso));
     Ok(Rendered {
@@ -260,25 +258,6 @@ fn cec(f: &Fitted, req: &GridRequest, header: &str) -> Result<Rendered, String> 
         sign_convention: "NOT PUBLIC for CEC: written as LEC's (the output axis' deviation, actual - nominal); check with the sign test".into(),
         left_out,
     })
-}
-
-/// The linear axes' tables over their whole travel (the outputs of cross tables).
-fn linear_tables(iso: &Iso230, f: &Fitted) -> Result<Vec<AxisTable>, String> {
-    let grids: Vec<AxisGrid> = iso
-        .axes
-        .iter()
-        .filter(|a| a.linear)
-        .map(|a| {
-            let j = &f.machine.joints[a.joint];
-            AxisGrid {
-                joint: a.joint,
-                positions: vec![j.range.0, j.range.1],
-                step: j.range.1 - j.range.0,
-                covers_travel: true,
-            }
-        })
-        .collect();
-    Ok(tables::axis_tables(iso, &grids))
 }
 
 fn isg_files(f: &Fitted, req: &GridRequest, header: &str) -> Result<Rendered, String> {
@@ -303,13 +282,12 @@ fn isg_files(f: &Fitted, req: &GridRequest, header: &str) -> Result<Rendered, St
 fn heidenhain_files(f: &Fitted, req: &GridRequest, header: &str) -> Result<Rendered, String> {
     let (iso, grids) = errors_of(f, Format::Heidenhain, req, heidenhain::MAX_POINTS, grid::DEFAULT_POINTS, true)?;
     let tables = tables::axis_tables(&iso, &grids);
-    let all = linear_tables(&iso, f)?;
     let mut files = Vec::new();
     let mut cma = Vec::new();
     let mut rows = Vec::new();
     for t in &tables {
         let columns: Vec<(String, Vec<f64>)> =
-            all.iter().map(|o| (o.name.clone(), tables::along(&iso, t, o.joint))).collect();
+            iso.axes.iter().filter(|o| o.linear).map(|o| (o.name.clone(), tables::along(&iso, t, o.joint))).collect();
         let name = format!("{}.COM", t.name);
         files.push((name.clone(), heidenhain::com(&name, t, &columns).into_bytes()));
         for (c, v) in &columns {
@@ -329,7 +307,7 @@ fn heidenhain_files(f: &Fitted, req: &GridRequest, header: &str) -> Result<Rende
         tables::sign_test(&f.machine, Dialect::Heidenhain, "SIGNTEST", header, &rows).into_bytes(),
     ));
     let mut left_out = vec!["the rotary axes' errors (Heidenhain's KinematicsComp is not written)".to_string()];
-    left_out.extend(largest_location(&iso, Some(false)));
+    left_out.extend(location_errors(&iso, Some(false)));
     left_out.extend(cross_axis(&iso));
     Ok(Rendered {
         files,

@@ -16,7 +16,7 @@
 //! - **Swivel data** `$TC_CARR` (CYCLE800): the rotary axes' vectors and offsets, see
 //!   [`carr`].
 
-use super::iso230::Iso230;
+use super::iso230::{Iso230, IsoAxis};
 use super::tables::{AxisTable, along, ends_zeroed};
 use std::fmt::Write;
 
@@ -70,16 +70,16 @@ pub fn lec(tables: &[AxisTable], header: &str) -> String {
 /// One CEC table: the motion error of `input` along `output`.
 pub struct CecTable<'a> {
     pub input: &'a AxisTable,
-    pub output: &'a AxisTable,
+    pub output: &'a IsoAxis,
     pub values: Vec<f64>,
 }
 
 /// The CEC tables of `tables`' linear axes: each ordered pair, the input axis' motion
-/// error along the output axis.
-pub fn cec_tables<'a>(iso: &Iso230, tables: &'a [AxisTable], outputs: &'a [AxisTable]) -> Vec<CecTable<'a>> {
+/// error along the output axis (every other linear axis of `iso`).
+pub fn cec_tables<'a>(iso: &'a Iso230, tables: &'a [AxisTable]) -> Vec<CecTable<'a>> {
     let mut out = Vec::new();
     for input in tables.iter().filter(|t| t.linear) {
-        for output in outputs.iter().filter(|o| o.linear && o.joint != input.joint) {
+        for output in iso.axes.iter().filter(|o| o.linear && o.joint != input.joint) {
             out.push(CecTable { input, output, values: along(iso, input, output.joint) });
         }
     }

@@ -63,6 +63,15 @@ pub struct Joint {
     pub measure: (f64, f64),
 }
 
+impl Joint {
+    /// `n` (at least 2) evenly spaced positions over the full range, both ends included.
+    pub fn spaced(&self, n: usize) -> Vec<f64> {
+        let (lo, hi) = self.range;
+        let n = n.max(2);
+        (0..n).map(|k| lo + (hi - lo) * k as f64 / (n - 1) as f64).collect()
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct Parameter {
     pub name: String,

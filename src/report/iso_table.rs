@@ -36,11 +36,7 @@ fn micro(v: f64, unit: &str) -> String {
 pub fn section(d: &Dataset, b: &mut Vec<Block>) {
     let m = &d.machine;
     b.push(Block::Heading(2, "Errors in ISO 230-1 terms".into()));
-    let positions: Vec<Vec<f64>> = m
-        .joints
-        .iter()
-        .map(|j| (0..POINTS).map(|k| j.range.0 + (j.range.1 - j.range.0) * k as f64 / (POINTS - 1) as f64).collect())
-        .collect();
+    let positions: Vec<Vec<f64>> = m.joints.iter().map(|j| j.spaced(POINTS)).collect();
     let (nominal, p) = vectors(d);
     let iso = match iso230::errors(m, &nominal, &p, &positions) {
         Ok(iso) => iso,
