@@ -22,11 +22,11 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("tracker");
     g.sample_size(10);
     g.bench_function("dwell_windows_5m_samples", |b| {
-        b.iter(|| tracker_log::convert(&files[0].1, &files[1].1, &m, &opts).unwrap().points.len())
+        b.iter(|| tracker_log::convert(&files[0].1[..], &files[1].1, &m, &opts).unwrap().points.len())
     });
     g.bench_function("ingest_5m_samples", |b| {
         b.iter(|| {
-            let conv = tracker_log::convert(&files[0].1, &files[1].1, &m, &opts).unwrap();
+            let conv = tracker_log::convert(&files[0].1[..], &files[1].1, &m, &opts).unwrap();
             let io = IngestOptions { tracker: opts, ..Default::default() };
             session::ingest_parsed(vec![("windows".into(), conv.export)], Ok(conv.log), "axes", &m, &io)
                 .unwrap()

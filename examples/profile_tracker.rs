@@ -18,7 +18,7 @@ fn main() -> anyhow::Result<()> {
     let opts = TrackerOptions { clock_offset_s: t.clock_offset_s, ..Default::default() };
     for _ in 0..3 {
         let start = Instant::now();
-        let conv = tracker_log::convert(&files[0].1, &files[1].1, &m, &opts).map_err(anyhow::Error::msg)?;
+        let conv = tracker_log::convert(&files[0].1[..], &files[1].1, &m, &opts).map_err(anyhow::Error::msg)?;
         println!("{} points from {} MB of log: {:?}", conv.points.len(), files[0].1.len() / 1_000_000, start.elapsed());
     }
     Ok(())

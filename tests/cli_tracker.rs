@@ -103,7 +103,7 @@ fn beam_breaks_and_unsettled_dwells_are_rejected_with_their_reasons() {
     let (files, spoiled) = meta::simulate::tracker_writer::render(&m, &s, &t, 4);
     assert!(spoiled.iter().any(|s| s.1 == "beam break") && spoiled.iter().any(|s| s.1 == "unsettled"), "{spoiled:?}");
     let opts = meta::ingest::tracker_log::TrackerOptions { clock_offset_s: t.clock_offset_s, ..Default::default() };
-    let conv = meta::ingest::tracker_log::convert(&files[0].1, &files[1].1, &m, &opts).unwrap();
+    let conv = meta::ingest::tracker_log::convert(&files[0].1[..], &files[1].1, &m, &opts).unwrap();
     for (name, why) in &spoiled {
         let r = conv.rejects.iter().find(|b| b.name.as_deref() == Some(name.as_str()));
         let r = r.unwrap_or_else(|| panic!("{name} ({why}) was not rejected"));

@@ -109,6 +109,32 @@ pub fn hash(file: &str, bytes: &[u8]) -> InputHash {
     InputHash { file: file.to_string(), blake3: blake3::hash(bytes).to_hex().to_string() }
 }
 
+/// A reader that hashes what passes through it: an input read in chunks (a tracker
+/// log) is hashed as `hash` would hash it whole, without holding it.
+pub struct HashingReader<R> {
+    inner: R,
+    hasher: blake3::Hasher,
+}
+
+impl<R: std::io::Read> HashingReader<R> {
+    pub fn new(inner: R) -> Self {
+        HashingReader { inner, hasher: blake3::Hasher::new() }
+    }
+
+    /// The hash of what was read so far, as the file `file`'s.
+    pub fn hash(&self, file: &str) -> InputHash {
+        InputHash { file: file.to_string(), blake3: self.hasher.finalize().to_hex().to_string() }
+    }
+}
+
+impl<R: std::io::Read> std::io::Read for HashingReader<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.hasher.update(&buf[..n]);
+        Ok(n)
+    }
+}
+
 /// The meta version and git commit that wrote a file.
 pub fn writer() -> String {
     crate::version::long()

@@ -55,7 +55,7 @@ proptest! {
             csvish("time,pose,event,X[mm],Y[mm],Z[mm],A[deg],B[rad]"),
         ],
     ) {
-        let _ = crate::ingest::tracker_log::convert(&tracker, &axes, &compound5(), &Default::default());
+        let _ = crate::ingest::tracker_log::convert(&tracker[..], &axes, &compound5(), &Default::default());
     }
 
     #[test]

@@ -152,23 +152,25 @@ fn ingest_tracker_session(
     machine: &Machine,
     opts: &IngestOptions,
 ) -> anyhow::Result<(Ingested, Vec<InputHash>)> {
-    let read = |name: &str| -> anyhow::Result<Vec<u8>> {
-        let p = session_file(raw, name)?;
-        std::fs::read(&p).map_err(|e| {
-            DataError(format!(
-                "{}: cannot read {name}: {} (a tracker-log session needs {} and {})",
-                raw.display(),
-                io_reason(&e),
-                tracker_log::TRACKER_LOG,
-                tracker_log::AXES_LOG
-            ))
-            .into()
-        })
+    let cannot_read = |name: &str, e: &std::io::Error| -> anyhow::Error {
+        DataError(format!(
+            "{}: cannot read {name}: {} (a tracker-log session needs {} and {})",
+            raw.display(),
+            io_reason(e),
+            tracker_log::TRACKER_LOG,
+            tracker_log::AXES_LOG
+        ))
+        .into()
     };
-    let (tracker, axes) = (read(tracker_log::TRACKER_LOG)?, read(tracker_log::AXES_LOG)?);
-    let inputs = vec![dataset::hash(tracker_log::TRACKER_LOG, &tracker), dataset::hash(tracker_log::AXES_LOG, &axes)];
-    let conv = tracker_log::convert(&tracker, &axes, machine, &opts.tracker)
+    let tracker_path = session_file(raw, tracker_log::TRACKER_LOG)?;
+    let file = std::fs::File::open(&tracker_path).map_err(|e| cannot_read(tracker_log::TRACKER_LOG, &e))?;
+    let axes_path = session_file(raw, tracker_log::AXES_LOG)?;
+    let axes = std::fs::read(&axes_path).map_err(|e| cannot_read(tracker_log::AXES_LOG, &e))?;
+    // the tracker log streams through (it can hold a week of samples): hashed as read
+    let mut tracker = dataset::HashingReader::new(file);
+    let conv = tracker_log::convert(&mut tracker, &axes, machine, &opts.tracker)
         .map_err(|e| DataError(format!("{}: {e}", raw.display())))?;
+    let inputs = vec![tracker.hash(tracker_log::TRACKER_LOG), dataset::hash(tracker_log::AXES_LOG, &axes)];
     if conv.points.is_empty() {
         let first = conv.rejects.first().map(|b| format!(": first, line {}: {}", b.line, b.reason)).unwrap_or_default();
         return Err(DataError(format!(

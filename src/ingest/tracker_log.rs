@@ -4,13 +4,17 @@
 //!
 //! Points come from dwell windows: the samples between arrive + settle time and leave
 //! (shifted by the clock offset between the logs), averaged, their spread as the
-//! point's uncertainty. The samples are matched to windows with a polars as-of join
-//! and aggregated with a group-by, so millions of samples stream through in seconds.
-//! The points and the axis values then go through the same ingest as SA exports.
+//! point's uncertainty. The log is read in chunks of whole lines, each parsed by polars;
+//! each sample is matched to the window that started last before it (a binary search
+//! over the windows) and added to that window's running mean and spread. Memory is
+//! therefore bounded by the chunk and the window count, not by the file: a week-long
+//! log streams through as a minute's does. The points and the axis values then go
+//! through the same ingest as SA exports.
 
 use super::sa::BadLine;
 use crate::machine::Machine;
 use polars::prelude::*;
+use std::io::Read;
 
 pub const TRACKER_LOG: &str = "tracker.log.csv";
 pub const AXES_LOG: &str = "axes.log.csv";
@@ -56,17 +60,10 @@ impl TrackerOptions {
     }
 }
 
-fn read_csv(bytes: &[u8], name: &str, only: Option<&dyn Fn(&str) -> bool>) -> Result<DataFrame, String> {
-    let mut opts = CsvReadOptions::default().with_has_header(true);
-    if let Some(keep) = only {
-        // read only the columns used (the header line says which are there)
-        let header = bytes.split(|&b| b == b'\n').next().unwrap_or(b"");
-        let header = String::from_utf8_lossy(header);
-        let cols: Vec<PlSmallStr> =
-            header.trim_end_matches('\r').split(',').map(str::trim).filter(|c| keep(c)).map(PlSmallStr::from).collect();
-        opts = opts.with_columns(Some(cols.into()));
-    }
-    opts.into_reader_with_file_handle(std::io::Cursor::new(bytes))
+fn read_csv(bytes: &[u8], name: &str) -> Result<DataFrame, String> {
+    CsvReadOptions::default()
+        .with_has_header(true)
+        .into_reader_with_file_handle(std::io::Cursor::new(bytes))
         .finish()
         .map_err(|e| format!("{name}: not a readable CSV: {e}"))
 }
@@ -77,7 +74,8 @@ fn split_header(h: &str) -> (String, String) {
     (name.to_ascii_lowercase(), unit)
 }
 
-fn times(df: &DataFrame, name: &str) -> Result<Vec<i64>, String> {
+/// The `time` column as ms stamps; `first_line` is the file line of the frame's first row.
+fn times(df: &DataFrame, name: &str, first_line: usize) -> Result<Vec<i64>, String> {
     use rayon::prelude::*;
     let c = df.column("time").map_err(|_| format!("{name}: no `time` column"))?;
     let s = c.str().map_err(|_| format!("{name}: the `time` column is not text"))?;
@@ -88,7 +86,7 @@ fn times(df: &DataFrame, name: &str) -> Result<Vec<i64>, String> {
             v.and_then(crate::time::parse_stamp).ok_or_else(|| {
                 format!(
                     "{name}, line {}: time `{}` is not an ISO 8601 stamp (2026-12-13T22:01:15.120Z)",
-                    r + 2,
+                    r + first_line,
                     v.unwrap_or("")
                 )
             })
@@ -156,14 +154,14 @@ struct Event {
     values: Vec<String>,
 }
 
-/// Convert the two logs. Errors are fatal (a file cannot be read); window problems
-/// are rejects.
-pub fn convert(tracker: &[u8], axes: &[u8], machine: &Machine, opts: &TrackerOptions) -> Result<Converted, String> {
+/// Convert the two logs; the tracker log is read to its end in chunks. Errors are fatal
+/// (a file cannot be read); window problems are rejects.
+pub fn convert(tracker: impl Read, axes: &[u8], machine: &Machine, opts: &TrackerOptions) -> Result<Converted, String> {
     let mut warnings = Vec::new();
     let (events, joint_units) = read_events(axes, machine)?;
     let mut rejects = Vec::new();
     let windows = dwell_windows(&events, opts, &mut rejects);
-    let (stats, samples) = window_stats(tracker, &windows)?;
+    let (stats, samples) = window_stats(tracker, &windows, CHUNK_BYTES)?;
     if samples == 0 {
         warnings.push(format!("{TRACKER_LOG}: no samples"));
     }
@@ -194,8 +192,8 @@ pub fn convert(tracker: &[u8], axes: &[u8], machine: &Machine, opts: &TrackerOpt
 /// The axis log's events in file order, and each joint's unit as the log gives it
 /// (`X[m]`, `A[rad]`).
 fn read_events(axes: &[u8], machine: &Machine) -> Result<(Vec<Event>, Vec<String>), String> {
-    let adf = read_csv(axes, AXES_LOG, None)?;
-    let at = times(&adf, AXES_LOG)?;
+    let adf = read_csv(axes, AXES_LOG)?;
+    let at = times(&adf, AXES_LOG, 2)?;
     let pose = adf
         .column("pose")
         .and_then(|c| c.cast(&DataType::String))
@@ -276,89 +274,217 @@ fn dwell_windows(events: &[Event], opts: &TrackerOptions, rejects: &mut Vec<BadL
     windows
 }
 
-/// The tracker samples matched to the windows by an as-of join, and each window's
-/// count, mean, spread and environment (one row per window that has samples); and
+/// Bytes of the tracker log parsed at a time (whole lines; a longer line is read whole).
+const CHUNK_BYTES: usize = 8 << 20;
+
+/// The running count, mean and sum of squared deviations of one quantity (Welford's
+/// update, stable over millions of samples); NaN (a null cell) is not counted.
+#[derive(Debug, Clone, Copy, Default)]
+struct Running {
+    n: usize,
+    mean: f64,
+    m2: f64,
+}
+
+impl Running {
+    fn push(&mut self, v: f64) {
+        if v.is_nan() {
+            return;
+        }
+        self.n += 1;
+        let d = v - self.mean;
+        self.mean += d / self.n as f64;
+        self.m2 += d * (v - self.mean);
+    }
+
+    fn mean(&self) -> f64 {
+        if self.n == 0 { f64::NAN } else { self.mean }
+    }
+
+    /// The sample standard deviation (n - 1), NaN under two values.
+    fn std(&self) -> f64 {
+        if self.n < 2 { f64::NAN } else { (self.m2 / (self.n - 1) as f64).sqrt() }
+    }
+}
+
+/// One dwell window's samples: how many, and the running x, y, z (mm) and
+/// temperature, pressure, humidity.
+#[derive(Debug, Clone, Copy, Default)]
+struct WindowStats {
+    n: usize,
+    xyz: [Running; 3],
+    env: [Running; 3],
+}
+
+/// The window a sample at `t` belongs to: the one that started last at or before `t`,
+/// if `t` is not past its end. `windows` are by start.
+fn window_of(windows: &[(usize, i64, i64)], t: i64) -> Option<usize> {
+    let after = windows.partition_point(|w| w.1 <= t);
+    let w = after.checked_sub(1)?;
+    (t <= windows[w].2).then_some(w)
+}
+
+/// The tracker log's chunks of whole lines, each with the header line in front, so
+/// polars parses each as a CSV of its own; `first_line` is the file line of a chunk's
+/// first sample.
+struct Chunks<R> {
+    reader: R,
+    /// Bytes read at a time.
+    size: usize,
+    header: Vec<u8>,
+    pending: Vec<u8>,
+    line: usize,
+    done: bool,
+}
+
+impl<R: Read> Chunks<R> {
+    /// The reader at its header line; an empty file is an error.
+    fn new(mut reader: R, size: usize) -> Result<Self, String> {
+        let mut pending = Vec::new();
+        let header = loop {
+            if let Some(i) = memchr::memchr(b'\n', &pending) {
+                let rest = pending.split_off(i + 1);
+                break std::mem::replace(&mut pending, rest);
+            }
+            if read_more(&mut reader, &mut pending, size)? == 0 {
+                break std::mem::take(&mut pending);
+            }
+        };
+        if header.iter().all(u8::is_ascii_whitespace) {
+            return Err(format!(
+                "{TRACKER_LOG}: not a readable CSV: the file is empty (it needs a header line: time,x[mm],y[mm],z[mm],...)"
+            ));
+        }
+        Ok(Chunks { reader, size, header, pending, line: 2, done: false })
+    }
+
+    /// The next chunk (header + whole lines) and its first line, None at the end.
+    fn next_chunk(&mut self) -> Result<Option<(Vec<u8>, usize)>, String> {
+        while !self.done {
+            let cut = (self.pending.len() >= self.size).then(|| memchr::memrchr(b'\n', &self.pending)).flatten();
+            let body = match cut {
+                Some(i) => {
+                    let rest = self.pending.split_off(i + 1);
+                    std::mem::replace(&mut self.pending, rest)
+                }
+                None => {
+                    if read_more(&mut self.reader, &mut self.pending, self.size)? > 0 {
+                        continue;
+                    }
+                    self.done = true;
+                    std::mem::take(&mut self.pending)
+                }
+            };
+            if body.iter().all(u8::is_ascii_whitespace) {
+                continue;
+            }
+            let first = self.line;
+            self.line += memchr::memchr_iter(b'\n', &body).count();
+            let mut chunk = Vec::with_capacity(self.header.len() + body.len() + 1);
+            chunk.extend_from_slice(&self.header);
+            if !chunk.ends_with(b"\n") {
+                chunk.push(b'\n');
+            }
+            chunk.extend_from_slice(&body);
+            return Ok(Some((chunk, first)));
+        }
+        Ok(None)
+    }
+}
+
+/// Append up to `size` bytes from `reader` to `buf`; the count read (0 at the end).
+fn read_more(reader: &mut impl Read, buf: &mut Vec<u8>, size: usize) -> Result<usize, String> {
+    let before = buf.len();
+    reader
+        .take(size as u64)
+        .read_to_end(buf)
+        .map_err(|e| format!("{TRACKER_LOG}: cannot read: {}", crate::error::io_reason(&e)))?;
+    Ok(buf.len() - before)
+}
+
+/// Every tracker sample added to the window it falls in, `chunk` bytes at a time; and
 /// how many samples the log has.
-fn window_stats(tracker: &[u8], windows: &[(usize, i64, i64)]) -> Result<(DataFrame, usize), String> {
-    let used = |c: &str| ["time", "x", "y", "z", "temp", "pressure", "humidity"].contains(&split_header(c).0.as_str());
-    let tdf = read_csv(tracker, TRACKER_LOG, Some(&used))?;
-    let t = times(&tdf, TRACKER_LOG)?;
-    let mut cols = vec![Column::new("t".into(), t)];
+fn window_stats(
+    tracker: impl Read,
+    windows: &[(usize, i64, i64)],
+    chunk: usize,
+) -> Result<(Vec<WindowStats>, usize), String> {
+    let mut chunks = Chunks::new(tracker, chunk)?;
+    let header = String::from_utf8_lossy(&chunks.header).trim_end_matches(['\r', '\n']).to_string();
+    let names: Vec<&str> = header.split(',').map(str::trim).collect();
+    let wanted = ["time", "x", "y", "z", "temp", "pressure", "humidity"];
+    let used: Vec<&str> = names.iter().copied().filter(|c| wanted.contains(&split_header(c).0.as_str())).collect();
+    // every chunk the same types: a column that happens to be empty in one chunk would
+    // otherwise be read as text there; a cell that is not a number is a null
+    let schema: Schema = used
+        .iter()
+        .map(|&c| {
+            let dtype = if split_header(c).0 == "time" { DataType::String } else { DataType::Float64 };
+            Field::new(c.into(), dtype)
+        })
+        .collect();
+    let columns: Vec<PlSmallStr> = used.iter().map(|&c| PlSmallStr::from(c)).collect();
+    let mut stats = vec![WindowStats::default(); windows.len()];
+    let mut samples = 0;
+    while let Some((chunk, first_line)) = chunks.next_chunk()? {
+        let df = CsvReadOptions::default()
+            .with_has_header(true)
+            .with_columns(Some(columns.clone().into()))
+            .with_schema_overwrite(Some(Arc::new(schema.clone())))
+            .with_ignore_errors(true)
+            .into_reader_with_file_handle(std::io::Cursor::new(&chunk[..]))
+            .finish()
+            .map_err(|e| format!("{TRACKER_LOG}: not a readable CSV: {e}"))?;
+        add_samples(&df, first_line, windows, &mut stats)?;
+        samples += df.height();
+    }
+    Ok((stats, samples))
+}
+
+/// One chunk's samples added to their windows.
+fn add_samples(
+    df: &DataFrame,
+    first_line: usize,
+    windows: &[(usize, i64, i64)],
+    stats: &mut [WindowStats],
+) -> Result<(), String> {
+    let t = times(df, TRACKER_LOG, first_line)?;
+    let values = |s: Option<Series>| -> Vec<f64> {
+        s.and_then(|s| s.f64().ok().map(|ca| ca.iter().map(|v| v.unwrap_or(f64::NAN)).collect()))
+            .unwrap_or_else(|| vec![f64::NAN; df.height()])
+    };
+    let mut xyz = Vec::with_capacity(3);
     for c in ["x", "y", "z"] {
-        let s = length_column(&tdf, c, TRACKER_LOG)?.ok_or_else(|| format!("{TRACKER_LOG}: no column {c}[mm]"))?;
-        cols.push(s.into());
+        let s = length_column(df, c, TRACKER_LOG)?.ok_or_else(|| format!("{TRACKER_LOG}: no column {c}[mm]"))?;
+        xyz.push(values(Some(s)));
     }
-    let env_names = ["temp", "pressure", "humidity"];
-    for c in env_names {
-        cols.push(
-            plain_column(&tdf, c)
-                .unwrap_or_else(|| Series::full_null(c.into(), tdf.height(), &DataType::Float64))
-                .into(),
-        );
+    let env: Vec<Vec<f64>> = ["temp", "pressure", "humidity"].iter().map(|c| values(plain_column(df, c))).collect();
+    for (r, &tr) in t.iter().enumerate() {
+        let Some(w) = window_of(windows, tr) else { continue };
+        let s = &mut stats[w];
+        s.n += 1;
+        for k in 0..3 {
+            s.xyz[k].push(xyz[k][r]);
+            s.env[k].push(env[k][r]);
+        }
     }
-    let samples = DataFrame::new(tdf.height(), cols).map_err(|e| e.to_string())?;
-    let wdf = df!(
-        "window" => (0..windows.len() as u32).collect::<Vec<_>>(),
-        "start" => windows.iter().map(|w| w.1).collect::<Vec<_>>(),
-        "end" => windows.iter().map(|w| w.2).collect::<Vec<_>>(),
-    )
-    .map_err(|e| e.to_string())?;
-    let asof =
-        AsOfOptions { strategy: AsofStrategy::Backward, allow_eq: true, check_sortedness: false, ..Default::default() };
-    let stats = samples
-        .lazy()
-        .sort(["t"], Default::default())
-        .join(wdf.lazy(), [col("t")], [col("start")], JoinArgs::new(JoinType::AsOf(Box::new(asof))))
-        .filter(col("window").is_not_null().and(col("t").lt_eq(col("end"))))
-        .group_by([col("window")])
-        .agg([
-            len().alias("n"),
-            col("x").mean().alias("mx"),
-            col("y").mean().alias("my"),
-            col("z").mean().alias("mz"),
-            col("x").std(1).alias("sx"),
-            col("y").std(1).alias("sy"),
-            col("z").std(1).alias("sz"),
-            col("temp").mean().alias("temp"),
-            col("pressure").mean().alias("pressure"),
-            col("humidity").mean().alias("humidity"),
-        ])
-        .sort(["window"], Default::default())
-        .collect()
-        .map_err(|e| format!("{TRACKER_LOG}: {e}"))?;
-    Ok((stats, tdf.height()))
+    Ok(())
 }
 
 /// The windows' points; a window without enough samples, or whose samples spread, is
 /// a reject naming its arrive line.
 fn window_points(
-    stats: &DataFrame,
+    stats: &[WindowStats],
     windows: &[(usize, i64, i64)],
     events: &[Event],
     opts: &TrackerOptions,
     rejects: &mut Vec<BadLine>,
 ) -> Vec<WindowPoint> {
-    let get = |n: &str| -> Vec<f64> {
-        stats
-            .column(n)
-            .ok()
-            .and_then(|c| c.cast(&DataType::Float64).ok())
-            .map(|c| c.f64().map(|ca| ca.iter().map(|v| v.unwrap_or(f64::NAN)).collect()).unwrap_or_default())
-            .unwrap_or_default()
-    };
-    let win = get("window");
-    let (n, mx, my, mz, sx, sy, sz) = (get("n"), get("mx"), get("my"), get("mz"), get("sx"), get("sy"), get("sz"));
-    let (tc, pr, hu) = (get("temp"), get("pressure"), get("humidity"));
-    let mut by_window: Vec<Option<usize>> = vec![None; windows.len()];
-    for (r, w) in win.iter().enumerate() {
-        if let Some(slot) = by_window.get_mut(*w as usize) {
-            *slot = Some(r);
-        }
-    }
     let mut points = Vec::new();
     for (w, &(ev, _, _)) in windows.iter().enumerate() {
         let e = &events[ev];
-        let Some(r) = by_window[w] else {
+        let st = &stats[w];
+        if st.n == 0 {
             rejects.push(BadLine {
                 line: e.line,
                 name: Some(e.pose.clone()),
@@ -368,9 +494,9 @@ fn window_points(
                 ),
             });
             continue;
-        };
-        let count = n[r] as usize;
-        let spread = [sx[r], sy[r], sz[r]];
+        }
+        let count = st.n;
+        let spread = st.xyz.map(|r| r.std());
         let rms = (spread.iter().map(|s| s * s).sum::<f64>() / 3.0).sqrt();
         if count < opts.min_samples {
             rejects.push(BadLine {
@@ -394,10 +520,10 @@ fn window_points(
             points.push(WindowPoint {
                 name: e.pose.clone(),
                 line: e.line,
-                xyz: [mx[r], my[r], mz[r]],
+                xyz: st.xyz.map(|r| r.mean()),
                 spread,
                 samples: count,
-                env: [tc[r], pr[r], hu[r]],
+                env: st.env.map(|r| r.mean()),
             });
         }
     }
@@ -448,4 +574,90 @@ fn tip_rows(events: &[Event], joint_units: &[String], machine: &Machine) -> Resu
         }
     }
     Ok(super::axes::AxisLog { rows, bad_lines, warnings: Vec::new(), has_set_column: false })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stamp(ms: i64) -> String {
+        let s = ms / 1000;
+        format!("2026-12-13T22:{:02}:{:02}.{:03}Z", s / 60, s % 60, ms % 1000)
+    }
+
+    /// A log of `n` samples every 100 ms, x in metres, with a cell that is not a number.
+    fn log(n: usize, crlf: bool) -> (Vec<u8>, Vec<[f64; 4]>) {
+        let eol = if crlf { "\r\n" } else { "\n" };
+        let mut text = format!("time,x[m],y[mm],z[mm],temp{eol}");
+        let mut rows = Vec::new();
+        for i in 0..n {
+            let v = [
+                0.001 * (i % 7) as f64 + 1.0,
+                2.0 + (i as f64 * 0.37).sin(),
+                -3.0 + 0.01 * i as f64,
+                20.0 + 0.001 * i as f64,
+            ];
+            let x = if i == 57 { "abc".to_string() } else { format!("{}", v[0]) };
+            text += &format!("{},{x},{},{},{}{eol}", stamp(100 * i as i64), v[1], v[2], v[3]);
+            rows.push([if i == 57 { f64::NAN } else { v[0] * 1000.0 }, v[1], v[2], v[3]]);
+        }
+        (text.into_bytes(), rows)
+    }
+
+    fn t(ms: i64) -> i64 {
+        crate::time::parse_stamp(&stamp(ms)).unwrap()
+    }
+
+    /// Mean and sample std of the values that are numbers, by two passes.
+    fn two_pass(v: &[f64]) -> (f64, f64) {
+        let v: Vec<f64> = v.iter().copied().filter(|x| !x.is_nan()).collect();
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() - 1) as f64;
+        (mean, var.sqrt())
+    }
+
+    #[test]
+    fn a_sample_belongs_to_the_window_that_started_last_before_it_until_its_end() {
+        let w = [(0, 10, 20), (1, 30, 40)];
+        let got: Vec<Option<usize>> = [9, 10, 20, 21, 29, 30, 40, 41].iter().map(|&t| window_of(&w, t)).collect();
+        assert_eq!(got, [None, Some(0), Some(0), None, None, Some(1), Some(1), None]);
+    }
+
+    #[test]
+    fn chunks_of_any_size_give_the_windows_of_the_whole_file() {
+        let (bytes, rows) = log(200, false);
+        let windows =
+            vec![(0, t(1000), t(4000)), (1, t(5050), t(9900)), (2, t(12000), t(19000)), (3, t(30000), t(31000))];
+        let ranges = [(10, 40), (51, 99), (120, 190)];
+        for chunk in [16, 100, 1000, CHUNK_BYTES] {
+            let (stats, samples) = window_stats(&bytes[..], &windows, chunk).unwrap();
+            assert_eq!(samples, 200, "chunk {chunk}");
+            assert_eq!(stats[3].n, 0, "a window past the log has no sample");
+            for (w, &(a, b)) in ranges.iter().enumerate() {
+                assert_eq!(stats[w].n, b - a + 1, "chunk {chunk}, window {w}");
+                for k in 0..3 {
+                    let (mean, std) = two_pass(&rows[a..=b].iter().map(|r| r[k]).collect::<Vec<_>>());
+                    assert!((stats[w].xyz[k].mean() - mean).abs() < 1e-9, "chunk {chunk}, window {w}, axis {k}");
+                    assert!((stats[w].xyz[k].std() - std).abs() < 1e-9, "chunk {chunk}, window {w}, axis {k}");
+                }
+                let (temp, _) = two_pass(&rows[a..=b].iter().map(|r| r[3]).collect::<Vec<_>>());
+                assert!((stats[w].env[0].mean() - temp).abs() < 1e-9);
+                assert!(stats[w].env[1].mean().is_nan(), "pressure is not logged");
+            }
+        }
+        assert_eq!(window_stats(&log(200, true).0[..], &windows, 100).unwrap().0[1].n, 49, "CRLF lines");
+    }
+
+    #[test]
+    fn a_bad_stamp_is_named_by_its_line_in_whichever_chunk_it_falls() {
+        let (bytes, _) = log(50, false);
+        let mut text = String::from_utf8(bytes).unwrap();
+        text = text.replace(&stamp(3300), "yesterday");
+        for chunk in [64, CHUNK_BYTES] {
+            let e = window_stats(text.as_bytes(), &[(0, t(0), t(1000))], chunk).unwrap_err();
+            assert!(e.contains("line 35: time `yesterday`"), "{e}");
+        }
+        let e = window_stats(&b""[..], &[], 64).unwrap_err();
+        assert!(e.contains("the file is empty"), "{e}");
+    }
 }
