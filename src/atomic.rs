@@ -84,15 +84,23 @@ fn sync_dir(dir: &Path) -> std::io::Result<()> {
 
 /// Write `bytes` to `path` atomically.
 pub fn write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    write_with(path, |w| w.write_all(bytes))
+}
+
+/// Write `path` atomically from what `fill` writes (buffered): a large table goes to
+/// its temporary file as it is encoded, instead of whole into memory first.
+pub fn write_with(path: &Path, fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> std::io::Result<()> {
     let parent = parent_of(path);
     fs::create_dir_all(parent).map_err(|e| at(parent, e))?;
     clean_leftovers(path);
     let tmp = sibling(path, "tmp");
     let result = (|| {
-        let mut f = fs::File::create(&tmp)?;
+        let f = fs::File::create(&tmp)?;
         // held while writing: a killed write's file is known by its free lock
         f.try_lock().map_err(|_| std::io::Error::other("the temporary file is in use"))?;
-        f.write_all(bytes)?;
+        let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
+        fill(&mut w)?;
+        let f = w.into_inner().map_err(|e| e.into_error())?;
         f.sync_all()?;
         fs::rename(&tmp, path)
     })();

@@ -7,16 +7,39 @@ use crate::error::{DataError, io_reason};
 use polars::prelude::*;
 use std::path::Path;
 
-/// Write `df` as parquet to `path` atomically, and return the bytes written. Snappy: a
-/// fifth of zstd's time for tables of floats, which compress little either way.
-pub fn write_parquet(path: &Path, df: &mut DataFrame) -> anyhow::Result<Vec<u8>> {
-    let mut buf = Vec::new();
-    ParquetWriter::new(&mut buf)
-        .with_compression(ParquetCompression::Snappy)
-        .finish(df)
-        .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
-    atomic::write(path, &buf).map_err(anyhow::Error::from)?;
-    Ok(buf)
+/// Write `df` as parquet to `path` atomically, streamed to the file as it is encoded,
+/// and return the file's blake3 hash (hex). Snappy: a fifth of zstd's time for tables
+/// of floats, which compress little either way.
+pub fn write_parquet(path: &Path, df: &mut DataFrame) -> anyhow::Result<String> {
+    let mut hasher = blake3::Hasher::new();
+    atomic::write_with(path, |w| {
+        let mut hashed = Hashed { inner: w, hasher: &mut hasher };
+        ParquetWriter::new(&mut hashed)
+            .with_compression(ParquetCompression::Snappy)
+            .finish(df)
+            .map(drop)
+            .map_err(|e| std::io::Error::other(e.to_string()))
+    })
+    .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
+    Ok(hasher.finalize().to_hex().to_string())
+}
+
+/// A writer that hashes what passes through it.
+struct Hashed<'a, W: ?Sized> {
+    inner: &'a mut W,
+    hasher: &'a mut blake3::Hasher,
+}
+
+impl<W: std::io::Write + ?Sized> std::io::Write for Hashed<'_, W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.hasher.update(&buf[..n]);
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
 }
 
 /// Read a parquet file; a missing or unreadable file is a data error (exit 3).

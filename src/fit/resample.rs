@@ -7,7 +7,7 @@ use super::thresholds::{BOOT_RATIO_RANGE, CHI2_RANGE, OVERFIT_RATIO};
 use super::verify::{self, Table4};
 pub use crate::dataset::fit_json::CvAggregate;
 pub use crate::dataset::fit_tables::{FoldResult, Replicate};
-use crate::identify::{self, FitOutcome, Observation, Problem};
+use crate::identify::{self, FitOptions, FitOutcome, Observation, Problem};
 use crate::machine::Machine;
 use crate::progress::Progress;
 use crate::rng::{self, streams};
@@ -145,11 +145,23 @@ pub fn bootstrap(
     progress: &dyn Progress,
 ) -> Vec<Replicate> {
     let n = ident.len();
+    // A replicate starts at the full fit's solution, where its rows are the full fit's
+    // rows (linearised once here, gathered per replicate), and with the full fit's
+    // last lambda: the start is at the minimum of a problem next to its own, where
+    // Gauss-Newton steps are good from the first (Nielsen's rule would otherwise take
+    // two or three iterations to shrink a fresh lambda's damping of the weak
+    // directions). The replicate converges to the same tolerances.
+    let lm = FitOptions { lambda0: Some(warm_lambda(full, &settings.lm)), ..settings.lm.clone() };
+    let at_full = Problem::new(machine, ident, full.free.clone(), settings.sigma)
+        .ok()
+        .filter(|_| settings.loss == crate::identify::robust::Loss::None)
+        .map(|p| p.linearise(&full.params));
     (0..settings.bootstrap)
         .into_par_iter()
         .map(|r| {
             let mut rng = rng::stream(settings.seed, streams::REPLICATES + r as u64);
-            let sample: Vec<Observation> = (0..n).map(|_| ident[rng.random_range(0..n)].clone()).collect();
+            let pick: Vec<usize> = (0..n).map(|_| rng.random_range(0..n)).collect();
+            let sample: Vec<Observation> = pick.iter().map(|&i| ident[i].clone()).collect();
             // From the full fit's solution, which is already checked identifiable:
             // the resample is the same design with repeats, so the check is skipped.
             let out = match Problem::new(machine, &sample, full.free.clone(), settings.sigma) {
@@ -162,8 +174,10 @@ pub fn bootstrap(
                     values: vec![f64::NAN; full.free.len()],
                 },
                 Ok(p) => {
-                    let fit = if settings.loss == crate::identify::robust::Loss::None {
-                        identify::solve(&p, &full.params, &settings.lm)
+                    let fit = if let Some(lin) = &at_full {
+                        identify::solve_from(&p, &full.params, lin.gather(&pick), &lm)
+                    } else if settings.loss == crate::identify::robust::Loss::None {
+                        identify::solve(&p, &full.params, &lm)
                     } else {
                         match identify::robust::fit_with_loss(
                             machine,
@@ -171,11 +185,11 @@ pub fn bootstrap(
                             &full.free,
                             settings.sigma,
                             &full.params,
-                            &settings.lm,
+                            &lm,
                             settings.loss,
                         ) {
                             Ok((f, _)) => f,
-                            Err(_) => identify::solve(&p, &full.params, &settings.lm),
+                            Err(_) => identify::solve(&p, &full.params, &lm),
                         }
                     };
                     Replicate {
@@ -192,6 +206,16 @@ pub fn bootstrap(
             out
         })
         .collect()
+}
+
+/// The lambda a replicate starts with: the full fit's last, never above the rule's
+/// own start (or the user's).
+fn warm_lambda(full: &FitOutcome, lm: &FitOptions) -> f64 {
+    let fresh = lm.lambda0.unwrap_or(match lm.rule {
+        crate::identify::LambdaRule::Gavin => 0.01,
+        crate::identify::LambdaRule::Nielsen => 1e-3,
+    });
+    if full.lambda.is_finite() { full.lambda.clamp(1e-15, fresh) } else { fresh }
 }
 
 /// Percentile by linear interpolation between order statistics (numpy's default).

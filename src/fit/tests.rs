@@ -173,3 +173,34 @@ fn frame_uncertainty_propagates_as_a_refit_of_rotated_poses_says() {
     }
     assert!(checked >= 1, "a rotation about z must move some parameter");
 }
+
+/// A replicate starts from the full fit's rows and its last lambda (a warm start):
+/// it must end where a cold start on the same resample ends, within a small share of
+/// the parameters' std, and in fewer iterations.
+#[test]
+fn a_warm_started_replicate_ends_where_a_cold_start_ends() {
+    use rand::Rng;
+    let m = compound5();
+    let poses = dataset(&m, 100, 0, 11);
+    let s = settings(&m, 0, 20, 5);
+    let rep = run(&m, &poses, &s, &crate::progress::Silent).unwrap();
+    let ident: Vec<Observation> = poses.iter().map(|p| p.obs.clone()).collect();
+    let (mut warm, mut cold) = (0, 0);
+    for r in &rep.replicates {
+        let mut rng = crate::rng::stream(s.seed, crate::rng::streams::REPLICATES + r.replicate as u64);
+        let sample: Vec<Observation> =
+            (0..ident.len()).map(|_| ident[rng.random_range(0..ident.len())].clone()).collect();
+        let p = Problem::new(&m, &sample, rep.fit.free.clone(), s.sigma).unwrap();
+        let fresh = identify::solve(&p, &rep.fit.params, &s.lm);
+        for (j, (a, b)) in r.values.iter().zip(&fresh.identified).enumerate() {
+            assert!(
+                (a - b).abs() < 1e-3 * rep.fit.std[j],
+                "replicate {}, {}: {a} against {b}",
+                r.replicate,
+                rep.fit.names[j]
+            );
+        }
+        (warm, cold) = (warm + r.iterations, cold + fresh.iterations);
+    }
+    assert!(warm < cold, "warm starts took {warm} iterations, cold ones {cold}");
+}

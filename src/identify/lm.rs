@@ -47,6 +47,21 @@ impl Linearised {
         self.jt.transpose()
     }
 
+    /// The rows of the poses `poses` (repeats allowed), in that order: a problem of
+    /// those poses linearised at the same point. Each pose has six rows (an
+    /// unmeasured row weighs zero), one contiguous block of `jt`.
+    pub fn gather(&self, poses: &[usize]) -> Linearised {
+        let m = self.jt.nrows();
+        let mut rw = DVector::zeros(6 * poses.len());
+        let mut jt = DMatrix::zeros(m, 6 * poses.len());
+        let from = self.jt.as_slice();
+        for (k, (&i, block)) in poses.iter().zip(jt.as_mut_slice().chunks_exact_mut(6 * m)).enumerate() {
+            block.copy_from_slice(&from[6 * m * i..6 * m * (i + 1)]);
+            rw.rows_mut(6 * k, 6).copy_from(&self.rw.rows(6 * i, 6));
+        }
+        Linearised { rw, jt }
+    }
+
     /// The normal equations: H = J'WJ, g = J'W dy, and chi2. H goes through one
     /// matrix-matrix product (blocked, SIMD) rather than m^2 separate dot products.
     pub fn normal_equations(&self) -> (DMatrix<f64>, DVector<f64>, f64) {
@@ -198,6 +213,8 @@ struct Damped {
     d: DVector<f64>,
     hs: DMatrix<f64>,
     gs: DVector<f64>,
+    /// Cholesky of `Hs` (undamped), kept for the Newton decrement and the covariance.
+    chol: Option<nalgebra::Cholesky<f64, nalgebra::Dyn>>,
     /// SVD of `D^-1 J'` (m x n): left vectors U (m x m), singular values, and `V' rw`.
     svd: Option<(DMatrix<f64>, DVector<f64>, DVector<f64>)>,
 }
@@ -208,10 +225,11 @@ impl Damped {
         let hs = DMatrix::from_fn(m, m, |i, j| h[(i, j)] / (d[i] * d[j]));
         let gs = g.component_div(d);
         // reciprocal condition estimate of Hs from its Cholesky factor
-        let ill = match hs.clone().cholesky() {
+        let chol = hs.clone().cholesky();
+        let ill = match &chol {
             None => true,
             Some(c) => {
-                let l = c.l();
+                let l = c.l_dirty();
                 let diag: Vec<f64> = (0..m).map(|i| l[(i, i)].abs()).collect();
                 let (lo, hi) = diag.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
                 !(lo / hi > 1e-6)
@@ -228,13 +246,15 @@ impl Damped {
             let vtr = &vt * &lin.rw;
             (u, svd.singular_values, vtr)
         });
-        Damped { d: d.clone(), hs, gs, svd }
+        Damped { d: d.clone(), hs, gs, chol, svd }
     }
 
     /// The step h for `lambda`, and the predicted reduction of chi2.
     fn step(&self, lambda: f64) -> Option<(DVector<f64>, f64)> {
         let m = self.d.len();
         let z = match &self.svd {
+            // undamped: the factor at hand is that of Hs + 0 I
+            None if lambda == 0.0 => self.chol.as_ref()?.solve(&self.gs),
             None => {
                 let mut a = self.hs.clone();
                 for j in 0..m {
@@ -260,12 +280,22 @@ impl Damped {
 }
 
 /// Run weighted LM from `x0`. Never fails: how it ended is in `termination`.
-// Long: the Levenberg-Marquardt iteration as one loop in the order of Nielsen's algorithm; its state (x, lambda, nu, the last Jacobian) would otherwise travel through every call.
 pub fn minimise<P: LeastSquares + ?Sized>(problem: &P, x0: &[f64], opts: &FitOptions) -> Solution {
+    minimise_from(problem, x0, problem.linearise(x0), opts)
+}
+
+/// [`minimise`] from `x0` whose linearisation `lin` is at hand already (a bootstrap
+/// replicate's rows at the full fit's solution are the full fit's rows).
+// Long: the Levenberg-Marquardt iteration as one loop in the order of Nielsen's algorithm; its state (x, lambda, nu, the last Jacobian) would otherwise travel through every call.
+pub fn minimise_from<P: LeastSquares + ?Sized>(
+    problem: &P,
+    x0: &[f64],
+    lin: Linearised,
+    opts: &FitOptions,
+) -> Solution {
     let m = problem.n_params();
     let n = problem.n_residuals();
     let mut x = x0.to_vec();
-    let lin = problem.linearise(&x);
     let mut evaluations = 1;
     let mut lambda = opts.lambda0.unwrap_or(match opts.rule {
         LambdaRule::Gavin => 0.01,
@@ -347,13 +377,16 @@ pub fn minimise<P: LeastSquares + ?Sized>(problem: &P, x0: &[f64], opts: &FitOpt
                 termination = Some(Termination::Chi2);
             } else if gradient_small(&damped, s2, ulps(chi2), opts) {
                 termination = Some(Termination::Gradient);
-            } else if let Some(hinv) = &spd_inverse(&h_mat) {
+            } else if newton_decrement(&damped).is_some_and(|dec| dec * dec < s2)
+                && let Some(hinv) = &spd_inverse(&h_mat)
+            {
                 // a step far below the uncertainty ends the fit only where the
                 // remaining Gauss-Newton step is below one standard deviation too: a
-                // heavily damped step far from the minimum is small as well
+                // heavily damped step far from the minimum is small as well (tested
+                // first: it is the cheaper, and the inverse is needed only then)
                 let small =
                     (0..m).all(|j| step[j].abs() < opts.tol_step * (hinv[(j, j)] * s2.max(f64::MIN_POSITIVE)).sqrt());
-                if small && newton_decrement(&damped).is_some_and(|dec| dec * dec < s2) {
+                if small {
                     termination = Some(Termination::Step);
                 }
             }
@@ -393,7 +426,7 @@ fn covariance(damped: &Damped, h: &DMatrix<f64>) -> DMatrix<f64> {
     let m = h.nrows();
     let d = &damped.d;
     let scaled = match &damped.svd {
-        None => spd_inverse(&damped.hs),
+        None => damped.chol.as_ref().map(|c| c.inverse()),
         Some((u, s, _)) => {
             if s.iter().any(|v| !(*v > 0.0)) {
                 None

@@ -422,8 +422,13 @@ pub fn cluster_covariance(problem: &Problem, params: &[f64]) -> Option<DMatrix<f
 /// Run weighted LM on the kinematic problem from `start` (full parameter vector),
 /// without the identifiability check. Never fails: how it ended is in `termination`.
 pub fn solve(problem: &Problem, start: &[f64], opts: &FitOptions) -> FitOutcome {
+    solve_from(problem, start, problem.linearise(start), opts)
+}
+
+/// [`solve`] with the linearisation at `start` given (see [`Linearised::gather`]).
+pub fn solve_from(problem: &Problem, start: &[f64], lin: Linearised, opts: &FitOptions) -> FitOutcome {
     let x0: Vec<f64> = problem.free.iter().map(|&i| start[i]).collect();
-    let s = lm::minimise(&AtBase { problem, base: start.to_vec() }, &x0, opts);
+    let s = lm::minimise_from(&AtBase { problem, base: start.to_vec() }, &x0, lin, opts);
     let m = problem.n_free();
     let n = problem.n_residuals();
     let std: Vec<f64> = (0..m).map(|j| s.covariance[(j, j)].sqrt()).collect();

@@ -12,6 +12,7 @@ use nalgebra::Vector3;
 use rand::seq::SliceRandom;
 use rayon::prelude::*;
 use std::collections::BTreeMap;
+use std::hash::BuildHasher;
 use std::sync::Arc;
 
 pub use super::options::{IngestOptions, Roles};
@@ -420,6 +421,9 @@ fn locate(
     located
 }
 
+/// Shards of the duplicate search (a few per core of this 2-core kind of machine).
+const SHARDS: usize = 8;
+
 /// Step 3 of [`ingest`]: points measured more than once, SA's renames included (never
 /// a silent overwrite): each such point's index with the reason.
 fn duplicates(located: &[Located]) -> FastMap<usize, String> {
@@ -429,29 +433,44 @@ fn duplicates(located: &[Located]) -> FastMap<usize, String> {
         Role::Tip => (2, 0),
         Role::Retracted => (3, 0),
     };
-    let mut first_of: FastMap<(u8, usize, &str), usize> =
-        FastMap::with_capacity_and_hasher(located.len(), Default::default());
+    // Each key's first point and its clashes, in shards by the key's hash, built in
+    // parallel: a key's points all fall in one shard, which reads them in file order,
+    // so the result is that of one pass over the file.
+    let hasher = foldhash::fast::FixedState::with_seed(0);
+    let key_of = |i: usize| located[i].role.map(|r| (role_code(r), located[i].key()));
+    let shard_of = |k: &((u8, usize), &str)| (hasher.hash_one(k) % SHARDS as u64) as usize;
+    let shard: Vec<u8> =
+        (0..located.len()).into_par_iter().map(|i| key_of(i).map_or(u8::MAX, |k| shard_of(&k) as u8)).collect();
+    type First<'k> = FastMap<((u8, usize), &'k str), usize>;
+    let shards: Vec<(First, BTreeMap<usize, Vec<usize>>)> = (0..SHARDS)
+        .into_par_iter()
+        .map(|s| {
+            let mut first_of: First = FastMap::with_capacity_and_hasher(located.len() / SHARDS, Default::default());
+            let mut clashes: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+            for i in (0..located.len()).filter(|&i| shard[i] as usize == s) {
+                let Some(k) = key_of(i) else { continue };
+                match first_of.entry(k) {
+                    std::collections::hash_map::Entry::Vacant(e) => {
+                        e.insert(i);
+                    }
+                    std::collections::hash_map::Entry::Occupied(e) => {
+                        clashes.entry(*e.get()).or_insert_with(|| vec![*e.get()]).push(i)
+                    }
+                }
+            }
+            (first_of, clashes)
+        })
+        .collect();
     let mut clashes: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
-    let mut renamed = Vec::new();
-    for (i, l) in located.iter().enumerate() {
-        let Some(r) = l.role else { continue };
-        let (c, j) = role_code(r);
-        match first_of.entry((c, j, l.key())) {
-            std::collections::hash_map::Entry::Vacant(e) => {
-                e.insert(i);
-            }
-            std::collections::hash_map::Entry::Occupied(e) => {
-                clashes.entry(*e.get()).or_insert_with(|| vec![*e.get()]).push(i)
-            }
-        }
-        if renamed_base(l.key()).is_some() {
-            renamed.push(i);
-        }
+    for (_, c) in &shards {
+        clashes.extend(c.iter().map(|(k, v)| (*k, v.clone())));
     }
-    for i in renamed {
-        let l = &located[i];
-        let (c, j) = role_code(l.role.unwrap_or(Role::Tip));
-        if let Some(&base) = renamed_base(l.key()).and_then(|b| first_of.get(&(c, j, b))) {
+    // SA's renames (`017*`, `017-2`) clash with the point of their base name
+    for (i, l) in located.iter().enumerate().filter(|(_, l)| l.role.is_some() && renamed_base(l.key()).is_some()) {
+        let code = role_code(l.role.unwrap_or(Role::Tip));
+        let Some(b) = renamed_base(l.key()) else { continue };
+        let k = (code, b);
+        if let Some(&base) = shards[shard_of(&k)].0.get(&k) {
             let group = clashes.entry(base).or_insert_with(|| vec![base]);
             if !group.contains(&i) {
                 group.push(i);
@@ -531,8 +550,10 @@ fn pair_poses(
     let mut ret_of_row: Vec<Option<usize>> = vec![None; index.log.rows.len()];
     let mut row_measured = vec![false; index.log.rows.len()];
     let mut unlogged: BTreeMap<&str, (Option<usize>, Option<usize>)> = BTreeMap::new();
-    for (i, l) in located.iter().enumerate() {
-        let row = index.rows.get(l.key()).copied();
+    // the lookups in parallel (a million points: random reads of a large map), the
+    // assignments in file order
+    let rows: Vec<Option<usize>> = located.par_iter().map(|l| index.rows.get(l.key()).copied()).collect();
+    for (i, (l, &row)) in located.iter().zip(&rows).enumerate() {
         if let Some(r) = row {
             row_measured[r] = true;
         }

@@ -330,7 +330,8 @@ pub fn write_all(
     };
     write(dataset::MACHINE, machine.text.as_bytes())?;
     write(dataset::FRAME, dataset::json::to_string(&frame_json(machine, ing, opts, inputs))?.as_bytes())?;
-    Ok(vec![dataset::hash(dataset::POSES, &poses), dataset::hash(dataset::MACHINE, machine.text.as_bytes())])
+    let poses = InputHash { file: dataset::POSES.to_string(), blake3: poses };
+    Ok(vec![poses, dataset::hash(dataset::MACHINE, machine.text.as_bytes())])
 }
 
 /// Read a session folder and ingest it, without writing anything.
