@@ -223,8 +223,14 @@ fn ingest_tracker_session(
             reason: b.reason.clone(),
         });
     }
+    // each pose's environment from its tip's window (the first of its name): by a map,
+    // a week's log has a quarter of a million windows
+    let mut env_of: super::FastMap<&str, [f64; 3]> = super::FastMap::default();
+    for w in &windows {
+        env_of.entry(w.name.as_str()).or_insert(w.env);
+    }
     for p in ing.poses.iter_mut() {
-        p.env = windows.iter().find(|w| w.name == p.pose.as_str()).map(|w| w.env);
+        p.env = env_of.get(p.pose.as_str()).copied();
     }
     ing.warnings.extend(conv.warnings);
     Ok((ing, inputs))
