@@ -131,8 +131,37 @@ pub fn ingest(
     if sa_files.is_empty() {
         return Err(fatal("no SA export (*.txt or *.csv besides the axis log) in the session folder".into()));
     }
-    // 1. the exports, in one length unit (the axis log is read at the same time; its
-    // errors are reported in step 4)
+    let (files, log) = parse_inputs(sa_files, axes_file, machine)?;
+    ingest_parsed(files, log, axes_file.0, machine, opts)
+}
+
+/// [`ingest`] of inputs it owns: their text is freed once parsed, before the poses
+/// are built (a million points' exports are a hundred MB of text that nothing reads
+/// after).
+pub fn ingest_owned(
+    sa_files: Vec<(String, Vec<u8>)>,
+    axes_file: (String, Vec<u8>),
+    machine: &Machine,
+    opts: &IngestOptions,
+) -> Result<Ingested, IngestError> {
+    if sa_files.is_empty() {
+        return Err(fatal("no SA export (*.txt or *.csv besides the axis log) in the session folder".into()));
+    }
+    let (name, bytes) = axes_file;
+    let (files, log) = parse_inputs(&sa_files, (&name, &bytes), machine)?;
+    drop((sa_files, bytes));
+    ingest_parsed(files, log, &name, machine, opts)
+}
+
+/// Step 1: the exports, in one length unit (the axis log is read at the same time; its
+/// errors are reported in step 4).
+type Parsed = (Vec<(String, SaFile)>, Result<AxisLog, axes::AxisLogError>);
+
+fn parse_inputs(
+    sa_files: &[(String, Vec<u8>)],
+    axes_file: (&str, &[u8]),
+    machine: &Machine,
+) -> Result<Parsed, IngestError> {
     let (parsed, log) = rayon::join(
         || sa_files.par_iter().map(|(name, bytes)| sa::parse_bytes(bytes, name)).collect::<Vec<_>>(),
         || axes::parse(axes_file.1, axes_file.0, machine),
@@ -141,7 +170,7 @@ pub fn ingest(
     for ((name, _), f) in sa_files.iter().zip(parsed) {
         files.push((name.clone(), f?));
     }
-    ingest_parsed(files, log, axes_file.0, machine, opts)
+    Ok((files, log))
 }
 
 /// Ingest inputs already read: SA exports as (name, points) and the axis log (an

@@ -375,9 +375,10 @@ pub fn read_and_ingest(
         ))
         .into());
     }
-    let mut ing = session::ingest(&files.exports, (axes_name, axes_bytes), machine, opts)
+    let SessionFiles { exports, axes, skipped } = files;
+    let mut ing = session::ingest_owned(exports, axes, machine, opts)
         .map_err(|e| DataError(format!("{}: {e}", raw.display())))?;
-    for (n, why) in &files.skipped {
+    for (n, why) in &skipped {
         ing.warnings.push(format!("{} skipped: {why}", crate::text::shown(n)));
     }
     Ok((ing, inputs))
