@@ -414,6 +414,15 @@ fn window_stats(
     let names: Vec<&str> = header.split(',').map(str::trim).collect();
     let wanted = ["time", "x", "y", "z", "temp", "pressure", "humidity"];
     let used: Vec<&str> = names.iter().copied().filter(|c| wanted.contains(&split_header(c).0.as_str())).collect();
+    // said from the header, also for a log without a sample
+    for want in ["time", "x", "y", "z"] {
+        if !used.iter().any(|c| split_header(c).0 == want) {
+            return Err(match want {
+                "time" => format!("{TRACKER_LOG}: no `time` column"),
+                _ => format!("{TRACKER_LOG}: no column {want}[mm]"),
+            });
+        }
+    }
     // every chunk the same types: a column that happens to be empty in one chunk would
     // otherwise be read as text there; a cell that is not a number is a null
     let schema: Schema = used
@@ -659,5 +668,7 @@ mod tests {
         }
         let e = window_stats(&b""[..], &[], 64).unwrap_err();
         assert!(e.contains("the file is empty"), "{e}");
+        let e = window_stats(&b"time,x[mm],z[mm]\n"[..], &[], 64).unwrap_err();
+        assert!(e.contains("no column y[mm]"), "a header without y, and no sample: {e}");
     }
 }
