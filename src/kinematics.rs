@@ -488,14 +488,6 @@ pub fn pose_and_jacobian(machine: &Machine, params: &[f64], q: &[f64], cols: &Co
 impl Chain<'_> {
     /// Pose and Jacobian at `q`; see [`pose_and_jacobian`].
     pub fn pose_and_jacobian(&self, q: &[f64], cols: &Columns, jac: &mut [f64]) -> Pose {
-        jac.iter_mut().for_each(|x| *x = 0.0);
-        self.jacobian(q, cols, jac, false).0
-    }
-
-    /// [`Chain::pose_and_jacobian`] into a `jac` the caller has zeroed (a whole
-    /// Jacobian allocated as zeros): not zeroed a second time.
-    pub fn pose_and_jacobian_zeroed(&self, q: &[f64], cols: &Columns, jac: &mut [f64]) -> Pose {
-        debug_assert!(jac.iter().all(|&x| x == 0.0));
         self.jacobian(q, cols, jac, false).0
     }
 
@@ -503,19 +495,13 @@ impl Chain<'_> {
     /// frame, rad per parameter unit) in rows 3..6 in place of the axis' derivative:
     /// what a measured orientation (a 6-DoF probe) is fitted with.
     pub fn pose_and_angular_jacobian(&self, q: &[f64], cols: &Columns, jac: &mut [f64]) -> (Pose, Matrix3<f64>) {
-        jac.iter_mut().for_each(|x| *x = 0.0);
-        self.jacobian(q, cols, jac, true)
-    }
-
-    /// [`Chain::pose_and_angular_jacobian`] into a zeroed `jac`.
-    pub fn pose_and_angular_jacobian_zeroed(&self, q: &[f64], cols: &Columns, jac: &mut [f64]) -> (Pose, Matrix3<f64>) {
-        debug_assert!(jac.iter().all(|&x| x == 0.0));
         self.jacobian(q, cols, jac, true)
     }
 
     fn jacobian(&self, q: &[f64], cols: &Columns, jac: &mut [f64], angular: bool) -> (Pose, Matrix3<f64>) {
         let m = cols.count;
         debug_assert_eq!(jac.len(), 6 * m);
+        jac.iter_mut().for_each(|x| *x = 0.0);
 
         // A rotation about u through c moves the TCP by u x (p - c) = u x p - u x c,
         // and p is known only at the end of the chain; so the forward pass sums, per

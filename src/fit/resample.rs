@@ -211,10 +211,7 @@ pub fn bootstrap(
 /// The lambda a replicate starts with: the full fit's last, never above the rule's
 /// own start (or the user's).
 fn warm_lambda(full: &FitOutcome, lm: &FitOptions) -> f64 {
-    let fresh = lm.lambda0.unwrap_or(match lm.rule {
-        crate::identify::LambdaRule::Gavin => 0.01,
-        crate::identify::LambdaRule::Nielsen => 1e-3,
-    });
+    let fresh = lm.lambda_start();
     if full.lambda.is_finite() { full.lambda.clamp(1e-15, fresh) } else { fresh }
 }
 

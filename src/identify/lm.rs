@@ -128,6 +128,17 @@ impl Default for FitOptions {
     }
 }
 
+impl FitOptions {
+    /// The lambda a fit starts with: the user's, else the rule's own (0.01 for
+    /// Gavin's, 1e-3 for Nielsen's).
+    pub fn lambda_start(&self) -> f64 {
+        self.lambda0.unwrap_or(match self.rule {
+            LambdaRule::Gavin => 0.01,
+            LambdaRule::Nielsen => 1e-3,
+        })
+    }
+}
+
 /// Why the solver stopped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -297,10 +308,7 @@ pub fn minimise_from<P: LeastSquares + ?Sized>(
     let n = problem.n_residuals();
     let mut x = x0.to_vec();
     let mut evaluations = 1;
-    let mut lambda = opts.lambda0.unwrap_or(match opts.rule {
-        LambdaRule::Gavin => 0.01,
-        LambdaRule::Nielsen => 1e-3,
-    });
+    let mut lambda = opts.lambda_start();
     let mut nu = 2.0;
     let mut iterations = 0;
     let dof = (n as f64 - m as f64 + 1.0).max(1.0);

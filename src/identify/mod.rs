@@ -250,10 +250,10 @@ impl<'a> Problem<'a> {
             // columns 6i..6i+6 of J' are the rows of this pose's Jacobian, row-major
             let pw = self.pose_weights.as_ref().map_or(1.0, |p| p[i].sqrt());
             let r6 = if let (true, Some(rot)) = (self.rotation, o.rot) {
-                let (f, rm) = chain.pose_and_angular_jacobian_zeroed(&o.q, &self.cols, block);
+                let (f, rm) = chain.pose_and_angular_jacobian(&o.q, &self.cols, block);
                 rotation_rows(&f, &rm, &o.y, &rot, block, m)
             } else {
-                let f = chain.pose_and_jacobian_zeroed(&o.q, &self.cols, block);
+                let f = chain.pose_and_jacobian(&o.q, &self.cols, block);
                 std::array::from_fn(|r| o.y[r] - f[r])
             };
             let r6 = match o.axes {

@@ -144,9 +144,6 @@ pub fn ingest_owned(
     machine: &Machine,
     opts: &IngestOptions,
 ) -> Result<Ingested, IngestError> {
-    if sa_files.is_empty() {
-        return Err(fatal("no SA export (*.txt or *.csv besides the axis log) in the session folder".into()));
-    }
     let (name, bytes) = axes_file;
     let (files, log) = parse_inputs(&sa_files, (&name, &bytes), machine)?;
     drop((sa_files, bytes));
@@ -490,16 +487,13 @@ fn duplicates(located: &[Located]) -> FastMap<usize, String> {
             (first_of, clashes)
         })
         .collect();
-    let mut clashes: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
-    for (_, c) in &shards {
-        clashes.extend(c.iter().map(|(k, v)| (*k, v.clone())));
-    }
+    let (firsts, shard_clashes): (Vec<First>, Vec<BTreeMap<usize, Vec<usize>>>) = shards.into_iter().unzip();
+    let mut clashes: BTreeMap<usize, Vec<usize>> = shard_clashes.into_iter().flatten().collect();
     // SA's renames (`017*`, `017-2`) clash with the point of their base name
-    for (i, l) in located.iter().enumerate().filter(|(_, l)| l.role.is_some() && renamed_base(l.key()).is_some()) {
-        let code = role_code(l.role.unwrap_or(Role::Tip));
-        let Some(b) = renamed_base(l.key()) else { continue };
-        let k = (code, b);
-        if let Some(&base) = shards[shard_of(&k)].0.get(&k) {
+    let renamed =
+        located.iter().enumerate().filter_map(|(i, l)| Some((i, (role_code(l.role?), renamed_base(l.key())?))));
+    for (i, k) in renamed {
+        if let Some(&base) = firsts[shard_of(&k)].get(&k) {
             let group = clashes.entry(base).or_insert_with(|| vec![base]);
             if !group.contains(&i) {
                 group.push(i);
