@@ -70,7 +70,7 @@ fn bench(c: &mut Criterion) {
         .poses
         .iter()
         .filter(|p| p.set == meta::dataset::Set::Identify)
-        .map(|p| identify::Observation { q: p.q.clone(), y: p.y(), std: None, rot: None, axes: None })
+        .map(|p| identify::Observation { q: p.q.clone(), y: p.y(), std: None, rot: None, axes: None, cov: None })
         .collect();
     let start = identify::registration::start(&ur10, &ur10.nominal(), &obs).unwrap().start;
     let free: Vec<usize> = ur10

@@ -120,7 +120,7 @@ pub fn pose(commanded: [f64; 3], cycles: &[[f64; 3]]) -> Result<PoseFigures, Str
 }
 
 /// An ISO 14253-1 decision.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Decision {
     /// The value plus U is inside the limit: conformity proven.
@@ -221,5 +221,56 @@ mod tests {
         // every l_j is sqrt 2: S_l = 0, RP = sqrt 2
         assert!((f.rp - 2f64.sqrt()).abs() < 1e-12);
         assert!(pose([0.0; 3], &c[..1]).is_err());
+    }
+}
+
+/// Tolerances a calibrated machine is judged against (`[tolerance]` of a pipeline,
+/// `--tolerance`): the corrected model's position error at the verify poses, as a
+/// 3-D distance (`volumetric_mm`) or in each base axis (`axis_mm`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Tolerance {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub volumetric_mm: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axis_mm: Option<f64>,
+}
+
+impl Tolerance {
+    /// `0.05` (volumetric) or `volumetric=0.05,axis=0.03`, in mm.
+    pub fn parse(s: &str) -> Result<Tolerance, String> {
+        let mut t = Tolerance::default();
+        for part in s.split(',').map(str::trim) {
+            let (key, value) = part.split_once('=').unwrap_or(("volumetric", part));
+            let v: f64 = value
+                .trim()
+                .parse()
+                .ok()
+                .filter(|v: &f64| *v > 0.0 && v.is_finite())
+                .ok_or_else(|| format!("tolerance `{part}`: the limit must be a positive number of mm"))?;
+            match key.trim() {
+                "volumetric" => t.volumetric_mm = Some(v),
+                "axis" => t.axis_mm = Some(v),
+                k => {
+                    return Err(format!(
+                        "tolerance `{k}`: the figures are volumetric and axis (e.g. volumetric=0.05,axis=0.03)"
+                    ));
+                }
+            }
+        }
+        t.check()?;
+        Ok(t)
+    }
+
+    pub fn check(&self) -> Result<(), String> {
+        for v in [self.volumetric_mm, self.axis_mm].into_iter().flatten() {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(format!("tolerance {v}: a limit must be a positive number of mm"));
+            }
+        }
+        if self.volumetric_mm.is_none() && self.axis_mm.is_none() {
+            return Err("[tolerance] gives no limit: set volumetric_mm or axis_mm".into());
+        }
+        Ok(())
     }
 }

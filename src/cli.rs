@@ -8,6 +8,10 @@
 //!   the file, the line and what to do)
 //! - 4: drift alarm: a session of a nightly run is out of control (a shift or a trend)
 //! - 5: another `meta run` holds the lock of the processed root
+//! - 6: a toleranced machine does not conform (ISO 14253-1: its error minus U is
+//!   beyond the limit at a verify pose)
+//! - 7: a toleranced machine's conformity is not proven (error + U beyond the limit,
+//!   error - U within it)
 
 use crate::cmd::say_err;
 use crate::cmd::{self, Outcome};
@@ -21,6 +25,8 @@ pub const EXIT_USAGE: u8 = 2;
 pub const EXIT_DATA: u8 = 3;
 pub const EXIT_DRIFT: u8 = 4;
 pub const EXIT_LOCKED: u8 = 5;
+pub const EXIT_NOT_CONFORMING: u8 = 6;
+pub const EXIT_NOT_PROVEN: u8 = 7;
 
 fn long_version() -> &'static str {
     static V: std::sync::OnceLock<String> = std::sync::OnceLock::new();
@@ -32,7 +38,7 @@ fn long_version() -> &'static str {
     name = "meta",
     version = long_version(),
     about = "Calibrate multi-axis machine tools from laser-tracker measurements (Wu & Shen 2021)",
-    after_help = "Exit codes: 0 success, 1 failure (I/O, internal), 2 wrong usage, 3 data error (bad input), 4 drift alarm (meta run, nightly), 5 another run holds the lock."
+    after_help = "Exit codes: 0 success, 1 failure (I/O, internal), 2 wrong usage, 3 data error (bad input), 4 drift alarm (meta run, nightly), 5 another run holds the lock, 6 does not conform to the tolerance, 7 conformity not proven."
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -116,6 +122,8 @@ pub fn outcome_code(o: Outcome) -> u8 {
         Outcome::Done => EXIT_OK,
         Outcome::Drift => EXIT_DRIFT,
         Outcome::SessionsFailed => EXIT_DATA,
+        Outcome::DoesNotConform => EXIT_NOT_CONFORMING,
+        Outcome::NotProven => EXIT_NOT_PROVEN,
     }
 }
 

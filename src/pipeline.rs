@@ -72,6 +72,18 @@ pub struct Pipeline {
     /// The solver's lambda update: "nielsen" (default) or "gavin" (the paper's).
     #[serde(default)]
     pub lambda_rule: crate::identify::LambdaRule,
+    /// The tracker: dwell windows of tracker logs, and its MPE, position and SMR
+    /// centring for the weights and the uncertainty budget (a session's
+    /// `dataset.toml` `[tracker]` replaces it).
+    #[serde(default)]
+    pub tracker: Option<crate::ingest::tracker_log::TrackerOptions>,
+    /// The uncertainty budget's Type B settings.
+    #[serde(default)]
+    pub uncertainty: Option<crate::uncertainty::BudgetSettings>,
+    /// Tolerances the machine is judged against (ISO 14253-1): `meta run` exits 6
+    /// when it does not conform, 7 when conformity is not proven.
+    #[serde(default)]
+    pub tolerance: Option<crate::accuracy::Tolerance>,
     /// The folder relative paths in the file are relative to: the pipeline file's.
     #[serde(skip)]
     pub base: PathBuf,
@@ -207,6 +219,7 @@ pub struct Overrides {
     pub seed: Option<u64>,
     pub folds: Option<usize>,
     pub bootstrap: Option<usize>,
+    pub tolerance: Option<crate::accuracy::Tolerance>,
 }
 
 impl Pipeline {
@@ -318,6 +331,9 @@ impl Pipeline {
         if let Some(f) = o.folds {
             self.folds = f;
         }
+        if let Some(t) = o.tolerance {
+            self.tolerance = Some(t);
+        }
         if let Some(b) = o.bootstrap {
             self.bootstrap = b;
         }
@@ -375,6 +391,7 @@ impl Pipeline {
             reject: self.reject,
             loss: self.loss,
             rule: self.lambda_rule,
+            tolerance: self.tolerance,
         }
     }
 
@@ -386,6 +403,8 @@ impl Pipeline {
             roles: self.roles.clone(),
             retract_tolerance_mm: self.retract_tolerance_mm,
             seed: Some(self.seed),
+            tracker: self.tracker,
+            uncertainty: self.uncertainty,
             ..IngestLayer::default()
         }
     }
@@ -470,6 +489,8 @@ pub struct SessionSummary {
     pub axis_fitted: bool,
     /// The report's warnings (the fit's and the ingest's).
     pub warnings: Vec<String>,
+    /// The tolerance's decision, where the pipeline sets one.
+    pub conformity: Option<crate::dataset::uncertainty_json::Conformity>,
 }
 
 impl SessionRun {
@@ -486,6 +507,7 @@ impl SessionRun {
             verification: rep.verification.clone(),
             axis_fitted: rep.axis_fitted,
             warnings: self.warnings.clone(),
+            conformity: rep.uncertainty.as_ref().and_then(|u| u.conformity.clone()),
         }
     }
 }

@@ -218,6 +218,49 @@ pub fn quantile_sorted(sorted: &[f64], p: f64) -> f64 {
     }
 }
 
+/// Every combination of `levels` evenly spaced values per stroke, both ends
+/// included, the first stroke varying fastest.
+pub fn grid(strokes: &[(f64, f64)], levels: usize) -> Vec<Vec<f64>> {
+    let levels = levels.max(2);
+    (0..levels.pow(strokes.len() as u32))
+        .map(|g| {
+            let mut c = g;
+            strokes
+                .iter()
+                .map(|&(lo, hi)| {
+                    let v = lo + (hi - lo) * (c % levels) as f64 / (levels - 1) as f64;
+                    c /= levels;
+                    v
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// `n` points of the Halton sequence (bases 2, 3, 5, ...) scaled into `strokes`,
+/// skipping the first `skip` (a seed's offset).
+pub fn halton(strokes: &[(f64, f64)], n: usize, skip: usize) -> Vec<Vec<f64>> {
+    const PRIMES: [u64; 12] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37];
+    let radical = |mut i: u64, b: u64| {
+        let (mut f, mut r) = (1.0, 0.0);
+        while i > 0 {
+            f /= b as f64;
+            r += f * (i % b) as f64;
+            i /= b;
+        }
+        r
+    };
+    (0..n)
+        .map(|k| {
+            strokes
+                .iter()
+                .enumerate()
+                .map(|(d, &(lo, hi))| lo + (hi - lo) * radical((k + skip + 1) as u64, PRIMES[d % PRIMES.len()]))
+                .collect()
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -33,12 +33,131 @@ impl Distribution {
 /// A tracker's MPE, A + B L per ASME B89.4.19 / ISO 10360-10: along the beam (the
 /// distance meter) and across it (the angle encoders), in µm and µm per m of range.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TrackerMpe {
     pub distance_um: f64,
     pub distance_um_per_m: f64,
     pub transverse_um: f64,
     pub transverse_um_per_m: f64,
+    /// How the MPE becomes a standard uncertainty (default: rectangular, MPE / √3).
+    #[serde(default = "rectangular")]
     pub distribution: Distribution,
+}
+
+fn rectangular() -> Distribution {
+    Distribution::Rectangular
+}
+
+impl TrackerMpe {
+    /// Terms that can be right: each finite and at least 0, and one of the two
+    /// constant terms above 0 (a covariance of zero weighs a point infinitely).
+    pub fn check(&self) -> Result<(), String> {
+        let terms = [self.distance_um, self.distance_um_per_m, self.transverse_um, self.transverse_um_per_m];
+        if terms.iter().any(|t| !(t.is_finite() && *t >= 0.0)) || !(self.distance_um > 0.0 && self.transverse_um > 0.0)
+        {
+            return Err(format!(
+                "mpe terms {terms:?}: each must be a number of µm (or µm/m) >= 0, and distance_um and transverse_um > 0"
+            ));
+        }
+        if let Distribution::Normal { k } = self.distribution {
+            if !(k > 0.0 && k.is_finite()) {
+                return Err(format!("mpe distribution normal k = {k}: the coverage factor must be > 0"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The laser tracker of a session: its MPE, where it stood and the SMR's centring,
+/// in the measurement's own coordinates and in the machine's base frame.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Instrument {
+    pub mpe: TrackerMpe,
+    /// The tracker's position in the measurement's coordinates (mm; its own origin
+    /// unless the `[tracker]` table gives `position_mm`).
+    pub position_tracker_mm: [f64; 3],
+    /// The same in the base frame (mm), where the points' covariances are formed.
+    pub position_base_mm: [f64; 3],
+    /// The SMR's centring error bound (µm, same distribution as the MPE); None: not
+    /// given, and the budget says so.
+    pub smr_centring_um: Option<f64>,
+}
+
+/// The Type B entries' settings of the uncertainty budget (`[uncertainty]` in a
+/// pipeline or a session's `dataset.toml`). The defaults are documented in
+/// docs/uncertainty.md; each is a standard uncertainty unless named a bound.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BudgetSettings {
+    /// The machine's expansion coefficient (1/K; steel 11.5e-6).
+    pub alpha_per_k: f64,
+    /// Its bound relative to itself (rectangular; ±10 %).
+    pub alpha_bound_rel: f64,
+    /// The machine temperature's standard uncertainty (K): the sensor, and the air
+    /// temperature the log records standing for the machine's.
+    pub temperature_u_k: f64,
+    /// The machine's temperature (°C) where the session records none.
+    pub temperature_c: Option<f64>,
+    /// The weather station's standard uncertainties behind the tracker's refraction
+    /// compensation: air temperature (K), pressure (hPa), humidity (%).
+    pub air_temperature_u_k: f64,
+    pub pressure_u_hpa: f64,
+    pub humidity_u_pct: f64,
+}
+
+impl Default for BudgetSettings {
+    fn default() -> Self {
+        BudgetSettings {
+            alpha_per_k: 11.5e-6,
+            alpha_bound_rel: 0.1,
+            temperature_u_k: 0.5,
+            temperature_c: None,
+            air_temperature_u_k: 0.2,
+            pressure_u_hpa: 1.0,
+            humidity_u_pct: 5.0,
+        }
+    }
+}
+
+impl BudgetSettings {
+    pub fn check(&self) -> Result<(), String> {
+        let v = [
+            self.alpha_per_k,
+            self.alpha_bound_rel,
+            self.temperature_u_k,
+            self.air_temperature_u_k,
+            self.pressure_u_hpa,
+            self.humidity_u_pct,
+        ];
+        if v.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
+            return Err(format!("{v:?}: every [uncertainty] value must be a number >= 0"));
+        }
+        if let Some(t) = self.temperature_c {
+            if !(-50.0..=100.0).contains(&t) {
+                return Err(format!("temperature_c = {t}: a machine's temperature in °C, from -50 to 100"));
+            }
+        }
+        Ok(())
+    }
+
+    /// The standard uncertainty of the machine's relative expansion to 20 °C at
+    /// `temperature_c`: the temperature's and the coefficient's (GUM, uncorrelated).
+    pub fn expansion_u(&self, temperature_c: f64) -> f64 {
+        let u_alpha = Distribution::Rectangular.standard(self.alpha_bound_rel * self.alpha_per_k);
+        thermal(1.0, self.alpha_per_k, u_alpha, temperature_c, self.temperature_u_k).1
+    }
+
+    /// The standard uncertainty of the air's refractive index at the recorded weather
+    /// (pressure hPa, temperature °C, humidity %), from the station's uncertainties:
+    /// the relative error of every range the tracker measures.
+    pub fn refraction_u(&self, pressure_hpa: f64, temperature_c: f64, humidity_pct: f64) -> f64 {
+        let n = |p: f64, t: f64, h: f64| air_index(p / 10.0, t, h);
+        let d = |f: &dyn Fn(f64) -> f64, x: f64, h: f64| (f(x + h) - f(x - h)) / (2.0 * h);
+        let dt = d(&|t| n(pressure_hpa, t, humidity_pct), temperature_c, 0.1);
+        let dp = d(&|p| n(p, temperature_c, humidity_pct), pressure_hpa, 0.1);
+        let dh = d(&|h| n(pressure_hpa, temperature_c, h), humidity_pct, 0.1);
+        combined(&[dt * self.air_temperature_u_k, dp * self.pressure_u_hpa, dh * self.humidity_u_pct])
+    }
 }
 
 impl TrackerMpe {
@@ -117,6 +236,33 @@ mod tests {
         assert!((per_k + 0.93).abs() < 0.02, "{per_k}");
         assert!((per_hpa - 0.27).abs() < 0.01, "{per_hpa}");
         assert!((per_rh + 0.008).abs() < 0.001, "{per_rh}");
+    }
+
+    #[test]
+    fn the_budgets_scale_uncertainties_are_the_closed_forms() {
+        let b = BudgetSettings::default();
+        // at 20 °C only the temperature's: alpha u_T
+        assert!((b.expansion_u(20.0) - 11.5e-6 * 0.5).abs() < 1e-18);
+        // 5 K off: the coefficient's 10 % / √3 of alpha, times 5 K, adds
+        let u_alpha = 0.1 * 11.5e-6 / 3f64.sqrt();
+        let want = ((11.5e-6 * 0.5f64).powi(2) + (5.0 * u_alpha).powi(2)).sqrt();
+        assert!((b.expansion_u(25.0) - want).abs() < 1e-18);
+        // refraction: 0.93 ppm/K x 0.2, 0.27 ppm/hPa x 1, 0.008 ppm/% x 5
+        let u = b.refraction_u(1013.25, 20.0, 50.0) * 1e6;
+        let want = ((0.93f64 * 0.2).powi(2) + 0.27f64.powi(2) + (0.0085f64 * 5.0).powi(2)).sqrt();
+        assert!((u - want).abs() < 0.01, "{u} ppm against {want}");
+        let bad = TrackerMpe { distance_um: 0.0, ..leica() };
+        assert!(bad.check().is_err() && leica().check().is_ok());
+    }
+
+    fn leica() -> TrackerMpe {
+        TrackerMpe {
+            distance_um: 10.0,
+            distance_um_per_m: 0.3,
+            transverse_um: 15.0,
+            transverse_um_per_m: 6.0,
+            distribution: Distribution::Rectangular,
+        }
     }
 
     #[test]

@@ -74,7 +74,7 @@ fn poses(m: &Machine, truth: &[f64], count: usize, rng: &mut ChaCha8Rng) -> Vec<
             let p = meta::kinematics::pose(m, truth, &q);
             let sag = 0.3 * q[1].to_radians().sin();
             let y = [p[0] + noise.sample(rng), p[1] + noise.sample(rng), p[2] + sag + noise.sample(rng), 0.0, 0.0, 1.0];
-            Observation { q, y, std: None, rot: None, axes: None }
+            Observation { q, y, std: None, rot: None, axes: None, cov: None }
         })
         .collect()
 }

@@ -26,7 +26,14 @@ fn identification_matches_scipy_least_squares() {
         for (k, &j) in order.iter().enumerate() {
             q[j] = v[k];
         }
-        obs.push(Observation { q, y: [v[5], v[6], v[7], v[8], v[9], v[10]], std: None, rot: None, axes: None });
+        obs.push(Observation {
+            q,
+            y: [v[5], v[6], v[7], v[8], v[9], v[10]],
+            std: None,
+            rot: None,
+            axes: None,
+            cov: None,
+        });
     }
     assert_eq!(obs.len(), 100);
     let reference: Reference =

@@ -48,6 +48,10 @@ pub struct Args {
     /// The solver's lambda update: nielsen (default), or gavin (the paper's).
     #[arg(long, value_enum, default_value = "nielsen")]
     pub lambda_rule: crate::identify::LambdaRule,
+    /// Judge the corrected machine against a tolerance (mm; ISO 14253-1): `0.05`
+    /// (volumetric) or `volumetric=0.05,axis=0.03`. Exit 6: does not conform; 7: not proven.
+    #[arg(long, value_parser = super::parse_tolerance)]
+    pub tolerance: Option<crate::accuracy::Tolerance>,
 }
 
 /// The lines `meta fit` prints.
@@ -133,6 +137,17 @@ pub fn summary(machine: &Machine, rep: &FitReport, warnings: &[String], dir: &Pa
             s += &format!("; bootstrap/covariance std outside {lo}..{hi} for {}\n", flagged.join(", "));
         }
     }
+    if let Some(u) = &rep.uncertainty {
+        if let Some(w) = crate::fit::tcp_map::worst(&u.map) {
+            s += &format!(
+                "uncertainty: TCP U (k = 2) up to {:.4} mm over the workspace, {:.4} mm at the measured poses (uncertainty.json, tcp_map.parquet)\n",
+                w.expanded_worst, u.measured_max_u
+            );
+        }
+        if let Some(c) = &u.conformity {
+            s += &format!("{}\n", super::conformity_line(c));
+        }
+    }
     for w in warnings {
         s += &format!("warning: {w}\n");
     }
@@ -157,9 +172,11 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         },
         loss: args.loss,
         rule: args.lambda_rule,
+        tolerance: args.tolerance,
     };
     let progress = super::progress::Terminal::new();
     let f = crate::fit::fit_dataset(&args.dataset, machine.as_ref(), &request, &progress)?;
     say!("{}", summary(&f.machine, &f.report, &f.warnings, &args.dataset));
-    Ok(Outcome::Done)
+    let conformity = f.report.uncertainty.as_ref().and_then(|u| u.conformity.as_ref());
+    Ok(Outcome::of_conformity(conformity.into_iter()))
 }

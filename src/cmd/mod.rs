@@ -48,6 +48,50 @@ pub enum Outcome {
     Drift,
     /// A nightly run could not process some sessions (the others were processed).
     SessionsFailed,
+    /// A toleranced session does not conform (ISO 14253-1: proven outside).
+    DoesNotConform,
+    /// A toleranced session's conformity is not proven either way.
+    NotProven,
+}
+
+impl Outcome {
+    /// The outcome of sessions' decisions: a proven failure over an unproven one.
+    pub fn of_conformity<'a>(
+        decisions: impl Iterator<Item = &'a crate::dataset::uncertainty_json::Conformity>,
+    ) -> Outcome {
+        use crate::accuracy::Decision;
+        match crate::fit::conformity::overall(decisions.map(|c| c.decision)) {
+            Decision::Conforms => Outcome::Done,
+            Decision::NotProven => Outcome::NotProven,
+            Decision::DoesNotConform => Outcome::DoesNotConform,
+        }
+    }
+}
+
+/// The tolerance's decision in one line: `CONFORMS` / `DOES NOT CONFORM` / `NOT
+/// PROVEN`, each figure's value, U and limit.
+pub fn conformity_line(c: &crate::dataset::uncertainty_json::Conformity) -> String {
+    let figures: Vec<String> = c
+        .figures
+        .iter()
+        .map(|f| {
+            format!(
+                "{} {:.4} mm (U {:.4} mm at {}) against {} mm: {}",
+                f.figure,
+                f.value_mm,
+                f.expanded_mm,
+                f.pose,
+                f.limit_mm,
+                f.decision.as_str()
+            )
+        })
+        .collect();
+    format!("tolerance (ISO 14253-1): {}; {}", c.decision.as_str().to_uppercase(), figures.join("; "))
+}
+
+/// A tolerance flag: `0.05` (volumetric, mm) or `volumetric=0.05,axis=0.03`.
+pub fn parse_tolerance(s: &str) -> Result<crate::accuracy::Tolerance, String> {
+    crate::accuracy::Tolerance::parse(s)
 }
 
 fn number(p: &str) -> Result<f64, String> {

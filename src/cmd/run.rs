@@ -21,7 +21,9 @@ macro_rules! say {
 #[command(
     after_help = "Exit codes: 0 all good; 1 failure (I/O, internal); 2 wrong usage; 3 data error (a bad input file, \
 a session that could not be processed); 4 drift alarm (a session processed by this run is out of control: a shift or a \
-trend of its parameters against the in-control reference); 5 another run holds the lock."
+trend of its parameters against the in-control reference); 5 another run holds the lock; 6 a session does not \
+conform to the pipeline's [tolerance] (ISO 14253-1); 7 a session's conformity is not proven. A drift alarm goes over 6 \
+and 7, and they over a failed session."
 )]
 pub struct Args {
     /// Pipeline file; default: pipelines/demo.toml (the source checkout's demo), else
@@ -42,6 +44,10 @@ pub struct Args {
     pub folds: Option<usize>,
     #[arg(long, value_parser = super::parse_bootstrap)]
     pub bootstrap: Option<usize>,
+    /// Judge the corrected machine against a tolerance (mm; ISO 14253-1), over the
+    /// pipeline's [tolerance]: `0.05` (volumetric) or `volumetric=0.05,axis=0.03`.
+    #[arg(long, value_parser = super::parse_tolerance)]
+    pub tolerance: Option<crate::accuracy::Tolerance>,
     /// After a documented maintenance: start a new in-control reference at this
     /// session (nightly pipelines); the sessions from it on are its baseline.
     #[arg(long, value_name = "SESSION")]
@@ -56,6 +62,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         seed: args.seed,
         folds: args.folds,
         bootstrap: args.bootstrap,
+        tolerance: args.tolerance,
     };
     let path = match args.pipeline {
         Some(p) => p,
@@ -190,8 +197,9 @@ fn single(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
     let reports = p.reports_dir();
     let progress = super::progress::Terminal::new();
     let run = crate::pipeline::run_session(&p.raw, &processed, &reports, p, machine, &[], &progress)?;
-    print_session(&run.summary(&p.raw, &processed, &reports));
-    Ok(Outcome::Done)
+    let summary = run.summary(&p.raw, &processed, &reports);
+    print_session(&summary);
+    Ok(Outcome::of_conformity(summary.conformity.iter()))
 }
 
 /// What one processed session gave: its warnings and rejects (stderr), the ingest,
@@ -218,6 +226,9 @@ fn print_session(s: &crate::pipeline::SessionSummary) {
     }
     for w in &s.warnings {
         say!("warning: {w}");
+    }
+    if let Some(c) = &s.conformity {
+        say!("{}", super::conformity_line(c));
     }
     say!("report: {}", s.reports.join("report.md").display());
 }
@@ -275,8 +286,11 @@ fn nightly(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
     if p.mode == Mode::Nightly {
         say!("drift report: {}", p.reports_dir().join("drift/drift.md").display());
     }
+    let conformity = Outcome::of_conformity(out.summaries.iter().filter_map(|s| s.conformity.as_ref()));
     Ok(if !out.alarms.is_empty() || !out.too_many_rejected.is_empty() {
         Outcome::Drift
+    } else if conformity != Outcome::Done {
+        conformity
     } else if !out.failed.is_empty() {
         Outcome::SessionsFailed
     } else {

@@ -216,6 +216,9 @@ pub struct ModelSelection {
 
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FitJson {
+    /// The tolerance's decision (ISO 14253-1), where one is set.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub conformity: Option<super::uncertainty_json::Conformity>,
     pub schema: u32,
     /// meta version and git commit.
     pub written_by: String,

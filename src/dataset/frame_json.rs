@@ -85,6 +85,12 @@ pub struct FrameJson {
     pub options: serde_json::Value,
     pub inputs: Vec<InputHash>,
     pub warnings: Vec<String>,
+    /// The tracker as the session's `[tracker]` describes it (its MPE weighs the fit).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub instrument: Option<crate::uncertainty::Instrument>,
+    /// The uncertainty budget's settings where the session or the pipeline gave them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<crate::uncertainty::BudgetSettings>,
 }
 
 pub fn read(path: &Path) -> anyhow::Result<FrameJson> {

@@ -15,6 +15,7 @@ pub mod fitted;
 pub mod frame_json;
 pub mod json;
 pub mod records;
+pub mod uncertainty_json;
 
 use crate::error::{DataError, io_reason};
 use crate::machine::Machine;
@@ -23,6 +24,7 @@ use std::path::{Path, PathBuf};
 pub use fit_json::FitJson;
 pub use frame_json::FrameJson;
 pub use records::{PointRole, PointRow, PoseRow, Reject, Set};
+pub use uncertainty_json::{TCP_MAP, UNCERTAINTY, UncertaintyJson};
 
 /// Version of the dataset's files. A reader refuses another version with a message
 /// to run the stage that writes them again.
@@ -70,6 +72,8 @@ pub const KIND: crate::atomic::Kind = crate::atomic::Kind {
         FIT,
         RUN,
         RUN_KEY,
+        UNCERTAINTY,
+        TCP_MAP,
     ],
     proof: &[FRAME, FIT],
 };
@@ -77,7 +81,7 @@ pub const KIND: crate::atomic::Kind = crate::atomic::Kind {
 /// The files ingest writes, in the order it writes them (`frame.json` last).
 pub const INGEST_FILES: [&str; 5] = [POSES, POINTS, REJECTS, MACHINE, FRAME];
 /// The files fit writes beside them (`fit.json` last: it is the fit's commit point).
-pub const FIT_FILES: [&str; 7] = [PARAMS, CORRELATION, COVARIANCE, RESIDUALS, CV, BOOTSTRAP, FIT];
+pub const FIT_FILES: [&str; 9] = [PARAMS, CORRELATION, COVARIANCE, RESIDUALS, CV, BOOTSTRAP, TCP_MAP, UNCERTAINTY, FIT];
 
 /// Which machine a dataset was ingested with.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

@@ -30,6 +30,7 @@ pub fn calibrate(
     let mut settings = Settings::new(machine, request)?;
     let policy = FramePolicy::of(frame, poses);
     policy.prepare(frame, machine, poses, &mut settings).map_err(crate::error::DataError)?;
+    super::assess::weigh_by_instrument(frame, poses);
     let mut warnings = Vec::new();
     let mut selection = None;
     if machine.identify == Selection::Auto {
@@ -57,6 +58,8 @@ pub fn calibrate(
         super::run(machine, poses, &settings, progress).map_err(|e| crate::error::DataError(e.to_string()))?;
     policy.finish(&mut report);
     report.selection = selection;
+    report.uncertainty =
+        Some(super::assess::assess(machine, frame, poses, &report, &settings, request.tolerance.as_ref())?);
     warnings.extend(super::warnings::warnings(machine, poses, &report));
     Ok(Calibration { report, settings, warnings })
 }

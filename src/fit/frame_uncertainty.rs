@@ -68,15 +68,13 @@ pub fn propagate(
     let lin = problem.linearise(&fit.params);
     let m = fit.free.len();
     let n = 6 * obs.len();
-    let w: Vec<f64> = sigma.iter().map(|s| 1.0 / s).collect();
-    // response of the parameters to a unit shift of the data
+    // response of the parameters to a unit shift of the data, weighed as the fit
+    // weighs the poses
     let response = |dy: &dyn Fn(&Observation) -> [f64; 6]| -> DVector<f64> {
         let mut v = DVector::zeros(n);
         for (i, o) in obs.iter().enumerate() {
-            let d = dy(o);
-            for r in 0..6 {
-                v[6 * i + r] = d[r] * w[r];
-            }
+            let d = problem.weigh_shift(i, dy(o));
+            v.rows_mut(6 * i, 6).copy_from_slice(&d);
         }
         &fit.covariance * (&lin.jt * v)
     };

@@ -6,7 +6,10 @@
 //! the results are collected in index order, so that they do not depend on the number
 //! of threads. A fold or replicate that does not converge is kept with its reason.
 
+pub mod assess;
+pub mod budget;
 pub mod calibrate;
+pub mod conformity;
 pub mod frame_policy;
 pub mod frame_uncertainty;
 pub mod output;
@@ -14,8 +17,10 @@ pub mod resample;
 pub mod reverify;
 pub mod select;
 pub mod stage;
+pub mod tcp_map;
 pub mod tcp_uncertainty;
 pub mod thresholds;
+pub mod uncertainty_output;
 pub mod verify;
 pub mod warnings;
 
@@ -53,7 +58,7 @@ impl From<crate::dataset::PoseRow> for PoseIn {
             source: r.source.to_string(),
             line: r.line,
             env: r.env,
-            obs: Observation { y: r.y(), std: r.std, rot: r.rot, axes: None, q: r.q },
+            obs: Observation { y: r.y(), std: r.std, rot: r.rot, axes: None, cov: None, q: r.q },
         }
     }
 }
@@ -93,6 +98,9 @@ pub struct Request {
     pub loss: Loss,
     /// The solver's lambda rule (Nielsen's by default; Gavin's is the paper's).
     pub rule: identify::LambdaRule,
+    /// Tolerances the verify poses are judged against (ISO 14253-1).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tolerance: Option<crate::accuracy::Tolerance>,
 }
 
 /// The most bootstrap replicates a fit runs (about 2 minutes of a demo session on two
@@ -213,6 +221,9 @@ pub struct FitReport {
     /// Table 4 of the fit of all identify poses, before any rejection (None when
     /// nothing was rejected).
     pub verification_before_rejection: Option<Table4>,
+    /// The uncertainty budget, the TCP map and the tolerance's decision (set by
+    /// [`calibrate::calibrate`]; None from [`run`] alone).
+    pub uncertainty: Option<assess::Assessment>,
 }
 
 impl FitReport {
@@ -392,6 +403,7 @@ pub fn run(
         flagged_verify,
         verification_unflagged: tables.unflagged,
         verification_before_rejection: tables.before_rejection,
+        uncertainty: None,
     })
 }
 

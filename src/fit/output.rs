@@ -168,6 +168,7 @@ pub fn fit_json(
         inputs: inputs.to_vec(),
         outputs: Vec::new(),
         model_selection: rep.selection.clone(),
+        conformity: rep.uncertainty.as_ref().and_then(|u| u.conformity.clone()),
     }
 }
 
@@ -202,6 +203,11 @@ pub fn write_all(
     staged.extend(fit_rejects(poses, rep).into_iter().map(|r| (dataset::records::STAGE_FIT.to_string(), r)));
     let staged: Vec<(&str, crate::dataset::Reject)> = staged.iter().map(|(s, r)| (s.as_str(), r.clone())).collect();
     table::write_parquet(&path, &mut dataset::records::rejects_frame_staged(&staged)?)?;
+    if let Some(a) = &rep.uncertainty {
+        table::write_parquet(&dir.join(dataset::TCP_MAP), &mut super::uncertainty_output::map_frame(machine, a)?)?;
+        let u = super::uncertainty_output::json(machine, &rep.fit.free, &rep.fit.identified, a, None);
+        crate::atomic::write(&dir.join(dataset::UNCERTAINTY), dataset::json::to_string(&u)?.as_bytes())?;
+    }
     let mut json = fit_json(machine, poses, rep, settings, inputs, warnings);
     // the tables' identity: fit.json, written last, says which tables are this fit's
     for name in [
@@ -211,7 +217,12 @@ pub fn write_all(
         dataset::RESIDUALS,
         dataset::CV,
         dataset::BOOTSTRAP,
+        dataset::TCP_MAP,
+        dataset::UNCERTAINTY,
     ] {
+        if !dir.join(name).exists() {
+            continue;
+        }
         json.outputs.push(dataset::hash(name, &dataset::read_bytes(&dir.join(name), "fit")?));
     }
     let json = dataset::json::to_string(&json)?;

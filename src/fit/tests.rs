@@ -149,7 +149,7 @@ fn frame_uncertainty_propagates_as_a_refit_of_rotated_poses_says() {
         .map(|o| {
             let (x, y) = rot(o.y[0], o.y[1]);
             let (i, j) = rot(o.y[3], o.y[4]);
-            Observation { q: o.q.clone(), y: [x, y, o.y[2], i, j, o.y[5]], std: None, rot: None, axes: None }
+            Observation { q: o.q.clone(), y: [x, y, o.y[2], i, j, o.y[5]], std: None, rot: None, axes: None, cov: None }
         })
         .collect();
     let p2 = Problem::new(&m, &turned, m.identified(), m.sigma).unwrap();

@@ -34,9 +34,31 @@ pub struct Observation {
     /// the sigmas are along the machine's axes, so the position and tool-axis
     /// residuals are weighed in their components along these.
     pub axes: Option<nalgebra::Matrix3<f64>>,
+    /// The position's covariance (mm², in the coordinates of `y`) where an instrument
+    /// model gives one (a tracker's MPE along and across its beam,
+    /// [`crate::uncertainty::TrackerMpe::point_covariance`]): it weighs the position
+    /// rows in place of the x y z sigmas, with `std` added on its diagonal.
+    pub cov: Option<nalgebra::Matrix3<f64>>,
 }
 
 impl Observation {
+    /// The whitening of the position rows where the observation has a covariance:
+    /// `L^-1` with `L L'` the covariance in the components the residual is in (along
+    /// `axes` where given). None without one, or where it is not positive definite.
+    pub fn position_whitener(&self) -> Option<nalgebra::Matrix3<f64>> {
+        let mut c = self.cov?;
+        if let Some(s) = self.std {
+            for k in 0..3 {
+                c[(k, k)] += s[k] * s[k];
+            }
+        }
+        let c = match self.axes {
+            Some(a) => a.transpose() * c * a,
+            None => c,
+        };
+        nalgebra::Cholesky::new(c)?.l().try_inverse()
+    }
+
     /// The sigmas of this observation's components.
     pub fn sigma(&self, sigma: &Sigma) -> Sigma {
         match self.std {
@@ -102,6 +124,10 @@ pub enum IdentifyError {
     #[error("pose {index} has a value that is not a finite number")]
     NonFinite { index: usize },
     #[error(
+        "pose {index}'s position covariance is not positive definite: check the [tracker] mpe terms (each >= 0, not all zero)"
+    )]
+    BadCovariance { index: usize },
+    #[error(
         "{with} of {poses} poses measure an orientation and the others do not: measure it on every pose, or on none (drop the orientation columns)"
     )]
     MixedOrientation { with: usize, poses: usize },
@@ -126,6 +152,7 @@ impl crate::error::Classified for IdentifyError {
             | IdentifyError::TooFewPoses { .. }
             | IdentifyError::JointCount { .. }
             | IdentifyError::NonFinite { .. }
+            | IdentifyError::BadCovariance { .. }
             | IdentifyError::MixedOrientation { .. }
             | IdentifyError::NothingFree
             | IdentifyError::NotIdentifiable(_)
@@ -163,9 +190,13 @@ impl<'a> Problem<'a> {
                 .chain(o.y.iter())
                 .chain(o.std.iter().flatten())
                 .chain(o.rot.iter().flatten())
+                .chain(o.cov.iter().flat_map(|c| c.iter()))
                 .any(|v| !v.is_finite())
             {
                 return Err(IdentifyError::NonFinite { index });
+            }
+            if o.cov.is_some() && o.position_whitener().is_none() {
+                return Err(IdentifyError::BadCovariance { index });
             }
         }
         let with = obs.iter().filter(|o| o.rot.is_some()).count();
@@ -189,7 +220,10 @@ impl<'a> Problem<'a> {
         let rounding = obs
             .iter()
             .flat_map(|o| {
-                let s = o.sigma(&sigma);
+                let mut s = o.sigma(&sigma);
+                if let Some(c) = o.cov {
+                    (0..3).for_each(|k| s[k] = c[(k, k)].sqrt());
+                }
                 (0..6).map(move |r| 16.0 * f64::EPSILON * o.y[r].abs().max(1.0) / s[r])
             })
             .collect();
@@ -260,13 +294,45 @@ impl<'a> Problem<'a> {
                 Some(a) => along_axes(&a, r6, block, m, !self.rotation),
                 None => r6,
             };
+            let r6 = whiten_position(o, r6, block, m);
             for (r, row) in block.chunks_exact_mut(m).enumerate() {
-                rw[6 * i + r] = r6[r] * w[r] * pw;
-                row.iter_mut().for_each(|v| *v *= w[r] * pw);
+                let wr = if r < 3 && o.cov.is_some() { pw } else { w[r] * pw };
+                rw[6 * i + r] = r6[r] * wr;
+                row.iter_mut().for_each(|v| *v *= wr);
             }
         }
         Linearised { rw, jt }
     }
+
+    /// A shift `dy` of pose `i`'s measurement (x y z i j k, in the coordinates of `y`)
+    /// as its weighted residual rows move with it: the rows the parameters answer to
+    /// (`dθ = C J'W dy`), weighed exactly as [`Problem::linearise`] weighs them.
+    pub fn weigh_shift(&self, i: usize, dy: [f64; 6]) -> [f64; 6] {
+        let o = &self.obs[i];
+        let w = if o.std.is_some() { o.sigma(&self.sigma).map(|s| 1.0 / s) } else { self.sigma.map(|s| 1.0 / s) };
+        let pw = self.pose_weights.as_ref().map_or(1.0, |p| p[i].sqrt());
+        let mut none: [f64; 0] = [];
+        let r6 = match o.axes {
+            Some(a) => along_axes(&a, dy, &mut none, 0, !self.rotation),
+            None => dy,
+        };
+        let r6 = whiten_position(o, r6, &mut none, 0);
+        std::array::from_fn(|r| r6[r] * if r < 3 && o.cov.is_some() { pw } else { w[r] * pw })
+    }
+}
+
+/// The position rows of a residual and its Jacobian block (row-major, `m` columns)
+/// whitened by the observation's covariance, where it has one.
+fn whiten_position(o: &Observation, r: Pose, block: &mut [f64], m: usize) -> Pose {
+    let Some(l_inv) = o.position_whitener() else { return r };
+    let v = l_inv * nalgebra::Vector3::new(r[0], r[1], r[2]);
+    for c in 0..m {
+        let col = l_inv * nalgebra::Vector3::new(block[c], block[m + c], block[2 * m + c]);
+        for k in 0..3 {
+            block[k * m + c] = col[k];
+        }
+    }
+    [v[0], v[1], v[2], r[3], r[4], r[5]]
 }
 
 /// `log(R_model' R_measured)` (rad, tool frame) of a measured rotation vector `rot`.

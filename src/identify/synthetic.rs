@@ -47,7 +47,7 @@ pub fn model_frame_observations(
                     y[r] += gauss(rng, s[r]);
                 }
             }
-            Observation { q: q.clone(), y, std: None, rot: None, axes: None }
+            Observation { q: q.clone(), y, std: None, rot: None, axes: None, cov: None }
         })
         .collect()
 }

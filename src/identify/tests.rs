@@ -157,13 +157,19 @@ fn a_fit_that_cannot_converge_says_why() {
 #[test]
 fn bad_problems_are_errors_not_panics() {
     let m = compound5();
-    let obs =
-        vec![Observation { q: vec![0.0; 5], y: [0.0, 0.0, 0.0, 0.0, 0.0, 1.0], std: None, rot: None, axes: None }];
+    let obs = vec![Observation {
+        q: vec![0.0; 5],
+        y: [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        std: None,
+        rot: None,
+        axes: None,
+        cov: None,
+    }];
     assert!(matches!(Problem::new(&m, &obs, m.identified(), m.sigma), Err(IdentifyError::TooFewPoses { .. })));
     assert!(matches!(Problem::new(&m, &[], m.identified(), m.sigma), Err(IdentifyError::NoPoses)));
-    let bad = vec![Observation { q: vec![0.0; 4], y: [0.0; 6], std: None, rot: None, axes: None }; 10];
+    let bad = vec![Observation { q: vec![0.0; 4], y: [0.0; 6], std: None, rot: None, axes: None, cov: None }; 10];
     assert!(matches!(Problem::new(&m, &bad, m.identified(), m.sigma), Err(IdentifyError::JointCount { .. })));
-    let nan = vec![Observation { q: vec![f64::NAN; 5], y: [0.0; 6], std: None, rot: None, axes: None }; 10];
+    let nan = vec![Observation { q: vec![f64::NAN; 5], y: [0.0; 6], std: None, rot: None, axes: None, cov: None }; 10];
     assert!(matches!(Problem::new(&m, &nan, m.identified(), m.sigma), Err(IdentifyError::NonFinite { .. })));
     assert!(matches!(Problem::new(&m, &nan, vec![], m.sigma), Err(IdentifyError::NothingFree)));
 }
@@ -217,8 +223,8 @@ fn a_point_std_adds_to_the_sigmas_in_quadrature() {
     let q = vec![-100.0, -50.0, -20.0, 1.0, -2.0];
     let f = crate::kinematics::pose(&m, &m.nominal(), &q);
     let y = [f[0] + 0.1, f[1] + 0.1, f[2] + 0.1, f[3], f[4], f[5]];
-    let plain = vec![Observation { q: q.clone(), y, std: None, rot: None, axes: None }; 20];
-    let with = vec![Observation { q, y, std: Some([0.04, 0.0, 0.12]), rot: None, axes: None }; 20];
+    let plain = vec![Observation { q: q.clone(), y, std: None, rot: None, axes: None, cov: None }; 20];
+    let with = vec![Observation { q, y, std: Some([0.04, 0.0, 0.12]), rot: None, axes: None, cov: None }; 20];
     let lin = |obs: &[Observation]| Problem::new(&m, obs, m.identified(), m.sigma).unwrap().linearise(&m.nominal());
     let (a, b) = (lin(&plain), lin(&with));
     for (r, s) in [(0usize, 0.04f64), (1, 0.0), (2, 0.12)] {
@@ -243,7 +249,7 @@ fn the_rotation_residuals_jacobian_is_the_numeric_derivative() {
             let (f, r) = chain.pose_and_rotation(q);
             let turn = crate::kinematics::so3::exp(&nalgebra::Vector3::new(0.2, -0.15, 0.17));
             let v = crate::kinematics::so3::log(&(r * turn));
-            Observation { q: q.clone(), y: f, std: None, rot: Some([v[0], v[1], v[2]]), axes: None }
+            Observation { q: q.clone(), y: f, std: None, rot: Some([v[0], v[1], v[2]]), axes: None, cov: None }
         })
         .collect();
     let problem = Problem::new(&m, &obs, m.identified(), m.sigma).unwrap();
@@ -311,7 +317,8 @@ fn jacobian_is_numeric(problem: &Problem, p0: &[f64]) {
 fn poses_with_and_without_an_orientation_are_refused_together() {
     let m = compound5();
     let q = vec![0.0; 5];
-    let mut obs = vec![Observation { q, y: [0.0, 0.0, 0.0, 0.0, 0.0, 1.0], std: None, rot: None, axes: None }; 10];
+    let mut obs =
+        vec![Observation { q, y: [0.0, 0.0, 0.0, 0.0, 0.0, 1.0], std: None, rot: None, axes: None, cov: None }; 10];
     obs[3].rot = Some([0.0; 3]);
     let e = Problem::new(&m, &obs, m.identified(), m.sigma).unwrap_err();
     assert!(e.to_string().contains("1 of 10 poses measure an orientation"), "{e}");

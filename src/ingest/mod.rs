@@ -45,7 +45,7 @@ pub fn observations(poses: &[session::PoseRow], set: axes::Set) -> Vec<Observati
     poses
         .iter()
         .filter(|p| p.set == set)
-        .map(|p| Observation { q: p.q.clone(), y: p.y(), std: None, rot: None, axes: None })
+        .map(|p| Observation { q: p.q.clone(), y: p.y(), std: None, rot: None, axes: None, cov: None })
         .collect()
 }
 

@@ -49,6 +49,9 @@ pub struct IngestOptions {
     pub tracker: super::tracker_log::TrackerOptions,
     /// A session given as one table of poses (`[table]` of `dataset.toml`).
     pub table: Option<super::table_session::TableSpec>,
+    /// The uncertainty budget's Type B settings (`[uncertainty]`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<crate::uncertainty::BudgetSettings>,
 }
 
 impl Default for IngestOptions {
@@ -62,6 +65,7 @@ impl Default for IngestOptions {
             axes_file: "axes.csv".into(),
             tracker: Default::default(),
             table: None,
+            uncertainty: None,
         }
     }
 }
@@ -83,6 +87,8 @@ pub struct IngestLayer {
     pub tracker: Option<super::tracker_log::TrackerOptions>,
     /// A session given as one table of poses.
     pub table: Option<super::table_session::TableSpec>,
+    /// The uncertainty budget's Type B settings.
+    pub uncertainty: Option<crate::uncertainty::BudgetSettings>,
     /// Tracker clock minus machine clock (s): `meta ingest --clock-offset`, over the
     /// `[tracker]` table's (a flag only: not read from a file).
     #[serde(skip_deserializing)]
@@ -119,6 +125,10 @@ impl IngestOptions {
         if let Some(t) = &l.tracker {
             t.check().map_err(|e| format!("{from}: [tracker] {e}"))?;
             self.tracker = *t;
+        }
+        if let Some(u) = &l.uncertainty {
+            u.check().map_err(|e| format!("{from}: [uncertainty] {e}"))?;
+            self.uncertainty = Some(*u);
         }
         if let Some(c) = l.clock_offset_s {
             self.tracker.clock_offset_s = c;

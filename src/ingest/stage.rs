@@ -10,6 +10,7 @@ use crate::error::{DataError, io_reason};
 use crate::machine::Machine;
 use crate::progress::Progress;
 use crate::table;
+use crate::uncertainty::Instrument;
 use std::path::Path;
 
 /// What a session folder may carry in `dataset.toml`: a layer of its ingest settings.
@@ -310,7 +311,23 @@ pub fn frame_json(machine: &Machine, ing: &Ingested, opts: &IngestOptions, input
         options: serde_json::to_value(opts).unwrap_or_default(),
         inputs: inputs.to_vec(),
         warnings: ing.warnings.clone(),
+        instrument: instrument(&opts.tracker, f),
+        uncertainty: opts.uncertainty,
     }
+}
+
+/// The session's tracker where `[tracker]` gives its MPE, with its position carried
+/// into the base frame as the points are (`R (p - O)`).
+fn instrument(t: &super::tracker_log::TrackerOptions, f: &super::frame::BaseFrame) -> Option<Instrument> {
+    let mpe = t.mpe?;
+    let at = t.position_mm.unwrap_or([0.0; 3]);
+    let base = f.to_base(&nalgebra::Vector3::from(at));
+    Some(Instrument {
+        mpe,
+        position_tracker_mm: at,
+        position_base_mm: [base.x, base.y, base.z],
+        smr_centring_um: t.smr_centring_um,
+    })
 }
 
 /// Write the dataset's ingest files into `dir` (a staging folder: the caller swaps

@@ -32,11 +32,31 @@ pub struct TrackerOptions {
     /// A larger 3-D spread (rms of the per-axis std, mm) rejects the pose: the machine
     /// was still moving or the beam was disturbed.
     pub max_spread_mm: f64,
+    /// The tracker's MPE (A + B L along and across the beam): each point's covariance
+    /// then weighs the fit in place of the machine file's x y z sigmas, and the
+    /// uncertainty budget carries it (docs/uncertainty.md).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mpe: Option<crate::uncertainty::TrackerMpe>,
+    /// Where the tracker stood, in the measurement's coordinates (mm; default its own
+    /// origin, as a tracker's exports are).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub position_mm: Option<[f64; 3]>,
+    /// The SMR's centring error bound (µm; the MPE's distribution).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub smr_centring_um: Option<f64>,
 }
 
 impl Default for TrackerOptions {
     fn default() -> Self {
-        TrackerOptions { settle_s: 1.0, clock_offset_s: 0.0, min_samples: 10, max_spread_mm: 0.02 }
+        TrackerOptions {
+            settle_s: 1.0,
+            clock_offset_s: 0.0,
+            min_samples: 10,
+            max_spread_mm: 0.02,
+            mpe: None,
+            position_mm: None,
+            smr_centring_um: None,
+        }
     }
 }
 
@@ -55,6 +75,21 @@ impl TrackerOptions {
                 "min_samples = {} and max_spread_mm = {} must be positive",
                 self.min_samples, self.max_spread_mm
             ));
+        }
+        if let Some(m) = &self.mpe {
+            m.check()?;
+        }
+        if self.position_mm.is_some_and(|p| p.iter().any(|v| !(v.abs() < 1e7))) {
+            return Err(format!(
+                "position_mm = {:?} must be three numbers of mm",
+                self.position_mm.unwrap_or_default()
+            ));
+        }
+        if self.smr_centring_um.is_some_and(|u| !(u.is_finite() && u >= 0.0)) {
+            return Err(format!("smr_centring_um = {:?} must be a number of µm >= 0", self.smr_centring_um));
+        }
+        if self.mpe.is_none() && (self.position_mm.is_some() || self.smr_centring_um.is_some()) {
+            return Err("position_mm and smr_centring_um describe a tracker whose mpe is given: add mpe = { distance_um = .., distance_um_per_m = .., transverse_um = .., transverse_um_per_m = .. }".into());
         }
         Ok(())
     }

@@ -57,7 +57,9 @@ impl Criterion {
 /// their identifiability are taken at.
 fn nominal_observations(machine: &Machine, nominal: &[f64], qs: &[Vec<f64>]) -> Vec<Observation> {
     let chain = crate::kinematics::Chain::new(machine, nominal);
-    qs.iter().map(|q| Observation { q: q.clone(), y: chain.pose(q), std: None, rot: None, axes: None }).collect()
+    qs.iter()
+        .map(|q| Observation { q: q.clone(), y: chain.pose(q), std: None, rot: None, axes: None, cov: None })
+        .collect()
 }
 
 /// The joint vector of P' for the pose `q`: the tip moved by `retract` along the tool
@@ -493,44 +495,10 @@ pub fn stroke_grid(strokes: &[(f64, f64)], ranges: &[(f64, f64)], most: usize) -
     let fits = |l: usize| l.checked_pow(k).is_some_and(|n| n <= most);
     // more levels do not help: with 4 or 5, compound5's 60 poses came out the same
     let Some(levels) = [3, 2].into_iter().find(|&l| fits(l)) else { return Vec::new() };
-    (0..levels.pow(k))
-        .map(|g| {
-            let mut c = g;
-            strokes
-                .iter()
-                .map(|&(lo, hi)| {
-                    let v = lo + (hi - lo) * (c % levels) as f64 / (levels - 1) as f64;
-                    c /= levels;
-                    v
-                })
-                .collect()
-        })
-        .collect()
+    crate::stats::grid(&strokes, levels)
 }
 
-/// `n` points of the Halton sequence (bases 2, 3, 5, ...) scaled into `strokes`,
-/// skipping the first `skip` (a seed's offset).
-pub fn halton(strokes: &[(f64, f64)], n: usize, skip: usize) -> Vec<Vec<f64>> {
-    const PRIMES: [u64; 12] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37];
-    let radical = |mut i: u64, b: u64| {
-        let (mut f, mut r) = (1.0, 0.0);
-        while i > 0 {
-            f /= b as f64;
-            r += f * (i % b) as f64;
-            i /= b;
-        }
-        r
-    };
-    (0..n)
-        .map(|k| {
-            strokes
-                .iter()
-                .enumerate()
-                .map(|(d, &(lo, hi))| lo + (hi - lo) * radical((k + skip + 1) as u64, PRIMES[d % PRIMES.len()]))
-                .collect()
-        })
-        .collect()
-}
+pub use crate::stats::halton;
 
 #[cfg(test)]
 mod tests;

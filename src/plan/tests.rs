@@ -119,7 +119,7 @@ fn tip_measured_fits(m: &Machine, free: &[usize], qs: &[Vec<f64>], retract: f64,
                     let back = p + a * retract + nalgebra::Vector3::new(noise(0), noise(1), noise(2));
                     let axis = (back - tip).normalize();
                     let y = [tip.x, tip.y, tip.z, axis.x, axis.y, axis.z];
-                    Observation { q: q.clone(), y, std: None, rot: None, axes: None }
+                    Observation { q: q.clone(), y, std: None, rot: None, axes: None, cov: None }
                 })
                 .collect();
             let problem = Problem::new(m, &obs, free.to_vec(), m.sigma).unwrap();

@@ -237,6 +237,7 @@ pub fn observations_known_frame(session: &Session, placement: &Placement, set: S
                 std: None,
                 rot: None,
                 axes: None,
+                cov: None,
             })
         })
         .collect()
