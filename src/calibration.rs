@@ -114,6 +114,11 @@ impl Calibrated {
             rejects,
             fit: fit::output::fit_json(&s.machine, &self.poses, rep, &c.settings, &s.frame.inputs, &c.warnings),
             frame: s.frame.clone(),
+            uncertainty: rep
+                .uncertainty
+                .as_ref()
+                .map(|a| fit::uncertainty_output::json(&s.machine, &rep.fit.free, &rep.fit.identified, a, None)),
+            tcp_map: rep.uncertainty.as_ref().map_or_else(Vec::new, fit::uncertainty_output::rows),
         }
     }
 

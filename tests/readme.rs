@@ -29,6 +29,7 @@
 //! | `meta plan --nc-dialect`: machine coordinates and each dialect's dwell unit | `nc_dialects::*` |
 //! | `meta verify`: the chain kept, the frames identified again, `verify.json` | `cli_verify::a_calibration_carries_over_to_another_session_of_the_machine` |
 //! | `verify` pipelines (`pipelines/tiago-pro.toml`) | `shipped::tiago_pro_runs_as_shipped_and_verifies_on_other_days` |
+//! | uncertainty.json, tcp_map.parquet, entries without data listed; `[tracker]` weighs the fit; a tolerance's decision and exit 6 / 7 | `cli_uncertainty::*`, `fit::budget::tests`, `fit::conformity::tests`, `uncertainty_coverage` |
 
 use assert_cmd::Command;
 use clap::CommandFactory;
@@ -106,7 +107,9 @@ fn the_exit_codes_table_is_the_cli_s() {
     let md = readme();
     let rows = table(&md, "code");
     let codes: Vec<(u8, String)> = rows.iter().map(|r| (r[0].parse().unwrap(), r[1].clone())).collect();
-    use meta::cli::{EXIT_DATA, EXIT_DRIFT, EXIT_FAILURE, EXIT_LOCKED, EXIT_OK, EXIT_USAGE};
+    use meta::cli::{
+        EXIT_DATA, EXIT_DRIFT, EXIT_FAILURE, EXIT_LOCKED, EXIT_NOT_CONFORMING, EXIT_NOT_PROVEN, EXIT_OK, EXIT_USAGE,
+    };
     let expect = [
         (EXIT_OK, "all good"),
         (EXIT_FAILURE, "failure"),
@@ -114,6 +117,8 @@ fn the_exit_codes_table_is_the_cli_s() {
         (EXIT_DATA, "data error"),
         (EXIT_DRIFT, "drift alarm"),
         (EXIT_LOCKED, "holds the lock"),
+        (EXIT_NOT_CONFORMING, "does not conform"),
+        (EXIT_NOT_PROVEN, "not proven"),
     ];
     assert_eq!(codes.len(), expect.len());
     for ((code, meaning), (c, words)) in codes.iter().zip(expect) {
@@ -122,9 +127,16 @@ fn the_exit_codes_table_is_the_cli_s() {
     }
     let help = Command::cargo_bin("meta").unwrap().arg("--help").output().unwrap();
     let help = String::from_utf8_lossy(&help.stdout);
-    for (c, w) in
-        [(0, "success"), (1, "failure"), (2, "wrong usage"), (3, "data error"), (4, "drift alarm"), (5, "lock")]
-    {
+    for (c, w) in [
+        (0, "success"),
+        (1, "failure"),
+        (2, "wrong usage"),
+        (3, "data error"),
+        (4, "drift alarm"),
+        (5, "lock"),
+        (6, "does not conform"),
+        (7, "not proven"),
+    ] {
         assert!(help.contains(&format!("{c} ")) && help.contains(w), "meta --help names exit {c} ({w}): {help}");
     }
 }

@@ -76,6 +76,17 @@ pub struct FigureDecision {
     pub decision: crate::accuracy::Decision,
     /// Poses that conform, are not proven, do not conform.
     pub poses: [usize; 3],
+    /// Each verify pose's check (for `axis`, its axis of largest error + U).
+    pub checks: Vec<PoseCheck>,
+}
+
+/// One verify pose's measured error and its U (k = 2).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PoseCheck {
+    pub pose: String,
+    pub value_mm: f64,
+    #[serde(rename = "U_mm")]
+    pub expanded_mm: f64,
 }
 
 /// The decisions of every toleranced figure, and the machine's.

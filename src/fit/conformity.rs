@@ -12,7 +12,7 @@
 //! judged, not an input.
 
 use crate::accuracy::{Decision, Tolerance, decide};
-use crate::dataset::uncertainty_json::{Conformity, FigureDecision};
+use crate::dataset::uncertainty_json::{Conformity, FigureDecision, PoseCheck};
 use nalgebra::{Matrix3, Vector3};
 
 /// One verify pose: its name, the corrected model's error (measured - predicted, mm,
@@ -84,6 +84,12 @@ fn figure(
     let key =
         |c: &&(usize, f64, f64, Decision)| if decision == Decision::DoesNotConform { c.1 - c.2 } else { c.1 + c.2 };
     let deciding = all.iter().max_by(|a, b| key(a).total_cmp(&key(b)));
+    let checks = (0..poses.len())
+        .filter_map(|i| {
+            let worst = all.iter().filter(|c| c.0 == i).max_by(|a, b| (a.1 + a.2).total_cmp(&(b.1 + b.2)))?;
+            Some(PoseCheck { pose: poses[i].pose.clone(), value_mm: worst.1, expanded_mm: worst.2 })
+        })
+        .collect();
     FigureDecision {
         figure: name.into(),
         limit_mm: limit,
@@ -92,6 +98,7 @@ fn figure(
         pose: deciding.map_or_else(String::new, |c| poses[c.0].pose.clone()),
         decision,
         poses: counts,
+        checks,
     }
 }
 

@@ -21,6 +21,9 @@ pub struct Dataset {
     pub rejects: Vec<Reject>,
     pub fit: FitJson,
     pub frame: FrameJson,
+    /// `uncertainty.json` and `tcp_map.parquet`, where the fit wrote them.
+    pub uncertainty: Option<crate::dataset::UncertaintyJson>,
+    pub tcp_map: Vec<crate::dataset::uncertainty_json::TcpRow>,
 }
 
 /// Read a fitted dataset; `explicit` is a machine given on the command line, which
@@ -44,6 +47,18 @@ pub fn load(dir: &Path, explicit: Option<&Machine>) -> anyhow::Result<Dataset> {
     let usable: Vec<&fit_tables::Replicate> = replicates.iter().filter(|r| r.usable()).collect();
     let bootstrap = (0..names.len()).map(|c| usable.iter().map(|r| r.values[c]).collect()).collect();
     let rejects = dataset::records::read_rejects(&ds.path(dataset::REJECTS))?;
+    // a dataset fitted before meta wrote them has neither
+    let (uncertainty, tcp_map) = if ds.path(dataset::UNCERTAINTY).exists() {
+        fit.check_table(&ds.path(dataset::TCP_MAP), dataset::TCP_MAP)?;
+        fit.check_table(&ds.path(dataset::UNCERTAINTY), dataset::UNCERTAINTY)?;
+        let joints: Vec<String> = machine.joints.iter().map(|j| j.name.clone()).collect();
+        (
+            Some(dataset::uncertainty_json::read(&ds.path(dataset::UNCERTAINTY))?),
+            dataset::uncertainty_json::read_tcp_map(&ds.path(dataset::TCP_MAP), &joints)?,
+        )
+    } else {
+        (None, Vec::new())
+    };
     Ok(Dataset {
         dir: dir.to_path_buf(),
         name: ds.name(),
@@ -57,5 +72,7 @@ pub fn load(dir: &Path, explicit: Option<&Machine>) -> anyhow::Result<Dataset> {
         rejects,
         fit,
         frame,
+        uncertainty,
+        tcp_map,
     })
 }

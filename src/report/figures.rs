@@ -30,6 +30,8 @@ pub enum Kind {
     Studentized,
     QQ,
     ModelSelection,
+    TcpMap,
+    GuardBand,
 }
 
 impl Figure {
@@ -99,6 +101,23 @@ pub fn of(d: &Dataset) -> Vec<Figure> {
     if d.fit.model_selection.is_some() {
         figs.push(model_selection());
     }
+    if !d.tcp_map.is_empty() {
+        let f = |stem, title, size, kind| Figure { stem, title, size, kind };
+        figs.push(f(
+            "tcp_uncertainty",
+            "TCP uncertainty map: the corrected model's U (k = 2) over the workspace",
+            (1500, 640),
+            Kind::TcpMap,
+        ));
+        if d.uncertainty.as_ref().is_some_and(|u| u.conformity.is_some()) {
+            figs.push(f(
+                "guard_band",
+                "Tolerance (ISO 14253-1): each verify pose's error and U against the limit",
+                (1300, 560),
+                Kind::GuardBand,
+            ));
+        }
+    }
     figs
 }
 
@@ -130,6 +149,8 @@ where
         Kind::Studentized => super::diagnostic_figures::studentized(area, d),
         Kind::QQ => super::diagnostic_figures::qq(area, d),
         Kind::ModelSelection => super::selection_figure::cv_curve(area, d),
+        Kind::TcpMap => super::uncertainty_figures::tcp_map(area, d),
+        Kind::GuardBand => super::uncertainty_figures::guard_band(area, d),
     }
 }
 

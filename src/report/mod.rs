@@ -11,6 +11,8 @@ pub mod parameter_figures;
 pub mod plan_report;
 pub mod plot;
 pub mod selection_figure;
+pub mod uncertainty_figures;
+pub mod uncertainty_section;
 pub mod verify_figure;
 
 #[cfg(test)]
@@ -104,6 +106,7 @@ pub fn blocks(d: &Dataset) -> Vec<Block> {
     gross_errors(d, &mut b);
     frame_and_identifiability(d, &mut b);
     model_selection(d, &mut b);
+    uncertainty_section::section(d, &mut b);
     iso_table::section(d, &mut b);
     folds_and_rejects(d, &mut b);
     b.push(Block::Heading(2, "Figures".into()));
@@ -157,6 +160,7 @@ fn summary(d: &Dataset) -> Vec<String> {
             cv.position_ratio
         ));
     }
+    summary.extend(uncertainty_section::summary(d));
     summary
 }
 
