@@ -166,23 +166,29 @@ fn the_true_tcp_lies_within_the_expanded_uncertainty_at_its_stated_rate() {
 
 #[test]
 fn conforms_is_given_to_a_machine_that_truly_fails_at_most_two_and_a_half_percent_of_the_time() {
-    // 20 verify poses measured by the tracker; the largest true error set just
-    // inside, at and just outside the 0.05 mm limit, the others well inside
+    // 20 verify poses measured by the tracker (U about 0.03 mm); the largest true error set just
+    // inside, at and just outside the 0.12 mm limit, the others well inside
     let ins = tracker();
     let t = Vector3::from(ins.position_base_mm);
-    let limit = 0.05;
+    let limit = 0.12;
     let tol = meta::accuracy::Tolerance { volumetric_mm: Some(limit), axis_mm: None };
-    for (offset, truly_fails) in [(-0.004, false), (0.0, false), (0.0005, true), (0.002, true), (0.006, true)] {
+    // the deciding pose's error lies along x; offsets in its own u along x
+    let p0 = Vector3::new(400.0, -200.0, 100.0);
+    let u0 = ins.mpe.point_covariance(&p0, &t)[(0, 0)].sqrt();
+    let mut rates = Vec::new();
+    for (k, truly_fails) in [(-3.0, false), (0.0, false), (0.1, true), (0.5, true), (1.0, true)] {
+        let offset = k * u0;
         let trials = 20_000u64;
         let accepted: u64 = (0..trials)
             .into_par_iter()
             .map(|s| {
-                let mut rng = meta::rng::stream(14253 + (offset * 1e6) as u64, s);
+                let mut rng = meta::rng::stream(14253 + (10.0 * (k + 5.0)) as u64, s);
                 let poses: Vec<PoseError> = (0..20)
                     .map(|i| {
                         let p = Vector3::new(400.0 + 30.0 * i as f64, -200.0, 100.0);
-                        let dir = Vector3::from_fn(|_, _| StandardNormal.sample(&mut rng)).normalize();
-                        let size = if i == 0 { limit + offset } else { 0.02 * rng.random::<f64>() };
+                        let random = Vector3::from_fn(|_, _| StandardNormal.sample(&mut rng)).normalize();
+                        let dir = if i == 0 { Vector3::x() } else { random };
+                        let size = if i == 0 { limit + offset } else { 0.005 * rng.random::<f64>() };
                         let cov: Matrix3<f64> = ins.mpe.point_covariance(&p, &t);
                         let n = cov.cholesky().unwrap().l() * Vector3::from_fn(|_, _| StandardNormal.sample(&mut rng));
                         PoseError { pose: format!("{i:03}"), error: dir * size + n, cov }
@@ -192,10 +198,13 @@ fn conforms_is_given_to_a_machine_that_truly_fails_at_most_two_and_a_half_percen
             })
             .sum();
         let rate = accepted as f64 / trials as f64;
-        println!("true largest error limit {offset:+.4} mm: accepted {rate:.4}");
+        println!("true largest error: the limit {k:+.1} u ({offset:+.5} mm): accepted {rate:.4}");
+        rates.push(rate);
         if truly_fails {
             // binomial: 2.5 % with 20,000 trials has a std of 0.11 %
             assert!(rate <= 0.025, "a failing machine accepted {rate:.4} of the time");
         }
     }
+    // a machine 3 u inside is accepted most of the time: the rule is not merely "never"
+    assert!(rates[0] > 0.3, "a machine 3 u inside the limit accepted only {:.4} of the time", rates[0]);
 }

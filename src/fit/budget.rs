@@ -216,8 +216,24 @@ fn not_included(name: &'static str, why: &str) -> Entry {
 }
 
 /// The poses' scatter beyond the stated inputs: the part of the cluster sandwich
-/// above the inputs' sum (its positive eigen-directions), Type A.
+/// above the inputs' sum (its positive eigen-directions), Type A; where the reduced
+/// chi2 says the poses scatter as the inputs state, nothing (the sandwich's own
+/// sampling noise would only inflate U: simulated sessions covered 98.4 % at k = 2
+/// with it, tests/uncertainty_coverage.rs).
 fn scatter_entry(inp: &Inputs, c: &DMatrix<f64>, points: &[Entry]) -> Entry {
+    if super::resample::scaled_std_factor(inp.fit) == 1.0 {
+        let (lo, hi) = super::thresholds::CHI2_RANGE;
+        return Entry {
+            kind: "A",
+            ..not_included(
+                "scatter",
+                &format!(
+                    "the poses scatter as the inputs state (reduced chi2 {:.3}, within {lo}..{hi})",
+                    inp.fit.reduced_chi2
+                ),
+            )
+        };
+    }
     let Some(k) = inp.cluster else {
         return Entry { kind: "A", ..not_included("scatter", "too few poses for the cluster sandwich") };
     };
