@@ -13,32 +13,53 @@ use std::path::Path;
 pub fn write_parquet(path: &Path, df: &mut DataFrame) -> anyhow::Result<String> {
     let mut hasher = blake3::Hasher::new();
     atomic::write_with(path, |w| {
-        let mut hashed = Hashed { inner: w, hasher: &mut hasher };
-        ParquetWriter::new(&mut hashed)
-            .with_compression(ParquetCompression::Snappy)
-            .finish(df)
-            .map(drop)
-            .map_err(|e| std::io::Error::other(e.to_string()))
+        let mut hashed = Hashed { inner: w, hasher: &mut hasher, failed: None };
+        let written = ParquetWriter::new(&mut hashed).with_compression(ParquetCompression::Snappy).finish(df);
+        match (written, hashed.failed) {
+            (Ok(_), _) => Ok(()),
+            // polars reports a failed write as a parquet error ("out of specification");
+            // the disk's own error is kept so that a full disk is known as the system's
+            (Err(_), Some(io)) => Err(io),
+            (Err(e), None) => Err(std::io::Error::other(e.to_string())),
+        }
     })
-    .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
+    .map_err(|e| anyhow::Error::new(e).context(format!("writing {}", path.display())))?;
     Ok(hasher.finalize().to_hex().to_string())
 }
 
-/// A writer that hashes what passes through it.
+/// A writer that hashes what passes through it and keeps the first error of the
+/// writer beneath it.
 struct Hashed<'a, W: ?Sized> {
     inner: &'a mut W,
     hasher: &'a mut blake3::Hasher,
+    failed: Option<std::io::Error>,
 }
 
 impl<W: std::io::Write + ?Sized> std::io::Write for Hashed<'_, W> {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        let n = self.inner.write(buf)?;
-        self.hasher.update(&buf[..n]);
-        Ok(n)
+        match self.inner.write(buf) {
+            Ok(n) => {
+                self.hasher.update(&buf[..n]);
+                Ok(n)
+            }
+            Err(e) => Err(self.keep(e)),
+        }
     }
 
     fn flush(&mut self) -> std::io::Result<()> {
-        self.inner.flush()
+        self.inner.flush().map_err(|e| self.keep(e))
+    }
+}
+
+impl<W: ?Sized> Hashed<'_, W> {
+    /// Keep the error (its kind and reason) and hand a copy on to polars.
+    fn keep(&mut self, e: std::io::Error) -> std::io::Error {
+        let copy = match e.raw_os_error() {
+            Some(code) => std::io::Error::from_raw_os_error(code),
+            None => std::io::Error::new(e.kind(), e.to_string()),
+        };
+        self.failed.get_or_insert(e);
+        copy
     }
 }
 

@@ -28,6 +28,15 @@ impl Distribution {
             Distribution::Normal { k } => a / k,
         }
     }
+
+    /// How the bound is read, as the budget states it.
+    pub fn describe(self) -> String {
+        match self {
+            Distribution::Rectangular => "rectangular (u = MPE / √3)".into(),
+            Distribution::Triangular => "triangular (u = MPE / √6)".into(),
+            Distribution::Normal { k } => format!("normal (u = U / {k})"),
+        }
+    }
 }
 
 /// A tracker's MPE, A + B L per ASME B89.4.19 / ISO 10360-10: along the beam (the

@@ -138,9 +138,9 @@ fn point_entries(inp: &Inputs, random: &dyn Fn(&dyn Fn(usize) -> Vec<[f64; 6]>) 
                 name: "tracker",
                 kind: "B",
                 basis: format!(
-                    "MPE ±({} µm + {} µm/m) along the beam, ±({} µm + {} µm/m) across it, {:?} (u = MPE / divisor), from the tracker at {:?} mm (base frame)",
+                    "MPE ±({} µm + {} µm/m) along the beam, ±({} µm + {} µm/m) across it, {}, from the tracker at {:?} mm (base frame)",
                     mpe.distance_um, mpe.distance_um_per_m, mpe.transverse_um, mpe.transverse_um_per_m,
-                    mpe.distribution, ins.position_base_mm.map(|v| (v * 1000.0).round() / 1000.0)
+                    mpe.distribution.describe(), ins.position_base_mm.map(|v| (v * 1000.0).round() / 1000.0)
                 ),
                 input_u: None,
                 covariance: Some(random(&|i| {
@@ -167,6 +167,7 @@ fn point_entries(inp: &Inputs, random: &dyn Fn(&dyn Fn(usize) -> Vec<[f64; 6]>) 
                 "tracker",
                 "no [tracker] mpe for this session: the machine file's sigma stands for it",
             ));
+            out.push(not_included("smr_centring", "no [tracker] smr_centring_um for this session"));
             out.push(Entry {
                 name: "points_sigma",
                 kind: "B",
@@ -189,6 +190,8 @@ fn point_entries(inp: &Inputs, random: &dyn Fn(&dyn Fn(usize) -> Vec<[f64; 6]>) 
                 cols(Matrix3::from_diagonal(&Vector3::new(s[0], s[1], s[2])))
             })),
         });
+    } else {
+        out.push(not_included("averaging", "each point is one reading (no tracker log's dwell window to average)"));
     }
     if crate::identify::axis_measured(&inp.sigma) {
         let rotation = inp.obs.first().is_some_and(|o| o.rot.is_some());

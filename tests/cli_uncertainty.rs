@@ -1,0 +1,131 @@
+//! The uncertainty statement as users meet it, on copies of the committed demo
+//! session: `uncertainty.json` and `tcp_map.parquet` after every fit, the entries
+//! without data listed as not included, a tracker's MPE in `dataset.toml` weighing the
+//! fit, and a tolerance's ISO 14253-1 decision in the words and the exit code.
+
+use assert_cmd::Command;
+use std::path::{Path, PathBuf};
+
+fn meta() -> Command {
+    let mut c = Command::cargo_bin("meta").unwrap();
+    c.current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+/// A copy of the demo session under `dir/name`, with `dataset_toml` beside it when given.
+fn demo_copy(dir: &Path, name: &str, dataset_toml: Option<&str>) -> PathBuf {
+    let raw = dir.join(name);
+    std::fs::create_dir_all(&raw).unwrap();
+    for f in ["axes.csv", "points.txt"] {
+        std::fs::copy(Path::new(env!("CARGO_MANIFEST_DIR")).join("data/raw/demo").join(f), raw.join(f)).unwrap();
+    }
+    if let Some(t) = dataset_toml {
+        std::fs::write(raw.join("dataset.toml"), t).unwrap();
+    }
+    raw
+}
+
+/// Ingest `raw` into `out` and fit it quickly (no folds, no bootstrap), with `extra` flags.
+fn ingest_and_fit(raw: &Path, out: &Path, extra: &[&str]) -> assert_cmd::assert::Assert {
+    meta().arg("ingest").arg(raw).arg("--out").arg(out).assert().success();
+    meta().arg("fit").arg(out).args(["--folds", "0", "--bootstrap", "0"]).args(extra).assert()
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))).unwrap()
+}
+
+fn stdout(a: &assert_cmd::assert::Assert) -> String {
+    String::from_utf8_lossy(&a.get_output().stdout).into_owned()
+}
+
+const TRACKER: &str = "[tracker]\nmpe = { distance_um = 15, distance_um_per_m = 6, transverse_um = 15, transverse_um_per_m = 6 }\nposition_mm = [1500, -800, 200]\nsmr_centring_um = 2.5\n";
+
+#[test]
+fn every_fit_writes_its_budget_and_map_and_lists_what_it_left_out() {
+    let dir = tempfile::tempdir().unwrap();
+    let raw = demo_copy(dir.path(), "raw", None);
+    let out = dir.path().join("demo");
+    let a = ingest_and_fit(&raw, &out, &[]).success();
+    let said = stdout(&a);
+    assert!(said.contains("uncertainty: TCP U (k = 2) up to"), "{said}");
+    let u = json(&out.join("uncertainty.json"));
+    // every parameter: U = 2 u_c, and u_c the root of its contributions' squares
+    let params = u["parameters"].as_array().unwrap();
+    assert_eq!(params.len(), 16, "{u}");
+    for p in params {
+        let uc = p["u_c"].as_f64().unwrap();
+        assert!(uc > 0.0 && (p["U"].as_f64().unwrap() - 2.0 * uc).abs() <= 1e-12 * uc, "{p}");
+        let sum: f64 = p["contributions"].as_object().unwrap().values().map(|v| v.as_f64().unwrap().powi(2)).sum();
+        assert!((sum.sqrt() - uc).abs() <= 1e-9 * uc, "{p}");
+    }
+    // an SA export without a tracker description or a temperature: those entries are
+    // listed as not included, each with its reason, and contribute nothing
+    let entries = u["entries"].as_array().unwrap();
+    let left_out: Vec<&serde_json::Value> = entries.iter().filter(|e| !e["included"].as_bool().unwrap()).collect();
+    for name in ["tracker", "smr_centring", "averaging", "temperature", "refraction"] {
+        let e = left_out.iter().find(|e| e["name"] == name).unwrap_or_else(|| panic!("{name} not listed: {u}"));
+        assert!(e["basis"].as_str().unwrap().len() > 10, "{e}");
+        assert!(params.iter().all(|p| p["contributions"].get(name).is_none_or(|c| c.as_f64() == Some(0.0))), "{name}");
+    }
+    // the map: its rows' largest U is the one the summary names
+    let map = meta::table::read_parquet(&out.join("tcp_map.parquet")).unwrap();
+    let expanded: Vec<f64> = map.column("U_mm").unwrap().f64().unwrap().into_no_null_iter().collect();
+    let max = expanded.iter().copied().fold(0.0, f64::max);
+    assert_eq!(expanded.len(), u["tcp"]["points"].as_u64().unwrap() as usize);
+    assert!((max - u["tcp"]["max_U_mm"].as_f64().unwrap()).abs() <= 1e-9 * max, "{max} {}", u["tcp"]);
+    assert!(expanded.iter().all(|u| u.is_finite() && *u > 0.0));
+}
+
+#[test]
+fn a_tracker_in_dataset_toml_weighs_the_fit_and_enters_the_budget() {
+    let dir = tempfile::tempdir().unwrap();
+    let plain = dir.path().join("plain");
+    ingest_and_fit(&demo_copy(dir.path(), "raw-plain", None), &plain, &[]).success();
+    let tracked = dir.path().join("tracked");
+    ingest_and_fit(&demo_copy(dir.path(), "raw-tracked", Some(TRACKER)), &tracked, &[]).success();
+    let frame = json(&tracked.join("frame.json"));
+    assert!(frame["instrument"]["mpe"]["distance_um"].as_f64() == Some(15.0), "{frame}");
+    let (p, t) = (json(&plain.join("uncertainty.json")), json(&tracked.join("uncertainty.json")));
+    let entry = |u: &serde_json::Value, name: &str| {
+        u["entries"].as_array().unwrap().iter().find(|e| e["name"] == name).cloned()
+    };
+    assert_eq!(entry(&t, "tracker").unwrap()["included"], true, "{t}");
+    assert_eq!(entry(&t, "smr_centring").unwrap()["included"], true, "{t}");
+    // the points weighted by the tracker's covariance, not the machine file's sigma:
+    // the parameters' uncertainties move
+    let uc = |u: &serde_json::Value| -> Vec<f64> {
+        u["parameters"].as_array().unwrap().iter().map(|x| x["u_c"].as_f64().unwrap()).collect()
+    };
+    let moved = uc(&p).iter().zip(uc(&t)).filter(|(a, b)| (*a - b).abs() > 0.01 * a.abs()).count();
+    assert!(moved >= 8, "the tracker changed {moved} of 16 uncertainties\n{p}\n{t}");
+}
+
+#[test]
+fn a_tolerance_is_decided_under_iso_14253_1_with_its_exit_code() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let wide = ingest_and_fit(&demo_copy(dir.path(), "raw", None), &out, &["--tolerance", "5"]).code(0);
+    assert!(stdout(&wide).contains("tolerance (ISO 14253-1): CONFORMS"), "{}", stdout(&wide));
+    let fit = json(&out.join("fit.json"));
+    let figure = &fit["conformity"]["figures"][0];
+    let (value, expanded) = (figure["value_mm"].as_f64().unwrap(), figure["U_mm"].as_f64().unwrap());
+    assert!(value > 0.0 && expanded > 0.0, "{fit}");
+    let fit_again = |tol: String| {
+        meta().arg("fit").arg(&out).args(["--folds", "0", "--bootstrap", "0", "--tolerance", &tol]).assert()
+    };
+    // the limit below the measured value less U: does not conform (6)
+    let a = fit_again(format!("{}", 0.5 * (value - expanded))).code(6);
+    assert!(stdout(&a).contains("DOES NOT CONFORM"), "{}", stdout(&a));
+    assert_eq!(json(&out.join("fit.json"))["conformity"]["decision"], "does_not_conform");
+    // the limit at the measured value: inside the uncertainty range, not proven (7)
+    let a = fit_again(format!("{value}")).code(7);
+    assert!(stdout(&a).contains("NOT PROVEN"), "{}", stdout(&a));
+    // per axis as well as volumetric
+    let a = fit_again("volumetric=5,axis=5".into()).code(0);
+    assert!(stdout(&a).contains("axis"), "{}", stdout(&a));
+    // a tolerance that is not one: a usage error that says the form
+    let a = meta().arg("fit").arg(&out).args(["--tolerance", "tight"]).assert().code(2);
+    let err = String::from_utf8_lossy(&a.get_output().stderr).into_owned();
+    assert!(err.contains("--tolerance") && err.contains("tight"), "{err}");
+}
