@@ -117,7 +117,7 @@ impl Calibrated {
             uncertainty: rep
                 .uncertainty
                 .as_ref()
-                .map(|a| fit::uncertainty_output::json(&s.machine, &rep.fit.free, &rep.fit.identified, a, None)),
+                .map(|a| fit::uncertainty_output::json(&s.machine, &rep.fit.free, &rep.fit.identified, a)),
             tcp_map: rep.uncertainty.as_ref().map_or_else(Vec::new, fit::uncertainty_output::rows),
         }
     }

@@ -74,6 +74,9 @@ pub enum Command {
     /// Check a calibration on another session: its chain kept, the base frame and the
     /// tool point identified again (`meta verify NEW --model FITTED`).
     Verify(cmd::verify::Args),
+    /// Check a fit's uncertainty budget by Monte Carlo (JCGM 101): the fit run again as
+    /// it was, with N draws of its inputs (`meta uncertainty DATASET --monte-carlo N`).
+    Uncertainty(cmd::uncertainty::Args),
 }
 
 /// The kind of one cause of an error, if it is of a type of the library. Every error
@@ -147,6 +150,7 @@ pub fn main() -> ExitCode {
         Command::Run(args) => cmd::run::run(args),
         Command::Simulate(args) => cmd::simulate::run(args),
         Command::Verify(args) => cmd::verify::run(args),
+        Command::Uncertainty(args) => cmd::uncertainty::run(args),
     };
     match result {
         Ok(o) => ExitCode::from(outcome_code(o)),

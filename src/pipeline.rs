@@ -392,6 +392,8 @@ impl Pipeline {
             loss: self.loss,
             rule: self.lambda_rule,
             tolerance: self.tolerance,
+            monte_carlo: 0,
+            monte_carlo_seed: None,
         }
     }
 

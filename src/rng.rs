@@ -21,6 +21,8 @@ pub mod streams {
     pub const TRACKER: u64 = 4;
     /// Replicate r of a resampling scheme uses stream `REPLICATES + r`.
     pub const REPLICATES: u64 = 1 << 32;
+    /// Draw r of a Monte Carlo propagation (JCGM 101) uses stream `MONTE_CARLO + r`.
+    pub const MONTE_CARLO: u64 = 2 << 32;
 }
 
 #[cfg(test)]

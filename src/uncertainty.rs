@@ -29,6 +29,16 @@ impl Distribution {
         }
     }
 
+    /// A draw of the error the bound `a` stands for (Monte Carlo, JCGM 101 6.4): of
+    /// mean 0 and standard deviation `standard(a)`.
+    pub fn sample(self, a: f64, rng: &mut impl rand::Rng) -> f64 {
+        match self {
+            Distribution::Rectangular => a * rng.random_range(-1.0..=1.0),
+            Distribution::Triangular => a * (rng.random::<f64>() - rng.random::<f64>()),
+            Distribution::Normal { k } => a / k * rng.sample::<f64, _>(rand_distr::StandardNormal),
+        }
+    }
+
     /// How the bound is read, as the budget states it.
     pub fn describe(self) -> String {
         match self {
@@ -68,10 +78,10 @@ impl TrackerMpe {
                 "mpe terms {terms:?}: each must be a number of µm (or µm/m) >= 0, and distance_um and transverse_um > 0"
             ));
         }
-        if let Distribution::Normal { k } = self.distribution {
-            if !(k > 0.0 && k.is_finite()) {
-                return Err(format!("mpe distribution normal k = {k}: the coverage factor must be > 0"));
-            }
+        if let Distribution::Normal { k } = self.distribution
+            && !(k > 0.0 && k.is_finite())
+        {
+            return Err(format!("mpe distribution normal k = {k}: the coverage factor must be > 0"));
         }
         Ok(())
     }
@@ -141,10 +151,10 @@ impl BudgetSettings {
         if v.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
             return Err(format!("{v:?}: every [uncertainty] value must be a number >= 0"));
         }
-        if let Some(t) = self.temperature_c {
-            if !(-50.0..=100.0).contains(&t) {
-                return Err(format!("temperature_c = {t}: a machine's temperature in °C, from -50 to 100"));
-            }
+        if let Some(t) = self.temperature_c
+            && !(-50.0..=100.0).contains(&t)
+        {
+            return Err(format!("temperature_c = {t}: a machine's temperature in °C, from -50 to 100"));
         }
         Ok(())
     }
@@ -182,6 +192,23 @@ impl TrackerMpe {
         let along = r * r.transpose();
         along * (sr * sr) + (Matrix3::identity() - along) * (st * st)
     }
+
+    /// A draw of the tracker's error at `point` (mm): along the beam from the distance
+    /// term, across it from the transverse term in two perpendicular directions, each
+    /// from the MPE's distribution; its covariance is [`Self::point_covariance`].
+    pub fn sample_error(&self, point: &Vector3<f64>, tracker: &Vector3<f64>, rng: &mut impl rand::Rng) -> Vector3<f64> {
+        let d = point - tracker;
+        let range_m = d.norm() / 1000.0;
+        let r = if d.norm() > 0.0 { d / d.norm() } else { Vector3::z() };
+        // any vector not along the beam gives the two across it
+        let other = if r.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+        let a = r.cross(&other).normalize();
+        let b = r.cross(&a);
+        let along = self.distribution.sample(self.distance_um + self.distance_um_per_m * range_m, rng);
+        let across = self.transverse_um + self.transverse_um_per_m * range_m;
+        let (ta, tb) = (self.distribution.sample(across, rng), self.distribution.sample(across, rng));
+        (r * along + a * ta + b * tb) / 1000.0
+    }
 }
 
 /// The refractive index of air (NIST's shop-floor formula, Engineering Metrology
@@ -208,6 +235,34 @@ pub fn combined(contributions: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_drawn_tracker_error_has_the_covariance_the_budget_states() {
+        use rand::SeedableRng;
+        let point = Vector3::new(1200.0, -400.0, 300.0);
+        let tracker = Vector3::new(-500.0, 800.0, 0.0);
+        for distribution in [Distribution::Rectangular, Distribution::Triangular, Distribution::Normal { k: 2.0 }] {
+            let mpe = TrackerMpe {
+                distance_um: 15.0,
+                distance_um_per_m: 6.0,
+                transverse_um: 25.0,
+                transverse_um_per_m: 8.0,
+                distribution,
+            };
+            let expected = mpe.point_covariance(&point, &tracker);
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+            let n = 200_000;
+            let mut cov = Matrix3::zeros();
+            for _ in 0..n {
+                let e = mpe.sample_error(&point, &tracker, &mut rng);
+                cov += e * e.transpose();
+            }
+            cov /= n as f64;
+            // the sample covariance's error is about sqrt(2 / n) = 0.3 % of the scale
+            let scale = expected.trace();
+            assert!((cov - expected).abs().max() < 0.02 * scale, "{distribution:?}: {cov} against {expected}");
+        }
+    }
 
     #[test]
     fn a_points_covariance_is_the_distance_terms_along_the_beam_and_the_transverse_across() {

@@ -11,7 +11,7 @@ fn meta() -> Command {
     c
 }
 
-const FIGURES: [&str; 11] = [
+const FIGURES: [&str; 12] = [
     "poses",
     "identification_residuals",
     "verification_components",
@@ -23,6 +23,7 @@ const FIGURES: [&str; 11] = [
     "base_frame",
     "studentized",
     "qq",
+    "tcp_uncertainty",
 ];
 
 /// Simulate, ingest, fit and report a small session of seed 5; returns the report folder.
@@ -55,7 +56,7 @@ fn pipeline(root: &Path) -> PathBuf {
         .arg(&report)
         .assert()
         .success()
-        .stdout(predicate::str::contains("report.md").and(predicate::str::contains("11 figures as PNG and SVG")));
+        .stdout(predicate::str::contains("report.md").and(predicate::str::contains("12 figures as PNG and SVG")));
     report
 }
 

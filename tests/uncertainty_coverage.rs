@@ -82,9 +82,9 @@ fn session(seed: u64, qs_map: &[Vec<f64>]) -> Tally {
             let l = c.cholesky().unwrap().l();
             let n = l * Vector3::from_fn(|_, _| StandardNormal.sample(&mut rng));
             let mut y = [p.x + n.x, p.y + n.y, p.z + n.z, f[3], f[4], f[5]];
-            for r in 3..6 {
+            for (v, s) in y.iter_mut().zip(&m.sigma).skip(3) {
                 let z: f64 = StandardNormal.sample(&mut rng);
-                y[r] += z * m.sigma[r];
+                *v += z * s;
             }
             let mut o = Observation { q: q.clone(), y, std: None, rot: None, axes: None, cov: None };
             o.cov = Some(assess::point_covariance(&ins, &o));

@@ -173,6 +173,8 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         loss: args.loss,
         rule: args.lambda_rule,
         tolerance: args.tolerance,
+        monte_carlo: 0,
+        monte_carlo_seed: None,
     };
     let progress = super::progress::Terminal::new();
     let f = crate::fit::fit_dataset(&args.dataset, machine.as_ref(), &request, &progress)?;

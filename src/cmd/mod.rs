@@ -35,6 +35,7 @@ pub mod progress;
 pub mod report;
 pub mod run;
 pub mod simulate;
+pub mod uncertainty;
 pub mod verify;
 
 use std::str::FromStr;

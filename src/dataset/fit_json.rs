@@ -260,6 +260,10 @@ pub struct FitJson {
     /// The model selection of `identify = "auto"` (absent otherwise).
     #[serde(default)]
     pub model_selection: Option<ModelSelection>,
+    /// What the fit was asked (the fit stage's request, as it reads it), so that
+    /// `meta uncertainty` runs the same fit again. Absent in a fit.json from before it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub request: Option<serde_json::Value>,
 }
 
 impl FitJson {

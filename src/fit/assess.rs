@@ -26,6 +26,8 @@ pub struct Assessment {
     /// The largest U (k = 2, worst direction) at the identify poses (mm).
     pub measured_max_u: f64,
     pub conformity: Option<Conformity>,
+    /// The Monte Carlo check, where asked (`Request::monte_carlo`).
+    pub monte_carlo: Option<crate::dataset::uncertainty_json::MonteCarloJson>,
 }
 
 /// Each pose's position covariance from the session's tracker, where `[tracker]`
@@ -46,6 +48,12 @@ pub fn point_covariance(ins: &Instrument, o: &Observation) -> Matrix3<f64> {
     c + Matrix3::identity() * smr * smr
 }
 
+/// The identify poses the final fit used (the rejected ones left out).
+pub fn used_poses<'a>(poses: &'a [PoseIn], report: &FitReport) -> Vec<&'a PoseIn> {
+    let rejected: Vec<usize> = report.rejected.iter().map(|r| r.0).collect();
+    poses.iter().enumerate().filter(|(i, p)| !p.verify && !rejected.contains(i)).map(|(_, p)| p).collect()
+}
+
 /// The budget, the map and the decision of `report`'s fit.
 pub fn assess(
     machine: &Machine,
@@ -55,9 +63,7 @@ pub fn assess(
     settings: &Settings,
     tolerance: Option<&Tolerance>,
 ) -> Result<Assessment, DataError> {
-    let rejected: Vec<usize> = report.rejected.iter().map(|r| r.0).collect();
-    let used: Vec<&PoseIn> =
-        poses.iter().enumerate().filter(|(i, p)| !p.verify && !rejected.contains(i)).map(|(_, p)| p).collect();
+    let used = used_poses(poses, report);
     let obs: Vec<Observation> = used.iter().map(|p| p.obs.clone()).collect();
     let env: Vec<Option<[f64; 3]>> = used.iter().map(|p| p.env).collect();
     let frame_share = match (&report.frame_covariance, frame.construction) {
@@ -89,7 +95,7 @@ pub fn assess(
         None => None,
         Some(t) => Some(judge(frame, poses, report, settings, &budget, t)?),
     };
-    Ok(Assessment { budget, map, sampling, measured_max_u, conformity })
+    Ok(Assessment { budget, map, sampling, measured_max_u, conformity, monte_carlo: None })
 }
 
 /// The decision over the verify poses: each one's error under the corrected model,

@@ -62,6 +62,11 @@ pub struct Inputs<'a> {
     pub frame: FrameShare<'a>,
 }
 
+/// The parameters' response to a shift of every pose (`dθ = C J'W dy`).
+type Response<'a> = dyn Fn(&dyn Fn(usize) -> [f64; 6]) -> DVector<f64> + 'a;
+/// The parameters' covariance from a random input with these factor columns per pose.
+type RandomInput<'a> = dyn Fn(&dyn Fn(usize) -> Vec<[f64; 6]>) -> DMatrix<f64> + 'a;
+
 /// The budget: its entries and their sum.
 #[derive(Debug, Clone)]
 pub struct Budget {
@@ -126,7 +131,7 @@ fn position_column(f: &Matrix3<f64>, k: usize) -> [f64; 6] {
 /// The random inputs of each point: the tracker's MPE and the SMR's centring where
 /// `[tracker]` describes them, else the machine file's x y z sigmas; the averaging
 /// spread of a tracker log; the tool axis's (or orientation's) sigmas.
-fn point_entries(inp: &Inputs, random: &dyn Fn(&dyn Fn(usize) -> Vec<[f64; 6]>) -> DMatrix<f64>) -> Vec<Entry> {
+fn point_entries(inp: &Inputs, random: &RandomInput) -> Vec<Entry> {
     let cols = |f: Matrix3<f64>| (0..3).map(|k| position_column(&f, k)).collect::<Vec<_>>();
     let mut out = Vec::new();
     match inp.instrument {
@@ -260,11 +265,7 @@ fn scatter_entry(inp: &Inputs, c: &DMatrix<f64>, points: &[Entry]) -> Entry {
 
 /// The machine's expansion to the 20 °C of ISO 1: every point scaled about the base
 /// origin by `α (T - 20)`, of standard uncertainty `expansion_u(T)`.
-fn expansion_entry(
-    inp: &Inputs,
-    response: &dyn Fn(&dyn Fn(usize) -> [f64; 6]) -> DVector<f64>,
-    entries: &mut Vec<Entry>,
-) -> (Option<f64>, Option<DVector<f64>>) {
+fn expansion_entry(inp: &Inputs, response: &Response, entries: &mut Vec<Entry>) -> (Option<f64>, Option<DVector<f64>>) {
     let logged: Vec<f64> = inp.env.iter().filter_map(|e| e.map(|e| e[0])).filter(|t| t.is_finite()).collect();
     let (t, from) = if !logged.is_empty() {
         (logged.iter().sum::<f64>() / logged.len() as f64, format!("the mean of {} logged temperatures", logged.len()))
@@ -299,7 +300,7 @@ fn expansion_entry(
 
 /// The air's refractive index behind every range: the points scaled about the
 /// tracker by the index's uncertainty at the logged weather.
-fn refraction_entry(inp: &Inputs, response: &dyn Fn(&dyn Fn(usize) -> [f64; 6]) -> DVector<f64>) -> Entry {
+fn refraction_entry(inp: &Inputs, response: &Response) -> Entry {
     let Some(ins) = inp.instrument else {
         return not_included("refraction", "the tracker's position is not known (no [tracker] mpe)");
     };

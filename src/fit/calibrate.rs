@@ -58,8 +58,23 @@ pub fn calibrate(
         super::run(machine, poses, &settings, progress).map_err(|e| crate::error::DataError(e.to_string()))?;
     policy.finish(&mut report);
     report.selection = selection;
-    report.uncertainty =
-        Some(super::assess::assess(machine, frame, poses, &report, &settings, request.tolerance.as_ref())?);
+    let mut assessment = super::assess::assess(machine, frame, poses, &report, &settings, request.tolerance.as_ref())?;
+    if request.monte_carlo > 0 {
+        let obs: Vec<_> = super::assess::used_poses(poses, &report).iter().map(|p| p.obs.clone()).collect();
+        progress.stage("uncertainty: Monte Carlo");
+        assessment.monte_carlo = Some(super::monte_carlo::monte_carlo(
+            machine,
+            frame,
+            &obs,
+            &report,
+            &settings,
+            &assessment,
+            request.monte_carlo,
+            request.monte_carlo_seed.unwrap_or(request.seed),
+            progress,
+        ));
+    }
+    report.uncertainty = Some(assessment);
     warnings.extend(super::warnings::warnings(machine, poses, &report));
     Ok(Calibration { report, settings, warnings })
 }

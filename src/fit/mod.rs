@@ -12,6 +12,7 @@ pub mod calibrate;
 pub mod conformity;
 pub mod frame_policy;
 pub mod frame_uncertainty;
+pub mod monte_carlo;
 pub mod output;
 pub mod resample;
 pub mod reverify;
@@ -82,10 +83,13 @@ pub struct Settings {
     /// judged (default: the machine's nominal; with a base frame identified with the
     /// model, the nominal registered onto the poses).
     pub start: Option<Vec<f64>>,
+    /// What was asked: written to fit.json, so that the fit can be run again as it was.
+    pub request: Request,
 }
 
 /// What a user asks of a fit (flags or a pipeline), before the machine is known.
-#[derive(Debug, Clone, Default, serde::Serialize)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct Request {
     pub folds: usize,
     pub bootstrap: usize,
@@ -101,6 +105,17 @@ pub struct Request {
     /// Tolerances the verify poses are judged against (ISO 14253-1).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tolerance: Option<crate::accuracy::Tolerance>,
+    /// Monte Carlo draws checking the budget (JCGM 101); 0: none.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub monte_carlo: usize,
+    /// The draws' seed (default: `seed`), so that Monte Carlo can be drawn again
+    /// without changing the folds and the bootstrap.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub monte_carlo_seed: Option<u64>,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// The most bootstrap replicates a fit runs (about 2 minutes of a demo session on two
@@ -118,6 +133,14 @@ impl Settings {
             return Err(crate::error::UsageError(format!(
                 "bootstrap {} and folds {}: at most {MAX_BOOTSTRAP} replicates and {MAX_FOLDS} folds",
                 r.bootstrap, r.folds
+            ))
+            .into());
+        }
+        if r.monte_carlo > monte_carlo::MAX_DRAWS {
+            return Err(crate::error::UsageError(format!(
+                "monte_carlo {}: at most {} draws",
+                r.monte_carlo,
+                monte_carlo::MAX_DRAWS
             ))
             .into());
         }
@@ -150,6 +173,7 @@ impl Settings {
             reject: RejectOptions { enabled: r.reject.enabled && r.loss == Loss::None, ..r.reject },
             loss: r.loss,
             start: None,
+            request: r.clone(),
         })
     }
 }

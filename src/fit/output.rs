@@ -168,6 +168,7 @@ pub fn fit_json(
         inputs: inputs.to_vec(),
         outputs: Vec::new(),
         model_selection: rep.selection.clone(),
+        request: serde_json::to_value(&settings.request).ok(),
         conformity: rep.uncertainty.as_ref().and_then(|u| u.conformity.clone()),
     }
 }
@@ -205,7 +206,7 @@ pub fn write_all(
     table::write_parquet(&path, &mut dataset::records::rejects_frame_staged(&staged)?)?;
     if let Some(a) = &rep.uncertainty {
         table::write_parquet(&dir.join(dataset::TCP_MAP), &mut super::uncertainty_output::map_frame(machine, a)?)?;
-        let u = super::uncertainty_output::json(machine, &rep.fit.free, &rep.fit.identified, a, None);
+        let u = super::uncertainty_output::json(machine, &rep.fit.free, &rep.fit.identified, a);
         crate::atomic::write(&dir.join(dataset::UNCERTAINTY), dataset::json::to_string(&u)?.as_bytes())?;
     }
     let mut json = fit_json(machine, poses, rep, settings, inputs, warnings);

@@ -210,7 +210,7 @@ pub fn bootstrap(
 
 /// The lambda a replicate starts with: the full fit's last, never above the rule's
 /// own start (or the user's).
-fn warm_lambda(full: &FitOutcome, lm: &FitOptions) -> f64 {
+pub(super) fn warm_lambda(full: &FitOutcome, lm: &FitOptions) -> f64 {
     let fresh = lm.lambda_start();
     if full.lambda.is_finite() { full.lambda.clamp(1e-15, fresh) } else { fresh }
 }

@@ -42,6 +42,7 @@ fn settings(m: &Machine, folds: usize, bootstrap: usize, seed: u64) -> Settings 
         reject: Default::default(),
         loss: Default::default(),
         start: None,
+        request: Default::default(),
     }
 }
 

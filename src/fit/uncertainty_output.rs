@@ -2,9 +2,7 @@
 
 use super::assess::Assessment;
 use super::tcp_map;
-use crate::dataset::uncertainty_json::{
-    EntryJson, MonteCarloJson, ParameterU, TcpRow, TcpSummary, UncertaintyJson, tcp_map_frame,
-};
+use crate::dataset::uncertainty_json::{EntryJson, ParameterU, TcpRow, TcpSummary, UncertaintyJson, tcp_map_frame};
 use crate::machine::Machine;
 use std::collections::BTreeMap;
 
@@ -13,13 +11,7 @@ pub const K: f64 = 2.0;
 
 /// `uncertainty.json` of `a` for the fit of `machine` with free parameters `free`
 /// at `values`.
-pub fn json(
-    machine: &Machine,
-    free: &[usize],
-    values: &[f64],
-    a: &Assessment,
-    mc: Option<MonteCarloJson>,
-) -> UncertaintyJson {
+pub fn json(machine: &Machine, free: &[usize], values: &[f64], a: &Assessment) -> UncertaintyJson {
     let b = &a.budget;
     let parameters = free
         .iter()
@@ -62,7 +54,7 @@ pub fn json(
         temperature_c: b.temperature_c,
         tcp: summary(a),
         conformity: a.conformity.clone(),
-        monte_carlo: mc,
+        monte_carlo: a.monte_carlo.clone(),
     }
 }
 

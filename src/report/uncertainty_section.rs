@@ -10,9 +10,22 @@ use super::page::Block;
 pub fn summary(d: &Dataset) -> Vec<String> {
     let Some(u) = &d.uncertainty else { return Vec::new() };
     let q: Vec<String> = u.tcp.max_at_joints.iter().map(|v| num(*v, 3)).collect();
+    // where Monte Carlo and GUM differ by more than 10 %, Monte Carlo's figure stands
+    let (max_u, by) = match &u.monte_carlo {
+        Some(mc) if !mc.within_10_pct => (
+            mc.tcp_max_u_mm,
+            format!(
+                " by Monte Carlo ({} draws; GUM's {} mm differs by more than 10 %)",
+                mc.draws,
+                num(mc.tcp_max_u_gum_mm, 4)
+            ),
+        ),
+        Some(mc) => (u.tcp.max_u_mm, format!(" (Monte Carlo of {} draws: {} mm)", mc.draws, num(mc.tcp_max_u_mm, 4))),
+        None => (u.tcp.max_u_mm, String::new()),
+    };
     let mut lines = vec![format!(
-        "TCP uncertainty of the corrected model: U (k = 2) up to {} mm over the workspace ({}), at joints ({}), TCP ({}) mm; {} mm at most at the measured poses, median {} mm.",
-        num(u.tcp.max_u_mm, 4),
+        "TCP uncertainty of the corrected model: U (k = 2) up to {} mm{by} over the workspace ({}), at joints ({}), TCP ({}) mm; {} mm at most at the measured poses, median {} mm.",
+        num(max_u, 4),
         u.tcp.sampling,
         q.join(", "),
         u.tcp.max_at_mm.map(|v| num(v, 1)).join(", "),
@@ -73,6 +86,7 @@ pub fn section(d: &Dataset, b: &mut Vec<Block>) {
             num(t, 2)
         )));
     }
+    monte_carlo_section(u, b);
     let Some(c) = &u.conformity else { return };
     b.push(Block::Heading(2, "Conformity (ISO 14253-1)".into()));
     b.push(Block::Para(format!("{}. Decision: {}.", c.rule, c.decision.as_str().to_uppercase())));
@@ -100,5 +114,39 @@ pub fn section(d: &Dataset, b: &mut Vec<Block>) {
         "poses conform / not proven / not",
         "decision",
     ];
+    b.push(Block::Table(head.map(String::from).to_vec(), rows));
+}
+
+/// GUM and Monte Carlo side by side (JCGM 101 8.2), where `meta uncertainty` ran.
+fn monte_carlo_section(u: &crate::dataset::uncertainty_json::UncertaintyJson, b: &mut Vec<Block>) {
+    let Some(mc) = &u.monte_carlo else {
+        b.push(Block::Para(
+            "Monte Carlo (JCGM 101) has not been run on this fit: `meta uncertainty <dataset> --monte-carlo 10000` checks the budget above.".into(),
+        ));
+        return;
+    };
+    b.push(Block::Heading(2, "GUM and Monte Carlo (JCGM 101)".into()));
+    b.push(Block::Para(format!(
+        "{} draws of the budget's inputs (seed {}), the identification solved again for each: 95 % intervals, probabilistically symmetric. {}. Agreement: both interval ends within δ of GUM's, {}. Where the two differ by more than 10 %, the stated U is Monte Carlo's.",
+        mc.draws, mc.seed, mc.statement, mc.tolerance_rule
+    )));
+    let rows = u
+        .parameters
+        .iter()
+        .zip(&mc.parameters)
+        .map(|(g, m)| {
+            let stated = if (0.9..=1.1).contains(&m.ratio) { g.expanded } else { m.expanded };
+            vec![
+                g.name.clone(),
+                g.unit.clone(),
+                format!("{} .. {}", num(g.value - g.expanded, 5), num(g.value + g.expanded, 5)),
+                format!("{} .. {}", num(m.low, 5), num(m.high, 5)),
+                num(m.ratio, 3),
+                if m.agrees { "yes".into() } else { "no".into() },
+                num(stated, 5),
+            ]
+        })
+        .collect();
+    let head = ["parameter", "unit", "GUM interval", "Monte Carlo interval", "MC U / GUM U", "within δ", "stated U"];
     b.push(Block::Table(head.map(String::from).to_vec(), rows));
 }
