@@ -39,6 +39,7 @@ fn settings(m: &Machine, bootstrap: usize) -> Settings {
         reject: Default::default(),
         loss: Default::default(),
         start: None,
+        request: Default::default(),
     }
 }
 

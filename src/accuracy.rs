@@ -17,6 +17,12 @@ pub struct Positioning {
     pub s_down: Vec<f64>,
     pub reversal: Vec<f64>,
     pub repeatability: Vec<f64>,
+    pub figures: PositioningFigures,
+}
+
+/// ISO 230-2's figures of an axis, over its targets.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PositioningFigures {
     /// A: bidirectional accuracy; A↑, A↓ unidirectional.
     pub a: f64,
     pub a_up: f64,
@@ -70,7 +76,7 @@ pub fn positioning(up: &[Vec<f64>], down: &[Vec<f64>]) -> Result<Positioning, St
         .collect();
     let idx = || 0..n;
     let bi: Vec<f64> = idx().map(|i| 0.5 * (mean_up[i] + mean_down[i])).collect();
-    Ok(Positioning {
+    let figures = PositioningFigures {
         a: range(
             idx().flat_map(|i| [mean_up[i] - 2.0 * s_up[i], mean_down[i] - 2.0 * s_down[i]]),
             idx().flat_map(|i| [mean_up[i] + 2.0 * s_up[i], mean_down[i] + 2.0 * s_down[i]]),
@@ -86,13 +92,8 @@ pub fn positioning(up: &[Vec<f64>], down: &[Vec<f64>]) -> Result<Positioning, St
         m: range(bi.iter().copied(), bi.iter().copied()),
         b: reversal.iter().map(|b| b.abs()).fold(f64::NEG_INFINITY, f64::max),
         b_mean: mean(&reversal),
-        mean_up,
-        mean_down,
-        s_up,
-        s_down,
-        reversal,
-        repeatability,
-    })
+    };
+    Ok(Positioning { figures, mean_up, mean_down, s_up, s_down, reversal, repeatability })
 }
 
 /// ISO 9283's position figures of one commanded pose.
@@ -117,6 +118,54 @@ pub fn pose(commanded: [f64; 3], cycles: &[[f64; 3]]) -> Result<PoseFigures, Str
     let ap = ap_xyz.iter().map(|v| v * v).sum::<f64>().sqrt();
     let l: Vec<f64> = cycles.iter().map(|c| (0..3).map(|k| (c[k] - bary[k]).powi(2)).sum::<f64>().sqrt()).collect();
     Ok(PoseFigures { ap, ap_xyz, rp: mean(&l) + 3.0 * sample_std(&l) })
+}
+
+/// A pose of a standard's test, known by its name (the axis log's `pose` column):
+/// `P1-c01` .. `P5-c30` (ISO 9283: pose P1-P5, cycle), `X-t03-up-r2` (ISO 230-2:
+/// axis X, target 3, approached in the positive sense, run 2; `down` the negative).
+/// Such poses are held for verification and judged by their standard.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum TestPose {
+    Iso9283 { pose: u8, cycle: u32 },
+    Iso230 { axis: String, target: u32, up: bool, run: u32 },
+}
+
+impl TestPose {
+    pub fn parse(name: &str) -> Option<TestPose> {
+        let number = |s: &str, prefix: char| -> Option<u32> {
+            let d = s.strip_prefix(prefix)?;
+            (!d.is_empty() && d.bytes().all(|b| b.is_ascii_digit())).then(|| d.parse().ok()).flatten()
+        };
+        let parts: Vec<&str> = name.split('-').collect();
+        match parts.as_slice() {
+            [p, c] => {
+                let pose = number(p, 'P')?;
+                ((1..=5).contains(&pose)).then_some(())?;
+                Some(TestPose::Iso9283 { pose: pose as u8, cycle: number(c, 'c')? })
+            }
+            [axis, t, sense, r] if !axis.is_empty() => Some(TestPose::Iso230 {
+                axis: axis.to_string(),
+                target: number(t, 't')?,
+                up: match *sense {
+                    "up" => true,
+                    "down" => false,
+                    _ => return None,
+                },
+                run: number(r, 'r')?,
+            }),
+            _ => None,
+        }
+    }
+
+    /// The name the pose is written with.
+    pub fn name(&self) -> String {
+        match self {
+            TestPose::Iso9283 { pose, cycle } => format!("P{pose}-c{cycle:02}"),
+            TestPose::Iso230 { axis, target, up, run } => {
+                format!("{axis}-t{target:02}-{}-r{run}", if *up { "up" } else { "down" })
+            }
+        }
+    }
 }
 
 /// An ISO 14253-1 decision.
@@ -156,6 +205,20 @@ pub fn decide(value: f64, u: f64, limit: f64) -> Decision {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn test_poses_are_known_by_their_names_and_nothing_else_is() {
+        for name in ["P1-c01", "P5-c30", "X-t03-up-r2", "Z-t11-down-r5", "A1-t01-up-r1"] {
+            let p = TestPose::parse(name).unwrap_or_else(|| panic!("{name}"));
+            assert_eq!(p.name(), name);
+        }
+        assert_eq!(TestPose::parse("P3-c07"), Some(TestPose::Iso9283 { pose: 3, cycle: 7 }));
+        for name in
+            ["P6-c01", "P1-c", "P1-01", "P1", "001", "LX01", "X-t03-side-r2", "X-t-up-r1", "-t01-up-r1", "P1-c1x", "O"]
+        {
+            assert_eq!(TestPose::parse(name), None, "{name}");
+        }
+    }
     use rand::SeedableRng;
     use rand_distr::{Distribution, Normal};
 
@@ -201,12 +264,12 @@ mod tests {
         assert_eq!(p.reversal, vec![2.0, 1.0]);
         // R_i = max(2 s↑ + 2 s↓ + |B_i|, 4 s↑, 4 s↓)
         assert_eq!(p.repeatability, vec![6.0, 4.0]);
-        assert_eq!((p.r, p.r_up, p.r_down), (6.0, 4.0, 4.0));
+        assert_eq!((p.figures.r, p.figures.r_up, p.figures.r_down), (6.0, 4.0, 4.0));
         // A = max(x̄ + 2s) - min(x̄ - 2s) over both senses: max(4, 5) - min(0, -2) = 7
-        assert_eq!((p.a, p.a_up, p.a_down), (7.0, 4.0, 7.0));
-        assert_eq!((p.e, p.e_up, p.e_down), (4.0, 2.0, 3.0));
+        assert_eq!((p.figures.a, p.figures.a_up, p.figures.a_down), (7.0, 4.0, 7.0));
+        assert_eq!((p.figures.e, p.figures.e_up, p.figures.e_down), (4.0, 2.0, 3.0));
         // M over the targets' bidirectional means 1.0 and 3.5
-        assert_eq!((p.m, p.b, p.b_mean), (2.5, 2.0, 1.5));
+        assert_eq!((p.figures.m, p.figures.b, p.figures.b_mean), (2.5, 2.0, 1.5));
         assert!(positioning(&up, &down[..1]).is_err());
         assert!(positioning(&[vec![1.0]], &[vec![1.0]]).is_err());
     }

@@ -11,6 +11,7 @@
 use crate::machine::{LinkKind, MAX_FIELDS, Machine, Motion as UrdfMotion};
 use nalgebra::{Matrix3, Matrix4, Vector3};
 
+pub mod ik;
 pub mod so3;
 
 pub type Pose = [f64; 6];

@@ -19,6 +19,8 @@ pub mod streams {
     pub const SPLIT: u64 = 2;
     pub const FOLDS: u64 = 3;
     pub const TRACKER: u64 = 4;
+    /// A simulated machine's repeatability at its test poses.
+    pub const TEST_POSES: u64 = 5;
     /// Replicate r of a resampling scheme uses stream `REPLICATES + r`.
     pub const REPLICATES: u64 = 1 << 32;
     /// Draw r of a Monte Carlo propagation (JCGM 101) uses stream `MONTE_CARLO + r`.

@@ -129,3 +129,78 @@ fn a_tolerance_is_decided_under_iso_14253_1_with_its_exit_code() {
     let err = String::from_utf8_lossy(&a.get_output().stderr).into_owned();
     assert!(err.contains("--tolerance") && err.contains("tight"), "{err}");
 }
+
+/// `meta uncertainty` on `dataset` with `draws` draws, in `threads` threads.
+fn monte_carlo(dataset: &Path, draws: &str, threads: &str) -> assert_cmd::assert::Assert {
+    meta().env("RAYON_NUM_THREADS", threads).arg("uncertainty").arg(dataset).args(["--monte-carlo", draws]).assert()
+}
+
+#[test]
+fn monte_carlo_agrees_with_gum_within_ten_percent_on_simulated_sessions() {
+    // sessions of known truth with a tracker (rectangular MPE), its SMR, a temperature
+    // away from 20 °C: every input the budget has, drawn by Monte Carlo from its own
+    // distribution (the product alpha (T - 20), the frame's rigid motion) and the
+    // identification solved again; GUM's first order must hold within 10 %. The
+    // sampling error of a 95 % interval's half-width at 4000 draws is about 2 %.
+    let dir = tempfile::tempdir().unwrap();
+    let truth = Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/table3-truth.toml");
+    let mut worst: f64 = 0.0;
+    for seed in 1..=4 {
+        let raw = dir.path().join(format!("raw-{seed}"));
+        meta()
+            .args(["simulate", "--seed", &seed.to_string(), "--out"])
+            .arg(&raw)
+            .arg("--truth")
+            .arg(&truth)
+            .assert()
+            .success();
+        std::fs::write(raw.join("dataset.toml"), format!("{TRACKER}[uncertainty]\ntemperature_c = 23.5\n")).unwrap();
+        let out = dir.path().join(format!("s{seed}"));
+        ingest_and_fit(&raw, &out, &[]).success();
+        let said = stdout(&monte_carlo(&out, "4000", "2").success());
+        assert!(said.contains("Monte Carlo (JCGM 101): 4000 draws") && said.contains("MC/GUM"), "{said}");
+        let mc = &json(&out.join("uncertainty.json"))["monte_carlo"];
+        assert_eq!(mc["converged"], 4000, "{mc}");
+        for p in mc["parameters"].as_array().unwrap() {
+            let r = p["ratio"].as_f64().unwrap();
+            worst = worst.max((r - 1.0).abs());
+            assert!((0.9..=1.1).contains(&r), "session {seed}: {p}");
+        }
+        let map = mc["tcp_max_U_mm"].as_f64().unwrap() / mc["tcp_max_U_gum_mm"].as_f64().unwrap();
+        worst = worst.max((map - 1.0).abs());
+        assert!((0.9..=1.1).contains(&map), "session {seed}: the map's maximum {mc}");
+        assert_eq!(mc["within_10_pct"], true, "{mc}");
+    }
+    println!("largest difference of Monte Carlo's U from GUM's over 4 sessions: {:.1} %", worst * 100.0);
+}
+
+#[test]
+fn monte_carlo_is_the_same_for_any_thread_count_and_says_what_it_needs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let raw = demo_copy(dir.path(), "raw", None);
+    meta().arg("ingest").arg(&raw).arg("--out").arg(&out).assert().success();
+    // not fitted: a data error that says what to run
+    let a = monte_carlo(&out, "100", "2").code(3);
+    let err = String::from_utf8_lossy(&a.get_output().stderr).into_owned();
+    assert!(err.contains("not fitted") && err.contains("meta fit"), "{err}");
+    meta().arg("fit").arg(&out).args(["--folds", "2", "--bootstrap", "20", "--seed", "5"]).assert().success();
+    let params = std::fs::read(out.join("params.parquet")).unwrap();
+    monte_carlo(&out, "500", "1").success();
+    let one = std::fs::read(out.join("uncertainty.json")).unwrap();
+    monte_carlo(&out, "500", "2").success();
+    assert_eq!(one, std::fs::read(out.join("uncertainty.json")).unwrap(), "one thread and two give the same file");
+    // the fit was run again as it was asked (its folds and seed): its tables unchanged
+    assert_eq!(params, std::fs::read(out.join("params.parquet")).unwrap());
+    let fit = json(&out.join("fit.json"));
+    assert_eq!(fit["settings"]["folds"], 2, "{}", fit["settings"]);
+    assert_eq!(fit["settings"]["seed"], 5, "{}", fit["settings"]);
+    // another seed of the draws, other draws
+    meta().arg("uncertainty").arg(&out).args(["--monte-carlo", "500", "--seed", "9"]).assert().success();
+    let u = json(&out.join("uncertainty.json"));
+    assert_eq!(u["monte_carlo"]["seed"], 9);
+    assert_ne!(one, std::fs::read(out.join("uncertainty.json")).unwrap());
+    // a count of draws that is not one
+    let a = meta().arg("uncertainty").arg(&out).args(["--monte-carlo", "0"]).assert().code(2);
+    assert!(String::from_utf8_lossy(&a.get_output().stderr).contains("--monte-carlo"));
+}

@@ -46,6 +46,7 @@ fn project(sessions: &[&str]) -> tempfile::TempDir {
 /// The pipeline files under pipelines/ and how this file runs each.
 const PIPELINES: &[(&str, &str)] = &[
     ("demo.toml", "demo_runs_as_shipped"),
+    ("acceptance.toml", "acceptance_runs_as_shipped_and_decides_under_iso_14253_1"),
     ("nightly.toml", "nightly_runs_as_shipped_and_flags_a_step"),
     ("ur10.toml", "ur10_runs_as_shipped"),
     ("plan.toml", "plan_runs_as_shipped"),
@@ -133,6 +134,29 @@ fn demo_runs_as_shipped() {
     for f in ["data/processed/demo/params.parquet", "data/processed/demo/fit.json", "reports/demo/report.html"] {
         assert!(p.path().join(f).exists(), "{f}");
     }
+}
+
+#[test]
+fn acceptance_runs_as_shipped_and_decides_under_iso_14253_1() {
+    let p = project(&["demo"]);
+    let run = meta_in(p.path()).args(["run", "pipelines/acceptance.toml"]).assert().code(0);
+    let out = stdout(&run);
+    assert!(out.contains("tolerance (ISO 14253-1): CONFORMS"), "{out}");
+    let dir = p.path().join("data/processed/acceptance");
+    let u: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("uncertainty.json")).unwrap()).unwrap();
+    let included =
+        |name: &str| u["entries"].as_array().unwrap().iter().any(|e| e["name"] == name && e["included"] == true);
+    assert!(included("tracker") && included("smr_centring") && included("temperature"), "{u}");
+    // the tracker's MPE describes the points' scatter: the fit's reduced chi2 near 1
+    let fit: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("fit.json")).unwrap()).unwrap();
+    let chi2 = fit["reduced_chi2"].as_f64().unwrap();
+    assert!((0.7..1.4).contains(&chi2), "reduced chi2 {chi2}");
+    assert_eq!(fit["conformity"]["decision"], "conforms");
+    let md = std::fs::read_to_string(p.path().join("reports/acceptance/report.md")).unwrap();
+    assert!(md.contains("Tolerance (ISO 14253-1): CONFORMS") && md.contains("figures/guard_band.svg"), "{md}");
+    // tighter, from the command line: the same session does not conform (exit 6)
+    let tight = meta_in(p.path()).args(["run", "pipelines/acceptance.toml", "--tolerance", "0.05"]).assert().code(6);
+    assert!(stdout(&tight).contains("DOES NOT CONFORM"), "{}", stdout(&tight));
 }
 
 #[test]

@@ -36,6 +36,52 @@ pub mod report;
 pub mod run;
 pub mod simulate;
 pub mod uncertainty;
+
+/// The flags of a standard's test poses, shared by `meta plan` and `meta simulate`.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct IsoFlags {
+    /// ISO 9283 test poses: this many cycles of P1-P5 on the ISO cube (the standard: 30).
+    #[arg(long, value_name = "CYCLES", value_parser = clap::value_parser!(u32).range(2..=1000))]
+    pub iso9283: Option<u32>,
+    /// ISO 230-2 test runs of this linear axis (repeatable): bidirectional runs at
+    /// targets over its stroke.
+    #[arg(long = "iso230-2", value_name = "AXIS")]
+    pub iso230_2: Vec<String>,
+    /// ISO 230-2 targets per axis (default: 5 per metre of stroke, at least 5).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(2..=1000))]
+    pub iso_targets: Option<u32>,
+    /// ISO 230-2 runs each way (the standard: 5).
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(2..=100))]
+    pub iso_runs: u32,
+}
+
+impl IsoFlags {
+    pub fn any(&self) -> bool {
+        self.iso9283.is_some() || !self.iso230_2.is_empty()
+    }
+
+    /// The test poses asked, each set of them with the file name it is planned in.
+    pub fn poses(
+        &self,
+        machine: &crate::machine::Machine,
+        strokes: &[(f64, f64)],
+        seed: u64,
+    ) -> Result<Vec<(String, Vec<(String, Vec<f64>)>)>, crate::error::UsageError> {
+        let mut out = Vec::new();
+        if let Some(cycles) = self.iso9283 {
+            let p = crate::plan::iso::iso9283(machine, &machine.nominal(), strokes, cycles as usize)
+                .map_err(crate::error::UsageError)?;
+            out.push(("iso9283.csv".to_string(), p));
+        }
+        for axis in &self.iso230_2 {
+            let targets = self.iso_targets.map(|t| t as usize);
+            let p = crate::plan::iso::iso230(machine, axis, strokes, targets, self.iso_runs as usize, seed)
+                .map_err(crate::error::UsageError)?;
+            out.push((format!("iso230-2-{axis}.csv"), p));
+        }
+        Ok(out)
+    }
+}
 pub mod verify;
 
 use std::str::FromStr;

@@ -15,7 +15,7 @@ pub struct Args {
     #[arg(long, default_value = "compound5")]
     pub machine: String,
     /// Identification poses to plan (with --target-std: leave out to find the fewest).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..), required_unless_present = "target_std")]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..), required_unless_present_any = ["target_std", "iso9283", "iso230_2"])]
     pub poses: Option<u32>,
     /// The std to reach, a TOML file: `[std]` with a std per parameter (mm or deg), or
     /// `ratio` and `random` (a ratio to the predicted std of that many random poses).
@@ -58,7 +58,10 @@ pub struct Args {
     /// Dwell at each pose in plan.nc for the tracker (s).
     #[arg(long, default_value_t = build::DEFAULT_DWELL_S, value_parser = dwell)]
     pub dwell: f64,
-    /// Output folder (plan.csv, plan.parquet, plan.json, plan.nc).
+    #[command(flatten)]
+    pub iso: super::IsoFlags,
+    /// Output folder (plan.csv, plan.parquet, plan.json, plan.nc; iso9283.csv,
+    /// iso230-2-AXIS.csv for the test poses).
     #[arg(long)]
     pub out: PathBuf,
 }
@@ -105,10 +108,51 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         retract: args.retract,
         nc: args.nc.then_some(NcSettings { dwell_s: args.dwell, dialect: args.nc_dialect }),
     };
+    if args.iso.any() {
+        for line in write_tests(&machine, &args.iso, &args.stroke, args.seed, &args.out, &settings)? {
+            say!("{line}");
+        }
+        if settings.poses.is_none() && settings.target_std.is_none() {
+            return Ok(Outcome::Done);
+        }
+    }
     for line in execute(&machine, &settings, &args.out)? {
         say!("{line}");
     }
     Ok(Outcome::Done)
+}
+
+/// The standards' test poses as axis logs (`set` verify) in `out`; what to tell.
+fn write_tests(
+    machine: &crate::machine::Machine,
+    iso: &super::IsoFlags,
+    stroke: &[(String, f64, f64)],
+    seed: u64,
+    out: &Path,
+    settings: &Settings,
+) -> anyhow::Result<Vec<String>> {
+    let strokes = super::strokes(machine, stroke)?;
+    let axis = !settings.positions_only && crate::identify::axis_measured(&machine.sigma);
+    let mut said = Vec::new();
+    for (name, poses) in iso.poses(machine, &strokes, seed)? {
+        let rows: Vec<crate::simulate::AxisRow> = poses
+            .into_iter()
+            .map(|(id, q)| crate::simulate::AxisRow {
+                id,
+                q,
+                retract: axis.then_some(settings.retract),
+                set: Some(crate::dataset::Set::Verify),
+            })
+            .collect();
+        let path = out.join(&name);
+        crate::atomic::write(&path, &crate::simulate::sa_writer::axes_csv(machine, &rows))?;
+        said.push(format!(
+            "wrote {} test poses to {} (held for verification; measure them with the calibration's poses, or append them to its axis log)",
+            rows.len(),
+            path.display()
+        ));
+    }
+    Ok(said)
 }
 
 /// A plan's settings, from the flags or a pipeline's `[plan]`.

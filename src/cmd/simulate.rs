@@ -98,6 +98,16 @@ pub struct Args {
     /// With --tracker-log: share of dwells where the machine never settles.
     #[arg(long, default_value = "0", value_parser = super::parse_share)]
     pub unsettled: f64,
+    #[command(flatten)]
+    pub iso: super::IsoFlags,
+    /// The machine's repeatability at the test poses: each attained position scattered
+    /// by this much (mm, 1 sigma, every direction).
+    #[arg(long, default_value = "0.005", value_parser = super::parse_finite)]
+    pub repeatability: f64,
+    /// A linear axis' lost motion on reversal at its ISO 230-2 runs (mm): a target
+    /// approached down is reached this much short of one approached up.
+    #[arg(long, default_value = "0", value_parser = super::parse_finite)]
+    pub reversal: f64,
     /// Also identify the machine from the simulated poses (tracker frame known) and
     /// print the result.
     #[arg(long)]
@@ -128,6 +138,16 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
     }
     let noise_mm = args.noise;
     let strokes = super::strokes(&machine, &args.stroke)?;
+    if !(args.repeatability >= 0.0 && args.reversal >= 0.0) {
+        return Err(
+            crate::error::UsageError("--repeatability and --reversal are lengths of 0 or more (mm)".into()).into()
+        );
+    }
+    let tests = simulate::TestRuns {
+        poses: args.iso.poses(&machine, &strokes, args.seed)?.into_iter().flat_map(|(_, p)| p).collect(),
+        repeatability_mm: args.repeatability,
+        reversal_mm: args.reversal,
+    };
     let spec = SimSpec {
         truth: truth.clone(),
         placement,
@@ -142,6 +162,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
             Some(path) => given_poses(path, &machine)?,
             None => Vec::new(),
         },
+        tests,
     };
     let dialect = Dialect {
         separator: args.separator,
@@ -167,11 +188,13 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
     });
     let files = simulate::output::files(&machine, &session, &spec, &dialect, tracker.as_ref())?;
     simulate::output::write(&args.out, &files)?;
+    let n_tests = spec.tests.poses.len();
     say!(
-        "wrote {} ({} identify + {} verify poses, {} points) to {}",
+        "wrote {} ({} identify + {} verify poses{}, {} points) to {}",
         machine.name,
         session.poses.iter().filter(|p| p.set == crate::dataset::Set::Identify).count(),
-        session.poses.iter().filter(|p| p.set == crate::dataset::Set::Verify).count(),
+        session.poses.iter().filter(|p| p.set == crate::dataset::Set::Verify).count() - n_tests,
+        if n_tests > 0 { format!(" + {n_tests} ISO test poses") } else { String::new() },
         session.points.len(),
         args.out.display()
     );

@@ -67,7 +67,7 @@ fn table(
     mc: &crate::dataset::uncertainty_json::MonteCarloJson,
 ) -> String {
     let mut s = format!(
-        "Monte Carlo (JCGM 101): {} draws, seed {}; 95 % intervals\n{:<10} {:>5} {:>12} {:>11} {:>25} {:>11} {:>7} {:>7}\n",
+        "Monte Carlo (JCGM 101): {} draws, seed {}; intervals of 95.45 % (GUM's k = 2)\n{:<10} {:>5} {:>12} {:>11} {:>25} {:>11} {:>7} {:>7}\n",
         mc.draws, mc.seed, "param", "unit", "value", "GUM U", "Monte Carlo interval", "MC U", "MC/GUM", "agrees"
     );
     for (c, p) in mc.parameters.iter().enumerate() {
@@ -85,5 +85,5 @@ fn table(
             if p.agrees { "yes" } else { "no" }
         );
     }
-    s + &format!("{}", mc.statement)
+    s + &mc.statement
 }

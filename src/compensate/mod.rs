@@ -3,7 +3,8 @@
 //! says it goes"), the identified model's inverse kinematics from the nominal
 //! solution; joint ranges checked, never clamped.
 
-pub mod ik;
+/// The inverse kinematics lives with the chain (the planner of test poses uses it too).
+pub use crate::kinematics::ik;
 pub mod stage;
 pub mod targets;
 

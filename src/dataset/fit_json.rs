@@ -219,6 +219,12 @@ pub struct FitJson {
     /// The tolerance's decision (ISO 14253-1), where one is set.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub conformity: Option<super::uncertainty_json::Conformity>,
+    /// ISO 9283's figures, where the session has its test poses (P1-c01 ..).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub iso9283: Option<super::iso_json::Iso9283Json>,
+    /// ISO 230-2's figures of each axis the session has runs of (X-t01-up-r1 ..).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub iso230_2: Vec<super::iso_json::Iso230Axis>,
     pub schema: u32,
     /// meta version and git commit.
     pub written_by: String,

@@ -13,6 +13,7 @@ pub mod fit_json;
 pub mod fit_tables;
 pub mod fitted;
 pub mod frame_json;
+pub mod iso_json;
 pub mod json;
 pub mod records;
 pub mod uncertainty_json;

@@ -98,7 +98,7 @@ pub struct Conformity {
 }
 
 /// The Monte Carlo check of one parameter (JCGM 101): its probabilistically
-/// symmetric 95 % coverage interval beside GUM's `value ± U`.
+/// symmetric coverage interval (95.45 %, that of k = 2) beside GUM's `value ± U`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct McParameter {
     pub name: String,

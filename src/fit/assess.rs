@@ -110,6 +110,10 @@ fn judge(
 ) -> Result<Conformity, DataError> {
     let scale = |name: &str| budget.entries.iter().find(|e| e.name == name).and_then(|e| e.input_u).map(|u| u.0);
     let (expansion, refraction) = (scale("temperature"), scale("refraction"));
+    // where the identify poses scatter more than their inputs state (the reduced chi2
+    // above its range), a verify point is as noisy: its stated covariance is scaled by
+    // the chi2, never down
+    let scatter = super::resample::scaled_std_factor(&report.fit).powi(2).max(1.0);
     let errors: Vec<PoseError> = poses
         .iter()
         .zip(&report.residuals_after)
@@ -125,6 +129,7 @@ fn judge(
             if let Some(s) = o.std {
                 cov += Matrix3::from_diagonal(&Vector3::new(s[0] * s[0], s[1] * s[1], s[2] * s[2]));
             }
+            cov *= scatter;
             if let Some(u) = expansion {
                 cov += y * y.transpose() * (u * u);
             }

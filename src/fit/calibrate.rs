@@ -62,12 +62,9 @@ pub fn calibrate(
     if request.monte_carlo > 0 {
         let obs: Vec<_> = super::assess::used_poses(poses, &report).iter().map(|p| p.obs.clone()).collect();
         progress.stage("uncertainty: Monte Carlo");
+        let checked = super::monte_carlo::Checked { machine, frame, obs: &obs, report: &report, settings: &settings };
         assessment.monte_carlo = Some(super::monte_carlo::monte_carlo(
-            machine,
-            frame,
-            &obs,
-            &report,
-            &settings,
+            &checked,
             &assessment,
             request.monte_carlo,
             request.monte_carlo_seed.unwrap_or(request.seed),
@@ -75,7 +72,9 @@ pub fn calibrate(
         ));
     }
     report.uncertainty = Some(assessment);
+    report.iso = super::iso::figures(machine, poses, &report.residuals_before, &report.residuals_after);
     warnings.extend(super::warnings::warnings(machine, poses, &report));
+    warnings.extend(report.iso.notes.iter().cloned());
     Ok(Calibration { report, settings, warnings })
 }
 

@@ -12,6 +12,7 @@ pub mod calibrate;
 pub mod conformity;
 pub mod frame_policy;
 pub mod frame_uncertainty;
+pub mod iso;
 pub mod monte_carlo;
 pub mod output;
 pub mod resample;
@@ -248,6 +249,9 @@ pub struct FitReport {
     /// The uncertainty budget, the TCP map and the tolerance's decision (set by
     /// [`calibrate::calibrate`]; None from [`run`] alone).
     pub uncertainty: Option<assess::Assessment>,
+    /// ISO 9283 and ISO 230-2 figures of the session's test poses (set by
+    /// [`calibrate::calibrate`]).
+    pub iso: iso::IsoFigures,
 }
 
 impl FitReport {
@@ -428,6 +432,7 @@ pub fn run(
         verification_unflagged: tables.unflagged,
         verification_before_rejection: tables.before_rejection,
         uncertainty: None,
+        iso: Default::default(),
     })
 }
 

@@ -15,9 +15,11 @@
 //!   parameters, normal with its covariance.
 //!
 //! The identification is solved again from the fit's solution, with the fit's free
-//! parameters and weights. The parameters' 95 % intervals are the draws' 2.5 and
-//! 97.5 % quantiles (probabilistically symmetric); the TCP map's, the draws' spread
-//! along GUM's worst direction at each point. Draw `r` takes the random stream
+//! parameters and weights. The intervals are probabilistically symmetric, of the
+//! coverage probability GUM's k = 2 gives a normal distribution (95.45 %), so that the
+//! two are compared like for like (at 95 % a normal interval is 1.96 u, 2 % short of
+//! 2 u); the parameters' from the draws' quantiles, the TCP map's from the draws'
+//! spread along GUM's worst direction at each point. Draw `r` takes the random stream
 //! (seed, MONTE_CARLO + r): the result does not depend on the threads.
 
 use super::assess::Assessment;
@@ -57,19 +59,20 @@ struct Inputs<'a> {
 /// direction at each point of the map (None: the draw's solve did not converge).
 type DrawOutcome = Option<(Vec<f64>, Vec<f32>)>;
 
-/// Monte Carlo of `draws` draws from `seed` for the fit `report` of the poses `obs`
-/// (the identify poses the fit used), beside the GUM assessment `a`.
-pub fn monte_carlo(
-    machine: &Machine,
-    frame: &FrameJson,
-    obs: &[Observation],
-    report: &FitReport,
-    settings: &Settings,
-    a: &Assessment,
-    draws: usize,
-    seed: u64,
-    progress: &dyn Progress,
-) -> MonteCarloJson {
+/// The fit Monte Carlo checks: its machine, the session's frame, the identify poses
+/// it used (the rejected left out), what it found and the settings it ran with.
+pub struct Checked<'a> {
+    pub machine: &'a Machine,
+    pub frame: &'a FrameJson,
+    pub obs: &'a [Observation],
+    pub report: &'a FitReport,
+    pub settings: &'a Settings,
+}
+
+/// Monte Carlo of `draws` draws from `seed` of the fit `f`, beside its GUM
+/// assessment `a`.
+pub fn monte_carlo(f: &Checked, a: &Assessment, draws: usize, seed: u64, progress: &dyn Progress) -> MonteCarloJson {
+    let Checked { machine, frame, obs, report, settings } = *f;
     let included = |name: &str| a.budget.entries.iter().find(|e| e.name == name && e.covariance.is_some());
     let inputs = Inputs {
         machine,
@@ -281,12 +284,17 @@ fn summarise(
     }
 }
 
-/// The probabilistically symmetric 95 % interval of sorted draws (NaN without any).
+/// The coverage probability of the intervals: that of ±2 u for a normal distribution.
+pub const COVERAGE: f64 = 0.954_499_736_103_641_6;
+
+/// The probabilistically symmetric interval of coverage [`COVERAGE`] of sorted draws
+/// (NaN without any).
 fn interval(sorted: &[f64]) -> (f64, f64) {
     if sorted.is_empty() {
         return (f64::NAN, f64::NAN);
     }
-    (crate::stats::quantile_sorted(sorted, 0.025), crate::stats::quantile_sorted(sorted, 0.975))
+    let tail = 0.5 * (1.0 - COVERAGE);
+    (crate::stats::quantile_sorted(sorted, tail), crate::stats::quantile_sorted(sorted, 1.0 - tail))
 }
 
 /// JCGM 101 7.9.2: `u` written with two significant digits as `c × 10^l`; δ = ½ 10^l.

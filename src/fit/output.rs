@@ -170,6 +170,8 @@ pub fn fit_json(
         model_selection: rep.selection.clone(),
         request: serde_json::to_value(&settings.request).ok(),
         conformity: rep.uncertainty.as_ref().and_then(|u| u.conformity.clone()),
+        iso9283: rep.iso.iso9283.clone(),
+        iso230_2: rep.iso.iso230_2.clone(),
     }
 }
 

@@ -24,6 +24,7 @@ fn session() -> (String, String) {
         line_points: 5,
         seed: 1,
         given: Vec::new(),
+        tests: Default::default(),
     };
     let s = simulate::simulate(&m, &sp);
     let files = sa_writer::render(&m, &s, &Dialect::default());

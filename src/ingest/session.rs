@@ -717,6 +717,15 @@ fn one_pose(
     ))
 }
 
+/// The first five names, and how many more.
+fn first_few(names: &[String]) -> String {
+    let mut s = names.iter().take(5).map(|n| crate::text::shown(n)).collect::<Vec<_>>().join(", ");
+    if names.len() > 5 {
+        s += &format!(" and {} more", names.len() - 5);
+    }
+    s
+}
+
 /// Step 8 of [`ingest`]: identify / verify as logged, else a seeded split.
 fn split(
     poses: Vec<(Option<Set>, PoseRow)>,
@@ -724,6 +733,27 @@ fn split(
     opts: &IngestOptions,
     warnings: &mut Vec<String>,
 ) -> Vec<PoseRow> {
+    // a standard's test poses (ISO 9283 cycles, ISO 230-2 runs) are judged, not fitted
+    let mut logged_identify = Vec::new();
+    let poses: Vec<(Option<Set>, PoseRow)> = poses
+        .into_iter()
+        .map(|(set, p)| match crate::accuracy::TestPose::parse(&p.pose) {
+            Some(_) => {
+                if set == Some(Set::Identify) {
+                    logged_identify.push(p.pose.to_string());
+                }
+                (Some(Set::Verify), p)
+            }
+            None => (set, p),
+        })
+        .collect();
+    if !logged_identify.is_empty() {
+        warnings.push(format!(
+            "{} logged as identify, named as ISO 9283 or ISO 230-2 test poses ({}): held for verification, where their standard judges them (rename them to fit them)",
+            crate::text::count(logged_identify.len(), "pose", "poses"),
+            first_few(&logged_identify)
+        ));
+    }
     let unassigned: Vec<usize> = (0..poses.len()).filter(|&i| poses[i].0.is_none()).collect();
     let n_verify = (unassigned.len() as f64 * opts.verify_fraction).round() as usize;
     let mut shuffled = unassigned.clone();

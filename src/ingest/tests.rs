@@ -31,6 +31,7 @@ fn spec(m: &Machine, truth: Vec<f64>, noise: f64) -> SimSpec {
         line_points: 10,
         seed: 9,
         given: Vec::new(),
+        tests: Default::default(),
     }
 }
 

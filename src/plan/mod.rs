@@ -14,6 +14,7 @@
 //! the largest ratio of a parameter's predicted std to its target.
 
 pub mod build;
+pub mod iso;
 pub mod output;
 pub mod sequence;
 

@@ -11,6 +11,7 @@ pub mod parameter_figures;
 pub mod plan_report;
 pub mod plot;
 pub mod selection_figure;
+pub mod standards_section;
 pub mod uncertainty_figures;
 pub mod uncertainty_section;
 pub mod verify_figure;
@@ -107,6 +108,7 @@ pub fn blocks(d: &Dataset) -> Vec<Block> {
     frame_and_identifiability(d, &mut b);
     model_selection(d, &mut b);
     uncertainty_section::section(d, &mut b);
+    standards_section::section(d, &mut b);
     iso_table::section(d, &mut b);
     folds_and_rejects(d, &mut b);
     b.push(Block::Heading(2, "Figures".into()));
@@ -161,6 +163,7 @@ fn summary(d: &Dataset) -> Vec<String> {
         ));
     }
     summary.extend(uncertainty_section::summary(d));
+    summary.extend(standards_section::summary(d));
     summary
 }
 

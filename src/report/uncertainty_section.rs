@@ -127,7 +127,7 @@ fn monte_carlo_section(u: &crate::dataset::uncertainty_json::UncertaintyJson, b:
     };
     b.push(Block::Heading(2, "GUM and Monte Carlo (JCGM 101)".into()));
     b.push(Block::Para(format!(
-        "{} draws of the budget's inputs (seed {}), the identification solved again for each: 95 % intervals, probabilistically symmetric. {}. Agreement: both interval ends within δ of GUM's, {}. Where the two differ by more than 10 %, the stated U is Monte Carlo's.",
+        "{} draws of the budget's inputs (seed {}), the identification solved again for each: intervals of 95.45 % coverage (GUM's k = 2 for a normal distribution), probabilistically symmetric. {}. Agreement: both interval ends within δ of GUM's, {}. Where the two differ by more than 10 %, the stated U is Monte Carlo's.",
         mc.draws, mc.seed, mc.statement, mc.tolerance_rule
     )));
     let rows = u

@@ -108,6 +108,20 @@ pub struct SimSpec {
     /// Poses given (a plan: id, joint values, identify or not) in place of random
     /// ones; `n_identify` and `n_verify` are then ignored.
     pub given: Vec<(String, Vec<f64>, bool)>,
+    /// A standard's test poses measured after the others.
+    pub tests: TestRuns,
+}
+
+/// Test poses of ISO 9283 or ISO 230-2 (named as [`crate::accuracy::TestPose`]
+/// knows them), measured as verify poses after the session's others, and how the
+/// machine repeats: each attained position scattered by `repeatability_mm` (1 sigma,
+/// every direction), and a linear axis' lost motion on reversal: an ISO 230-2 run
+/// approaching down stops `reversal_mm` short of one approaching up, along the axis.
+#[derive(Debug, Clone, Default)]
+pub struct TestRuns {
+    pub poses: Vec<(String, Vec<f64>)>,
+    pub repeatability_mm: f64,
+    pub reversal_mm: f64,
 }
 
 impl SimSpec {
@@ -126,6 +140,7 @@ impl SimSpec {
             line_points: 10,
             seed,
             given: Vec::new(),
+            tests: Default::default(),
         }
     }
 }
@@ -211,6 +226,24 @@ pub fn simulate(machine: &Machine, spec: &SimSpec) -> Session {
         points.push(SimPoint { id: id.clone(), role: Role::Retracted, group: "P'".into(), tracker: retracted });
         axes.push(AxisRow { id: id.clone(), q: q.clone(), retract: Some(spec.retract_mm), set: Some(set) });
         poses.push(TruePose { id, set, pose: [p.x, p.y, p.z, z.x, z.y, z.z], q });
+    }
+    // the test poses last: the other poses' draws are the same with or without them
+    let mut repeat_rng = crate::rng::stream(spec.seed, crate::rng::streams::TEST_POSES);
+    for (id, q) in &spec.tests.poses {
+        let (mut p, z) = tcp(q);
+        p += Vector3::from_fn(|_, _| gauss(&mut repeat_rng, spec.tests.repeatability_mm));
+        if let Some(crate::accuracy::TestPose::Iso230 { axis, up, .. }) = crate::accuracy::TestPose::parse(id)
+            && let Some(j) = machine.joint_index(&axis)
+        {
+            let sense = if up { 0.5 } else { -0.5 };
+            p += kinematics::joint_direction(machine, j) * (sense * spec.tests.reversal_mm);
+        }
+        let tip = measure(p, &mut noise_rng);
+        let retracted = measure(p + z * spec.retract_mm, &mut noise_rng);
+        points.push(SimPoint { id: id.clone(), role: Role::Tip, group: "P".into(), tracker: tip });
+        points.push(SimPoint { id: id.clone(), role: Role::Retracted, group: "P'".into(), tracker: retracted });
+        axes.push(AxisRow { id: id.clone(), q: q.clone(), retract: Some(spec.retract_mm), set: Some(Set::Verify) });
+        poses.push(TruePose { id: id.clone(), set: Set::Verify, pose: [p.x, p.y, p.z, z.x, z.y, z.z], q: q.clone() });
     }
     Session { points, axes, poses }
 }

@@ -18,6 +18,7 @@ fn spec(m: &Machine) -> SimSpec {
         line_points: 8,
         seed: 3,
         given: Vec::new(),
+        tests: Default::default(),
     }
 }
 
