@@ -40,7 +40,7 @@
 //! // its report, drawn in memory
 //! let report = calibrated.report().unwrap();
 //! assert!(report.markdown.starts_with("# Calibration report: demo"));
-//! assert_eq!(report.figures.len(), 11);
+//! assert_eq!(report.figures.len(), 12); // with the TCP uncertainty map
 //! // and the axis commands that put the identified machine on nominal targets
 //! let targets = meta::compensate::Targets::Commands(vec![vec![-100.0, -200.0, -50.0, 2.0, 3.0]]);
 //! let commands = calibrated.compensate(&targets);

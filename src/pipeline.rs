@@ -77,6 +77,10 @@ pub struct Pipeline {
     /// `dataset.toml` `[tracker]` replaces it).
     #[serde(default)]
     pub tracker: Option<crate::ingest::tracker_log::TrackerOptions>,
+    /// The tracker described in a file of its own (relative to the pipeline), read
+    /// into `tracker` when the pipeline is read.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tracker_file: Option<PathBuf>,
     /// The uncertainty budget's Type B settings.
     #[serde(default)]
     pub uncertainty: Option<crate::uncertainty::BudgetSettings>,
@@ -229,6 +233,8 @@ impl Pipeline {
         let mut p: Pipeline =
             toml::from_str(text).map_err(|e| DataError(format!("{}: not a valid pipeline: {e}", path.display())))?;
         p.base = absolute(path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new(".")));
+        let file = p.tracker_file.take().map(|f| p.base.join(f));
+        p.tracker = crate::ingest::tracker_log::tracker_of(p.tracker, file.as_deref(), path)?;
         if p.folds == 1 {
             return Err(DataError(format!(
                 "{}: folds = 1 leaves nothing to train on: use 0 or 2 or more",
@@ -610,6 +616,26 @@ mod tests {
     /// pipeline without either fails this test, so that no result-changing setting
     /// can be left out of the key.
     #[test]
+    fn a_tracker_file_is_read_beside_the_pipeline_and_not_given_twice() {
+        let dir = tempfile::tempdir().unwrap();
+        let mpe = "mpe = { distance_um = 15, distance_um_per_m = 6, transverse_um = 20, transverse_um_per_m = 5 }\nsmr_centring_um = 2.0\n";
+        std::fs::create_dir_all(dir.path().join("pipelines/instruments")).unwrap();
+        std::fs::write(dir.path().join("pipelines/instruments/at960.toml"), mpe).unwrap();
+        let path = dir.path().join("pipelines/p.toml");
+        let base = "machine = \"compound5\"\nraw = \"r\"\n";
+        let named = Pipeline::from_toml(&format!("{base}tracker_file = \"instruments/at960.toml\"\n"), &path).unwrap();
+        let inline = Pipeline::from_toml(&format!("{base}[tracker]\n{mpe}"), &path).unwrap();
+        assert!(named.tracker.is_some() && named.tracker == inline.tracker);
+        // the resolved configuration carries the file's values, not its name
+        assert!(named.to_toml().contains("transverse_um = 20") && !named.to_toml().contains("tracker_file"));
+        let both =
+            Pipeline::from_toml(&format!("{base}tracker_file = \"instruments/at960.toml\"\n[tracker]\n{mpe}"), &path);
+        assert!(format!("{:#}", both.unwrap_err()).contains("both [tracker] and tracker_file"));
+        let missing = Pipeline::from_toml(&format!("{base}tracker_file = \"instruments/at901.toml\"\n"), &path);
+        assert!(format!("{:#}", missing.unwrap_err()).contains("at901.toml"));
+    }
+
+    #[test]
     fn every_pipeline_key_that_changes_results_changes_the_nightly_key() {
         // keys that change no session's results: where things go, what is done with
         // the sessions (`mode`, `plan`, `verify`: which calibration judges the others
@@ -631,6 +657,12 @@ mod tests {
             ("reject", "reject = { enabled = false }"),
             ("loss", "loss = \"huber\""),
             ("lambda_rule", "lambda_rule = \"gavin\""),
+            (
+                "tracker",
+                "tracker = { smr_centring_um = 3.0, mpe = { distance_um = 15, distance_um_per_m = 6, transverse_um = 15, transverse_um_per_m = 6 } }",
+            ),
+            ("uncertainty", "uncertainty = { temperature_c = 23.0 }"),
+            ("tolerance", "tolerance = { volumetric_mm = 0.1 }"),
         ];
         let base = "machine = \"compound5\"\nraw = \"r\"\n";
         let key = |text: &str| {
@@ -641,7 +673,10 @@ mod tests {
         let table: toml::Table = toml::from_str(&toml::to_string(&p).unwrap()).unwrap();
         let mut keys: Vec<String> = table.keys().cloned().collect();
         // keys serialized only when set
-        keys.extend(["sigma", "frame", "roles", "retract_tolerance_mm"].map(String::from));
+        keys.extend(
+            ["sigma", "frame", "roles", "retract_tolerance_mm", "tracker", "uncertainty", "tolerance"]
+                .map(String::from),
+        );
         keys.sort();
         keys.dedup();
         let plain = key(base);

@@ -79,7 +79,7 @@ fn every_figure_exists_in_both_formats_and_is_not_blank() {
     let svg = std::fs::read_to_string(report.join("figures/verification_norms.svg")).unwrap();
     assert!(svg.contains("position error (mm)") && svg.contains("before (nominal)"));
     let html = std::fs::read_to_string(report.join("report.html")).unwrap();
-    assert_eq!(html.matches("<svg").count(), 11, "the eleven SVGs inline");
+    assert_eq!(html.matches("<svg").count(), FIGURES.len(), "every SVG inline");
     assert!(!html.contains("<?xml"));
 }
 

@@ -204,3 +204,32 @@ fn monte_carlo_is_the_same_for_any_thread_count_and_says_what_it_needs() {
     let a = meta().arg("uncertainty").arg(&out).args(["--monte-carlo", "0"]).assert().code(2);
     assert!(String::from_utf8_lossy(&a.get_output().stderr).contains("--monte-carlo"));
 }
+
+#[test]
+fn a_tracker_described_in_a_file_of_its_own_is_the_same_tracker() {
+    let dir = tempfile::tempdir().unwrap();
+    let inline = dir.path().join("inline");
+    ingest_and_fit(&demo_copy(dir.path(), "raw-inline", Some(TRACKER)), &inline, &[]).success();
+    // one instrument file for every session, named from each dataset.toml
+    let body = TRACKER.trim_start_matches("[tracker]\n");
+    std::fs::write(dir.path().join("at960.toml"), body).unwrap();
+    let named = dir.path().join("named");
+    let raw = demo_copy(dir.path(), "raw-named", Some("tracker_file = \"../at960.toml\"\n"));
+    ingest_and_fit(&raw, &named, &[]).success();
+    let frame = |d: &Path| json(&d.join("frame.json"))["instrument"].clone();
+    assert_eq!(frame(&inline), frame(&named));
+    assert_eq!(
+        json(&inline.join("uncertainty.json"))["parameters"],
+        json(&named.join("uncertainty.json"))["parameters"]
+    );
+    // both, or a file that is not there: what to do, naming the file
+    std::fs::write(raw.join("dataset.toml"), format!("tracker_file = \"../at960.toml\"\n{TRACKER}")).unwrap();
+    let a = meta().arg("ingest").arg(&raw).arg("--out").arg(dir.path().join("x")).assert().code(3);
+    let err = String::from_utf8_lossy(&a.get_output().stderr).into_owned();
+    assert!(err.contains("dataset.toml") && err.contains("both [tracker] and tracker_file"), "{err}");
+    std::fs::write(raw.join("dataset.toml"), "tracker_file = \"../at901.toml\"\n").unwrap();
+    let a = meta().arg("ingest").arg(&raw).arg("--out").arg(dir.path().join("x")).assert().code(3);
+    let err = String::from_utf8_lossy(&a.get_output().stderr).into_owned();
+    assert!(err.contains("at901.toml"), "{err}");
+    assert!(!dir.path().join("x").exists(), "nothing written");
+}

@@ -37,6 +37,9 @@ pub mod run;
 pub mod simulate;
 pub mod uncertainty;
 
+/// Test poses (name, joints) with the file they are planned in.
+pub type TestPoseFile = (String, Vec<(String, Vec<f64>)>);
+
 /// The flags of a standard's test poses, shared by `meta plan` and `meta simulate`.
 #[derive(clap::Args, Debug, Clone, Default)]
 pub struct IsoFlags {
@@ -66,7 +69,7 @@ impl IsoFlags {
         machine: &crate::machine::Machine,
         strokes: &[(f64, f64)],
         seed: u64,
-    ) -> Result<Vec<(String, Vec<(String, Vec<f64>)>)>, crate::error::UsageError> {
+    ) -> Result<Vec<TestPoseFile>, crate::error::UsageError> {
         let mut out = Vec::new();
         if let Some(cycles) = self.iso9283 {
             let p = crate::plan::iso::iso9283(machine, &machine.nominal(), strokes, cycles as usize)

@@ -21,6 +21,9 @@ pub struct IsoFigures {
     pub notes: Vec<String>,
 }
 
+/// A test pose's position residuals (base axes) under the nominal and the calibrated model.
+type Pair = (Vector3<f64>, Vector3<f64>);
+
 /// A verify pose's position residual in the base axes: before and after.
 fn residual(p: &PoseIn, r: &[f64; 6]) -> Vector3<f64> {
     let e = Vector3::new(r[0], r[1], r[2]);
@@ -30,7 +33,7 @@ fn residual(p: &PoseIn, r: &[f64; 6]) -> Vector3<f64> {
 /// The figures of the test poses among `poses`, whose residuals under the nominal
 /// and the calibrated model are `before` and `after` (one per pose).
 pub fn figures(machine: &Machine, poses: &[PoseIn], before: &[[f64; 6]], after: &[[f64; 6]]) -> IsoFigures {
-    let mut cube: BTreeMap<u8, Vec<(Vector3<f64>, Vector3<f64>)>> = BTreeMap::new();
+    let mut cube: BTreeMap<u8, Vec<Pair>> = BTreeMap::new();
     // axis -> target -> (up, down) -> runs of (before, after) deviations
     type Runs = BTreeMap<u32, (Vec<(u32, Vector3<f64>, Vector3<f64>)>, Vec<(u32, Vector3<f64>, Vector3<f64>)>)>;
     let mut runs: BTreeMap<String, Runs> = BTreeMap::new();
@@ -58,12 +61,10 @@ pub fn figures(machine: &Machine, poses: &[PoseIn], before: &[[f64; 6]], after: 
     out
 }
 
-fn iso9283(cube: &BTreeMap<u8, Vec<(Vector3<f64>, Vector3<f64>)>>, notes: &mut Vec<String>) -> Option<Iso9283Json> {
+fn iso9283(cube: &BTreeMap<u8, Vec<Pair>>, notes: &mut Vec<String>) -> Option<Iso9283Json> {
     let mut poses = Vec::new();
     for (&k, cycles) in cube {
-        let at = |f: &dyn Fn(&(Vector3<f64>, Vector3<f64>)) -> Vector3<f64>| -> Vec<[f64; 3]> {
-            cycles.iter().map(|c| f(c).into()).collect()
-        };
+        let at = |f: &dyn Fn(&Pair) -> Vector3<f64>| -> Vec<[f64; 3]> { cycles.iter().map(|c| f(c).into()).collect() };
         // the residuals are attained less commanded: commanded at 0
         match (accuracy::pose([0.0; 3], &at(&|c| c.0)), accuracy::pose([0.0; 3], &at(&|c| c.1))) {
             (Ok(b), Ok(a)) => poses.push(Iso9283Pose {

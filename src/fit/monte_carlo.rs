@@ -330,7 +330,7 @@ mod tests {
 
     #[test]
     fn the_numerical_tolerance_is_half_a_unit_of_the_second_digit() {
-        for (u, d) in [(0.0123, 0.00005), (1.0, 0.05), (0.99, 0.005), (45.0, 0.5), (0.1, 0.005)] {
+        for (u, d) in [(0.0123, 0.0005), (1.0, 0.05), (0.99, 0.005), (45.0, 0.5), (0.1, 0.005)] {
             assert!((numerical_tolerance(u) - d).abs() < 1e-12 * d, "{u}: {}", numerical_tolerance(u));
         }
         assert!(numerical_tolerance(0.0).is_nan());

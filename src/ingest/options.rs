@@ -85,6 +85,10 @@ pub struct IngestLayer {
     pub seed: Option<u64>,
     /// Dwell windows of a tracker-log session.
     pub tracker: Option<super::tracker_log::TrackerOptions>,
+    /// A file describing the tracker (the keys of `[tracker]`), relative to the
+    /// session folder; read into `tracker` when the layer is read.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tracker_file: Option<String>,
     /// A session given as one table of poses.
     pub table: Option<super::table_session::TableSpec>,
     /// The uncertainty budget's Type B settings.

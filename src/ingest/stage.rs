@@ -132,7 +132,11 @@ pub fn dataset_layer(raw: &Path) -> anyhow::Result<DatasetFile> {
         return Ok(DatasetFile::default());
     }
     let text = crate::text::read(&session_file(raw, DATASET_TOML)?).map_err(DataError)?;
-    Ok(toml::from_str(&text).map_err(|e| DataError(format!("{}: not a valid dataset file: {e}", ds.display())))?)
+    let mut layer: DatasetFile =
+        toml::from_str(&text).map_err(|e| DataError(format!("{}: not a valid dataset file: {e}", ds.display())))?;
+    let file = layer.tracker_file.take().map(|f| raw.join(f));
+    layer.tracker = super::tracker_log::tracker_of(layer.tracker, file.as_deref(), &ds)?;
+    Ok(layer)
 }
 
 /// The ingest options of session `raw`: the defaults, `pipeline`, the session's

@@ -15,6 +15,7 @@ use super::sa::BadLine;
 use crate::machine::Machine;
 use polars::prelude::*;
 use std::io::Read;
+use std::path::Path;
 
 pub const TRACKER_LOG: &str = "tracker.log.csv";
 pub const AXES_LOG: &str = "axes.log.csv";
@@ -57,6 +58,37 @@ impl Default for TrackerOptions {
             position_mm: None,
             smr_centring_um: None,
         }
+    }
+}
+
+/// A tracker described in a file of its own (`tracker_file = "..."` in a pipeline or a
+/// session's `dataset.toml`): the keys of a `[tracker]` table at its top level, so
+/// that one instrument's MPE is written once for every session it measures.
+pub fn read_tracker_file(path: &Path) -> Result<TrackerOptions, crate::error::DataError> {
+    let text = crate::text::read(path).map_err(|e| crate::error::DataError(format!("tracker_file: {e}")))?;
+    let t: TrackerOptions = toml::from_str(&text).map_err(|e| {
+        crate::error::DataError(format!(
+            "{}: not a tracker description ({e}): the keys of a [tracker] table (mpe, smr_centring_um, ...)",
+            path.display()
+        ))
+    })?;
+    t.check().map_err(|e| crate::error::DataError(format!("{}: {e}", path.display())))?;
+    Ok(t)
+}
+
+/// `[tracker]` or `tracker_file`, not both (`from` names the file, for the message).
+pub fn tracker_of(
+    inline: Option<TrackerOptions>,
+    file: Option<&Path>,
+    from: &Path,
+) -> Result<Option<TrackerOptions>, crate::error::DataError> {
+    match (inline, file) {
+        (Some(_), Some(_)) => Err(crate::error::DataError(format!(
+            "{}: both [tracker] and tracker_file: give the tracker once (the file, or the table)",
+            from.display()
+        ))),
+        (None, Some(f)) => read_tracker_file(f).map(Some),
+        (t, None) => Ok(t),
     }
 }
 
