@@ -289,7 +289,9 @@ mod tests {
 
 /// Tolerances a calibrated machine is judged against (`[tolerance]` of a pipeline,
 /// `--tolerance`): the corrected model's position error at the verify poses, as a
-/// 3-D distance (`volumetric_mm`) or in each base axis (`axis_mm`).
+/// 3-D distance (`volumetric_mm`) or in each base axis (`axis_mm`); and the
+/// standards' figures after calibration where the session has their test poses:
+/// ISO 9283's AP and RP (the largest over P1-P5), ISO 230-2's A (every axis run).
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Tolerance {
@@ -297,6 +299,12 @@ pub struct Tolerance {
     pub volumetric_mm: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub axis_mm: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub iso9283_ap_mm: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub iso9283_rp_mm: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub iso230_a_mm: Option<f64>,
 }
 
 impl Tolerance {
@@ -314,9 +322,12 @@ impl Tolerance {
             match key.trim() {
                 "volumetric" => t.volumetric_mm = Some(v),
                 "axis" => t.axis_mm = Some(v),
+                "iso9283_ap" => t.iso9283_ap_mm = Some(v),
+                "iso9283_rp" => t.iso9283_rp_mm = Some(v),
+                "iso230_a" => t.iso230_a_mm = Some(v),
                 k => {
                     return Err(format!(
-                        "tolerance `{k}`: the figures are volumetric and axis (e.g. volumetric=0.05,axis=0.03)"
+                        "tolerance `{k}`: the figures are volumetric, axis, iso9283_ap, iso9283_rp and iso230_a (e.g. volumetric=0.05,axis=0.03)"
                     ));
                 }
             }
@@ -325,14 +336,27 @@ impl Tolerance {
         Ok(t)
     }
 
+    fn limits(&self) -> [Option<f64>; 5] {
+        [self.volumetric_mm, self.axis_mm, self.iso9283_ap_mm, self.iso9283_rp_mm, self.iso230_a_mm]
+    }
+
+    /// Whether a standard's figure is toleranced.
+    pub fn on_standards(&self) -> bool {
+        self.iso9283_ap_mm.is_some() || self.iso9283_rp_mm.is_some() || self.iso230_a_mm.is_some()
+    }
+
     pub fn check(&self) -> Result<(), String> {
-        for v in [self.volumetric_mm, self.axis_mm].into_iter().flatten() {
-            if !(v > 0.0 && v.is_finite()) {
+        let all = self.limits();
+        for v in all.iter().flatten() {
+            if !(*v > 0.0 && v.is_finite()) {
                 return Err(format!("tolerance {v}: a limit must be a positive number of mm"));
             }
         }
-        if self.volumetric_mm.is_none() && self.axis_mm.is_none() {
-            return Err("[tolerance] gives no limit: set volumetric_mm or axis_mm".into());
+        if all.iter().all(Option::is_none) {
+            return Err(
+                "[tolerance] gives no limit: set volumetric_mm, axis_mm, iso9283_ap_mm, iso9283_rp_mm or iso230_a_mm"
+                    .into(),
+            );
         }
         Ok(())
     }

@@ -21,6 +21,8 @@ pub mod streams {
     pub const TRACKER: u64 = 4;
     /// A simulated machine's repeatability at its test poses.
     pub const TEST_POSES: u64 = 5;
+    /// Draw d of a toleranced standard's figure uses stream `FIGURE_DRAWS + d`.
+    pub const FIGURE_DRAWS: u64 = 3 << 32;
     /// Replicate r of a resampling scheme uses stream `REPLICATES + r`.
     pub const REPLICATES: u64 = 1 << 32;
     /// Draw r of a Monte Carlo propagation (JCGM 101) uses stream `MONTE_CARLO + r`.

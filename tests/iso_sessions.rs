@@ -66,6 +66,25 @@ fn a_simulated_machine_s_repeatability_and_lost_motion_come_back_in_the_standard
     assert!(x["after"]["a"].as_f64().unwrap() >= x["after"]["e"].as_f64().unwrap());
     let _ = fit;
 
+    // the standards' figures toleranced: loose, tight, and on a session without them
+    let quick = ["fit", "ds", "--folds", "0", "--bootstrap", "0", "--tolerance"];
+    let ok = meta_in(d).args(quick).arg("iso9283_ap=0.5,iso9283_rp=0.5,iso230_a=0.5").assert().code(0);
+    let said = stdout(&ok);
+    assert!(said.contains("CONFORMS") && said.contains("ISO 9283 AP") && said.contains("ISO 230-2 A"), "{said}");
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(d.join("ds/fit.json")).unwrap()).unwrap();
+    let figures = json["conformity"]["figures"].as_array().unwrap();
+    assert_eq!(figures.len(), 3, "{figures:?}");
+    assert!(figures.iter().all(|f| f["U_mm"].as_f64().unwrap() > 0.0), "{figures:?}");
+    let tight = meta_in(d).args(quick).arg("iso9283_rp=0.005").assert().code(6);
+    assert!(stdout(&tight).contains("DOES NOT CONFORM"), "{}", stdout(&tight));
+    meta_in(d).args(["simulate", "--out", "plain", "--seed", "1"]).assert().success();
+    meta_in(d).args(["ingest", "plain", "--out", "plain-ds"]).assert().success();
+    let none = meta_in(d)
+        .args(["fit", "plain-ds", "--folds", "0", "--bootstrap", "0", "--tolerance", "iso9283_ap=0.1"])
+        .assert()
+        .code(3);
+    assert!(stderr(&none).contains("ISO 9283 test poses") && stderr(&none).contains("--iso9283"), "{}", stderr(&none));
+
     let rep = meta_in(d).args(["report", "ds", "--out", "rep"]).assert().success();
     let md = std::fs::read_to_string(d.join("rep/report.md")).unwrap();
     for words in

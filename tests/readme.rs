@@ -31,6 +31,7 @@
 //! | `verify` pipelines (`pipelines/tiago-pro.toml`) | `shipped::tiago_pro_runs_as_shipped_and_verifies_on_other_days` |
 //! | uncertainty.json, tcp_map.parquet, entries without data listed; `[tracker]` weighs the fit; a tolerance's decision and exit 6 / 7 | `cli_uncertainty::*`, `fit::budget::tests`, `fit::conformity::tests`, `uncertainty_coverage` |
 //! | `tracker_file`: the tracker in a file of its own, the same as `[tracker]`; both refused | `cli_uncertainty::a_tracker_described_in_a_file_of_its_own_is_the_same_tracker`, `pipeline::tests::a_tracker_file_is_read_beside_the_pipeline_and_not_given_twice` |
+//! | ISO 9283 / ISO 230-2 test poses planned, simulated, held for verification, their figures in fit.json and the report; tolerances on them | `iso_sessions::*`, `fit::iso::tests`, `plan::iso::tests`, `accuracy::tests` |
 //! | `pipelines/acceptance.toml`: the demo judged against a tolerance, exit 0 / 6 | `shipped::acceptance_runs_as_shipped_and_decides_under_iso_14253_1` |
 //! | `meta uncertainty --monte-carlo`: GUM within 10 % of Monte Carlo, the same file for any thread count | `cli_uncertainty::monte_carlo_agrees_with_gum_within_ten_percent_on_simulated_sessions`, `cli_uncertainty::monte_carlo_is_the_same_for_any_thread_count_and_says_what_it_needs` |
 

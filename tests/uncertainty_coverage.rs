@@ -171,7 +171,7 @@ fn conforms_is_given_to_a_machine_that_truly_fails_at_most_two_and_a_half_percen
     let ins = tracker();
     let t = Vector3::from(ins.position_base_mm);
     let limit = 0.12;
-    let tol = meta::accuracy::Tolerance { volumetric_mm: Some(limit), axis_mm: None };
+    let tol = meta::accuracy::Tolerance { volumetric_mm: Some(limit), ..Default::default() };
     // the deciding pose's error lies along x; offsets in its own u along x
     let p0 = Vector3::new(400.0, -200.0, 100.0);
     let u0 = ins.mpe.point_covariance(&p0, &t)[(0, 0)].sqrt();

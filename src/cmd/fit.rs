@@ -49,7 +49,9 @@ pub struct Args {
     #[arg(long, value_enum, default_value = "nielsen")]
     pub lambda_rule: crate::identify::LambdaRule,
     /// Judge the corrected machine against a tolerance (mm; ISO 14253-1): `0.05`
-    /// (volumetric) or `volumetric=0.05,axis=0.03`. Exit 6: does not conform; 7: not proven.
+    /// (volumetric) or `volumetric=0.05,axis=0.03`; the standards' figures of the
+    /// session's test poses as `iso9283_ap=`, `iso9283_rp=`, `iso230_a=`. Exit 6: does
+    /// not conform; 7: not proven.
     #[arg(long, value_parser = super::parse_tolerance)]
     pub tolerance: Option<crate::accuracy::Tolerance>,
 }

@@ -45,7 +45,8 @@ pub struct Args {
     #[arg(long, value_parser = super::parse_bootstrap)]
     pub bootstrap: Option<usize>,
     /// Judge the corrected machine against a tolerance (mm; ISO 14253-1), over the
-    /// pipeline's [tolerance]: `0.05` (volumetric) or `volumetric=0.05,axis=0.03`.
+    /// pipeline's [tolerance]: `0.05` (volumetric) or `volumetric=0.05,axis=0.03`; the
+    /// standards' figures as `iso9283_ap=`, `iso9283_rp=`, `iso230_a=`.
     #[arg(long, value_parser = super::parse_tolerance)]
     pub tolerance: Option<crate::accuracy::Tolerance>,
     /// After a documented maintenance: start a new in-control reference at this

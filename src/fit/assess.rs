@@ -93,7 +93,7 @@ pub fn assess(
         .fold(0.0, f64::max);
     let conformity = match tolerance {
         None => None,
-        Some(t) => Some(judge(frame, poses, report, settings, &budget, t)?),
+        Some(t) => Some(judge(machine, frame, poses, report, settings, &budget, t)?),
     };
     Ok(Assessment { budget, map, sampling, measured_max_u, conformity, monte_carlo: None })
 }
@@ -101,6 +101,7 @@ pub fn assess(
 /// The decision over the verify poses: each one's error under the corrected model,
 /// with the measurement's covariance of it (the point's and the common scales').
 fn judge(
+    machine: &Machine,
     frame: &FrameJson,
     poses: &[PoseIn],
     report: &FitReport,
@@ -151,5 +152,11 @@ fn judge(
             "a tolerance is judged on the verify poses, and this session has none: mark some poses verify in the axis log's set column (or keep verify_fraction above 0)".into(),
         ));
     }
-    Ok(conformity::judge(tol, &errors))
+    let mut c = conformity::judge(tol, &errors);
+    if tol.on_standards() {
+        let more = super::iso::judge_figures(tol, machine, &errors, settings.seed).map_err(DataError)?;
+        c.figures.extend(more);
+        c.decision = conformity::overall(c.figures.iter().map(|f| f.decision));
+    }
+    Ok(c)
 }

@@ -58,6 +58,8 @@ pub fn calibrate(
         super::run(machine, poses, &settings, progress).map_err(|e| crate::error::DataError(e.to_string()))?;
     policy.finish(&mut report);
     report.selection = selection;
+    // the standards' figures first: a tolerance may be set on them
+    report.iso = super::iso::figures(machine, poses, &report.residuals_before, &report.residuals_after);
     let mut assessment = super::assess::assess(machine, frame, poses, &report, &settings, request.tolerance.as_ref())?;
     if request.monte_carlo > 0 {
         let obs: Vec<_> = super::assess::used_poses(poses, &report).iter().map(|p| p.obs.clone()).collect();
@@ -72,7 +74,6 @@ pub fn calibrate(
         ));
     }
     report.uncertainty = Some(assessment);
-    report.iso = super::iso::figures(machine, poses, &report.residuals_before, &report.residuals_after);
     warnings.extend(super::warnings::warnings(machine, poses, &report));
     warnings.extend(report.iso.notes.iter().cloned());
     Ok(Calibration { report, settings, warnings })

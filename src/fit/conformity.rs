@@ -112,7 +112,7 @@ mod tests {
 
     #[test]
     fn every_pose_must_conform_and_one_proven_failure_fails_the_machine() {
-        let tol = Tolerance { volumetric_mm: Some(0.05), axis_mm: None };
+        let tol = Tolerance { volumetric_mm: Some(0.05), ..Default::default() };
         // 0.03 + 2 x 0.005 = 0.04 <= 0.05: conforms
         let ok = [pose("a", [0.03, 0.0, 0.0], 0.005), pose("b", [0.0, 0.02, 0.0], 0.005)];
         let c = judge(&tol, &ok);
@@ -141,7 +141,7 @@ mod tests {
             error: Vector3::new(0.04, 0.0, 0.0),
             cov: Matrix3::from_diagonal(&Vector3::new(1e-6, 1e-6, 1e-2)),
         };
-        let c = judge(&Tolerance { volumetric_mm: Some(0.043), axis_mm: Some(0.043) }, &[p]);
+        let c = judge(&Tolerance { volumetric_mm: Some(0.043), axis_mm: Some(0.043), ..Default::default() }, &[p]);
         // volumetric: 0.04 + 2 x 0.001 = 0.042 <= 0.043; axis: z's 0 + 2 x 0.1 > 0.043
         assert_eq!(c.figures[0].decision, Decision::Conforms);
         assert_eq!(c.figures[1].decision, Decision::NotProven);

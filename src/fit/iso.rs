@@ -7,10 +7,13 @@
 //! compensated.
 
 use super::PoseIn;
-use crate::accuracy::{self, TestPose};
+use super::conformity::PoseError;
+use crate::accuracy::{self, Decision, TestPose, Tolerance};
 use crate::dataset::iso_json::{Iso230Axis, Iso9283Json, Iso9283Pose};
+use crate::dataset::uncertainty_json::{FigureDecision, PoseCheck};
 use crate::machine::{JointKind, Machine};
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
+use rand::Rng;
 use std::collections::BTreeMap;
 
 /// The figures, and what could not be computed (for the warnings).
@@ -33,13 +36,24 @@ fn residual(p: &PoseIn, r: &[f64; 6]) -> Vector3<f64> {
 /// The figures of the test poses among `poses`, whose residuals under the nominal
 /// and the calibrated model are `before` and `after` (one per pose).
 pub fn figures(machine: &Machine, poses: &[PoseIn], before: &[[f64; 6]], after: &[[f64; 6]]) -> IsoFigures {
+    let items = poses
+        .iter()
+        .zip(before)
+        .zip(after)
+        .filter(|((p, _), _)| p.verify)
+        .map(|((p, b), a)| (p.pose.as_str(), (residual(p, b), residual(p, a))));
+    of_residuals(machine, items)
+}
+
+/// Axis -> target -> (runs up, runs down), each run (its number, its residuals).
+type Runs = BTreeMap<String, BTreeMap<u32, (Vec<Run>, Vec<Run>)>>;
+
+/// The figures of the test poses among `items` (name, residuals before and after).
+fn of_residuals<'a>(machine: &Machine, items: impl Iterator<Item = (&'a str, Pair)>) -> IsoFigures {
     let mut cube: BTreeMap<u8, Vec<Pair>> = BTreeMap::new();
-    // axis -> target -> (up, down) -> runs of (before, after) deviations
-    type Runs = BTreeMap<u32, (Vec<(u32, Vector3<f64>, Vector3<f64>)>, Vec<(u32, Vector3<f64>, Vector3<f64>)>)>;
-    let mut runs: BTreeMap<String, Runs> = BTreeMap::new();
-    for ((p, b), a) in poses.iter().zip(before).zip(after).filter(|((p, _), _)| p.verify) {
-        let (rb, ra) = (residual(p, b), residual(p, a));
-        match TestPose::parse(&p.pose) {
+    let mut runs: Runs = BTreeMap::new();
+    for (name, (rb, ra)) in items {
+        match TestPose::parse(name) {
             Some(TestPose::Iso9283 { pose, .. }) => cube.entry(pose).or_default().push((rb, ra)),
             Some(TestPose::Iso230 { axis, target, up, run }) => {
                 let t = runs.entry(axis).or_default().entry(target).or_default();
@@ -124,4 +138,164 @@ fn iso230(machine: &Machine, axis: &str, targets: BTreeMap<u32, (Vec<Run>, Vec<R
         before: before.figures,
         after: after.figures,
     })
+}
+
+/// Draws of the measurement behind a toleranced figure: the figure's U (k = 2) is the
+/// half-width of its draws' 95.45 % interval, each draw the test poses' residuals
+/// moved by their measurement's error (JCGM 101: the figures are maxima, ranges and
+/// distances, not linear in the points).
+const FIGURE_DRAWS: usize = 2000;
+
+/// The decisions of the standards' figures `tol` sets, on the verify poses' errors
+/// after calibration with their covariances (`errors`, base axes). An error where the
+/// session has no test poses for a toleranced figure.
+pub fn judge_figures(
+    tol: &Tolerance,
+    machine: &Machine,
+    errors: &[PoseError],
+    seed: u64,
+) -> Result<Vec<FigureDecision>, String> {
+    let of = |shift: &dyn Fn(usize) -> Vector3<f64>| {
+        let items = errors.iter().enumerate().map(|(i, e)| {
+            let r = e.error + shift(i);
+            (e.pose.as_str(), (r, r))
+        });
+        of_residuals(machine, items)
+    };
+    let measured = of(&|_| Vector3::zeros());
+    let roots: Vec<Matrix3<f64>> =
+        errors.iter().map(|e| e.cov.cholesky().map_or_else(Matrix3::zeros, |c| c.l())).collect();
+    let draws: Vec<IsoFigures> = (0..FIGURE_DRAWS)
+        .map(|d| {
+            let mut rng = crate::rng::stream(seed, crate::rng::streams::FIGURE_DRAWS + d as u64);
+            let z: Vec<Vector3<f64>> =
+                (0..errors.len()).map(|_| Vector3::from_fn(|_, _| rng.sample(rand_distr::StandardNormal))).collect();
+            of(&|i| roots[i] * z[i])
+        })
+        .collect();
+    let mut out = Vec::new();
+    // the largest over the poses, and each pose's
+    type PerPose = fn(&Iso9283Pose) -> f64;
+    let largest =
+        |f: &IsoFigures, get: PerPose| f.iso9283.as_ref().map(|s| s.poses.iter().map(get).fold(0.0, f64::max));
+    for (limit, name, get) in [
+        (tol.iso9283_ap_mm, "ISO 9283 AP", (|p: &Iso9283Pose| p.ap_after_mm) as PerPose),
+        (tol.iso9283_rp_mm, "ISO 9283 RP", |p: &Iso9283Pose| p.rp_mm),
+    ] {
+        let Some(limit) = limit else { continue };
+        let value = largest(&measured, get).ok_or_else(|| {
+            format!("a tolerance on {name} needs the session's ISO 9283 test poses (meta plan --iso9283)")
+        })?;
+        let drawn: Vec<f64> = draws.iter().filter_map(|f| largest(f, get)).collect();
+        let at =
+            measured.iso9283.as_ref().and_then(|s| s.poses.iter().find(|p| get(p) == value)).map(|p| p.pose.clone());
+        out.push(decision(name, limit, value, &drawn, at.unwrap_or_default(), vec![]));
+    }
+    if let Some(limit) = tol.iso230_a_mm {
+        if measured.iso230_2.is_empty() {
+            return Err(
+                "a tolerance on ISO 230-2 A needs the session's ISO 230-2 runs (meta plan --iso230-2 AXIS)".into()
+            );
+        }
+        let mut checks = Vec::new();
+        let mut per_axis = Vec::new();
+        for a in &measured.iso230_2 {
+            let drawn: Vec<f64> =
+                draws.iter().filter_map(|f| f.iso230_2.iter().find(|x| x.axis == a.axis).map(|x| x.after.a)).collect();
+            let d = decision("ISO 230-2 A", limit, a.after.a, &drawn, a.axis.clone(), vec![]);
+            checks.push(PoseCheck { pose: a.axis.clone(), value_mm: d.value_mm, expanded_mm: d.expanded_mm });
+            per_axis.push(d);
+        }
+        let decided = super::conformity::overall(per_axis.iter().map(|d| d.decision));
+        let deciding = per_axis
+            .iter()
+            .max_by(|a, b| (a.value_mm + a.expanded_mm).total_cmp(&(b.value_mm + b.expanded_mm)))
+            .cloned();
+        if let Some(mut d) = deciding {
+            d.decision = decided;
+            d.poses = count(per_axis.iter().map(|x| x.decision));
+            d.checks = checks;
+            out.push(d);
+        }
+    }
+    Ok(out)
+}
+
+fn count(ds: impl Iterator<Item = Decision>) -> [usize; 3] {
+    let mut c = [0; 3];
+    for d in ds {
+        c[match d {
+            Decision::Conforms => 0,
+            Decision::NotProven => 1,
+            Decision::DoesNotConform => 2,
+        }] += 1;
+    }
+    c
+}
+
+/// One figure's decision, its U from its draws.
+fn decision(name: &str, limit: f64, value: f64, drawn: &[f64], at: String, checks: Vec<PoseCheck>) -> FigureDecision {
+    let mut v = drawn.to_vec();
+    v.sort_by(f64::total_cmp);
+    let tail = 0.5 * (1.0 - super::monte_carlo::COVERAGE);
+    let u = if v.len() >= 2 {
+        0.5 * (crate::stats::quantile_sorted(&v, 1.0 - tail) - crate::stats::quantile_sorted(&v, tail))
+    } else {
+        f64::NAN
+    };
+    let d = accuracy::decide(value, u, limit);
+    FigureDecision {
+        figure: name.into(),
+        limit_mm: limit,
+        value_mm: value,
+        expanded_mm: u,
+        pose: at,
+        decision: d,
+        poses: count(std::iter::once(d)),
+        checks,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Poses P1-P5 of `cycles` cycles, P1's errors `offset` (the others' 0) plus a
+    /// scatter of `spread` (deterministic), each measured with the covariance `cov`.
+    fn cube(offset: Vector3<f64>, spread: f64, cycles: u32, cov: Matrix3<f64>) -> Vec<PoseError> {
+        let mut rng = crate::rng::stream(9, 0);
+        (1..=cycles)
+            .flat_map(|c| (1..=5u8).map(move |k| (k, c)))
+            .map(|(pose, cycle)| PoseError {
+                pose: TestPose::Iso9283 { pose, cycle }.name(),
+                error: if pose == 1 { offset } else { Vector3::zeros() }
+                    + Vector3::from_fn(|_, _| spread * rng.sample::<f64, _>(rand_distr::StandardNormal)),
+                cov,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_u_of_a_far_barycentre_is_its_mean_s_and_the_decision_follows() {
+        let m = crate::machine::builtin::builtin("compound5").unwrap().unwrap();
+        // P1's AP far above the noise and the others': the largest AP is P1's, linear
+        // in its barycentre, whose u along the offset (x) is sigma_x / sqrt(30):
+        // U = 2 x 0.03 / sqrt(30) = 0.01095 mm (were the five alike, the largest of
+        // five would spread 0.67 times as much)
+        let cov = Matrix3::from_diagonal(&Vector3::new(0.03f64.powi(2), 0.07f64.powi(2), 0.05f64.powi(2)));
+        let errors = cube(Vector3::new(0.2, 0.0, 0.0), 0.01, 30, cov);
+        let tol = Tolerance { iso9283_ap_mm: Some(0.25), ..Default::default() };
+        let d = &judge_figures(&tol, &m, &errors, 1).unwrap()[0];
+        let expected = 2.0 * 0.03 / 30f64.sqrt();
+        // 2000 draws fix the interval's half-width to about 3 %
+        assert!((d.expanded_mm - expected).abs() < 0.1 * expected, "U {} against {expected}", d.expanded_mm);
+        assert_eq!(d.decision, Decision::Conforms, "{d:?}");
+        let tight = Tolerance { iso9283_ap_mm: Some(0.1), ..Default::default() };
+        assert_eq!(judge_figures(&tight, &m, &errors, 1).unwrap()[0].decision, Decision::DoesNotConform);
+        let at = Tolerance { iso9283_ap_mm: Some(d.value_mm), ..Default::default() };
+        assert_eq!(judge_figures(&at, &m, &errors, 1).unwrap()[0].decision, Decision::NotProven);
+        // no test poses for a toleranced figure: said
+        let none = judge_figures(&Tolerance { iso230_a_mm: Some(0.1), ..Default::default() }, &m, &errors, 1);
+        assert!(none.unwrap_err().contains("--iso230-2"));
+    }
 }
