@@ -188,6 +188,12 @@ fn monte_carlo_is_the_same_for_any_thread_count_and_says_what_it_needs() {
     let params = std::fs::read(out.join("params.parquet")).unwrap();
     monte_carlo(&out, "500", "1").success();
     let one = std::fs::read(out.join("uncertainty.json")).unwrap();
+    // the map's Monte Carlo U per point beside GUM's, its largest the one stated
+    let map = meta::table::read_parquet(&out.join("tcp_map.parquet")).unwrap();
+    let mc: Vec<f64> = map.column("U_mc_mm").unwrap().f64().unwrap().into_no_null_iter().collect();
+    let largest = mc.iter().copied().fold(0.0, f64::max);
+    let stated = json(&out.join("uncertainty.json"))["monte_carlo"]["tcp_max_U_mm"].as_f64().unwrap();
+    assert!((largest - stated).abs() <= 1e-12 * stated, "{largest} {stated}");
     monte_carlo(&out, "500", "2").success();
     assert_eq!(one, std::fs::read(out.join("uncertainty.json")).unwrap(), "one thread and two give the same file");
     // the fit was run again as it was asked (its folds and seed): its tables unchanged

@@ -130,6 +130,9 @@ pub struct MonteCarloJson {
     /// Every parameter's U and the map's maximum within 10 % of GUM's.
     pub within_10_pct: bool,
     pub statement: String,
+    /// Each map point's U by Monte Carlo (in tcp_map.parquet, `U_mc_mm`).
+    #[serde(skip)]
+    pub tcp_u: Vec<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -155,14 +158,18 @@ pub fn read(path: &Path) -> anyhow::Result<UncertaintyJson> {
 
 /// One point of `tcp_map.parquet`: the joints, the corrected model's TCP, its
 /// standard uncertainty per base axis and its expanded uncertainty (k = 2) along the
-/// worst direction.
+/// worst direction; and Monte Carlo's along the same direction, where it ran.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TcpRow {
     pub q: Vec<f64>,
     pub position: [f64; 3],
     pub u: [f64; 3],
     pub expanded: f64,
+    pub expanded_mc: Option<f64>,
 }
+
+/// The column of Monte Carlo's U, where `meta uncertainty` ran.
+const TCP_MC_COLUMN: &str = "U_mc_mm";
 
 const TCP_COLUMNS: [&str; 7] = ["x_mm", "y_mm", "z_mm", "u_x_mm", "u_y_mm", "u_z_mm", "U_mm"];
 
@@ -182,6 +189,10 @@ pub fn tcp_map_frame(joints: &[String], rows: &[TcpRow]) -> polars::prelude::Pol
     for (k, name) in TCP_COLUMNS.iter().enumerate() {
         cols.push(Column::new((*name).into(), rows.iter().map(|r| pick(k, r)).collect::<Vec<f64>>()));
     }
+    if !rows.is_empty() && rows.iter().all(|r| r.expanded_mc.is_some()) {
+        let mc: Vec<f64> = rows.iter().map(|r| r.expanded_mc.unwrap_or(f64::NAN)).collect();
+        cols.push(Column::new(TCP_MC_COLUMN.into(), mc));
+    }
     DataFrame::new(rows.len(), cols)
 }
 
@@ -191,12 +202,17 @@ pub fn read_tcp_map(path: &Path, joints: &[String]) -> anyhow::Result<Vec<TcpRow
     let q: Vec<Vec<f64>> = joints.iter().map(|n| crate::table::f64_column(&df, n, path)).collect::<Result<_, _>>()?;
     let c: Vec<Vec<f64>> =
         TCP_COLUMNS.iter().map(|n| crate::table::f64_column(&df, n, path)).collect::<Result<_, _>>()?;
+    let mc = match df.column(TCP_MC_COLUMN) {
+        Ok(_) => Some(crate::table::f64_column(&df, TCP_MC_COLUMN, path)?),
+        Err(_) => None,
+    };
     Ok((0..df.height())
         .map(|r| TcpRow {
             q: q.iter().map(|col| col[r]).collect(),
             position: [c[0][r], c[1][r], c[2][r]],
             u: [c[3][r], c[4][r], c[5][r]],
             expanded: c[6][r],
+            expanded_mc: mc.as_ref().map(|m| m[r]),
         })
         .collect())
 }

@@ -267,6 +267,7 @@ fn summarise(
         })
         .collect();
     let tcp_mc = mc_map.iter().copied().fold(f64::NAN, f64::max);
+    // the intervals' half-widths at each map point (tcp_map.parquet's U_mc_mm)
     let tcp_gum = a.map.iter().map(|p| p.expanded_worst).fold(f64::NAN, f64::max);
     let within = |r: f64| (0.9..=1.1).contains(&r);
     let within_10_pct = !kept.is_empty() && parameters.iter().all(|p| within(p.ratio)) && within(tcp_mc / tcp_gum);
@@ -281,6 +282,7 @@ fn summarise(
         tcp_max_u_gum_mm: tcp_gum,
         within_10_pct,
         statement,
+        tcp_u: mc_map,
     }
 }
 

@@ -75,7 +75,18 @@ fn summary(a: &Assessment) -> TcpSummary {
 
 /// The map's rows for `tcp_map.parquet`.
 pub fn rows(a: &Assessment) -> Vec<TcpRow> {
-    a.map.iter().map(|p| TcpRow { q: p.q.clone(), position: p.position, u: p.u, expanded: p.expanded_worst }).collect()
+    let mc = a.monte_carlo.as_ref().map(|m| &m.tcp_u).filter(|u| u.len() == a.map.len());
+    a.map
+        .iter()
+        .enumerate()
+        .map(|(k, p)| TcpRow {
+            q: p.q.clone(),
+            position: p.position,
+            u: p.u,
+            expanded: p.expanded_worst,
+            expanded_mc: mc.map(|u| u[k]),
+        })
+        .collect()
 }
 
 /// The map as a table, a column per joint.
