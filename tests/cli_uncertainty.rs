@@ -239,3 +239,15 @@ fn a_tracker_described_in_a_file_of_its_own_is_the_same_tracker() {
     assert!(err.contains("at901.toml"), "{err}");
     assert!(!dir.path().join("x").exists(), "nothing written");
 }
+
+#[test]
+fn with_a_robust_loss_the_budget_answers_as_the_fit_does() {
+    // a robust fit answers to the data through its final weights, not through its
+    // sandwich: the budget's response and Monte Carlo's re-solves must agree
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    ingest_and_fit(&demo_copy(dir.path(), "raw", None), &out, &["--loss", "huber"]).success();
+    monte_carlo(&out, "3000", "2").success();
+    let mc = &json(&out.join("uncertainty.json"))["monte_carlo"];
+    assert_eq!(mc["within_10_pct"], true, "{mc}");
+}

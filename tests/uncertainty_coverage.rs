@@ -105,6 +105,7 @@ fn session(seed: u64, qs_map: &[Vec<f64>]) -> Tally {
         settings,
         cluster: cluster.as_ref(),
         frame: FrameShare::Unknown,
+        loss: Default::default(),
     };
     let b = budget::budget(&inputs).unwrap();
     // the estimate at 20 °C

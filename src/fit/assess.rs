@@ -67,7 +67,7 @@ pub fn assess(
     let obs: Vec<Observation> = used.iter().map(|p| p.obs.clone()).collect();
     let env: Vec<Option<[f64; 3]>> = used.iter().map(|p| p.env).collect();
     let frame_share = match (&report.frame_covariance, frame.construction) {
-        (Some(c), _) => FrameShare::Covariance(c),
+        (Some(_), _) => settings.frame_uncertainty.as_ref().map_or(FrameShare::Unknown, FrameShare::Lines),
         (None, Construction::Fit) => FrameShare::InFit,
         (None, _) => FrameShare::Unknown,
     };
@@ -81,6 +81,7 @@ pub fn assess(
         settings: frame.uncertainty.unwrap_or_default(),
         cluster: report.cluster_covariance.as_ref(),
         frame: frame_share,
+        loss: settings.loss,
     };
     let budget = budget::budget(&inputs)
         .ok_or_else(|| DataError("the uncertainty budget: the fit's poses no longer form a problem".into()))?;

@@ -38,8 +38,8 @@ pub struct Entry {
 /// Where the base frame's share comes from.
 #[derive(Debug, Clone, Copy)]
 pub enum FrameShare<'a> {
-    /// Propagated from the frame's line fits.
-    Covariance(&'a DMatrix<f64>),
+    /// Propagated from the frame's line fits (their straightness over their strokes).
+    Lines(&'a crate::fit::frame_uncertainty::FrameUncertainty),
     /// The frame is identified with the model: its share is in the points' entries.
     InFit,
     /// The frame's lines give no estimate.
@@ -60,6 +60,8 @@ pub struct Inputs<'a> {
     /// The cluster sandwich of the fit (None with too few poses).
     pub cluster: Option<&'a DMatrix<f64>>,
     pub frame: FrameShare<'a>,
+    /// The fit's loss: a robust one answers to the data with its final weights.
+    pub loss: crate::identify::robust::Loss,
 }
 
 /// The parameters' response to a shift of every pose (`dθ = C J'W dy`).
@@ -89,9 +91,9 @@ impl Budget {
 
 /// The budget of `inp`'s fit. None where the fit's problem cannot be formed again.
 pub fn budget(inp: &Inputs) -> Option<Budget> {
-    let problem = Problem::new(inp.machine, inp.obs, inp.fit.free.clone(), inp.sigma).ok()?;
+    let (problem, c) = responding(inp)?;
     let lin = problem.linearise(&inp.fit.params);
-    let c = &inp.fit.covariance;
+    let c = &c;
     // the response of the free parameters to shifts `dy(i)` of every pose
     let response = |dy: &dyn Fn(usize) -> [f64; 6]| -> DVector<f64> {
         let mut v = DVector::zeros(6 * inp.obs.len());
@@ -117,7 +119,7 @@ pub fn budget(inp: &Inputs) -> Option<Budget> {
     entries.push(scatter_entry(inp, c, &entries));
     let (temperature, correction) = expansion_entry(inp, &response, &mut entries);
     entries.push(refraction_entry(inp, &response));
-    entries.push(frame_entry(inp));
+    entries.push(frame_entry(inp, &response));
     let m = c.nrows();
     let total = entries.iter().filter_map(|e| e.covariance.as_ref()).fold(DMatrix::zeros(m, m), |a, b| a + b);
     Some(Budget { entries, total, temperature_c: temperature, correction_to_20c: correction })
@@ -217,6 +219,24 @@ fn point_entries(inp: &Inputs, random: &RandomInput) -> Vec<Entry> {
         });
     }
     out
+}
+
+/// The problem whose rows the parameters answer to and its `(J'WJ)^-1`: the fit's
+/// own for least squares; for a robust loss the problem weighed by the loss' final
+/// weights (the IRLS solution's: `dθ = (J'W̃J)^-1 J'W̃ dy`), whose inverse is the
+/// bread of the fit's sandwich, not the sandwich.
+fn responding<'a>(inp: &Inputs<'a>) -> Option<(Problem<'a>, DMatrix<f64>)> {
+    let problem = Problem::new(inp.machine, inp.obs, inp.fit.free.clone(), inp.sigma).ok()?;
+    if inp.loss == crate::identify::robust::Loss::None {
+        return Some((problem, inp.fit.covariance.clone()));
+    }
+    let lin = problem.linearise(&inp.fit.params);
+    let w: Vec<f64> =
+        (0..inp.obs.len()).map(|i| inp.loss.weight((lin.rw.rows(6 * i, 6).norm_squared() / 6.0).sqrt())).collect();
+    let weighted = problem.with_pose_weights(w);
+    let lw = weighted.linearise(&inp.fit.params);
+    let bread = (&lw.jt * lw.jt.transpose()).try_inverse()?;
+    Some((weighted, bread))
 }
 
 fn not_included(name: &'static str, why: &str) -> Entry {
@@ -329,14 +349,14 @@ fn refraction_entry(inp: &Inputs, response: &Response) -> Entry {
     }
 }
 
-fn frame_entry(inp: &Inputs) -> Entry {
+fn frame_entry(inp: &Inputs, response: &Response) -> Entry {
     match inp.frame {
-        FrameShare::Covariance(c) => Entry {
+        FrameShare::Lines(fu) => Entry {
             name: "frame",
             kind: "A",
             basis: "the base frame's registration: its lines' straightness over their strokes".into(),
             input_u: None,
-            covariance: Some(c.clone()),
+            covariance: Some(super::frame_uncertainty::share(response, inp.obs, fu, inp.fit.free.len())),
         },
         FrameShare::InFit => Entry {
             basis: "in the entries above: the base frame is identified with the model".into(),

@@ -54,6 +54,7 @@ fn the_random_entries_add_up_to_the_fits_covariance() {
             settings: BudgetSettings::default(),
             cluster: None,
             frame: FrameShare::Unknown,
+            loss: Default::default(),
         };
         let b = budget(&inp).unwrap();
         let scale = fit.covariance.diagonal().max();
@@ -88,6 +89,7 @@ fn a_scale_entry_is_the_response_a_refit_of_scaled_points_gives() {
         settings,
         cluster: None,
         frame: FrameShare::Unknown,
+        loss: Default::default(),
     };
     let b = budget(&inp).unwrap();
     let e = b.entries.iter().find(|e| e.name == "temperature").unwrap();

@@ -66,28 +66,39 @@ pub fn propagate(
 ) -> Option<DMatrix<f64>> {
     let problem = Problem::new(machine, obs, fit.free.clone(), sigma).ok()?;
     let lin = problem.linearise(&fit.params);
-    let m = fit.free.len();
     let n = 6 * obs.len();
     // response of the parameters to a unit shift of the data, weighed as the fit
     // weighs the poses
-    let response = |dy: &dyn Fn(&Observation) -> [f64; 6]| -> DVector<f64> {
+    let response = |dy: &dyn Fn(usize) -> [f64; 6]| -> DVector<f64> {
         let mut v = DVector::zeros(n);
-        for (i, o) in obs.iter().enumerate() {
-            let d = problem.weigh_shift(i, dy(o));
-            v.rows_mut(6 * i, 6).copy_from_slice(&d);
+        for i in 0..obs.len() {
+            v.rows_mut(6 * i, 6).copy_from_slice(&problem.weigh_shift(i, dy(i)));
         }
         &fit.covariance * (&lin.jt * v)
     };
+    Some(share(&response, obs, fu, fit.free.len()))
+}
+
+/// The frame's share of the `m` free parameters' covariance, given the parameters'
+/// response to a shift `dy(i)` of every pose: a rotation `dR` moves pose `i` by
+/// `dR x y_i` (its axis too), an origin error by `-dO`.
+pub fn share(
+    response: &dyn Fn(&dyn Fn(usize) -> [f64; 6]) -> DVector<f64>,
+    obs: &[Observation],
+    fu: &FrameUncertainty,
+    m: usize,
+) -> DMatrix<f64> {
     let mut g_rot = DMatrix::zeros(m, 3);
     let mut g_org = DMatrix::zeros(m, 3);
     for k in 0..3 {
         let e = Vector3::ith(k, 1.0);
-        let rot = response(&|o: &Observation| {
+        let rot = response(&|i: usize| {
+            let o = &obs[i];
             let p = e.cross(&Vector3::new(o.y[0], o.y[1], o.y[2]));
             let a = e.cross(&Vector3::new(o.y[3], o.y[4], o.y[5]));
             [p.x, p.y, p.z, a.x, a.y, a.z]
         });
-        let org = response(&|_: &Observation| {
+        let org = response(&|_: usize| {
             let mut d = [0.0; 6];
             d[k] = 1.0;
             d
@@ -97,5 +108,5 @@ pub fn propagate(
     }
     let rc = fu.rotation_cov;
     let sr = DMatrix::from_fn(3, 3, |r, c| rc[r][c]);
-    Some(&g_rot * sr * g_rot.transpose() + &g_org * g_org.transpose() * fu.origin_std_mm.powi(2))
+    &g_rot * sr * g_rot.transpose() + &g_org * g_org.transpose() * fu.origin_std_mm.powi(2)
 }

@@ -133,8 +133,18 @@ fn one_draw(
     rng: &mut impl Rng,
 ) -> DrawOutcome {
     let obs = perturbed(inp, rng);
-    let problem = Problem::new(inp.machine, &obs, fit.free.clone(), inp.settings.sigma).ok()?;
-    let out = identify::solve(&problem, &fit.params, lm);
+    // the fit's own estimator: least squares, or its robust loss
+    let out = match inp.settings.loss {
+        identify::robust::Loss::None => {
+            let problem = Problem::new(inp.machine, &obs, fit.free.clone(), inp.settings.sigma).ok()?;
+            identify::solve(&problem, &fit.params, lm)
+        }
+        loss => {
+            identify::robust::fit_with_loss(inp.machine, &obs, &fit.free, inp.settings.sigma, &fit.params, lm, loss)
+                .ok()?
+                .0
+        }
+    };
     if !out.converged() {
         return None;
     }

@@ -350,7 +350,7 @@ impl Loss {
     }
 
     /// The weight of a pose whose residual is `u` sigmas per component (rms).
-    fn weight(self, u: f64) -> f64 {
+    pub fn weight(self, u: f64) -> f64 {
         match self {
             Loss::None => 1.0,
             Loss::Huber => {
