@@ -15,6 +15,7 @@
 //! The entries are uncorrelated by construction, so their covariances add. An input
 //! the session has no data for is listed with the reason, never counted as zero.
 
+use super::frame_uncertainty::Response;
 use crate::identify::{FitOutcome, Observation, Problem};
 use crate::machine::{Machine, Sigma};
 use crate::uncertainty::{BudgetSettings, Instrument};
@@ -64,8 +65,6 @@ pub struct Inputs<'a> {
     pub loss: crate::identify::robust::Loss,
 }
 
-/// The parameters' response to a shift of every pose (`dθ = C J'W dy`).
-type Response<'a> = dyn Fn(&dyn Fn(usize) -> [f64; 6]) -> DVector<f64> + 'a;
 /// The parameters' covariance from a random input with these factor columns per pose.
 type RandomInput<'a> = dyn Fn(&dyn Fn(usize) -> Vec<[f64; 6]>) -> DMatrix<f64> + 'a;
 

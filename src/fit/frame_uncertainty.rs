@@ -18,6 +18,9 @@ use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 pub use crate::dataset::fit_json::FrameUncertainty;
 
+/// The free parameters' response to a shift `dy(i)` of every pose (`dθ = C J'W dy`).
+pub type Response<'a> = dyn Fn(&dyn Fn(usize) -> [f64; 6]) -> DVector<f64> + 'a;
+
 /// From `frame.json`: the lines' straightness and stroke, and which one is primary.
 /// None when the frame has no two lines with three points or more.
 pub fn from_frame(frame: &FrameJson, machine: &Machine) -> Option<FrameUncertainty> {
@@ -82,12 +85,7 @@ pub fn propagate(
 /// The frame's share of the `m` free parameters' covariance, given the parameters'
 /// response to a shift `dy(i)` of every pose: a rotation `dR` moves pose `i` by
 /// `dR x y_i` (its axis too), an origin error by `-dO`.
-pub fn share(
-    response: &dyn Fn(&dyn Fn(usize) -> [f64; 6]) -> DVector<f64>,
-    obs: &[Observation],
-    fu: &FrameUncertainty,
-    m: usize,
-) -> DMatrix<f64> {
+pub fn share(response: &Response, obs: &[Observation], fu: &FrameUncertainty, m: usize) -> DMatrix<f64> {
     let mut g_rot = DMatrix::zeros(m, 3);
     let mut g_org = DMatrix::zeros(m, 3);
     for k in 0..3 {
