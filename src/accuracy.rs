@@ -207,6 +207,19 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_tolerance_flag_names_each_limit_once() {
+        assert_eq!(Tolerance::parse("0.05").unwrap().volumetric_mm, Some(0.05));
+        let t = Tolerance::parse("volumetric=0.05, axis=0.03,iso9283_ap=0.1").unwrap();
+        assert_eq!((t.volumetric_mm, t.axis_mm, t.iso9283_ap_mm), (Some(0.05), Some(0.03), Some(0.1)));
+        for bad in ["0.05,0.03", "axis=0.03,axis=0.02", "0", "-1", "nan", "inf", "axes=0.1", "volumetric=", ""] {
+            assert!(Tolerance::parse(bad).is_err(), "{bad}");
+        }
+        // a pipeline's table is checked the same way
+        assert!(Tolerance { volumetric_mm: Some(-0.4), ..Default::default() }.check().is_err());
+        assert!(Tolerance::default().check().is_err());
+    }
+
+    #[test]
     fn test_poses_are_known_by_their_names_and_nothing_else_is() {
         for name in ["P1-c01", "P5-c30", "X-t03-up-r2", "Z-t11-down-r5", "A1-t01-up-r1"] {
             let p = TestPose::parse(name).unwrap_or_else(|| panic!("{name}"));
@@ -311,8 +324,22 @@ impl Tolerance {
     /// `0.05` (volumetric) or `volumetric=0.05,axis=0.03`, in mm.
     pub fn parse(s: &str) -> Result<Tolerance, String> {
         let mut t = Tolerance::default();
-        for part in s.split(',').map(str::trim) {
-            let (key, value) = part.split_once('=').unwrap_or(("volumetric", part));
+        let mut seen: Vec<String> = Vec::new();
+        for (k, part) in s.split(',').map(str::trim).enumerate() {
+            let (key, value) = match part.split_once('=') {
+                Some(kv) => kv,
+                // a bare number is the volumetric limit, and only as the whole flag
+                None if k == 0 && !s.contains(',') => ("volumetric", part),
+                None => {
+                    return Err(format!(
+                        "tolerance `{part}`: name each limit when there are several (e.g. volumetric=0.05,axis=0.03)"
+                    ));
+                }
+            };
+            if seen.iter().any(|x| x == key.trim()) {
+                return Err(format!("tolerance `{}` given twice: give each limit once", key.trim()));
+            }
+            seen.push(key.trim().to_string());
             let v: f64 = value
                 .trim()
                 .parse()

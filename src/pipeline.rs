@@ -235,6 +235,9 @@ impl Pipeline {
         p.base = absolute(path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new(".")));
         let file = p.tracker_file.take().map(|f| p.base.join(f));
         p.tracker = crate::ingest::tracker_log::tracker_of(p.tracker, file.as_deref(), path)?;
+        if let Some(t) = &p.tolerance {
+            t.check().map_err(|e| DataError(format!("{}: [tolerance] {e}", path.display())))?;
+        }
         if p.folds == 1 {
             return Err(DataError(format!(
                 "{}: folds = 1 leaves nothing to train on: use 0 or 2 or more",
@@ -731,6 +734,12 @@ mod tests {
 
     #[test]
     fn bad_pipelines_name_the_file_and_the_problem() {
+        let neg = Pipeline::from_toml(
+            "machine = \"compound5\"\nraw = \"r\"\n[tolerance]\nvolumetric_mm = -0.4\n",
+            Path::new("/p/t.toml"),
+        );
+        let e = format!("{:#}", neg.unwrap_err());
+        assert!(e.contains("/p/t.toml") && e.contains("[tolerance]") && e.contains("positive"), "{e}");
         let e = Pipeline::from_toml("machine = \"m\"\nraw = \"r\"\nfolds = 1\n", Path::new("p.toml")).unwrap_err();
         assert!(e.to_string().contains("p.toml: folds = 1"), "{e}");
         let e = Pipeline::from_toml("machine = \"m\"\nraw = \"r\"\nfoldz = 3\n", Path::new("p.toml")).unwrap_err();

@@ -181,12 +181,12 @@ fn monte_carlo_is_the_same_for_any_thread_count_and_says_what_it_needs() {
     let raw = demo_copy(dir.path(), "raw", None);
     meta().arg("ingest").arg(&raw).arg("--out").arg(&out).assert().success();
     // not fitted: a data error that says what to run
-    let a = monte_carlo(&out, "100", "2").code(3);
+    let a = monte_carlo(&out, "1000", "2").code(3);
     let err = String::from_utf8_lossy(&a.get_output().stderr).into_owned();
     assert!(err.contains("not fitted") && err.contains("meta fit"), "{err}");
     meta().arg("fit").arg(&out).args(["--folds", "2", "--bootstrap", "20", "--seed", "5"]).assert().success();
     let params = std::fs::read(out.join("params.parquet")).unwrap();
-    monte_carlo(&out, "500", "1").success();
+    monte_carlo(&out, "1000", "1").success();
     let one = std::fs::read(out.join("uncertainty.json")).unwrap();
     // the map's Monte Carlo U per point beside GUM's, its largest the one stated
     let map = meta::table::read_parquet(&out.join("tcp_map.parquet")).unwrap();
@@ -194,7 +194,7 @@ fn monte_carlo_is_the_same_for_any_thread_count_and_says_what_it_needs() {
     let largest = mc.iter().copied().fold(0.0, f64::max);
     let stated = json(&out.join("uncertainty.json"))["monte_carlo"]["tcp_max_U_mm"].as_f64().unwrap();
     assert!((largest - stated).abs() <= 1e-12 * stated, "{largest} {stated}");
-    monte_carlo(&out, "500", "2").success();
+    monte_carlo(&out, "1000", "2").success();
     assert_eq!(one, std::fs::read(out.join("uncertainty.json")).unwrap(), "one thread and two give the same file");
     // the fit was run again as it was asked (its folds and seed): its tables unchanged
     assert_eq!(params, std::fs::read(out.join("params.parquet")).unwrap());
@@ -202,12 +202,12 @@ fn monte_carlo_is_the_same_for_any_thread_count_and_says_what_it_needs() {
     assert_eq!(fit["settings"]["folds"], 2, "{}", fit["settings"]);
     assert_eq!(fit["settings"]["seed"], 5, "{}", fit["settings"]);
     // another seed of the draws, other draws
-    meta().arg("uncertainty").arg(&out).args(["--monte-carlo", "500", "--seed", "9"]).assert().success();
+    meta().arg("uncertainty").arg(&out).args(["--monte-carlo", "1000", "--seed", "9"]).assert().success();
     let u = json(&out.join("uncertainty.json"));
     assert_eq!(u["monte_carlo"]["seed"], 9);
     assert_ne!(one, std::fs::read(out.join("uncertainty.json")).unwrap());
     // a count of draws that is not one
-    let a = meta().arg("uncertainty").arg(&out).args(["--monte-carlo", "0"]).assert().code(2);
+    let a = meta().arg("uncertainty").arg(&out).args(["--monte-carlo", "10"]).assert().code(2);
     assert!(String::from_utf8_lossy(&a.get_output().stderr).contains("--monte-carlo"));
 }
 

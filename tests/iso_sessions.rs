@@ -38,6 +38,11 @@ fn a_simulated_machine_s_repeatability_and_lost_motion_come_back_in_the_standard
     let ing = meta_in(d).args(["ingest", "raw", "--out", "ds"]).assert().success();
     assert!(stdout(&ing).contains("100 identify, 230 verify"), "{}", stdout(&ing));
     let fit = meta_in(d).args(["fit", "ds", "--folds", "0", "--bootstrap", "0"]).assert().success();
+    let said = stdout(&fit);
+    assert!(
+        said.contains("ISO 9283 (5 poses): AP") && said.contains("ISO 230-2 axis X (6 targets, 5 runs): A"),
+        "{said}"
+    );
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(d.join("ds/fit.json")).unwrap()).unwrap();
 
     // ISO 9283: RP of an isotropic normal scatter sigma is l̄ + 3 S_l with l Maxwell

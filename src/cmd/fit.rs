@@ -139,6 +139,22 @@ pub fn summary(machine: &Machine, rep: &FitReport, warnings: &[String], dir: &Pa
             s += &format!("; bootstrap/covariance std outside {lo}..{hi} for {}\n", flagged.join(", "));
         }
     }
+    if let Some(s9) = &rep.iso.iso9283 {
+        s += &format!(
+            "ISO 9283 ({} poses): AP {:.4} mm before calibration, {:.4} mm after; RP {:.4} mm\n",
+            s9.poses.len(),
+            s9.ap_before_mm,
+            s9.ap_after_mm,
+            s9.rp_mm
+        );
+    }
+    for a in &rep.iso.iso230_2 {
+        let f = &a.after;
+        s += &format!(
+            "ISO 230-2 axis {} ({} targets, {} runs): A {:.4}, E {:.4}, R {:.4}, M {:.4}, B {:.4} mm after calibration\n",
+            a.axis, a.targets, a.runs, f.a, f.e, f.r, f.m, f.b
+        );
+    }
     if let Some(u) = &rep.uncertainty {
         if let Some(w) = crate::fit::tcp_map::worst(&u.map) {
             s += &format!(

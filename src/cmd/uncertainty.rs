@@ -12,9 +12,9 @@ use std::path::PathBuf;
 pub struct Args {
     /// A fitted dataset (a folder `meta fit` wrote to).
     pub dataset: PathBuf,
-    /// Monte Carlo draws of the inputs (JCGM 101 suggests 10^6 for 95 % intervals to
-    /// two significant digits; 10,000 gives them to about 3 %).
-    #[arg(long, default_value_t = 10_000, value_parser = clap::value_parser!(u64).range(1..=crate::fit::monte_carlo::MAX_DRAWS as u64))]
+    /// Monte Carlo draws of the inputs, at least 1000 (JCGM 101 suggests 10^6 for 95 %
+    /// intervals to two significant digits; 10,000 gives their ends to about 3 %).
+    #[arg(long, default_value_t = 10_000, value_parser = clap::value_parser!(u64).range(crate::fit::monte_carlo::MIN_DRAWS as u64..=crate::fit::monte_carlo::MAX_DRAWS as u64))]
     pub monte_carlo: u64,
     /// Seed of the draws (default: the fit's seed); the folds and the bootstrap keep the fit's.
     #[arg(long)]
@@ -55,6 +55,10 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
     if let Some(mc) = &a.monte_carlo {
         say!("{}", table(&f.machine, &f.report, a, mc));
     }
+    // the fit's tolerance, judged again: the exit code says it
+    if let Some(c) = &a.conformity {
+        say!("{}", super::conformity_line(c));
+    }
     say!("wrote {}", args.dataset.join(dataset::UNCERTAINTY).display());
     Ok(Outcome::of_conformity(a.conformity.iter()))
 }
@@ -68,7 +72,7 @@ fn table(
 ) -> String {
     let mut s = format!(
         "Monte Carlo (JCGM 101): {} draws, seed {}; intervals of 95.45 % (GUM's k = 2)\n{:<10} {:>5} {:>12} {:>11} {:>25} {:>11} {:>7} {:>7}\n",
-        mc.draws, mc.seed, "param", "unit", "value", "GUM U", "Monte Carlo interval", "MC U", "MC/GUM", "agrees"
+        mc.draws, mc.seed, "param", "unit", "value", "GUM U", "Monte Carlo interval", "MC U", "MC/GUM", "ends<δ"
     );
     for (c, p) in mc.parameters.iter().enumerate() {
         let unit = machine.params[report.fit.free[c]].unit.as_str();

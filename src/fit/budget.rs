@@ -197,7 +197,10 @@ fn point_entries(inp: &Inputs, random: &RandomInput) -> Vec<Entry> {
             })),
         });
     } else {
-        out.push(not_included("averaging", "each point is one reading (no tracker log's dwell window to average)"));
+        out.push(Entry {
+            kind: "A",
+            ..not_included("averaging", "each point is one reading (no tracker log's dwell window to average)")
+        });
     }
     if crate::identify::axis_measured(&inp.sigma) {
         let rotation = inp.obs.first().is_some_and(|o| o.rot.is_some());

@@ -36,8 +36,11 @@ use rand::Rng;
 use rand_distr::StandardNormal;
 use rayon::prelude::*;
 
-/// The largest number of draws (about ten minutes of a 100-pose session on two cores).
+/// The largest number of draws (about five minutes of a 100-pose session on two cores).
 pub const MAX_DRAWS: usize = 1_000_000;
+/// The fewest: below, an interval's ends scatter by over 10 % of u from one seed to
+/// the next, and the comparison with GUM would judge the draws, not the model.
+pub const MIN_DRAWS: usize = 1000;
 
 /// What a draw perturbs, gathered once from the fit and its budget.
 struct Inputs<'a> {
@@ -281,6 +284,7 @@ fn summarise(
     let tcp_gum = a.map.iter().map(|p| p.expanded_worst).fold(f64::NAN, f64::max);
     let within = |r: f64| (0.9..=1.1).contains(&r);
     let within_10_pct = !kept.is_empty() && parameters.iter().all(|p| within(p.ratio)) && within(tcp_mc / tcp_gum);
+    let within_10_pct = within_10_pct && kept.len() >= MIN_DRAWS;
     let statement = statement(&parameters, tcp_mc, tcp_gum, within_10_pct, kept.len(), outcomes.len());
     MonteCarloJson {
         draws: outcomes.len(),
@@ -322,7 +326,7 @@ fn statement(p: &[McParameter], tcp_mc: f64, tcp_gum: f64, within: bool, kept: u
     let agree = p.iter().filter(|x| x.agrees).count();
     let worst = p.iter().max_by(|a, b| (a.ratio - 1.0).abs().total_cmp(&(b.ratio - 1.0).abs()));
     let mut s = format!(
-        "{kept} of {draws} draws converged; the TCP map's largest U {tcp_mc:.4} mm by Monte Carlo, {tcp_gum:.4} mm by GUM; {agree} of {} parameters' intervals agree with GUM's within δ",
+        "{kept} of {draws} draws converged; the TCP map's largest U {tcp_mc:.4} mm by Monte Carlo, {tcp_gum:.4} mm by GUM; {agree} of {} parameters' interval ends within δ of GUM's (JCGM 101's test, which needs 10^5 to 10^6 draws to pass where the two agree)",
         p.len()
     );
     if let Some(w) = worst {
@@ -330,6 +334,8 @@ fn statement(p: &[McParameter], tcp_mc: f64, tcp_gum: f64, within: bool, kept: u
     }
     s += if within {
         ": GUM's U is within 10 % of Monte Carlo's for every parameter and the map, and stands"
+    } else if kept < MIN_DRAWS {
+        ": too few draws converged to judge GUM; GUM's U stands"
     } else {
         ": GUM and Monte Carlo differ by more than 10 % (the model is not linear over the inputs' spread): Monte Carlo's intervals are the ones to use"
     };

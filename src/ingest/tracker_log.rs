@@ -68,7 +68,7 @@ pub fn read_tracker_file(path: &Path) -> Result<TrackerOptions, crate::error::Da
     let text = crate::text::read(path).map_err(|e| crate::error::DataError(format!("tracker_file: {e}")))?;
     let t: TrackerOptions = toml::from_str(&text).map_err(|e| {
         crate::error::DataError(format!(
-            "{}: not a tracker description ({e}): the keys of a [tracker] table (mpe, smr_centring_um, ...)",
+            "{}: not a tracker description ({e}): the keys of a [tracker] table (mpe, smr_centring_um, ...) at the top level, without a [tracker] header",
             path.display()
         ))
     })?;
@@ -87,7 +87,13 @@ pub fn tracker_of(
             "{}: both [tracker] and tracker_file: give the tracker once (the file, or the table)",
             from.display()
         ))),
-        (None, Some(f)) => read_tracker_file(f).map(Some),
+        (None, Some(f)) => read_tracker_file(f).map(Some).map_err(|e| {
+            crate::error::DataError(format!(
+                "{}: {} (tracker_file is relative to this file's folder)",
+                from.display(),
+                e.0
+            ))
+        }),
         (t, None) => Ok(t),
     }
 }

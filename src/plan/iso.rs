@@ -1,10 +1,11 @@
 //! The poses a standard's test measures, named as [`TestPose`] knows them.
 //!
 //! - **ISO 9283** (a robot's pose accuracy and repeatability): a cube in the measured
-//!   part of the workspace, centred on the nominal TCPs' centroid; the test plane is
+//!   part of the workspace, centred on the TCP of a configuration near the nominal
+//!   TCPs' centroid (the nearest about which the largest cube is reached); the test plane is
 //!   the diagonal one through the cube's edges C1-C2 and C7-C8; P1 is the centre and
 //!   P2-P5 lie on the plane's diagonals, a tenth of a diagonal in from the corners.
-//!   The tool keeps the axis it has at the configuration nearest the centre. Each
+//!   The tool keeps the axis it has at that configuration. Each
 //!   cycle visits P1 to P5 in order (the standard: 30 cycles). The joints come from
 //!   the nominal model's inverse kinematics: the poses the controller is commanded.
 //! - **ISO 230-2** (an NC axis' positioning): targets spread over the axis' measured
@@ -23,6 +24,8 @@ const CUBE_START: f64 = 0.5;
 /// The cube shrinks by this factor until all five poses are reachable in the strokes.
 const CUBE_SHRINK: f64 = 0.8;
 const CUBE_TRIES: usize = 12;
+/// The configurations nearest the TCPs' centroid whose TCP is tried as the cube's centre.
+const CUBE_CENTRES: usize = 30;
 
 /// ISO 9283's poses for `cycles` cycles of the machine at `params` (its nominal)
 /// within `strokes` (per joint).
@@ -46,10 +49,15 @@ pub fn iso9283(
     let chain = Chain::new(machine, params);
     let samples = crate::stats::halton(strokes, 500, 0);
     let tcps: Vec<Vector3<f64>> = samples.iter().map(|q| Vector3::from_row_slice(&chain.pose(q)[..3])).collect();
-    let centre = tcps.iter().sum::<Vector3<f64>>() / tcps.len() as f64;
-    let nearest = (0..tcps.len()).min_by(|&a, &b| (tcps[a] - centre).norm().total_cmp(&(tcps[b] - centre).norm()));
-    let start = samples[nearest.ok_or("no configurations in the strokes")?].clone();
-    let axis = Vector3::from_row_slice(&chain.pose(&start)[3..6]);
+    let centroid = tcps.iter().sum::<Vector3<f64>>() / tcps.len() as f64;
+    // the cube about a configuration's TCP, the configurations nearest the centroid
+    // first (a robot's centroid may lie where no pose reaches: near its base)
+    let mut near: Vec<usize> = (0..tcps.len()).collect();
+    near.sort_by(|&a, &b| (tcps[a] - centroid).norm().total_cmp(&(tcps[b] - centroid).norm()));
+    near.truncate(CUBE_CENTRES);
+    if near.is_empty() {
+        return Err("no configurations in the strokes".into());
+    }
     let extent = (0..3)
         .map(|k| {
             let (lo, hi) = tcps.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| (l.min(p[k]), h.max(p[k])));
@@ -58,7 +66,12 @@ pub fn iso9283(
         .fold(f64::INFINITY, f64::min);
     let mut side = CUBE_START * extent;
     for _ in 0..CUBE_TRIES {
-        if let Some(qs) = cube_poses(&chain, &centre, &axis, side, &start, strokes) {
+        let found = near.iter().find_map(|&k| {
+            let start = &samples[k];
+            let axis = Vector3::from_row_slice(&chain.pose(start)[3..6]);
+            cube_poses(&chain, &tcps[k], &axis, side, start, strokes)
+        });
+        if let Some(qs) = found {
             let mut out = Vec::with_capacity(5 * cycles);
             for cycle in 1..=cycles as u32 {
                 for (k, q) in qs.iter().enumerate() {
@@ -184,6 +197,20 @@ mod tests {
             let axis = Vector3::from_row_slice(&chain.pose(q)[3..6]);
             assert!((axis - axis0).norm() < 1e-6);
         }
+    }
+
+    #[test]
+    fn a_robot_s_cube_is_found_off_its_centroid() {
+        // the UR10's TCPs surround its base: their centroid is near it, where no pose
+        // reaches with a held tool axis; a configuration's TCP nearby serves
+        let m = crate::machine::builtin::builtin("ur10").unwrap().unwrap();
+        let strokes: Vec<(f64, f64)> = m.joints.iter().map(|j| j.measure).collect();
+        let poses = iso9283(&m, &m.nominal(), &strokes, 2).unwrap();
+        let chain = Chain::new(&m, &m.nominal());
+        let at = |k: usize| Vector3::from_row_slice(&chain.pose(&poses[k].1)[..3]);
+        // P2 and P4 are opposite corners' points: 0.8 of the cube's space diagonal apart
+        let side = (at(1) - at(3)).norm() / (0.8 * 3f64.sqrt());
+        assert!(side > 100.0, "a cube of {side:.1} mm");
     }
 
     #[test]

@@ -23,7 +23,9 @@ where
         root.draw(&Text::new("no TCP uncertainty map in this dataset (fit it again)", (20, 20), (FONT, 16)))?;
         return Ok(());
     }
-    let us = span(d.tcp_map.iter().map(|p| p.expanded));
+    // the map's own range (a plot span's padding would misstate it)
+    let us = d.tcp_map.iter().map(|p| p.expanded).fold(f64::INFINITY, f64::min)
+        ..d.tcp_map.iter().map(|p| p.expanded).fold(f64::NEG_INFINITY, f64::max);
     let panels = root.split_evenly((1, 2));
     for (panel, (a, b)) in panels.iter().zip([(0usize, 1usize), (0, 2)]) {
         let names = ["x", "y", "z"];
@@ -80,17 +82,39 @@ where
         root.draw(&Text::new("no tolerance set: nothing judged", (20, 20), (FONT, 16)))?;
         return Ok(());
     };
-    let Some(f) = c.figures.iter().find(|f| f.figure == "volumetric").or(c.figures.first()) else { return Ok(()) };
-    let errs: Vec<(f64, f64)> = f.checks.iter().map(|c| (c.value_mm, c.expanded_mm)).collect();
+    // a panel per toleranced figure, one above the other
+    let panels = root.split_evenly((c.figures.len().max(1), 1));
+    for (panel, f) in panels.iter().zip(&c.figures) {
+        guard_panel(panel, f)?;
+    }
+    Ok(())
+}
+
+/// One figure's checks (each pose, or each axis for ISO 230-2 A; the figure itself
+/// for ISO 9283) against its limit.
+fn guard_panel<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    f: &crate::dataset::uncertainty_json::FigureDecision,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let (errs, names): (Vec<(f64, f64)>, Vec<String>) = if f.checks.is_empty() {
+        (vec![(f.value_mm, f.expanded_mm)], vec![f.pose.clone()])
+    } else {
+        f.checks.iter().map(|c| ((c.value_mm, c.expanded_mm), c.pose.clone())).unzip()
+    };
     let ys = headroom(with_zero(span(errs.iter().flat_map(|e| [e.0 + e.1, e.0 - e.1]).chain([f.limit_mm]))));
+    // room above the checks for the legend, which must cover none of them
+    let ys = ys.start..ys.end + 0.7 * (ys.end - ys.start);
     let n = errs.len() as f64;
     let mut chart = ChartBuilder::on(root)
         .caption(
             format!(
-                "{} error at the verify poses, U (k = 2) and the limit {} mm: {}",
+                "{}: each check with U (k = 2) against the limit {} mm: {}",
                 f.figure,
                 f.limit_mm,
-                c.decision.as_str()
+                f.decision.as_str()
             ),
             (FONT, 18),
         )
@@ -98,11 +122,24 @@ where
         .x_label_area_size(45)
         .y_label_area_size(80)
         .build_cartesian_2d(-0.5..n - 0.5, ys)?;
+    let label = |x: &f64| {
+        let i = x.round();
+        if (x - i).abs() < 1e-6 && i >= 0.0 {
+            names.get(i as usize).cloned().unwrap_or_default()
+        } else {
+            String::new()
+        }
+    };
     chart
         .configure_mesh()
-        .x_desc("verify pose (in the session's order)")
-        .y_desc(if f.figure == "volumetric" { "position error |e| (mm)" } else { "largest axis error (mm)" })
-        .x_label_formatter(&|x| format!("{x:.0}"))
+        .x_desc(if f.checks.is_empty() { "the figure (its pose)" } else { "verify pose (or axis)" })
+        .y_desc(match f.figure.as_str() {
+            "volumetric" => "position error |e| (mm)",
+            "axis" => "largest axis error (mm)",
+            _ => "figure (mm)",
+        })
+        .x_label_formatter(&label)
+        .x_labels(names.len().min(20))
         .label_style((FONT, 13))
         .draw()?;
     chart
@@ -112,21 +149,23 @@ where
                 IDENTIFY.mix(0.12).filled(),
             )
         }))?
-        .label("acceptance zone: the limit less the pose's U")
+        .label("acceptance zone: the limit less the check's U")
         .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], IDENTIFY.mix(0.12).filled()));
+    // a check proven neither way is drawn in the limit's colour
+    let colour = |e: &(f64, f64)| if e.0 + e.1 <= f.limit_mm { IDENTIFY } else { VERIFY };
     chart
         .draw_series(errs.iter().enumerate().map(|(i, e)| {
-            PathElement::new(vec![(i as f64, e.0 - e.1), (i as f64, e.0 + e.1)], IDENTIFY.stroke_width(2))
+            PathElement::new(vec![(i as f64, e.0 - e.1), (i as f64, e.0 + e.1)], colour(e).stroke_width(2))
         }))?
-        .label("error ± U")
+        .label("value ± U (red: not inside the limit with its U)")
         .legend(|(x, y)| PathElement::new(vec![(x + 7, y - 6), (x + 7, y + 6)], IDENTIFY.stroke_width(2)));
-    chart.draw_series(errs.iter().enumerate().map(|(i, e)| Circle::new((i as f64, e.0), 3, IDENTIFY.filled())))?;
+    chart.draw_series(errs.iter().enumerate().map(|(i, e)| Circle::new((i as f64, e.0), 3, colour(e).filled())))?;
     chart
         .draw_series(std::iter::once(PathElement::new(
             vec![(-0.5, f.limit_mm), (n - 0.5, f.limit_mm)],
-            VERIFY.stroke_width(2),
+            BLACK.stroke_width(2),
         )))?
         .label(format!("limit {} mm", f.limit_mm))
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], VERIFY.stroke_width(2)));
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], BLACK.stroke_width(2)));
     legend(&mut chart)
 }

@@ -12,7 +12,7 @@ pub fn summary(d: &Dataset) -> Vec<String> {
     let q: Vec<String> = u.tcp.max_at_joints.iter().map(|v| num(*v, 3)).collect();
     // where Monte Carlo and GUM differ by more than 10 %, Monte Carlo's figure stands
     let (max_u, by) = match &u.monte_carlo {
-        Some(mc) if !mc.within_10_pct => (
+        Some(mc) if monte_carlo_stands(mc) => (
             mc.tcp_max_u_mm,
             format!(
                 " by Monte Carlo ({} draws; GUM's {} mm differs by more than 10 %)",
@@ -24,7 +24,7 @@ pub fn summary(d: &Dataset) -> Vec<String> {
         None => (u.tcp.max_u_mm, String::new()),
     };
     let mut lines = vec![format!(
-        "TCP uncertainty of the corrected model: U (k = 2) up to {} mm{by} over the workspace ({}), at joints ({}), TCP ({}) mm; {} mm at most at the measured poses, median {} mm.",
+        "TCP uncertainty of the corrected model: U (k = 2) up to {} mm{by} over the workspace ({}), at joints ({}), TCP ({}) mm; {} mm at most at the measured poses; over the workspace the median is {} mm.",
         num(max_u, 4),
         u.tcp.sampling,
         q.join(", "),
@@ -135,7 +135,8 @@ fn monte_carlo_section(u: &crate::dataset::uncertainty_json::UncertaintyJson, b:
         .iter()
         .zip(&mc.parameters)
         .map(|(g, m)| {
-            let stated = if (0.9..=1.1).contains(&m.ratio) { g.expanded } else { m.expanded };
+            let stated =
+                if monte_carlo_stands(mc) && !(0.9..=1.1).contains(&m.ratio) { m.expanded } else { g.expanded };
             vec![
                 g.name.clone(),
                 g.unit.clone(),
@@ -147,6 +148,13 @@ fn monte_carlo_section(u: &crate::dataset::uncertainty_json::UncertaintyJson, b:
             ]
         })
         .collect();
-    let head = ["parameter", "unit", "GUM interval", "Monte Carlo interval", "MC U / GUM U", "within δ", "stated U"];
+    let head =
+        ["parameter", "unit", "GUM interval", "Monte Carlo interval", "MC U / GUM U", "ends within δ", "stated U"];
     b.push(Block::Table(head.map(String::from).to_vec(), rows));
+}
+
+/// Whether Monte Carlo's figures stand in for GUM's: they differ by more than 10 %
+/// and enough draws converged to say so.
+fn monte_carlo_stands(mc: &crate::dataset::uncertainty_json::MonteCarloJson) -> bool {
+    !mc.within_10_pct && mc.converged >= crate::fit::monte_carlo::MIN_DRAWS
 }
