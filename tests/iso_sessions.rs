@@ -55,6 +55,12 @@ fn a_simulated_machine_s_repeatability_and_lost_motion_come_back_in_the_standard
         let rp = p["rp_mm"].as_f64().unwrap();
         assert!((0.026..0.046).contains(&rp), "{p}");
     }
+    // the tool axis measured: the orientation figures too, per angle
+    for p in s["poses"].as_array().unwrap() {
+        let o = &p["orientation"];
+        assert!(o["rp_rad"].as_array().unwrap().iter().all(|v| v.as_f64().unwrap() >= 0.0), "{p}");
+        assert_eq!(o["ap_after_rad"].as_array().unwrap().len(), 3, "{p}");
+    }
     // the calibration removes the Table 3 errors from the commanded poses
     let (before, after) = (s["ap_before_mm"].as_f64().unwrap(), s["ap_after_mm"].as_f64().unwrap());
     assert!(after < 0.5 * before && after < 0.02, "AP {before} -> {after}");

@@ -16,6 +16,19 @@ pub struct Iso9283Pose {
     pub ap_xyz_after_mm: [f64; 3],
     /// RP_l = l̄ + 3 S_l (the same for either model: the attained positions' spread).
     pub rp_mm: f64,
+    /// The orientation's AP_a, AP_b, AP_c (the mean angular deviation, rad) before
+    /// and after, and RP_a, RP_b, RP_c = 3 S (rad), where the session measures
+    /// orientation (a 6-DoF probe: the rotation's, tool frame) or the tool axis (its
+    /// direction's deviation, base axes; the component along the axis is ~0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub orientation: Option<Iso9283Orientation>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Iso9283Orientation {
+    pub ap_before_rad: [f64; 3],
+    pub ap_after_rad: [f64; 3],
+    pub rp_rad: [f64; 3],
 }
 
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]

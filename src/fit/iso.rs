@@ -9,7 +9,7 @@
 use super::PoseIn;
 use super::conformity::PoseError;
 use crate::accuracy::{self, Decision, TestPose, Tolerance};
-use crate::dataset::iso_json::{Iso230Axis, Iso9283Json, Iso9283Pose};
+use crate::dataset::iso_json::{Iso230Axis, Iso9283Json, Iso9283Orientation, Iso9283Pose};
 use crate::dataset::uncertainty_json::{FigureDecision, PoseCheck};
 use crate::machine::{JointKind, Machine};
 use nalgebra::{Matrix3, Vector3};
@@ -42,7 +42,42 @@ pub fn figures(machine: &Machine, poses: &[PoseIn], before: &[[f64; 6]], after: 
         .zip(after)
         .filter(|((p, _), _)| p.verify)
         .map(|((p, b), a)| (p.pose.as_str(), (residual(p, b), residual(p, a))));
-    of_residuals(machine, items)
+    let mut out = of_residuals(machine, items);
+    if let Some(s) = &mut out.iso9283 {
+        orientation(poses, before, after, s);
+    }
+    out
+}
+
+/// ISO 9283's orientation figures of each cube pose, from the residuals' rows 3..6,
+/// where the session measures orientation or the tool axis.
+fn orientation(poses: &[PoseIn], before: &[[f64; 6]], after: &[[f64; 6]], s: &mut Iso9283Json) {
+    let angular = |p: &PoseIn, r: &[f64; 6]| {
+        let v = Vector3::new(r[3], r[4], r[5]);
+        // a tool axis' deviation in the base axes; a rotation's stays in the tool frame
+        if p.obs.rot.is_none() { p.obs.axes.map_or(v, |a| a.transpose() * v) } else { v }
+    };
+    for fig in &mut s.poses {
+        let (b, a): (Vec<Vector3<f64>>, Vec<Vector3<f64>>) = poses
+            .iter()
+            .zip(before.iter().zip(after))
+            .filter(|(p, _)| {
+                p.verify
+                    && matches!(TestPose::parse(&p.pose), Some(TestPose::Iso9283 { pose, .. }) if format!("P{pose}") == fig.pose)
+            })
+            .map(|(p, (rb, ra))| (angular(p, rb), angular(p, ra)))
+            .unzip();
+        if a.len() < 2 || a.iter().all(|v| v.norm() == 0.0) {
+            continue;
+        }
+        let mean = |v: &[Vector3<f64>]| v.iter().sum::<Vector3<f64>>() / v.len() as f64;
+        let (mb, ma) = (mean(&b), mean(&a));
+        let s3: [f64; 3] = std::array::from_fn(|k| {
+            let var = a.iter().map(|v| (v[k] - ma[k]).powi(2)).sum::<f64>() / (a.len() - 1) as f64;
+            3.0 * var.sqrt()
+        });
+        fig.orientation = Some(Iso9283Orientation { ap_before_rad: mb.into(), ap_after_rad: ma.into(), rp_rad: s3 });
+    }
 }
 
 /// Axis -> target -> (runs up, runs down), each run (its number, its residuals).
@@ -88,6 +123,7 @@ fn iso9283(cube: &BTreeMap<u8, Vec<Pair>>, notes: &mut Vec<String>) -> Option<Is
                 ap_after_mm: a.ap,
                 ap_xyz_after_mm: a.ap_xyz,
                 rp_mm: a.rp,
+                orientation: None,
             }),
             (Err(e), _) | (_, Err(e)) => notes.push(format!("ISO 9283 at P{k}: {e}")),
         }

@@ -40,7 +40,7 @@ pub fn section(d: &Dataset, b: &mut Vec<Block>) {
     if let Some(s) = &d.fit.iso9283 {
         b.push(Block::Heading(2, "ISO 9283: pose accuracy and repeatability".into()));
         b.push(Block::Para(
-            "AP: the distance from the commanded position to the barycentre of the positions attained over the cycles, the command read by the nominal model (before) and by the calibrated one (after). RP = l̄ + 3 S_l: the radius of the sphere about the barycentre that holds the attained positions (the measurement's own noise included). Positions only; the orientation figures are not computed.".into(),
+            "AP: the distance from the commanded position to the barycentre of the positions attained over the cycles, the command read by the nominal model (before) and by the calibrated one (after). RP = l̄ + 3 S_l: the radius of the sphere about the barycentre that holds the attained positions (the measurement's own noise included).".into(),
         ));
         let rows = s
             .poses
@@ -58,6 +58,20 @@ pub fn section(d: &Dataset, b: &mut Vec<Block>) {
             .collect();
         let head = ["pose", "cycles", "AP before (mm)", "AP after (mm)", "AP_x / AP_y / AP_z after (mm)", "RP (mm)"];
         b.push(Block::Table(head.map(String::from).to_vec(), rows));
+        let angular: Vec<Vec<String>> = s
+            .poses
+            .iter()
+            .filter_map(|p| {
+                let o = p.orientation?;
+                let urad = |v: [f64; 3]| v.map(|x| num(x * 1e6, 3)).join(" / ");
+                Some(vec![p.pose.clone(), urad(o.ap_before_rad), urad(o.ap_after_rad), urad(o.rp_rad)])
+            })
+            .collect();
+        if !angular.is_empty() {
+            b.push(Block::Para("Orientation (µrad): AP_a / AP_b / AP_c, the mean angular deviation (for a tool axis, its direction's deviation in the base axes x / y / z; for a 6-DoF probe, the rotation's in the tool frame); RP = 3 S per angle.".into()));
+            let head = ["pose", "AP_a / AP_b / AP_c before", "AP_a / AP_b / AP_c after", "RP_a / RP_b / RP_c"];
+            b.push(Block::Table(head.map(String::from).to_vec(), angular));
+        }
     }
     if d.fit.iso230_2.is_empty() {
         return;
