@@ -58,6 +58,16 @@ pub fn session_key(dir: &Path, p: &Pipeline, machine_bytes: &[u8]) -> anyhow::Re
     let s = p.stage_settings();
     h.update(serde_json::to_string(&s)?.as_bytes());
     h.update(machine_bytes);
+    // a tracker file the session's dataset.toml names lies outside the session: its
+    // values enter the key (a dataset.toml that cannot be read fails at ingest; one
+    // without the key leaves the key as it was)
+    let names_file = std::fs::read_to_string(dir.join(crate::ingest::stage::DATASET_TOML))
+        .ok()
+        .and_then(|t| t.parse::<toml::Table>().ok())
+        .is_some_and(|t| t.contains_key("tracker_file"));
+    if names_file && let Ok(layer) = crate::ingest::stage::dataset_layer(dir) {
+        h.update(serde_json::to_string(&layer.tracker)?.as_bytes());
+    }
     Ok(h.finalize().to_hex().to_string())
 }
 
@@ -316,5 +326,29 @@ mod tests {
         assert_eq!(parse_name_time("2026-12-14T0230"), Some(1_797_215_400_000));
         assert_eq!(parse_name_time("night07"), None);
         assert_eq!(parse_name_time("2026-13-01"), None);
+    }
+
+    #[test]
+    fn a_tracker_file_outside_the_session_enters_its_key() {
+        let dir = tempfile::tempdir().unwrap();
+        let session = dir.path().join("raw/s1");
+        std::fs::create_dir_all(&session).unwrap();
+        std::fs::write(session.join("dataset.toml"), "tracker_file = \"../../at960.toml\"\n").unwrap();
+        let at = |um: f64| {
+            let mpe = format!(
+                "mpe = {{ distance_um = {um}, distance_um_per_m = 6, transverse_um = 15, transverse_um_per_m = 6 }}\n"
+            );
+            std::fs::write(dir.path().join("at960.toml"), mpe).unwrap();
+        };
+        let p = Pipeline::from_toml("machine = \"compound5\"\nraw = \"raw\"\n", &dir.path().join("p.toml")).unwrap();
+        at(15.0);
+        let first = session_key(&session, &p, b"m").unwrap();
+        assert_eq!(first, session_key(&session, &p, b"m").unwrap());
+        at(20.0);
+        assert_ne!(
+            first,
+            session_key(&session, &p, b"m").unwrap(),
+            "the instrument's new MPE changes the session's results"
+        );
     }
 }
