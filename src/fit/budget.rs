@@ -94,13 +94,7 @@ pub fn budget(inp: &Inputs) -> Option<Budget> {
     let lin = problem.linearise(&inp.fit.params);
     let c = &c;
     // the response of the free parameters to shifts `dy(i)` of every pose
-    let response = |dy: &dyn Fn(usize) -> [f64; 6]| -> DVector<f64> {
-        let mut v = DVector::zeros(6 * inp.obs.len());
-        for i in 0..inp.obs.len() {
-            v.rows_mut(6 * i, 6).copy_from_slice(&problem.weigh_shift(i, dy(i)));
-        }
-        c * (&lin.jt * v)
-    };
+    let response = super::frame_uncertainty::response(&problem, &lin, c);
     // a random input of covariance factor columns `factor(i)` at each pose
     let random = |factor: &dyn Fn(usize) -> Vec<[f64; 6]>| -> DMatrix<f64> {
         let m = c.nrows();

@@ -57,6 +57,19 @@ pub fn overall(ds: impl Iterator<Item = Decision>) -> Decision {
     })
 }
 
+/// How many of `ds` conform, are not proven, do not conform.
+pub fn tally(ds: impl Iterator<Item = Decision>) -> [usize; 3] {
+    let mut c = [0; 3];
+    for d in ds {
+        c[match d {
+            Decision::Conforms => 0,
+            Decision::NotProven => 1,
+            Decision::DoesNotConform => 2,
+        }] += 1;
+    }
+    c
+}
+
 /// One figure: each pose's checks `(value, u)` decided against `limit`.
 fn figure(
     name: &str,
@@ -71,15 +84,7 @@ fn figure(
         .flat_map(|(i, p)| checks(p).into_iter().map(move |(v, u)| (i, v, 2.0 * u, decide(v, 2.0 * u, limit))))
         .collect();
     let decision = overall(all.iter().map(|c| c.3));
-    let mut counts = [0usize; 3];
-    for i in 0..poses.len() {
-        let d = overall(all.iter().filter(|c| c.0 == i).map(|c| c.3));
-        counts[match d {
-            Decision::Conforms => 0,
-            Decision::NotProven => 1,
-            Decision::DoesNotConform => 2,
-        }] += 1;
-    }
+    let counts = tally((0..poses.len()).map(|i| overall(all.iter().filter(|c| c.0 == i).map(|c| c.3))));
     // the deciding check: the largest value + U, or for a failure the largest value - U
     let key =
         |c: &&(usize, f64, f64, Decision)| if decision == Decision::DoesNotConform { c.1 - c.2 } else { c.1 + c.2 };

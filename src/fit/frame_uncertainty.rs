@@ -21,6 +21,23 @@ pub use crate::dataset::fit_json::FrameUncertainty;
 /// The free parameters' response to a shift `dy(i)` of every pose (`dθ = C J'W dy`).
 pub type Response<'a> = dyn Fn(&dyn Fn(usize) -> [f64; 6]) -> DVector<f64> + 'a;
 
+/// [`Response`] of `problem`'s parameters, linearised as `lin`, with `c` its
+/// `(J'WJ)^-1`: each shift weighed exactly as the fit weighs its pose's rows.
+pub fn response<'a>(
+    problem: &'a Problem,
+    lin: &'a crate::identify::Linearised,
+    c: &'a DMatrix<f64>,
+) -> impl Fn(&dyn Fn(usize) -> [f64; 6]) -> DVector<f64> + 'a {
+    move |dy| {
+        let n = lin.jt.ncols() / 6;
+        let mut v = DVector::zeros(6 * n);
+        for i in 0..n {
+            v.rows_mut(6 * i, 6).copy_from_slice(&problem.weigh_shift(i, dy(i)));
+        }
+        c * (&lin.jt * v)
+    }
+}
+
 /// From `frame.json`: the lines' straightness and stroke, and which one is primary.
 /// None when the frame has no two lines with three points or more.
 pub fn from_frame(frame: &FrameJson, machine: &Machine) -> Option<FrameUncertainty> {
@@ -69,17 +86,7 @@ pub fn propagate(
 ) -> Option<DMatrix<f64>> {
     let problem = Problem::new(machine, obs, fit.free.clone(), sigma).ok()?;
     let lin = problem.linearise(&fit.params);
-    let n = 6 * obs.len();
-    // response of the parameters to a unit shift of the data, weighed as the fit
-    // weighs the poses
-    let response = |dy: &dyn Fn(usize) -> [f64; 6]| -> DVector<f64> {
-        let mut v = DVector::zeros(n);
-        for i in 0..obs.len() {
-            v.rows_mut(6 * i, 6).copy_from_slice(&problem.weigh_shift(i, dy(i)));
-        }
-        &fit.covariance * (&lin.jt * v)
-    };
-    Some(share(&response, obs, fu, fit.free.len()))
+    Some(share(&response(&problem, &lin, &fit.covariance), obs, fu, fit.free.len()))
 }
 
 /// The frame's share of the `m` free parameters' covariance, given the parameters'

@@ -8,7 +8,7 @@
 
 use super::PoseIn;
 use super::conformity::PoseError;
-use crate::accuracy::{self, Decision, TestPose, Tolerance};
+use crate::accuracy::{self, TestPose, Tolerance};
 use crate::dataset::iso_json::{Iso230Axis, Iso9283Json, Iso9283Orientation, Iso9283Pose};
 use crate::dataset::uncertainty_json::{FigureDecision, PoseCheck};
 use crate::machine::{JointKind, Machine};
@@ -249,7 +249,7 @@ pub fn judge_figures(
             .cloned();
         if let Some(mut d) = deciding {
             d.decision = decided;
-            d.poses = count(per_axis.iter().map(|x| x.decision));
+            d.poses = super::conformity::tally(per_axis.iter().map(|x| x.decision));
             d.checks = checks;
             out.push(d);
         }
@@ -257,25 +257,13 @@ pub fn judge_figures(
     Ok(out)
 }
 
-fn count(ds: impl Iterator<Item = Decision>) -> [usize; 3] {
-    let mut c = [0; 3];
-    for d in ds {
-        c[match d {
-            Decision::Conforms => 0,
-            Decision::NotProven => 1,
-            Decision::DoesNotConform => 2,
-        }] += 1;
-    }
-    c
-}
-
 /// One figure's decision, its U from its draws.
 fn decision(name: &str, limit: f64, value: f64, drawn: &[f64], at: String, checks: Vec<PoseCheck>) -> FigureDecision {
     let mut v = drawn.to_vec();
     v.sort_by(f64::total_cmp);
-    let tail = 0.5 * (1.0 - super::monte_carlo::COVERAGE);
     let u = if v.len() >= 2 {
-        0.5 * (crate::stats::quantile_sorted(&v, 1.0 - tail) - crate::stats::quantile_sorted(&v, tail))
+        let (low, high) = super::monte_carlo::interval(&v);
+        0.5 * (high - low)
     } else {
         f64::NAN
     };
@@ -287,7 +275,7 @@ fn decision(name: &str, limit: f64, value: f64, drawn: &[f64], at: String, check
         expanded_mm: u,
         pose: at,
         decision: d,
-        poses: count(std::iter::once(d)),
+        poses: super::conformity::tally(std::iter::once(d)),
         checks,
     }
 }
@@ -295,6 +283,7 @@ fn decision(name: &str, limit: f64, value: f64, drawn: &[f64], at: String, check
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::accuracy::Decision;
 
     /// Poses P1-P5 of `cycles` cycles, P1's errors `offset` (the others' 0) plus a
     /// scatter of `spread` (deterministic), each measured with the covariance `cov`.

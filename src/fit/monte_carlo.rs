@@ -305,7 +305,7 @@ pub const COVERAGE: f64 = 0.954_499_736_103_641_6;
 
 /// The probabilistically symmetric interval of coverage [`COVERAGE`] of sorted draws
 /// (NaN without any).
-fn interval(sorted: &[f64]) -> (f64, f64) {
+pub(super) fn interval(sorted: &[f64]) -> (f64, f64) {
     if sorted.is_empty() {
         return (f64::NAN, f64::NAN);
     }
