@@ -85,8 +85,8 @@ pub fn monte_carlo(f: &Checked, a: &Assessment, draws: usize, seed: u64, progres
         temperature: included("temperature").and(a.budget.temperature_c),
         refraction_u: included("refraction").and_then(|e| e.input_u).map(|u| u.0),
         frame_draw: included("frame").and(settings.frame_uncertainty.as_ref()).map(|f| {
-            let r = Matrix3::from_fn(|i, j| f.rotation_cov[i][j]);
-            (square_root(&DMatrix::from_fn(3, 3, |i, j| r[(i, j)])).fixed_view::<3, 3>(0, 0).into(), f.origin_std_mm)
+            let root = square_root(&DMatrix::from_fn(3, 3, |i, j| f.rotation_cov[i][j]));
+            (root.fixed_view::<3, 3>(0, 0).into(), f.origin_std_mm)
         }),
         scatter: included("scatter").and_then(|e| e.covariance.as_ref()).map(square_root),
     };
