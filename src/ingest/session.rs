@@ -233,8 +233,9 @@ pub fn ingest_parsed(
     // 7. poses; 8. identify / verify
     let (poses, retractions) = pair_poses(&inputs, &base, &mut rejects);
     let poses = split(poses, log.has_set_column, opts, &mut warnings);
+    // a million points: the base frame's transform and the moves side by side
     let points = located
-        .into_iter()
+        .into_par_iter()
         .map(|l| PointRow {
             base: base.to_base(&Vector3::from(l.point.xyz)).into(),
             source: l.source,
@@ -425,8 +426,12 @@ fn locate(
                 reason: b.reason,
             });
         }
-        for p in f.points {
-            match classify(&p, roles, line_groups) {
+        // the roles found side by side (a million names), the rejects in file order
+        let roles_of: Vec<Result<(Role, usize), String>> =
+            f.points.par_iter().map(|p| classify(p, roles, line_groups)).collect();
+        located.reserve(f.points.len());
+        for (p, role) in f.points.into_iter().zip(roles_of) {
+            match role {
                 Ok((role, key_len)) => {
                     located.push(Located { source: source.clone(), point: p, role: Some(role), key_len })
                 }
@@ -539,6 +544,16 @@ impl<'a> LogIndex<'a> {
         LogIndex { log, name, rows, repeated }
     }
 
+    /// The row of pose `id`, found at `at` when its points were looked up (a second
+    /// lookup of half a million ids costs a tenth of the pairing), or why there is
+    /// none to use.
+    fn row_at(&self, id: &str, at: Option<usize>) -> Result<&'a AxisRow, String> {
+        match at {
+            Some(i) if self.repeated.is_empty() || !self.repeated.contains_key(id) => Ok(&self.log.rows[i]),
+            _ => self.row_of(id),
+        }
+    }
+
     /// The row of pose `id`, or why there is none to use.
     fn row_of(&self, id: &str) -> Result<&'a AxisRow, String> {
         if let Some(many) = self.repeated.get(id) {
@@ -591,9 +606,9 @@ fn pair_poses(
     }
     let in_log = (0..index.log.rows.len())
         .filter(|&r| tip_of_row[r].is_some() || ret_of_row[r].is_some())
-        .map(|r| (index.log.rows[r].id.as_str(), tip_of_row[r], ret_of_row[r]));
-    let not_in_log = unlogged.iter().map(|(id, (t, r))| (*id, *t, *r));
-    let entries: Vec<(&str, Option<usize>, Option<usize>)> = in_log.chain(not_in_log).collect();
+        .map(|r| (index.log.rows[r].id.as_str(), tip_of_row[r], ret_of_row[r], Some(r)));
+    let not_in_log = unlogged.iter().map(|(id, (t, r))| (*id, *t, *r, None));
+    let entries: Vec<PoseEntry> = in_log.chain(not_in_log).collect();
     let mut poses = Vec::with_capacity(entries.len());
     let mut retractions = Vec::new();
     for r in entries.par_iter().map(|&e| one_pose(inp, base, e)).collect::<Vec<_>>() {
@@ -619,18 +634,18 @@ fn pair_poses(
     (poses, retractions)
 }
 
+/// A pose's id, its tip and retracted tip (indices of located points) and its
+/// axis-log row where the log has it.
+type PoseEntry<'a> = (&'a str, Option<usize>, Option<usize>, Option<usize>);
+
 /// A pose refused, and for its retraction (measured, commanded): when every pose is
 /// refused so, their ratio tells a wrong length unit.
 type Refused = (Reject, Option<(f64, f64)>);
 
 /// One pose of [`pair_poses`]: its tip `ti` and retracted tip `ri` (indices of
-/// located points) and its axis-log row, or why it cannot be used.
+/// located points) and its axis-log row `at`, or why it cannot be used.
 // Long: the checks of one pose, in the order of their rejects.
-fn one_pose(
-    inp: &Inputs,
-    base: &BaseFrame,
-    (id, ti, ri): (&str, Option<usize>, Option<usize>),
-) -> Result<(Option<Set>, PoseRow), Refused> {
+fn one_pose(inp: &Inputs, base: &BaseFrame, (id, ti, ri, at): PoseEntry) -> Result<(Option<Set>, PoseRow), Refused> {
     let (located, index, duplicate, machine, opts) = (inp.located, inp.index, inp.duplicate, inp.machine, inp.opts);
     let t = ti.map(|i| &located[i]);
     let r = ri.map(|i| &located[i]);
@@ -664,7 +679,7 @@ fn one_pose(
             )));
         }
     };
-    let row = match index.row_of(id) {
+    let row = match index.row_at(id, at) {
         Ok(row) => row,
         Err(reason) => {
             return Err(reject(reason));

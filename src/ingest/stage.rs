@@ -11,6 +11,7 @@ use crate::machine::Machine;
 use crate::progress::Progress;
 use crate::table;
 use crate::uncertainty::Instrument;
+use rayon::prelude::*;
 use std::path::Path;
 
 /// What a session folder may carry in `dataset.toml`: a layer of its ingest settings.
@@ -100,20 +101,26 @@ pub fn read_session(dir: &Path, axes_name: &str) -> anyhow::Result<SessionFiles>
     let read = |path: &Path| -> anyhow::Result<Vec<u8>> {
         std::fs::read(path).map_err(|e| DataError(format!("cannot read {}: {}", path.display(), io_reason(&e))).into())
     };
+    // the files read side by side (a million points are a hundred MB of exports),
+    // taken in name order, the first that cannot be read the error
+    let wanted: Vec<String> = names
+        .into_iter()
+        .filter(|n| {
+            let lower = n.to_ascii_lowercase();
+            n == axes_name || ((lower.ends_with(".txt") || lower.ends_with(".csv")) && !n.starts_with('.'))
+        })
+        .collect();
+    let contents: Vec<anyhow::Result<Vec<u8>>> = wanted.par_iter().map(|n| read(&dir.join(n))).collect();
     let mut sa = Vec::new();
     let mut axes = None;
-    for n in names {
-        let lower = n.to_ascii_lowercase();
-        let path = dir.join(&n);
+    for (n, bytes) in wanted.into_iter().zip(contents) {
+        let bytes = bytes?;
         if n == axes_name {
-            axes = Some((n.clone(), read(&path)?));
-        } else if (lower.ends_with(".txt") || lower.ends_with(".csv")) && !n.starts_with('.') {
-            let bytes = read(&path)?;
-            if looks_like_export(&bytes) {
-                sa.push((n.clone(), bytes));
-            } else {
-                skipped.push((n, NOT_AN_EXPORT.into()));
-            }
+            axes = Some((n, bytes));
+        } else if looks_like_export(&bytes) {
+            sa.push((n, bytes));
+        } else {
+            skipped.push((n, NOT_AN_EXPORT.into()));
         }
     }
     let axes = axes.ok_or_else(|| {
@@ -380,8 +387,9 @@ pub fn read_and_ingest(
     }
     let files = read_session(raw, &opts.axes_file)?;
     let (axes_name, axes_bytes) = &files.axes;
-    let mut inputs: Vec<InputHash> = files.exports.iter().map(|(n, b)| dataset::hash(n, b)).collect();
-    inputs.push(dataset::hash(axes_name, axes_bytes));
+    let all: Vec<(&String, &Vec<u8>)> =
+        files.exports.iter().map(|(n, b)| (n, b)).chain(std::iter::once((axes_name, axes_bytes))).collect();
+    let inputs: Vec<InputHash> = all.par_iter().map(|(n, b)| dataset::hash(n, b)).collect();
     if files.exports.is_empty() {
         let also = if files.skipped.is_empty() {
             String::new()
@@ -496,5 +504,8 @@ pub fn ingest_into(
 ) -> anyhow::Result<Summary> {
     let r = read(raw, machine, opts, progress)?;
     write_all(dir, &r.machine, &r.ingested, opts, &r.inputs)?;
-    Ok(Summary::of(&r.ingested))
+    let summary = Summary::of(&r.ingested);
+    // a million points' rows take 50 ms to free: off the path to the answer
+    rayon::spawn(move || drop(r));
+    Ok(summary)
 }
