@@ -59,18 +59,50 @@ fn fatal(msg: String) -> IngestError {
     IngestError::Session(msg)
 }
 
-struct Located {
-    source: Arc<str>,
-    point: RawPoint,
+/// One point with its role, as the steps after step 2 read it.
+#[derive(Clone, Copy)]
+struct Located<'a> {
+    source: &'a Arc<str>,
+    point: &'a RawPoint,
     role: Option<Role>,
     /// Length of the pose id or point name (a prefix of the point name) that finds
     /// the axis-log row.
     key_len: usize,
 }
 
-impl Located {
-    fn key(&self) -> &str {
+impl<'a> Located<'a> {
+    fn key(&self) -> &'a str {
         &self.point.name[..self.key_len]
+    }
+}
+
+/// Every point of the exports with its role, kept as the parser made them (a million
+/// points moved into a wider struct cost a new hundred-MB vector and its page faults).
+struct LocatedPoints {
+    points: Vec<RawPoint>,
+    /// Index into `sources` of each point's file.
+    file: Vec<u32>,
+    sources: Vec<Arc<str>>,
+    role: Vec<Option<Role>>,
+    key_len: Vec<u32>,
+}
+
+impl LocatedPoints {
+    fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    fn get(&self, i: usize) -> Located<'_> {
+        Located {
+            source: &self.sources[self.file[i] as usize],
+            point: &self.points[i],
+            role: self.role[i],
+            key_len: self.key_len[i] as usize,
+        }
+    }
+
+    fn iter(&self) -> impl Iterator<Item = Located<'_>> {
+        (0..self.len()).map(|i| self.get(i))
     }
 }
 
@@ -231,20 +263,22 @@ pub fn ingest_parsed(
     };
 
     // 7. poses; 8. identify / verify
-    let (poses, retractions) = pair_poses(&inputs, &base, &mut rejects);
-    let poses = split(poses, log.has_set_column, opts, &mut warnings);
+    let (sets, mut poses, retractions) = pair_poses(&inputs, &base, &mut rejects);
+    split(sets, &mut poses, log.has_set_column, opts, &mut warnings);
     // a million points: the base frame's transform and the moves side by side
-    let points = located
+    let LocatedPoints { points, file, sources, role, .. } = located;
+    let points = points
         .into_par_iter()
-        .map(|l| PointRow {
-            base: base.to_base(&Vector3::from(l.point.xyz)).into(),
-            source: l.source,
-            line: l.point.line,
-            collection: l.point.collection,
-            group: l.point.group,
-            name: l.point.name,
-            role: l.role,
-            tracker: l.point.xyz,
+        .enumerate()
+        .map(|(i, p)| PointRow {
+            base: base.to_base(&Vector3::from(p.xyz)).into(),
+            source: sources[file[i] as usize].clone(),
+            line: p.line,
+            collection: p.collection,
+            group: p.group,
+            name: p.name,
+            role: role[i],
+            tracker: p.xyz,
         })
         .collect();
     Ok(Ingested { poses, points, rejects, frame: base, unit, warnings, retractions })
@@ -253,7 +287,7 @@ pub fn ingest_parsed(
 /// What the frame's and the poses' steps read: the points, their duplicates, the axis
 /// log, the machine and the options.
 struct Inputs<'a> {
-    located: &'a [Located],
+    located: &'a LocatedPoints,
     duplicate: &'a FastMap<usize, String>,
     index: &'a LogIndex<'a>,
     machine: &'a Machine,
@@ -291,7 +325,7 @@ fn base_from_lines(
 /// Section 5: the one origin point, measured with all axes at zero.
 fn find_origin(inp: &Inputs, sa_names: &[String], warnings: &mut Vec<String>) -> Result<Vector3<f64>, IngestError> {
     let (located, opts) = (inp.located, inp.opts);
-    let origins: Vec<usize> = (0..located.len()).filter(|&i| located[i].role == Some(Role::Origin)).collect();
+    let origins: Vec<usize> = (0..located.len()).filter(|&i| located.role[i] == Some(Role::Origin)).collect();
     let origin_idx = match origins.as_slice() {
         [] => {
             return Err(IngestError::FramePoint {
@@ -308,7 +342,7 @@ fn find_origin(inp: &Inputs, sa_names: &[String], warnings: &mut Vec<String>) ->
         [i] => *i,
         many => {
             let wh: Vec<String> =
-                many.iter().map(|&i| format!("{} line {}", located[i].source, located[i].point.line)).collect();
+                many.iter().map(|&i| format!("{} line {}", located.get(i).source, located.points[i].line)).collect();
             return Err(fatal(format!(
                 "origin `{}` is measured more than once ({}): keep one",
                 opts.roles.origin,
@@ -316,7 +350,7 @@ fn find_origin(inp: &Inputs, sa_names: &[String], warnings: &mut Vec<String>) ->
             )));
         }
     };
-    match inp.index.row_of(located[origin_idx].key()) {
+    match inp.index.row_of(located.get(origin_idx).key()) {
         Ok(r) if r.q.iter().any(|v| v.abs() > 1e-9) => {
             return Err(fatal(format!(
                 "{}, line {}: the origin `{}` must be measured with all axes at zero, the log has {:?}",
@@ -328,7 +362,7 @@ fn find_origin(inp: &Inputs, sa_names: &[String], warnings: &mut Vec<String>) ->
             warnings.push(format!("no axis-log row for the origin `{}`: all axes at zero assumed", opts.roles.origin))
         }
     }
-    Ok(Vector3::from(located[origin_idx].point.xyz))
+    Ok(Vector3::from(located.points[origin_idx].xyz))
 }
 
 /// Section 6, one axis: the line of joint `j`'s points (group `group`), fitted
@@ -384,7 +418,7 @@ fn fit_axis_line(
         message: format!("{e} (group or prefix `{group}`): measure at least 3 points with {jname} moving alone"),
     })?;
     for o in outliers {
-        let l = &located[which[o.index]];
+        let l = located.get(which[o.index]);
         rejects.push(Reject {
             source: l.source.to_string(),
             line: Some(l.point.line),
@@ -414,8 +448,15 @@ fn locate(
     roles: &Roles,
     line_groups: &[(usize, String)],
     rejects: &mut Vec<Reject>,
-) -> Vec<Located> {
-    let mut located = Vec::new();
+) -> LocatedPoints {
+    let n: usize = parsed.iter().map(|(_, f)| f.points.len()).sum();
+    let mut all = LocatedPoints {
+        points: Vec::new(),
+        file: Vec::with_capacity(n),
+        sources: Vec::new(),
+        role: Vec::with_capacity(n),
+        key_len: Vec::with_capacity(n),
+    };
     for (source, f) in parsed {
         let source: Arc<str> = source.into();
         for b in f.bad_lines {
@@ -429,12 +470,10 @@ fn locate(
         // the roles found side by side (a million names), the rejects in file order
         let roles_of: Vec<Result<(Role, usize), String>> =
             f.points.par_iter().map(|p| classify(p, roles, line_groups)).collect();
-        located.reserve(f.points.len());
-        for (p, role) in f.points.into_iter().zip(roles_of) {
-            match role {
-                Ok((role, key_len)) => {
-                    located.push(Located { source: source.clone(), point: p, role: Some(role), key_len })
-                }
+        let file = all.sources.len() as u32;
+        for (p, role) in f.points.iter().zip(roles_of) {
+            let (role, key_len) = match role {
+                Ok((role, key_len)) => (Some(role), key_len),
                 Err(reason) => {
                     rejects.push(Reject {
                         source: source.to_string(),
@@ -442,14 +481,21 @@ fn locate(
                         name: p.name.to_string(),
                         reason,
                     });
-                    let key_len = p.name.len();
-                    located.push(Located { source: source.clone(), point: p, role: None, key_len });
+                    (None, p.name.len())
                 }
-            }
+            };
+            all.file.push(file);
+            all.role.push(role);
+            all.key_len.push(key_len as u32);
+        }
+        all.sources.push(source);
+        if all.points.is_empty() {
+            all.points = f.points;
+        } else {
+            all.points.extend(f.points);
         }
     }
-
-    located
+    all
 }
 
 /// Shards of the duplicate search (a few per core of this 2-core kind of machine).
@@ -457,7 +503,7 @@ const SHARDS: usize = 8;
 
 /// Step 3 of [`ingest`]: points measured more than once, SA's renames included (never
 /// a silent overwrite): each such point's index with the reason.
-fn duplicates(located: &[Located]) -> FastMap<usize, String> {
+fn duplicates(located: &LocatedPoints) -> FastMap<usize, String> {
     let role_code = |r: Role| match r {
         Role::Origin => (0u8, 0usize),
         Role::Line(j) => (1, j),
@@ -468,7 +514,10 @@ fn duplicates(located: &[Located]) -> FastMap<usize, String> {
     // parallel: a key's points all fall in one shard, which reads them in file order,
     // so the result is that of one pass over the file.
     let hasher = foldhash::fast::FixedState::with_seed(0);
-    let key_of = |i: usize| located[i].role.map(|r| (role_code(r), located[i].key()));
+    let key_of = |i: usize| {
+        let l = located.get(i);
+        l.role.map(|r| (role_code(r), l.key()))
+    };
     let shard_of = |k: &((u8, usize), &str)| (hasher.hash_one(k) % SHARDS as u64) as usize;
     let shard: Vec<u8> =
         (0..located.len()).into_par_iter().map(|i| key_of(i).map_or(u8::MAX, |k| shard_of(&k) as u8)).collect();
@@ -510,7 +559,10 @@ fn duplicates(located: &[Located]) -> FastMap<usize, String> {
     for idx in clashes.values() {
         let wh: Vec<String> = idx
             .iter()
-            .map(|&i| format!("{} line {} (`{}`)", located[i].source, located[i].point.line, located[i].point.name))
+            .map(|&i| {
+                let l = located.get(i);
+                format!("{} line {} (`{}`)", l.source, l.point.line, l.point.name)
+            })
             .collect();
         let reason = format!("measured more than once: {}: keep one and delete or rename the others", wh.join(", "));
         for &i in idx {
@@ -573,14 +625,14 @@ impl<'a> LogIndex<'a> {
 /// Step 7 of [`ingest`]: the poses, each a tip and its retracted tip and one axis-log
 /// row; poses come in the axis log's order, then those not in it by name. A pose that
 /// cannot be used is a reject; an axis-log row that no point measured too. Returns the
-/// poses with their logged set, and the (measured, commanded) retraction of each pose
+/// poses' logged sets, the poses, and the (measured, commanded) retraction of each pose
 /// refused for it.
 #[allow(clippy::type_complexity)]
 fn pair_poses(
     inp: &Inputs,
     base: &BaseFrame,
     rejects: &mut Vec<Reject>,
-) -> (Vec<(Option<Set>, PoseRow)>, Vec<(f64, f64)>) {
+) -> (Vec<Option<Set>>, Vec<PoseRow>, Vec<(f64, f64)>) {
     let (located, index, opts) = (inp.located, inp.index, inp.opts);
     // Each tip and retracted tip finds its axis-log row by name (one lookup per
     // point); poses come in the axis log's order, then those not in it by name.
@@ -590,7 +642,8 @@ fn pair_poses(
     let mut unlogged: BTreeMap<&str, (Option<usize>, Option<usize>)> = BTreeMap::new();
     // the lookups in parallel (a million points: random reads of a large map), the
     // assignments in file order
-    let rows: Vec<Option<usize>> = located.par_iter().map(|l| index.rows.get(l.key()).copied()).collect();
+    let rows: Vec<Option<usize>> =
+        (0..located.len()).into_par_iter().map(|i| index.rows.get(located.get(i).key()).copied()).collect();
     for (i, (l, &row)) in located.iter().zip(&rows).enumerate() {
         if let Some(r) = row {
             row_measured[r] = true;
@@ -610,10 +663,14 @@ fn pair_poses(
     let not_in_log = unlogged.iter().map(|(id, (t, r))| (*id, *t, *r, None));
     let entries: Vec<PoseEntry> = in_log.chain(not_in_log).collect();
     let mut poses = Vec::with_capacity(entries.len());
+    let mut sets = Vec::with_capacity(entries.len());
     let mut retractions = Vec::new();
     for r in entries.par_iter().map(|&e| one_pose(inp, base, e)).collect::<Vec<_>>() {
         match r {
-            Ok(p) => poses.push(p),
+            Ok((set, p)) => {
+                sets.push(set);
+                poses.push(p);
+            }
             Err((r, retraction)) => {
                 rejects.push(r);
                 retractions.extend(retraction);
@@ -631,7 +688,7 @@ fn pair_poses(
             });
         }
     }
-    (poses, retractions)
+    (sets, poses, retractions)
 }
 
 /// A pose's id, its tip and retracted tip (indices of located points) and its
@@ -647,8 +704,8 @@ type Refused = (Reject, Option<(f64, f64)>);
 // Long: the checks of one pose, in the order of their rejects.
 fn one_pose(inp: &Inputs, base: &BaseFrame, (id, ti, ri, at): PoseEntry) -> Result<(Option<Set>, PoseRow), Refused> {
     let (located, index, duplicate, machine, opts) = (inp.located, inp.index, inp.duplicate, inp.machine, inp.opts);
-    let t = ti.map(|i| &located[i]);
-    let r = ri.map(|i| &located[i]);
+    let t = ti.map(|i| located.get(i));
+    let r = ri.map(|i| located.get(i));
     let reject = |reason: String| {
         let any = t.or(r);
         let r = Reject {
@@ -743,25 +800,22 @@ fn first_few(names: &[String]) -> String {
 
 /// Step 8 of [`ingest`]: identify / verify as logged, else a seeded split.
 fn split(
-    poses: Vec<(Option<Set>, PoseRow)>,
+    mut sets: Vec<Option<Set>>,
+    poses: &mut [PoseRow],
     has_set_column: bool,
     opts: &IngestOptions,
     warnings: &mut Vec<String>,
-) -> Vec<PoseRow> {
+) {
     // a standard's test poses (ISO 9283 cycles, ISO 230-2 runs) are judged, not fitted
     let mut logged_identify = Vec::new();
-    let poses: Vec<(Option<Set>, PoseRow)> = poses
-        .into_iter()
-        .map(|(set, p)| match crate::accuracy::TestPose::parse(&p.pose) {
-            Some(_) => {
-                if set == Some(Set::Identify) {
-                    logged_identify.push(p.pose.to_string());
-                }
-                (Some(Set::Verify), p)
+    for (set, p) in sets.iter_mut().zip(poses.iter()) {
+        if crate::accuracy::TestPose::parse(&p.pose).is_some() {
+            if *set == Some(Set::Identify) {
+                logged_identify.push(p.pose.to_string());
             }
-            None => (set, p),
-        })
-        .collect();
+            *set = Some(Set::Verify);
+        }
+    }
     if !logged_identify.is_empty() {
         warnings.push(format!(
             "{} logged as identify, named as ISO 9283 or ISO 230-2 test poses ({}): held for verification, where their standard judges them (rename them to fit them)",
@@ -769,21 +823,16 @@ fn split(
             first_few(&logged_identify)
         ));
     }
-    let unassigned: Vec<usize> = (0..poses.len()).filter(|&i| poses[i].0.is_none()).collect();
+    let unassigned: Vec<usize> = (0..sets.len()).filter(|&i| sets[i].is_none()).collect();
     let n_verify = (unassigned.len() as f64 * opts.verify_fraction).round() as usize;
     let mut shuffled = unassigned.clone();
     shuffled.shuffle(&mut crate::rng::stream(opts.seed, crate::rng::streams::SPLIT));
     let verify: FastSet<usize> = shuffled.into_iter().take(n_verify).collect();
-    let poses: Vec<PoseRow> = poses
-        .into_iter()
-        .enumerate()
-        .map(|(i, (set, mut p))| {
-            p.set = set.unwrap_or(if verify.contains(&i) { Set::Verify } else { Set::Identify });
-            p
-        })
-        .collect();
+    // the sets written into the poses in place
+    for (i, (set, p)) in sets.iter().zip(poses.iter_mut()).enumerate() {
+        p.set = set.unwrap_or(if verify.contains(&i) { Set::Verify } else { Set::Identify });
+    }
     if !unassigned.is_empty() && has_set_column {
         warnings.push(format!("{} poses have no set in the axis log: split with seed {}", unassigned.len(), opts.seed));
     }
-    poses
 }
