@@ -206,6 +206,20 @@ impl Default for Drift {
     }
 }
 
+/// What a file that is not a pipeline is, where it is another of meta's inputs: the
+/// file a user gave to `meta run` by mistake, and where it goes instead.
+fn other_kind(text: &str, path: &Path) -> &'static str {
+    if crate::plan::build::Target::parse(text, path).is_ok() {
+        " (it is a plan's target file, the std a plan must reach: give it to `meta plan --target-std FILE`, or name it in a pipeline's [plan] target_std)"
+    } else if crate::simulate::TruthFile::parse(text, path).is_ok_and(|t| !t.parameters.is_empty()) {
+        " (it is a truth file, the parameter values of a simulated machine: give it to `meta simulate --truth FILE`)"
+    } else if Machine::from_toml(text, path).is_ok() {
+        " (it is a machine file: name it in a pipeline's `machine = \"...\"`, or give it to a command's --machine)"
+    } else {
+        ""
+    }
+}
+
 fn default_folds() -> usize {
     5
 }
@@ -230,8 +244,9 @@ impl Pipeline {
     /// Parse a pipeline; `path` names it in messages, and its folder is the base of
     /// the relative paths in it.
     pub fn from_toml(text: &str, path: &Path) -> anyhow::Result<Pipeline> {
-        let mut p: Pipeline =
-            toml::from_str(text).map_err(|e| DataError(format!("{}: not a valid pipeline: {e}", path.display())))?;
+        let mut p: Pipeline = toml::from_str(text).map_err(|e| {
+            DataError(format!("{}: not a valid pipeline{}: {e}", path.display(), other_kind(text, path)))
+        })?;
         p.base = absolute(path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new(".")));
         let file = p.tracker_file.take().map(|f| p.base.join(f));
         p.tracker = crate::ingest::tracker_log::tracker_of(p.tracker, file.as_deref(), path)?;

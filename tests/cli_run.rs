@@ -30,6 +30,41 @@ fn the_demo_pipeline_runs_ingest_fit_and_report() {
 }
 
 /// A nightly pipeline over `root/raw` writing to `root/processed` and `root/reports`.
+#[test]
+fn an_input_given_as_a_pipeline_is_refused_with_where_it_goes() {
+    for (file, says) in [
+        (
+            "pipelines/plan-target.toml",
+            "it is a plan's target file, the std a plan must reach: give it to `meta plan --target-std FILE`",
+        ),
+        (
+            "pipelines/table3-truth.toml",
+            "it is a truth file, the parameter values of a simulated machine: give it to `meta simulate --truth FILE`",
+        ),
+        ("pipelines/machines/ur10.toml", "it is a machine file: name it in a pipeline's `machine = \"...\"`"),
+    ] {
+        meta()
+            .args(["run", file])
+            .assert()
+            .code(3)
+            .stderr(predicate::str::contains(format!("{file}: not a valid pipeline")))
+            .stderr(predicate::str::contains(says));
+    }
+    // a pipeline's own mistake, or an empty file, gets no such guess
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.toml");
+    for (text, says) in [("mode = \"single\"\nfoldz = 5\n", "unknown field `foldz`"), ("", "not a valid pipeline")] {
+        std::fs::write(&bad, text).unwrap();
+        meta()
+            .arg("run")
+            .arg(&bad)
+            .assert()
+            .code(3)
+            .stderr(predicate::str::contains(says))
+            .stderr(predicate::str::contains("(it is a").not());
+    }
+}
+
 fn nightly_pipeline(root: &Path) -> PathBuf {
     let p = root.join("nightly.toml");
     std::fs::write(
@@ -77,6 +112,22 @@ fn flags(root: &Path) -> Vec<(String, String)> {
 }
 
 #[test]
+fn the_drift_report_says_while_the_baseline_is_gathered() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path();
+    let pipeline = nightly_pipeline(root);
+    for n in 1..=3 {
+        night(root, n, 0.0);
+    }
+    meta().arg("run").arg(&pipeline).assert().code(0).stdout(predicate::str::contains("3 sessions processed"));
+    let drift = std::fs::read_to_string(root.join("reports/drift/drift.md")).unwrap();
+    assert!(
+        drift.contains("The baseline is not complete: 3 of its 5 sessions so far. No session is judged"),
+        "{drift}"
+    );
+}
+
+#[test]
 fn ten_nights_flag_the_drift_on_night_7_and_a_rerun_does_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let root = dir.path();
@@ -111,6 +162,7 @@ fn ten_nights_flag_the_drift_on_night_7_and_a_rerun_does_nothing() {
     assert_eq!(history(root).height(), 10 * 16);
     let drift = std::fs::read_to_string(root.join("reports/drift/drift.md")).unwrap();
     assert!(drift.contains("| 2026-12-07 | shift |") && drift.contains("L4 (+"), "{drift}");
+    assert!(!drift.contains("The baseline is not complete"), "{drift}");
     assert!(root.join("reports/drift/figures/drift_L4.png").exists());
     assert!(
         root.join("reports/drift/figures/t2.svg").exists() && root.join("reports/drift/figures/mewma.png").exists()

@@ -243,6 +243,14 @@ pub fn write(out: &Path, hist: &[Row], p: &Pipeline) -> anyhow::Result<()> {
         p.drift.baseline,
         p.drift.arl0
     )));
+    // the sessions since the last judged one are the baseline being gathered
+    let gathered = first.iter().rev().take_while(|r| !r.reference.contains("..")).count();
+    if gathered < p.drift.baseline {
+        b.push(Block::Para(format!(
+            "The baseline is not complete: {gathered} of its {} sessions so far. No session is judged until it is, and the charts below start after it.",
+            p.drift.baseline
+        )));
+    }
     b.push(Block::Figure("t2".into(), "Hotelling T2 per session against its limit".into()));
     b.push(Block::Figure("mewma".into(), "MEWMA per session against its limit".into()));
     alarms_and_sessions(hist, &first, &mut b);
