@@ -60,8 +60,18 @@ pub fn decode(bytes: Vec<u8>, name: &str) -> Result<String, String> {
 /// Read a text file as UTF-8: the I/O error or the encoding's, as a sentence naming
 /// the file.
 pub fn read(path: &Path) -> Result<String, String> {
-    let bytes =
-        std::fs::read(path).map_err(|e| format!("cannot read {}: {}", path.display(), crate::error::io_reason(&e)))?;
+    let bytes = std::fs::read(path).map_err(|e| {
+        let mut why = format!("cannot read {}: {}", path.display(), crate::error::io_reason(&e));
+        // a relative path that is not there: where it was looked for, the usual mistake
+        // being the folder the command ran in
+        if e.kind() == std::io::ErrorKind::NotFound
+            && path.is_relative()
+            && let Ok(here) = std::env::current_dir()
+        {
+            why += &format!(" in {}: check the path (a relative one starts from the current folder)", here.display());
+        }
+        why
+    })?;
     decode(bytes, &path.display().to_string())
 }
 

@@ -54,6 +54,13 @@ fn init_then_run_on_a_copied_session_and_the_nightly_pipeline_from_root() {
         .assert()
         .success()
         .stdout(predicate::str::contains("wrote").and(predicate::str::contains("pipelines/calibrate.toml")));
+    // nothing to process yet: said, and no history named that was not written
+    meta_in(&proj)
+        .arg("run")
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("0 sessions processed"))
+        .stdout(predicate::str::contains("history:").not());
     copy_dir(&demo(), &proj.join("data/raw/session1"));
     meta_in(&proj)
         .arg("run")
@@ -68,6 +75,22 @@ fn init_then_run_on_a_copied_session_and_the_nightly_pipeline_from_root() {
         .assert()
         .success()
         .stdout(predicate::str::contains("0 sessions processed, 1 already done"));
+    // the README's trial session before one of your own is measured
+    meta_in(&proj).args(["simulate", "--out", "data/raw/trial"]).assert().success();
+    meta_in(&proj)
+        .arg("run")
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("1 session processed, 1 already done"));
+    assert!(proj.join("reports/trial/report.md").exists());
+    // the checkout's example run in a project: the missing file says where it was looked for
+    meta_in(&proj)
+        .args(["simulate", "--truth", "pipelines/table3-truth.toml", "--out", "data/raw/sim"])
+        .assert()
+        .code(3)
+        .stderr(predicate::str::contains("cannot read pipelines/table3-truth.toml: no such file or folder in "))
+        .stderr(predicate::str::contains("check the path (a relative one starts from the current folder)"));
+    assert!(!proj.join("data/raw/sim").exists());
     // a second init keeps everything
     meta_in(&proj)
         .arg("init")

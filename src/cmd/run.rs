@@ -283,7 +283,11 @@ fn nightly(p: &Pipeline, machine: &Machine) -> anyhow::Result<Outcome> {
             p.drift.max_rejected
         );
     }
-    say!("history: {}", p.processed_dir().join(crate::nightly::history::HISTORY_NAME).display());
+    // a run that processed nothing yet has written no history to point at
+    let history = p.processed_dir().join(crate::nightly::history::HISTORY_NAME);
+    if history.exists() {
+        say!("history: {}", history.display());
+    }
     if p.mode == Mode::Nightly {
         say!("drift report: {}", p.reports_dir().join("drift/drift.md").display());
     }

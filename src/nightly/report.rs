@@ -243,9 +243,10 @@ pub fn write(out: &Path, hist: &[Row], p: &Pipeline) -> anyhow::Result<()> {
         p.drift.baseline,
         p.drift.arl0
     )));
-    // the sessions since the last judged one are the baseline being gathered
+    // the sessions since the last judged one are the baseline being gathered (none
+    // when the latest session was judged)
     let gathered = first.iter().rev().take_while(|r| !r.reference.contains("..")).count();
-    if gathered < p.drift.baseline {
+    if (1..p.drift.baseline).contains(&gathered) {
         b.push(Block::Para(format!(
             "The baseline is not complete: {gathered} of its {} sessions so far. No session is judged until it is, and the charts below start after it.",
             p.drift.baseline
