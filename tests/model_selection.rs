@@ -155,13 +155,27 @@ fn the_chosen_model_predicts_within_5_percent_of_the_best_nested_one_in_3_of_4_c
     println!(
         "{report}\nwithin 5 % of the oracle: {within} of {cases}; held-out error over the structural rule's at 60 poses or more: {mean_ratio:.3} (geometric mean)"
     );
-    // measured: 31 of 40, and 1.013 (docs/validation.md). The misses are mostly at 30
-    // poses for 25 to 35 parameters: a fold fits 24 poses, so large models look worse
-    // in the folds than in the fit of all 30, and the selection takes too few (20 %
-    // more held-out error than every parameter, there, in these chains whose truth has
-    // every error)
+    // measured: 32 of 40, and 1.013 (docs/validation.md). The misses are mostly at 30
+    // poses for 20 to 35 parameters, in these chains whose truth has every error (the
+    // full model is nearly always the oracle, and the one-standard-error rule takes
+    // fewer); with 10 folds 35 of 40, and 37 at the cross-validation's minimum
     assert!(within * 4 >= cases * 3, "{within} of {cases} within 5 %:\n{report}");
     assert!(mean_ratio < 1.03, "the chosen model predicts worse than every parameter: {mean_ratio}\n{report}");
+}
+
+#[test]
+fn every_candidate_is_scored_when_a_fold_holds_fewer_residuals_than_it_has_parameters() {
+    // 30 poses of positions in 5 folds: 18 held-out residuals per fold, against models
+    // of up to 34 parameters (each fold's model is fitted on the other 24 poses)
+    let mut rng = ChaCha8Rng::seed_from_u64(1004);
+    let m = Machine::from_toml(&chain_text(8, &mut rng), Path::new("random.toml")).unwrap();
+    let t = truth(&m, &mut rng);
+    let train = poses(&m, &t, 30, &mut rng);
+    let (_, sel) = select::select(&m, &pose_in(&train), &settings(&m, 1.0)).unwrap();
+    let largest = sel.candidates.last().unwrap();
+    assert!(largest.size > 18, "the case has models larger than a fold's residuals: {}", largest.size);
+    let unscored: Vec<usize> = sel.candidates.iter().filter(|c| !c.score.is_finite()).map(|c| c.size).collect();
+    assert!(unscored.is_empty(), "candidates without a score: {unscored:?}");
 }
 
 #[test]
