@@ -180,10 +180,9 @@ fn fold_score(
     if !fit.params.iter().all(|v| v.is_finite()) || test.is_empty() {
         return (f64::INFINITY, f64::INFINITY);
     }
-    // the held-out poses' weighted residuals do not depend on what is free: one column
-    // is enough, where the candidate's own set would refuse a fold with fewer residuals
-    // than parameters (every fold of 30 poses for a model of 18 or more)
-    let Ok(test_problem) = Problem::new(machine, &test, problem.free[..1].to_vec(), settings.sigma) else {
+    // predictions: a fold may hold fewer residuals than the candidate has parameters
+    // (every fold of 30 poses for a model of 18 or more)
+    let Ok(test_problem) = Problem::for_prediction(machine, &test, problem.free.clone(), settings.sigma) else {
         return (f64::INFINITY, f64::INFINITY);
     };
     let lin = test_problem.linearise(&fit.params);

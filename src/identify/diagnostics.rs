@@ -460,7 +460,7 @@ pub fn predict(
     if obs.is_empty() {
         return Vec::new();
     }
-    let Ok(p) = Problem::new(problem_of.machine, obs, fit.free.clone(), problem_of.sigma) else {
+    let Ok(p) = Problem::for_prediction(problem_of.machine, obs, fit.free.clone(), problem_of.sigma) else {
         return Vec::new();
     };
     let k = components(&p);

@@ -164,7 +164,27 @@ impl crate::error::Classified for IdentifyError {
 }
 
 impl<'a> Problem<'a> {
+    /// The problem of fitting `free` to `obs`: refused with fewer residuals than
+    /// parameters.
     pub fn new(
+        machine: &'a Machine,
+        obs: &'a [Observation],
+        free: Vec<usize>,
+        sigma: Sigma,
+    ) -> Result<Problem<'a>, IdentifyError> {
+        let problem = Problem::for_prediction(machine, obs, free, sigma)?;
+        let have = rows_measured(&sigma) * obs.len();
+        let params = problem.free.len();
+        if have <= params {
+            return Err(IdentifyError::TooFewPoses { poses: obs.len(), have, needed: params + 1, params });
+        }
+        Ok(problem)
+    }
+
+    /// The same poses as predictions of a model fitted elsewhere (held-out or verify
+    /// poses, poses set aside): their weighted residuals and Jacobian at any
+    /// parameters, however few they are.
+    pub fn for_prediction(
         machine: &'a Machine,
         obs: &'a [Observation],
         free: Vec<usize>,
@@ -204,15 +224,6 @@ impl<'a> Problem<'a> {
             return Err(IdentifyError::MixedOrientation { with, poses: obs.len() });
         }
         let rotation = with == obs.len() && axis_measured(&sigma);
-        let have = rows_measured(&sigma) * obs.len();
-        if have <= free.len() {
-            return Err(IdentifyError::TooFewPoses {
-                poses: obs.len(),
-                have,
-                needed: free.len() + 1,
-                params: free.len(),
-            });
-        }
         let cols = Columns::new(machine, &free);
         // a residual y - F(p) of coordinates of magnitude |y| carries the rounding of
         // both (the measurement through the frame transform, the model through the

@@ -323,3 +323,29 @@ fn poses_with_and_without_an_orientation_are_refused_together() {
     let e = Problem::new(&m, &obs, m.identified(), m.sigma).unwrap_err();
     assert!(e.to_string().contains("1 of 10 poses measure an orientation"), "{e}");
 }
+
+#[test]
+fn a_few_poses_are_predicted_though_they_could_not_be_fitted() {
+    // two poses (12 residuals) against the 16 parameters: too few to fit, as many
+    // statistics as poses to predict (a verify set of two, two poses set aside)
+    let m = compound5();
+    let truth = table3(&m);
+    let obs = model_frame_observations(&m, &truth, &poses(&m, 60, 3), None, &mut crate::rng::stream(3, 1));
+    let (fitted, few) = obs.split_at(58);
+    let problem = Problem::new(&m, fitted, m.identified(), m.sigma).unwrap();
+    let fit = identify(&problem, &m.nominal(), &FitOptions::default()).unwrap();
+    let (_, cov) = diagnostics::diagnose_with(&problem, &fit, false);
+    assert!(matches!(Problem::new(&m, few, m.identified(), m.sigma), Err(IdentifyError::TooFewPoses { .. })));
+    let predicted = diagnostics::predict(&problem, &fit, &cov, few);
+    assert_eq!(predicted.len(), 2);
+    assert!(predicted.iter().all(|s| s.external.is_finite() && !s.in_fit), "{predicted:?}");
+    // the residuals are those of the model at the fitted parameters
+    let lin = Problem::for_prediction(&m, few, m.identified(), m.sigma).unwrap().linearise(&fit.params);
+    let r = residuals(&m, &fit.params, few);
+    for (i, ri) in r.iter().enumerate() {
+        let w = m.sigma.map(|s| 1.0 / s);
+        for c in 0..6 {
+            assert!((lin.rw[6 * i + c] - ri[c] * w[c]).abs() < 1e-9, "pose {i} row {c}");
+        }
+    }
+}

@@ -342,7 +342,7 @@ fn find_origin(inp: &Inputs, sa_names: &[String], warnings: &mut Vec<String>) ->
         [i] => *i,
         many => {
             let wh: Vec<String> =
-                many.iter().map(|&i| format!("{} line {}", located.get(i).source, located.points[i].line)).collect();
+                many.iter().map(|&i| located.get(i)).map(|l| format!("{} line {}", l.source, l.point.line)).collect();
             return Err(fatal(format!(
                 "origin `{}` is measured more than once ({}): keep one",
                 opts.roles.origin,
@@ -601,7 +601,7 @@ impl<'a> LogIndex<'a> {
     /// none to use.
     fn row_at(&self, id: &str, at: Option<usize>) -> Result<&'a AxisRow, String> {
         match at {
-            Some(i) if self.repeated.is_empty() || !self.repeated.contains_key(id) => Ok(&self.log.rows[i]),
+            Some(i) if !self.repeated.contains_key(id) => Ok(&self.log.rows[i]),
             _ => self.row_of(id),
         }
     }
