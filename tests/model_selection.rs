@@ -108,7 +108,7 @@ fn held_out(m: &Machine, train: &[Observation], test: &[Observation], free: &[us
 }
 
 #[test]
-fn the_chosen_model_predicts_within_5_percent_of_the_best_nested_one_in_3_of_4_chains() {
+fn the_chosen_model_predicts_within_5_percent_of_the_best_nested_one_in_33_of_40_chains() {
     let cases: usize = 40;
     let mut within = 0;
     // log of the chosen model's held-out error over the structural rule's (every
@@ -155,18 +155,18 @@ fn the_chosen_model_predicts_within_5_percent_of_the_best_nested_one_in_3_of_4_c
     println!(
         "{report}\nwithin 5 % of the oracle: {within} of {cases}; held-out error over the structural rule's at 60 poses or more: {mean_ratio:.3} (geometric mean)"
     );
-    // measured: 32 of 40, and 1.013 (docs/validation.md). The misses are mostly at 30
-    // poses for 20 to 35 parameters, in these chains whose truth has every error (the
-    // full model is nearly always the oracle, and the one-standard-error rule takes
-    // fewer); with 10 folds 35 of 40, and 37 at the cross-validation's minimum
-    assert!(within * 4 >= cases * 3, "{within} of {cases} within 5 %:\n{report}");
+    // measured: 35 of 40, and 1.006 (docs/validation.md); 32 of 40 with five folds.
+    // The misses are at 30 and 60 poses for 20 to 35 parameters, in these chains
+    // whose truth has every error (the full model is nearly always the oracle, and
+    // the one-standard-error rule takes fewer); 37 at the cross-validation's minimum
+    assert!(within >= 33, "{within} of {cases} within 5 %:\n{report}");
     assert!(mean_ratio < 1.03, "the chosen model predicts worse than every parameter: {mean_ratio}\n{report}");
 }
 
 #[test]
 fn every_candidate_is_scored_when_a_fold_holds_fewer_residuals_than_it_has_parameters() {
-    // 30 poses of positions in 5 folds: 18 held-out residuals per fold, against models
-    // of up to 34 parameters (each fold's model is fitted on the other 24 poses)
+    // 30 poses of positions in the selection's 10 folds: 9 held-out residuals per
+    // fold, against models of up to 34 parameters (each fitted on the other 27 poses)
     let mut rng = ChaCha8Rng::seed_from_u64(1004);
     let m = Machine::from_toml(&chain_text(8, &mut rng), Path::new("random.toml")).unwrap();
     let t = truth(&m, &mut rng);
@@ -195,4 +195,35 @@ fn the_choice_and_the_fit_do_not_depend_on_the_scale_of_the_sigmas() {
             assert!((x - y).abs() < 1e-6 * (1.0 + x.abs()), "case {case}: the same fit: {x} vs {y}");
         }
     }
+}
+
+#[test]
+fn the_choice_does_not_depend_on_the_folds_of_the_validation_reported() {
+    let mut rng = ChaCha8Rng::seed_from_u64(91);
+    let m = Machine::from_toml(&chain_text(6, &mut rng), Path::new("random.toml")).unwrap();
+    let t = truth(&m, &mut rng);
+    let train = poses(&m, &t, 60, &mut rng);
+    let mut chosen = Vec::new();
+    for folds in [0, 2, 5, 10] {
+        let mut s = settings(&m, 1.0);
+        s.folds = folds;
+        let (free, sel) = select::select(&m, &pose_in(&train), &s).unwrap();
+        assert_eq!(sel.folds, select::SELECTION_FOLDS, "--folds {folds}");
+        chosen.push(free);
+    }
+    assert!(chosen.windows(2).all(|w| w[0] == w[1]), "one model for every --folds: {chosen:?}");
+}
+
+#[test]
+fn a_session_of_fewer_poses_than_the_selection_has_folds_is_scored_leave_one_out() {
+    let mut rng = ChaCha8Rng::seed_from_u64(92);
+    let m = Machine::from_toml(&chain_text(4, &mut rng), Path::new("random.toml")).unwrap();
+    let t = truth(&m, &mut rng);
+    let train = poses(&m, &t, 8, &mut rng);
+    // a model small enough for 8 poses' 24 residuals
+    let mut s = settings(&m, 1.0);
+    s.free.truncate(14);
+    let (_, sel) = select::select(&m, &pose_in(&train), &s).unwrap();
+    assert_eq!(sel.folds, 8);
+    assert!(sel.candidates.iter().any(|c| c.score.is_finite()), "{:?}", sel.candidates);
 }

@@ -22,7 +22,7 @@
 //! | one order of the ingest settings: flag > dataset.toml > pipeline > default | `pipeline::tests::flags_go_over_a_sessions_dataset_toml_which_goes_over_the_pipeline` |
 //! | the gross-error refusal names the ways out | `robust::too_many_gross_errors_is_a_data_error_that_names_the_ways_out` |
 //! | `urdf` links; `machines import` writes a machine that moves as its URDF; refusals | `urdf::*` |
-//! | `identify = "auto"`: nested models along the pivoted-QR order, 5-fold CV, one standard error; the same model for every sigma times 10 | `model_selection::*` |
+//! | `identify = "auto"`: nested models along the pivoted-QR order, 10-fold CV whatever `--folds`, one standard error; the same model for every sigma times 10 | `model_selection::*` |
 //! | the CV curve and the held list in the report | `shipped::tiago_pro_runs_as_shipped_and_verifies_on_other_days`, `report::layout_tests` |
 //! | `meta export --format urdf`: the calibrated robot, offsets folded into the origins, `measurement` link, refusals, the user's file kept | `urdf_export::*` |
 //! | `meta export` to controllers: ISO 230-1 names through the axis lines, limits that say what fits, signs, sign tests, what is not carried | `iso230::*`, `controllers::*`, `cli_export::*` |

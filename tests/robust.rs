@@ -170,3 +170,75 @@ fn the_search_for_gross_errors_ends_on_a_pose_of_any_size() {
         }
     }
 }
+
+/// A paper-like session whose every pose carries an error the model lacks: the tips
+/// and retracted tips of each pose moved together by a smooth function of its axis
+/// values of `amplitude` mm per component (backlash, compliance and encoder errors
+/// look like this to the model: spread over every pose, several times the noise).
+fn session_with_model_error(m: &Machine, seed: u64, amplitude: f64) -> Vec<PoseIn> {
+    use rand::{Rng, SeedableRng};
+    let spec = SimSpec::paper(m, table3(m), 100, 400, seed);
+    let mut s = simulate::simulate(m, &spec);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
+    let dof = s.poses[0].q.len();
+    // a cubic of the axis values scaled to [-1, 1]: small over most of the workspace,
+    // several times the noise at its edges (as a compliance or a scale error grows)
+    let reach: Vec<f64> = (0..dof).map(|j| s.poses.iter().map(|p| p.q[j].abs()).fold(1e-9, f64::max)).collect();
+    let mix: Vec<Vec<f64>> = (0..3).map(|_| (0..dof).map(|_| rng.random_range(-1.0..1.0)).collect()).collect();
+    for pose in &s.poses {
+        let e = nalgebra::Vector3::from_fn(|k, _| {
+            let u: f64 = mix[k].iter().zip(&pose.q).zip(&reach).map(|((c, q), r)| c * q / r).sum();
+            amplitude * u.powi(3)
+        });
+        let shift = spec.placement.rotation() * e;
+        for p in s.points.iter_mut().filter(|p| p.id == pose.id && matches!(p.role, Role::Tip | Role::Retracted)) {
+            p.tracker += shift;
+        }
+    }
+    let files = sa_writer::render(m, &s, &Dialect::default());
+    let (sa, axes): (Vec<_>, Vec<_>) = files.into_iter().partition(|(n, _)| n != "axes.csv");
+    let ing = ingest(&sa, ("axes.csv", &axes[0].1), m, &IngestOptions::default()).unwrap();
+    ing.poses.into_iter().map(PoseIn::from).collect()
+}
+
+fn verification_rms(rep: &fit::FitReport) -> f64 {
+    let a = &rep.verification.as_ref().unwrap().after;
+    let n = a.poses as f64;
+    (a.position_mean.powi(2) + a.position_std.powi(2) * (n - 1.0) / n).sqrt()
+}
+
+#[test]
+fn where_the_model_error_dominates_the_rejection_never_refuses_and_costs_little() {
+    // 60 sessions whose unmodelled error grows to several times the tracker's noise
+    // at the edges of the workspace, where poses stand out as far as 25 times the
+    // noise, each judged on 400 fresh poses. Measured (docs/validation.md): the
+    // default rejection rejects in 31 of the 60; its held-out error over the fit that
+    // keeps every pose is 1.003 in geometric mean over the 60 (1.006 over those 31),
+    // at worst 1.048, and 11 sessions are more than 1 % worse (12 before the rejections had to predict better, when
+    // the worst was 1.047 too but in another session). The "within 1 %" is
+    // met on the TIAGo Pro (nothing is rejected there), not in every one of these.
+    let m = compound5();
+    let s = settings(&m);
+    let mut keep = s.clone();
+    keep.reject.enabled = false;
+    let (mut log_sum, mut worst, mut rejecting, mut beyond_kept) = (0.0, 0.0f64, 0, 0);
+    let sessions = 60u64;
+    for seed in 0..sessions {
+        let amplitude = [0.05, 0.1, 0.2][seed as usize % 3];
+        let poses = session_with_model_error(&m, 200 + seed, amplitude);
+        let rep = fit::run(&m, &poses, &s, &Silent).unwrap_or_else(|e| panic!("seed {seed}: refused: {e}"));
+        let raw = fit::run(&m, &poses, &keep, &Silent).unwrap();
+        let ratio = verification_rms(&rep) / verification_rms(&raw);
+        log_sum += ratio.ln();
+        worst = worst.max(ratio);
+        rejecting += usize::from(!rep.rejected.is_empty());
+        beyond_kept += usize::from(rep.rejected.is_empty() && rep.within_spread > 0);
+    }
+    let mean = (log_sum / sessions as f64).exp();
+    println!(
+        "held out with the rejection over without: {mean:.4} (geometric mean), worst {worst:.4}; rejecting in {rejecting} of {sessions}, poses beyond the threshold all kept in {beyond_kept}"
+    );
+    // the case is there: rejections in many of the sessions
+    assert!(rejecting >= 15, "{rejecting} of {sessions} sessions had a rejection");
+    assert!(mean < 1.01 && worst < 1.08, "the rejection costs {mean:.4} on average, at worst {worst:.4}");
+}

@@ -182,15 +182,15 @@ fn tiago_pro_runs_as_shipped_and_verifies_on_other_days() {
     // each session alone, 28.56 and 28.06 mm (the data's README, and the numpy fit of
     // tests/reference/tiago_cv.py); the peer's full model re-registered, 20.49 and
     // 17.50 mm (its published figures, data/raw/tiago-pro/README.md). meta's model,
-    // chosen by cross-validation on 08-05 alone, measured 20.97 and 17.99 mm: within 5 %
-    // of the peer's, whose model was chosen by hand
+    // chosen by cross-validation on 08-05 alone, measured 20.43 and 17.34 mm: at most
+    // the peer's, whose model was chosen by hand (within 1 %)
     for (day, nominal, peer) in [("2026-07-01T0913", 28.56, 20.49), ("2026-07-02T0756", 28.06, 17.50)] {
         let line =
             out.lines().find(|l| l.starts_with("verify ") && l.contains(day)).unwrap_or_else(|| panic!("{day}: {out}"));
         let before = number_after(line, "position error RMS");
         let after = number_after(line, "mm nominal ->");
         assert!((before - nominal).abs() < 0.01, "{day}: nominal {before} vs {nominal}: {line}");
-        assert!(after < peer * 1.05, "{day}: calibrated {after} vs the peer's {peer}: {line}");
+        assert!(after < peer * 1.01, "{day}: calibrated {after} vs the peer's {peer}: {line}");
         assert!(after < 0.8 * nominal, "{day}: the calibration carries over: {after} vs nominal {nominal}: {line}");
         let json = p.path().join("data/processed/tiago-pro").join(day).join("verify.json");
         assert!(std::fs::read_to_string(&json).unwrap().contains("\"position_rms_mm\""));

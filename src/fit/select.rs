@@ -2,8 +2,8 @@
 //! separate (an exact null direction of the Jacobian) is held first. The rest is put
 //! in the order of QR with column pivoting on the Jacobian with unit-norm columns (the
 //! frame's parameters first: every candidate registers the base and the tool), and
-//! each prefix of that order is a candidate model. Each is scored by K-fold
-//! cross-validation on the identify poses: fitted on K - 1 folds, it predicts the
+//! each prefix of that order is a candidate model. Each is scored by 10-fold
+//! cross-validation on the identify poses: fitted on 9 folds, it predicts the
 //! held-out poses, scored by their weighted squared residuals per residual. The model
 //! taken is the smallest whose mean score is within one standard error of the best's,
 //! the standard error of the difference of the two fold by fold (the folds are the
@@ -19,8 +19,14 @@ use crate::identify::{self, IdentifyError, Observation, Problem};
 use crate::machine::Machine;
 use rayon::prelude::*;
 
-/// Folds the selection uses where the fit runs none.
-pub const DEFAULT_FOLDS: usize = 5;
+/// The selection's own folds (fewer where there are fewer identify poses), whatever
+/// the fit's `--folds`: the choice of the model does not change with the folds of the
+/// validation reported. Ten rather than five because a fold's model is fitted on
+/// 9/10 of the poses instead of 4/5, so the larger models are less penalised for the
+/// poses they were not given: on the 40 random chains of `tests/model_selection.rs`,
+/// 35 within 5 % of the oracle against 32 with five, and on the TIAGo Pro 20.43 /
+/// 17.34 mm against 20.97 / 17.99 (docs/validation.md).
+pub const SELECTION_FOLDS: usize = 10;
 
 pub use crate::dataset::fit_json::{Candidate, ModelSelection};
 
@@ -38,7 +44,7 @@ pub fn select(
     let (order, dependent) = pivot_order(machine, &ident, &settings.free, settings, &start, &keep)?;
     let held_structural: Vec<String> = dependent.iter().map(|&i| machine.params[i].name.clone()).collect();
     let first = order.iter().take_while(|&&i| keep.contains(&machine.params[i].name)).count().max(1);
-    let folds = if settings.folds >= 2 { settings.folds } else { DEFAULT_FOLDS };
+    let folds = SELECTION_FOLDS.min(ident.len()).max(2);
     let fold = resample::fold_assignment(ident.len(), folds, settings.seed);
     let sizes: Vec<usize> = (first..=order.len()).collect();
     let jobs: Vec<(usize, usize)> = sizes.iter().flat_map(|&s| (0..folds).map(move |f| (s, f))).collect();

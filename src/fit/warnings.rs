@@ -46,7 +46,7 @@ pub fn warnings(machine: &Machine, poses: &[PoseIn], rep: &FitReport) -> Vec<Str
     }
     if rep.within_spread > 0 {
         w.push(format!(
-            "{} identify poses are beyond the gross-error threshold ({:.1}) but within the spread of the others (Tukey's far fence of the session's statistics): the model's own misfit, kept; a richer model (a compliance term, more error parameters) may describe them",
+            "{} identify poses are beyond the gross-error threshold ({:.1}) but within the spread of the others (Tukey's far fence of the session's statistics) or, fitted, predict the others better than without them: the model's own misfit, kept; a richer model (a compliance term, more error parameters) may describe them",
             rep.within_spread, rep.threshold
         ));
     }

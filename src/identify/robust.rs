@@ -91,8 +91,78 @@ pub const SEARCH_ROUNDS_PER_POSE: usize = 3;
 /// Identify with rejection of gross errors (or, with `reject.enabled == false`, just
 /// identify and diagnose). The identifiability of the free parameters is the caller's
 /// to check (`identifiability::analyse`): the refits here skip it.
-// Long: the rounds of the search share the poses kept and rejected, the fit and the bound; its pieces (set_aside_far, Refit) are out already.
+///
+/// The poses the search rejects must also predict the others worse: a gross error
+/// pulls the fit away from what the other poses show, while a pose that stands out
+/// because the model errs most where it was measured (a compliance or a scale error
+/// at the edge of the workspace) carries what its neighbours share. Where a fit with
+/// the rejected poses predicts the kept ones better (cross-validated,
+/// [`rejection_predicts_better`]), they are the model's misfit: all of them are kept,
+/// counted in `within_spread`.
 pub fn identify(
+    machine: &Machine,
+    obs: &[Observation],
+    free: &[usize],
+    sigma: Sigma,
+    start: &[f64],
+    opts: &FitOptions,
+    reject: &RejectOptions,
+) -> Result<RobustFit, IdentifyError> {
+    let found = search(machine, obs, free, sigma, start, opts, reject)?;
+    let refit = Refit { machine, obs, free, sigma, opts };
+    if found.rejected.is_empty() || rejection_predicts_better(&refit, &found) {
+        return Ok(found);
+    }
+    let keep_all = RejectOptions { enabled: false, ..*reject };
+    let mut all = search(machine, obs, free, sigma, start, opts, &keep_all)?;
+    let thr = all.threshold.powi(2);
+    all.within_spread = all.stats.iter().filter(|s| s.external > thr).count();
+    Ok(all)
+}
+
+/// Folds of the check that a rejection predicts better.
+const REJECTION_FOLDS: usize = 5;
+
+/// Whether the poses are predicted at least as well without the rejected ones: every
+/// pose, rejected or kept, in one of 5 folds (by its index), each fold predicted by a
+/// fit of the other folds' poses once without the rejected ones and once with them.
+/// Paired (the same folds, the same poses predicted), so the noise of the poses
+/// mostly cancels and what is left is what the rejected poses do to the fit. A pose's
+/// score is its weighted squared residual, at most the rejection threshold (times
+/// the fit's scale): a pose both fits put beyond it counts the same for both, so a
+/// gross error is not judged by how far a fit misses it. The rejected poses are
+/// predicted too: those that stand out because the model errs where they were
+/// measured are predicted better by a fit of the others like them.
+fn rejection_predicts_better(refit: &Refit, found: &RobustFit) -> bool {
+    let rejected: Vec<bool> = (0..refit.obs.len()).map(|i| found.rejected.iter().any(|r| r.index == i)).collect();
+    let cap = found.threshold.powi(2) * diagnostics::scale(&found.fit);
+    let (mut without, mut with) = (0.0, 0.0);
+    for f in 0..REJECTION_FOLDS {
+        let test: Vec<usize> = (0..refit.obs.len()).filter(|i| i % REJECTION_FOLDS == f).collect();
+        let train_with: Vec<usize> = (0..refit.obs.len()).filter(|i| i % REJECTION_FOLDS != f).collect();
+        let train: Vec<usize> = train_with.iter().copied().filter(|&i| !rejected[i]).collect();
+        if test.is_empty() {
+            continue;
+        }
+        let held: Vec<Observation> = test.iter().map(|&i| refit.obs[i].clone()).collect();
+        let Ok(predict) = Problem::for_prediction(refit.machine, &held, refit.free.to_vec(), refit.sigma) else {
+            return true;
+        };
+        for (poses, total) in [(&train, &mut without), (&train_with, &mut with)] {
+            // a fold too small to fit says nothing either way
+            let Ok(fit) = refit.solve(poses, &found.fit.params) else {
+                return true;
+            };
+            let rw = predict.linearise(&fit.params).rw;
+            *total += rw.as_slice().chunks(6).map(|b| b.iter().map(|v| v * v).sum::<f64>().min(cap)).sum::<f64>();
+        }
+    }
+    without <= with || !with.is_finite()
+}
+
+/// [`identify`]'s search for gross errors.
+// Long: the rounds of the search share the poses kept and rejected, the fit and the bound; its pieces (set_aside_far, Refit) are out already.
+fn search(
     machine: &Machine,
     obs: &[Observation],
     free: &[usize],
