@@ -238,7 +238,10 @@ fn where_the_model_error_dominates_the_rejection_never_refuses_and_costs_little(
     println!(
         "held out with the rejection over without: {mean:.4} (geometric mean), worst {worst:.4}; rejecting in {rejecting} of {sessions}, poses beyond the threshold all kept in {beyond_kept}"
     );
-    // the case is there: rejections in many of the sessions
+    // the case is there: rejections in many of the sessions, and sessions whose poses
+    // beyond the threshold were all kept (3 measured: by the prediction check, which
+    // kept the two poses of the session that the search's rejection made 4.7 % worse)
     assert!(rejecting >= 15, "{rejecting} of {sessions} sessions had a rejection");
+    assert!(beyond_kept >= 1, "no session kept its poses beyond the threshold");
     assert!(mean < 1.01 && worst < 1.08, "the rejection costs {mean:.4} on average, at worst {worst:.4}");
 }

@@ -16,6 +16,7 @@ pub struct Args {
     #[arg(long)]
     pub machine: Option<String>,
     /// Folds of the cross-validation over the identify poses (0: none, else 2 or more).
+    /// The validation reported: `identify = "auto"` chooses its model with its own 10.
     #[arg(long, default_value = "5", value_parser = super::parse_folds)]
     pub folds: usize,
     /// Bootstrap replicates of the identification (0: none).

@@ -38,10 +38,14 @@ pub struct Args {
     /// Report folder.
     #[arg(long)]
     pub reports: Option<PathBuf>,
+    /// Seed of the fold assignment and the bootstrap resamples, over the pipeline's `seed`.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Folds of the cross-validation reported (0: none, else 2 or more), over the
+    /// pipeline's `folds`; `identify = "auto"` chooses its model with its own 10.
     #[arg(long, value_parser = super::parse_folds)]
     pub folds: Option<usize>,
+    /// Bootstrap replicates of the identification (0: none), over the pipeline's `bootstrap`.
     #[arg(long, value_parser = super::parse_bootstrap)]
     pub bootstrap: Option<usize>,
     /// Judge the corrected machine against a tolerance (mm; ISO 14253-1), over the
