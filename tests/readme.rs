@@ -21,7 +21,7 @@
 //! | figures readable at 1 to 1000 poses and sessions; frames apart in parameters.png | `report::layout_tests`, `nightly::report::tests` |
 //! | one order of the ingest settings: flag > dataset.toml > pipeline > default | `pipeline::tests::flags_go_over_a_sessions_dataset_toml_which_goes_over_the_pipeline` |
 //! | the gross-error refusal names the ways out | `robust::too_many_gross_errors_is_a_data_error_that_names_the_ways_out` |
-//! | a gross error is beyond the threshold, the fence and predicts worse; the misfit is kept | `robust::three_gross_errors_are_named_and_the_machine_does_not_get_worse`, `robust::where_the_model_error_dominates_the_rejection_never_refuses_and_costs_little` |
+//! | a gross error is beyond the threshold, the fence and predicts worse; the misfit is kept | `robust::three_gross_errors_are_named_and_the_machine_does_not_get_worse`, `robust::where_the_model_error_dominates_the_rejection_never_refuses_and_costs_little`, `robust::a_misfit_beyond_the_share_of_rejections_is_kept_not_refused` |
 //! | `urdf` links; `machines import` writes a machine that moves as its URDF; refusals | `urdf::*` |
 //! | `identify = "auto"`: nested models along the pivoted-QR order, 10-fold CV whatever `--folds`, one standard error; the same model for every sigma times 10 | `model_selection::*` |
 //! | the CV curve and the held list in the report | `shipped::tiago_pro_runs_as_shipped_and_verifies_on_other_days`, `report::layout_tests` |

@@ -245,3 +245,18 @@ fn where_the_model_error_dominates_the_rejection_never_refuses_and_costs_little(
     assert!(beyond_kept >= 1, "no session kept its poses beyond the threshold");
     assert!(mean < 1.01 && worst < 1.08, "the rejection costs {mean:.4} on average, at worst {worst:.4}");
 }
+
+#[test]
+fn a_misfit_beyond_the_share_of_rejections_is_kept_not_refused() {
+    // the session of the test above in which the search's two rejections made the
+    // held-out error 4.7 % worse, with at most one rejection allowed: the search would
+    // refuse; the fit with the two predicts the others better, so it keeps every pose
+    let m = compound5();
+    let mut s = settings(&m);
+    s.reject.max_fraction = 0.01;
+    let poses = session_with_model_error(&m, 205, 0.2);
+    let rep = fit::run(&m, &poses, &s, &Silent).unwrap_or_else(|e| panic!("refused: {e}"));
+    assert!(rep.rejected.is_empty(), "{:?}", rep.rejected);
+    // (in the fit of every pose the second of them is within the threshold)
+    assert!(rep.within_spread >= 1, "the poses beyond the threshold are counted: {}", rep.within_spread);
+}

@@ -98,7 +98,8 @@ pub const SEARCH_ROUNDS_PER_POSE: usize = 3;
 /// at the edge of the workspace) carries what its neighbours share. Where a fit with
 /// the rejected poses predicts the kept ones better (cross-validated,
 /// [`rejection_predicts_better`]), they are the model's misfit: all of them are kept,
-/// counted in `within_spread`.
+/// counted in `within_spread`. So too where they are more than `max_fraction`: the
+/// refusal is for gross errors, not for a model that errs at the edges.
 pub fn identify(
     machine: &Machine,
     obs: &[Observation],
@@ -108,16 +109,32 @@ pub fn identify(
     opts: &FitOptions,
     reject: &RejectOptions,
 ) -> Result<RobustFit, IdentifyError> {
-    let found = search(machine, obs, free, sigma, start, opts, reject)?;
     let refit = Refit { machine, obs, free, sigma, opts };
-    if found.rejected.is_empty() || rejection_predicts_better(&refit, &found) {
-        return Ok(found);
-    }
     let keep_all = RejectOptions { enabled: false, ..*reject };
-    let mut all = search(machine, obs, free, sigma, start, opts, &keep_all)?;
-    let thr = all.threshold.powi(2);
-    all.within_spread = all.stats.iter().filter(|s| s.external > thr).count();
-    Ok(all)
+    let keeping = || -> Result<RobustFit, IdentifyError> {
+        let mut all = search(machine, obs, free, sigma, start, opts, &keep_all, &mut Vec::new())?;
+        let thr = all.threshold.powi(2);
+        all.within_spread = all.stats.iter().filter(|s| s.external > thr).count();
+        Ok(all)
+    };
+    // the poses the search would reject, also where they are more than it may
+    let mut proposed = Vec::new();
+    match search(machine, obs, free, sigma, start, opts, reject, &mut proposed) {
+        Ok(found) => {
+            let rejected: Vec<usize> = found.rejected.iter().map(|r| r.index).collect();
+            if rejected.is_empty() || rejection_predicts_better(&refit, &rejected, &found) {
+                return Ok(found);
+            }
+            keeping()
+        }
+        // too many to reject: a refusal only if they are gross errors, not a misfit
+        // every fit of the others shares
+        Err(refusal @ IdentifyError::TooManyRejected { .. }) => {
+            let all = keeping()?;
+            if rejection_predicts_better(&refit, &proposed, &all) { Err(refusal) } else { Ok(all) }
+        }
+        Err(e) => Err(e),
+    }
 }
 
 /// Folds of the check that a rejection predicts better.
@@ -133,8 +150,8 @@ const REJECTION_FOLDS: usize = 5;
 /// gross error is not judged by how far a fit misses it. The rejected poses are
 /// predicted too: those that stand out because the model errs where they were
 /// measured are predicted better by a fit of the others like them.
-fn rejection_predicts_better(refit: &Refit, found: &RobustFit) -> bool {
-    let rejected: Vec<bool> = (0..refit.obs.len()).map(|i| found.rejected.iter().any(|r| r.index == i)).collect();
+fn rejection_predicts_better(refit: &Refit, rejected: &[usize], found: &RobustFit) -> bool {
+    let rejected: Vec<bool> = (0..refit.obs.len()).map(|i| rejected.contains(&i)).collect();
     let cap = found.threshold.powi(2) * diagnostics::scale(&found.fit);
     let (mut without, mut with) = (0.0, 0.0);
     for f in 0..REJECTION_FOLDS {
@@ -162,6 +179,8 @@ fn rejection_predicts_better(refit: &Refit, found: &RobustFit) -> bool {
 
 /// [`identify`]'s search for gross errors.
 // Long: the rounds of the search share the poses kept and rejected, the fit and the bound; its pieces (set_aside_far, Refit) are out already.
+/// Where it stops with `TooManyRejected`, `proposed` holds the poses it would reject.
+#[allow(clippy::too_many_arguments)]
 fn search(
     machine: &Machine,
     obs: &[Observation],
@@ -170,6 +189,7 @@ fn search(
     start: &[f64],
     opts: &FitOptions,
     reject: &RejectOptions,
+    proposed: &mut Vec<usize>,
 ) -> Result<RobustFit, IdentifyError> {
     let problem = Problem::new(machine, obs, free.to_vec(), sigma)?;
     // the caller has checked that the poses determine the parameters
@@ -198,8 +218,14 @@ fn search(
             diagnosed = Some((stats, cov));
             far
         });
-    if suspicious && let Some(f) = set_aside_far(&problem, &first, &refit, reject, most, &mut kept, &mut rejected)? {
-        fit = f;
+    if suspicious {
+        let far = set_aside_far(&problem, &first, &refit, reject, most, &mut kept, &mut rejected);
+        if let Err(IdentifyError::TooManyRejected { .. }) = far {
+            proposed.extend(rejected.iter().map(|r| r.index));
+        }
+        if let Some(f) = far? {
+            fit = f;
+        }
     }
     // Every round rejects a pose, brings one back or ends, and a pose comes back at
     // most once: at most n + n rejections and n comebacks, so the search ends within
@@ -226,6 +252,7 @@ fn search(
         match worst {
             Some((w, s)) if reject.enabled && gross(s) => {
                 if rejected.len() + 1 > most {
+                    proposed.extend(rejected.iter().map(|r| r.index).chain([kept[w]]));
                     return Err(IdentifyError::TooManyRejected {
                         would: rejected.len() + 1,
                         poses: obs.len(),
@@ -328,14 +355,15 @@ fn set_aside_far(
         .map(|(i, s)| (i, s.external))
         .collect();
     far.sort_by(|a, b| b.1.total_cmp(&a.1));
+    for &(i, q) in &far {
+        rejected.push(Rejection { index: i, studentized: q.sqrt(), threshold: thr.sqrt() });
+    }
     if far.len() > most {
+        // (the caller reads what would have been rejected)
         return Err(IdentifyError::TooManyRejected { would: far.len(), poses: n, most, share: reject.max_fraction });
     }
     if far.is_empty() {
         return Ok(None);
-    }
-    for &(i, q) in &far {
-        rejected.push(Rejection { index: i, studentized: q.sqrt(), threshold: thr.sqrt() });
     }
     kept.retain(|i| !far.iter().any(|f| f.0 == *i));
     Ok(Some(refit.solve(kept, &robust)?))
