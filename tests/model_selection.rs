@@ -79,6 +79,16 @@ fn poses(m: &Machine, truth: &[f64], count: usize, rng: &mut ChaCha8Rng) -> Vec<
         .collect()
 }
 
+/// A random chain of `joints` joints (a machine, its truth) drawn from `seed`, `count`
+/// poses of it, and the stream for any further draws.
+fn random_case(seed: u64, joints: usize, count: usize) -> (Machine, Vec<f64>, Vec<Observation>, ChaCha8Rng) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let m = Machine::from_toml(&chain_text(joints, &mut rng), Path::new("random.toml")).unwrap();
+    let t = truth(&m, &mut rng);
+    let train = poses(&m, &t, count, &mut rng);
+    (m, t, train, rng)
+}
+
 fn pose_in(obs: &[Observation]) -> Vec<PoseIn> {
     obs.iter()
         .enumerate()
@@ -116,12 +126,9 @@ fn the_chosen_model_predicts_within_5_percent_of_the_best_nested_one_in_33_of_40
     let (mut log_ratio_to_structural, mut large) = (0.0, 0);
     let mut lines = Vec::new();
     for case in 0..cases {
-        let mut rng = ChaCha8Rng::seed_from_u64(1000 + case as u64);
         let n = 4 + case % 5;
-        let m = Machine::from_toml(&chain_text(n, &mut rng), Path::new("random.toml")).unwrap();
-        let t = truth(&m, &mut rng);
         let count = [30, 60, 100, 200][case % 4];
-        let train = poses(&m, &t, count, &mut rng);
+        let (m, t, train, mut rng) = random_case(1000 + case as u64, n, count);
         let test = poses(&m, &t, 400, &mut rng);
         let s = settings(&m, 1.0);
         let (chosen, sel) = select::select(&m, &pose_in(&train), &s).unwrap();
@@ -167,10 +174,7 @@ fn the_chosen_model_predicts_within_5_percent_of_the_best_nested_one_in_33_of_40
 fn every_candidate_is_scored_when_a_fold_holds_fewer_residuals_than_it_has_parameters() {
     // 30 poses of positions in the selection's 10 folds: 9 held-out residuals per
     // fold, against models of up to 34 parameters (each fitted on the other 27 poses)
-    let mut rng = ChaCha8Rng::seed_from_u64(1004);
-    let m = Machine::from_toml(&chain_text(8, &mut rng), Path::new("random.toml")).unwrap();
-    let t = truth(&m, &mut rng);
-    let train = poses(&m, &t, 30, &mut rng);
+    let (m, _, train, _) = random_case(1004, 8, 30);
     let (_, sel) = select::select(&m, &pose_in(&train), &settings(&m, 1.0)).unwrap();
     let largest = sel.candidates.last().unwrap();
     assert!(largest.size > 18, "the case has models larger than a fold's residuals: {}", largest.size);
@@ -181,10 +185,7 @@ fn every_candidate_is_scored_when_a_fold_holds_fewer_residuals_than_it_has_param
 #[test]
 fn the_choice_and_the_fit_do_not_depend_on_the_scale_of_the_sigmas() {
     for case in 0..4 {
-        let mut rng = ChaCha8Rng::seed_from_u64(77 + case);
-        let m = Machine::from_toml(&chain_text(5 + case as usize, &mut rng), Path::new("random.toml")).unwrap();
-        let t = truth(&m, &mut rng);
-        let train = poses(&m, &t, 80, &mut rng);
+        let (m, _, train, _) = random_case(77 + case, 5 + case as usize, 80);
         let (a, sa) = select::select(&m, &pose_in(&train), &settings(&m, 1.0)).unwrap();
         let (b, sb) = select::select(&m, &pose_in(&train), &settings(&m, 10.0)).unwrap();
         assert_eq!(sa.order, sb.order, "case {case}: the same order");
@@ -199,10 +200,7 @@ fn the_choice_and_the_fit_do_not_depend_on_the_scale_of_the_sigmas() {
 
 #[test]
 fn the_choice_does_not_depend_on_the_folds_of_the_validation_reported() {
-    let mut rng = ChaCha8Rng::seed_from_u64(91);
-    let m = Machine::from_toml(&chain_text(6, &mut rng), Path::new("random.toml")).unwrap();
-    let t = truth(&m, &mut rng);
-    let train = poses(&m, &t, 60, &mut rng);
+    let (m, _, train, _) = random_case(91, 6, 60);
     let mut chosen = Vec::new();
     for folds in [0, 2, 5, 10] {
         let mut s = settings(&m, 1.0);
@@ -216,10 +214,7 @@ fn the_choice_does_not_depend_on_the_folds_of_the_validation_reported() {
 
 #[test]
 fn a_session_of_fewer_poses_than_the_selection_has_folds_is_scored_leave_one_out() {
-    let mut rng = ChaCha8Rng::seed_from_u64(92);
-    let m = Machine::from_toml(&chain_text(4, &mut rng), Path::new("random.toml")).unwrap();
-    let t = truth(&m, &mut rng);
-    let train = poses(&m, &t, 8, &mut rng);
+    let (m, _, train, _) = random_case(92, 4, 8);
     // a model small enough for 8 poses' 24 residuals
     let mut s = settings(&m, 1.0);
     s.free.truncate(14);

@@ -112,14 +112,14 @@ pub fn identify(
     let refit = Refit { machine, obs, free, sigma, opts };
     let keep_all = RejectOptions { enabled: false, ..*reject };
     let keeping = || -> Result<RobustFit, IdentifyError> {
-        let mut all = search(machine, obs, free, sigma, start, opts, &keep_all, &mut Vec::new())?;
+        let mut all = search(&refit, start, &keep_all, &mut Vec::new())?;
         let thr = all.threshold.powi(2);
         all.within_spread = all.stats.iter().filter(|s| s.external > thr).count();
         Ok(all)
     };
     // the poses the search would reject, also where they are more than it may
     let mut proposed = Vec::new();
-    match search(machine, obs, free, sigma, start, opts, reject, &mut proposed) {
+    match search(&refit, start, reject, &mut proposed) {
         Ok(found) => {
             let rejected: Vec<usize> = found.rejected.iter().map(|r| r.index).collect();
             if rejected.is_empty() || rejection_predicts_better(&refit, &rejected, &found) {
@@ -177,20 +177,16 @@ fn rejection_predicts_better(refit: &Refit, rejected: &[usize], found: &RobustFi
     without <= with || !with.is_finite()
 }
 
-/// [`identify`]'s search for gross errors.
-// Long: the rounds of the search share the poses kept and rejected, the fit and the bound; its pieces (set_aside_far, Refit) are out already.
+/// [`identify`]'s search for gross errors in the poses of `given`, from `start`.
 /// Where it stops with `TooManyRejected`, `proposed` holds the poses it would reject.
-#[allow(clippy::too_many_arguments)]
+// Long: the rounds of the search share the poses kept and rejected, the fit and the bound; its pieces (set_aside_far, Refit) are out already.
 fn search(
-    machine: &Machine,
-    obs: &[Observation],
-    free: &[usize],
-    sigma: Sigma,
+    given: &Refit,
     start: &[f64],
-    opts: &FitOptions,
     reject: &RejectOptions,
     proposed: &mut Vec<usize>,
 ) -> Result<RobustFit, IdentifyError> {
+    let Refit { machine, obs, free, sigma, opts } = *given;
     let problem = Problem::new(machine, obs, free.to_vec(), sigma)?;
     // the caller has checked that the poses determine the parameters
     let first = super::solve(&problem, start, opts);
@@ -307,6 +303,7 @@ fn search(
 }
 
 /// The poses and the model the search refits on the poses it keeps.
+#[derive(Clone, Copy)]
 struct Refit<'a> {
     machine: &'a Machine,
     obs: &'a [Observation],
