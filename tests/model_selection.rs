@@ -117,17 +117,22 @@ fn held_out(m: &Machine, train: &[Observation], test: &[Observation], free: &[us
     (fit.params, meta::fit::reverify::position_rms(&r))
 }
 
+/// The cases of the benchmark: 40 were too few to tell 87.5 % from 90 % (the
+/// binomial standard error at 90 % is 4.7 points at 40 cases, 1.2 at 600).
+const CHAINS: usize = 600;
+
 #[test]
-fn the_chosen_model_predicts_within_5_percent_of_the_best_nested_one_in_33_of_40_chains() {
-    let cases: usize = 40;
+fn the_chosen_model_predicts_within_5_percent_of_the_best_nested_one_in_9_of_10_chains() {
     let mut within = 0;
     // log of the chosen model's held-out error over the structural rule's (every
     // parameter the poses can separate), summed over the cases of 60 poses or more
     let (mut log_ratio_to_structural, mut large) = (0.0, 0);
-    let mut lines = Vec::new();
-    for case in 0..cases {
+    let sizes = [30, 60, 100, 200];
+    let mut within_by_size = [0usize; 4];
+    let mut misses = Vec::new();
+    for case in 0..CHAINS {
         let n = 4 + case % 5;
-        let count = [30, 60, 100, 200][case % 4];
+        let count = sizes[case % 4];
         let (m, t, train, mut rng) = random_case(1000 + case as u64, n, count);
         let test = poses(&m, &t, 400, &mut rng);
         let s = settings(&m, 1.0);
@@ -148,25 +153,30 @@ fn the_chosen_model_predicts_within_5_percent_of_the_best_nested_one_in_33_of_40
             log_ratio_to_structural += (mine / structural).ln();
             large += 1;
         }
-        let ok = mine <= 1.05 * oracle;
-        within += ok as usize;
-        lines.push(format!(
-            "case {case}: {n} joints, {count} poses, chose {} of {}: {mine:.4} mm, oracle {oracle:.4} mm, all {structural:.4} mm{}",
-            sel.chosen,
-            order.len(),
-            if ok { "" } else { "  <- beyond 5 %" }
-        ));
+        if mine <= 1.05 * oracle {
+            within += 1;
+            within_by_size[case % 4] += 1;
+        } else {
+            misses.push(format!(
+                "case {case}: {n} joints, {count} poses, chose {} of {}: {mine:.4} mm, oracle {oracle:.4} mm, all {structural:.4} mm",
+                sel.chosen,
+                order.len(),
+            ));
+        }
     }
-    let report = lines.join("\n");
+    let by_size: Vec<String> =
+        sizes.iter().zip(within_by_size).map(|(p, w)| format!("{w} of {} at {p} poses", CHAINS / 4)).collect();
     let mean_ratio = (log_ratio_to_structural / large as f64).exp();
-    println!(
-        "{report}\nwithin 5 % of the oracle: {within} of {cases}; held-out error over the structural rule's at 60 poses or more: {mean_ratio:.3} (geometric mean)"
+    let report = format!(
+        "beyond 5 % of the oracle:\n{}\nwithin 5 % of the oracle: {within} of {CHAINS} ({}); held-out error over the structural rule's at 60 poses or more: {mean_ratio:.3} (geometric mean)",
+        misses.join("\n"),
+        by_size.join(", ")
     );
-    // measured: 35 of 40, and 1.006 (docs/validation.md); 32 of 40 with five folds.
-    // The misses are at 30 and 60 poses for 20 to 35 parameters, in these chains
-    // whose truth has every error (the full model is nearly always the oracle, and
-    // the one-standard-error rule takes fewer); 37 at the cross-validation's minimum
-    assert!(within >= 33, "{within} of {cases} within 5 %:\n{report}");
+    println!("{report}");
+    // the target, 9 in 10 (measured: 543 of 600, docs/validation.md). The
+    // misses are mostly at 30 poses, in these chains whose truth has every error (the
+    // full model is nearly always the oracle, and the one-standard-error rule takes fewer)
+    assert!(within * 10 >= CHAINS * 9, "{within} of {CHAINS} within 5 %:\n{report}");
     assert!(mean_ratio < 1.03, "the chosen model predicts worse than every parameter: {mean_ratio}\n{report}");
 }
 

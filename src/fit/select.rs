@@ -23,9 +23,10 @@ use rayon::prelude::*;
 /// the fit's `--folds`: the choice of the model does not change with the folds of the
 /// validation reported. Ten rather than five because a fold's model is fitted on
 /// 9/10 of the poses instead of 4/5, so the larger models are less penalised for the
-/// poses they were not given: on the 40 random chains of `tests/model_selection.rs`,
-/// 35 within 5 % of the oracle against 32 with five, and on the TIAGo Pro 20.43 /
-/// 17.34 mm against 20.97 / 17.99 (docs/validation.md).
+/// poses they were not given: on the first 40 random chains of
+/// `tests/model_selection.rs`, 35 within 5 % of the oracle against 32 with five (543
+/// of its 600), and on the TIAGo Pro 20.43 / 17.34 mm against 20.97 / 17.99
+/// (docs/validation.md).
 pub const SELECTION_FOLDS: usize = 10;
 
 pub use crate::dataset::fit_json::{Candidate, ModelSelection};
