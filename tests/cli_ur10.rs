@@ -45,6 +45,21 @@ fn verification(out: &str) -> (f64, f64) {
     (nums[1], nums[2])
 }
 
+/// A copy of the UR10's session in a temporary folder (its `raw` subfolder), its
+/// dataset.toml passed through `edit`.
+fn edited_copy(edit: impl Fn(&str) -> String) -> (tempfile::TempDir, std::path::PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let raw = dir.path().join("raw");
+    std::fs::create_dir(&raw).unwrap();
+    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/raw/ur10-ipa-b");
+    for f in ["measurements_joint_configurations.csv", "dataset.toml"] {
+        std::fs::copy(src.join(f), raw.join(f)).unwrap();
+    }
+    let toml = std::fs::read_to_string(raw.join("dataset.toml")).unwrap();
+    std::fs::write(raw.join("dataset.toml"), edit(&toml)).unwrap();
+    (dir, raw)
+}
+
 fn within(a: f64, b: f64, rel: f64) -> bool {
     (a - b).abs() <= rel * b.abs()
 }
@@ -78,16 +93,7 @@ fn the_t_mac_orientation_fitted_as_6_dof_residuals_verifies_within_its_noise() {
     // the same table with its orientation fitted (rotation-vector residuals): the probe's
     // rotation on the flange is identified, the positions verify as well as before, and
     // no verify pose is off by more than 0.2 deg
-    let dir = tempfile::tempdir().unwrap();
-    let raw = dir.path().join("raw");
-    std::fs::create_dir(&raw).unwrap();
-    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/raw/ur10-ipa-b");
-    for f in ["measurements_joint_configurations.csv", "dataset.toml"] {
-        std::fs::copy(src.join(f), raw.join(f)).unwrap();
-    }
-    let toml = std::fs::read_to_string(raw.join("dataset.toml")).unwrap();
-    std::fs::write(raw.join("dataset.toml"), toml.replace("fit_orientation = false", "fit_orientation = true"))
-        .unwrap();
+    let (dir, raw) = edited_copy(|toml| toml.replace("fit_orientation = false", "fit_orientation = true"));
     let out = dir.path().join("ur10");
     meta().arg("ingest").arg(&raw).args(["--machine", "ur10", "--out"]).arg(&out).assert().success();
     let done = meta().arg("fit").arg(&out).args(["--folds", "0", "--bootstrap", "0"]).assert().success();
@@ -189,4 +195,30 @@ fn one_gross_error_of_any_size_in_the_table_is_rejected_and_changes_nothing() {
         assert!(within(after, clean, 0.005), "{typo}: {after} mm against the clean {clean} mm: {text}");
         assert!(text.contains("00229 ("), "{typo}: pose 00229 is named: {text}");
     }
+}
+
+#[test]
+fn a_table_of_positions_alone_reports_no_orientation_and_the_same_positions() {
+    // the UR10's table without its orientation columns (they are not fitted anyway):
+    // the same position figures, and no orientation error made up from a placeholder
+    let (dir, raw) = edited_copy(|toml| {
+        toml.lines()
+            .filter(|l| !l.starts_with("orientation") && !l.starts_with("fit_orientation"))
+            .map(|l| format!("{l}\n"))
+            .collect()
+    });
+    let out = dir.path().join("positions");
+    meta().args(["ingest"]).arg(&raw).args(["--machine", "ur10", "--out"]).arg(&out).assert().success();
+    let done = meta().arg("fit").arg(&out).args(["--folds", "2", "--bootstrap", "0"]).assert().success();
+    let positions = String::from_utf8_lossy(&done.get_output().stdout).into_owned();
+    assert!(positions.contains("no orientation measured"), "{positions}");
+    assert!(!positions.contains("orientation error"), "{positions}");
+    let with_columns = fit("ur10");
+    let (b0, a0) = verification(&with_columns);
+    let (b1, a1) = verification(&positions);
+    assert!(within(b1, b0, 1e-9) && within(a1, a0, 1e-9), "{b1} -> {a1} against {b0} -> {a0}");
+    meta().arg("report").arg(&out).arg("--out").arg(dir.path().join("report")).assert().success();
+    let md = std::fs::read_to_string(dir.path().join("report/report.md")).unwrap();
+    assert!(md.contains("no orientation measured"), "{md}");
+    assert!(!md.contains("| i average | rad"), "Table 4 has no orientation rows:\n{md}");
 }

@@ -150,3 +150,27 @@ fn import_refusals_name_the_file_the_line_and_what_to_do() {
         .stderr(predicates::str::contains("not valid XML"));
     assert!(!out.exists(), "nothing written on a refusal");
 }
+
+#[test]
+fn joints_off_the_chain_that_meta_cannot_model_do_not_refuse_it() {
+    // a mobile manipulator's odometry above the arm (floating), an object of the scene
+    // (planar): only a chain through them is refused, naming the joint and its line
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root().join("tests/data/urdf/test_arm.urdf")).unwrap();
+    let extra = "<link name=\"odom\"/><joint name=\"odom_joint\" type=\"floating\"><parent link=\"odom\"/><child link=\"world\"/></joint>\n<link name=\"cup\"/><joint name=\"cup_joint\" type=\"planar\"><parent link=\"world\"/><child link=\"cup\"/><axis xyz=\"0 0 1\"/></joint>\n</robot>";
+    let urdf_path = dir.path().join("mobile.urdf");
+    std::fs::write(&urdf_path, text.replace("</robot>", extra)).unwrap();
+    let import = |base: &str, out: &str| {
+        let mut c = meta();
+        c.args(["machines", "import"]).arg(&urdf_path).args(["--base", base, "--tip", "tool0", "--out"]);
+        c.arg(dir.path().join(out));
+        c.assert()
+    };
+    import("world", "arm.toml").success().stdout(predicates::str::contains("6 joints"));
+    import("odom", "through.toml")
+        .code(3)
+        .stderr(predicates::str::contains("joint \"odom_joint\": type \"floating\""))
+        .stderr(predicates::str::contains("choose a --base beyond it"))
+        .stderr(predicates::str::contains("line "));
+    assert!(!dir.path().join("through.toml").exists());
+}

@@ -100,15 +100,17 @@ pub fn summary(machine: &Machine, rep: &FitReport, warnings: &[String], dir: &Pa
     match &rep.verification {
         Some(t) => {
             s += &format!(
-                "verification on {}: position error {:.4} -> {:.4} mm ({}), {}orientation error {:.3e} -> {:.3e} rad ({})\n",
+                "verification on {}: position error {:.4} -> {:.4} mm ({}), {}\n",
                 crate::text::count(rep.n_verify, "pose", "poses"),
                 t.before.position_mean,
                 t.after.position_mean,
                 change(t.before.position_mean, t.after.position_mean),
-                crate::fit::verify::orientation_note(rep.axis_fitted),
-                t.before.orientation_mean,
-                t.after.orientation_mean,
-                change(t.before.orientation_mean, t.after.orientation_mean),
+                crate::fit::verify::orientation_clause(
+                    rep.axis_fitted,
+                    t.before.orientation_mean,
+                    t.after.orientation_mean,
+                    |v| format!("{v:.3e}")
+                ),
             )
         }
         None => s += "no verify poses: no verification (give some poses the set `verify` in the axis log)\n",

@@ -218,15 +218,17 @@ fn print_session(s: &crate::pipeline::SessionSummary) {
     say!("fit: {}, reduced chi2 {:.3}", s.termination, s.reduced_chi2);
     if let Some(t) = &s.verification {
         say!(
-            "verification on {}: position error {:.4} -> {:.4} mm ({}), {}orientation error {:.3e} -> {:.3e} rad ({})",
+            "verification on {}: position error {:.4} -> {:.4} mm ({}), {}",
             crate::text::count(s.n_verify, "pose", "poses"),
             t.before.position_mean,
             t.after.position_mean,
             crate::fit::verify::change(t.before.position_mean, t.after.position_mean),
-            crate::fit::verify::orientation_note(s.axis_fitted),
-            t.before.orientation_mean,
-            t.after.orientation_mean,
-            crate::fit::verify::change(t.before.orientation_mean, t.after.orientation_mean)
+            crate::fit::verify::orientation_clause(
+                s.axis_fitted,
+                t.before.orientation_mean,
+                t.after.orientation_mean,
+                |v| format!("{v:.3e}")
+            )
         );
     }
     for w in &s.warnings {

@@ -67,7 +67,11 @@ fn orientation(poses: &[PoseIn], before: &[[f64; 6]], after: &[[f64; 6]], s: &mu
             })
             .map(|(p, (rb, ra))| (angular(p, rb), angular(p, ra)))
             .unzip();
-        if a.len() < 2 || a.iter().all(|v| v.norm() == 0.0) {
+        // nothing measured (NaN rows: a table of positions)
+        if a.len() < 2
+            || a.iter().all(|v| v.norm() == 0.0)
+            || a.iter().chain(&b).any(|v| !v.iter().all(|x| x.is_finite()))
+        {
             continue;
         }
         let mean = |v: &[Vector3<f64>]| v.iter().sum::<Vector3<f64>>() / v.len() as f64;

@@ -386,8 +386,8 @@ pub fn run(
     let std_frame =
         frame_covariance.as_ref().map(|c| (0..c.nrows()).map(|i| c[(i, i)].max(0.0).sqrt()).collect::<Vec<f64>>());
     let all: Vec<Observation> = poses.iter().map(|p| p.obs.clone()).collect();
-    let residuals_before = identify::residuals(machine, &nominal, &all);
-    let residuals_after = identify::residuals(machine, &fit.params, &all);
+    let residuals_before = axes_unmeasured(&all, identify::residuals(machine, &nominal, &all));
+    let residuals_after = axes_unmeasured(&all, identify::residuals(machine, &fit.params, &all));
     let tables = Tables::new(
         machine,
         (&verify_idx, &verify),
@@ -477,6 +477,17 @@ struct Tables {
     in_sample: Table4,
 }
 
+/// Rows 3..6 of the residuals of poses that measure no axis (a table of positions)
+/// are unknown, not the model's tool axis against zero: NaN, left out of Table 4.
+fn axes_unmeasured(obs: &[Observation], mut r: Vec<[f64; 6]>) -> Vec<[f64; 6]> {
+    for (o, r) in obs.iter().zip(&mut r) {
+        if !o.measures_axis() {
+            r[3..].fill(f64::NAN);
+        }
+    }
+    r
+}
+
 impl Tables {
     /// `before`/`after`: every pose's residuals; `verify_idx`, `verify`: the verify
     /// poses and their observations, as `run` has them.
@@ -495,7 +506,7 @@ impl Tables {
         let unflagged = (!flagged_verify.is_empty() && flagged_verify.len() < verify_idx.len())
             .then(|| Table4::new(&rows(before, &unflagged_idx), &rows(after, &unflagged_idx)));
         let before_rejection = (!robust.rejected.is_empty() && !verify_idx.is_empty()).then(|| {
-            let first_after = identify::residuals(machine, &robust.first.params, verify);
+            let first_after = axes_unmeasured(verify, identify::residuals(machine, &robust.first.params, verify));
             Table4::new(&rows(before, verify_idx), &first_after)
         });
         // in sample: the poses the final fit used, in pose order

@@ -93,7 +93,7 @@ pub fn cross_validate(
                 Err(e) => out.termination = format!("error: {e}"),
                 Ok(fit) => {
                     let r = identify::residuals(machine, &fit.params, &test);
-                    let s = verify::stats(&r);
+                    let s = verify::stats(&super::axes_unmeasured(&test, r.clone()));
                     out.termination = fit.termination.as_str().into();
                     out.converged = fit.converged();
                     out.iterations = fit.iterations;

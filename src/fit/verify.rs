@@ -16,7 +16,8 @@ pub fn stats(r: &[[f64; 6]]) -> ErrorStats {
     for c in 0..6 {
         let v = r.iter().map(|e| e[c]);
         average[c] = mean(v.clone());
-        range[c] = if n == 0 {
+        // a NaN (an orientation not measured) would be passed over by max and min
+        range[c] = if n == 0 || v.clone().any(f64::is_nan) {
             f64::NAN
         } else {
             v.clone().fold(f64::NEG_INFINITY, f64::max) - v.fold(f64::INFINITY, f64::min)
@@ -69,6 +70,10 @@ impl Table4 {
         let (b, a) = (&self.before, &self.after);
         let mut rows = Vec::new();
         let mut push = |error: String, unit: &str, before: f64, after: f64| {
+            // a session that measures no orientation has none to tabulate
+            if unit == "rad" && !before.is_finite() && !after.is_finite() {
+                return;
+            }
             rows.push(Table4Row {
                 error,
                 unit: unit.to_string(),
@@ -112,6 +117,21 @@ fn max(v: &[f64]) -> f64 {
 /// was not fitted (positions only: it is verified, not promised).
 pub fn orientation_note(axis_fitted: bool) -> &'static str {
     if axis_fitted { "" } else { "not fitted (positions only): " }
+}
+
+/// The verification sentence's orientation clause: the error before and after (each
+/// written by `number`), or that the session measures none (a table of positions).
+pub fn orientation_clause(axis_fitted: bool, before: f64, after: f64, number: impl Fn(f64) -> String) -> String {
+    if before.is_nan() && after.is_nan() {
+        return "no orientation measured".into();
+    }
+    format!(
+        "{}orientation error {} -> {} rad ({})",
+        orientation_note(axis_fitted),
+        number(before),
+        number(after),
+        change(before, after)
+    )
 }
 
 #[cfg(test)]

@@ -42,6 +42,12 @@ pub struct Observation {
 }
 
 impl Observation {
+    /// Whether the pose measures a tool axis or an orientation. A table of positions
+    /// alone gives a zero axis (`y[3..6]`): its orientation rows carry nothing.
+    pub fn measures_axis(&self) -> bool {
+        self.rot.is_some() || self.y[3..6].iter().any(|v| *v != 0.0)
+    }
+
     /// The whitening of the position rows where the observation has a covariance:
     /// `L^-1` with `L L'` the covariance in the components the residual is in (along
     /// `axes` where given). None without one, or where it is not positive definite.

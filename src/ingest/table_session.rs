@@ -332,9 +332,10 @@ impl Columns {
             }
             std = Some(v3);
         }
-        // the tool axis: the z axis of the measured orientation, where there is one;
-        // and the orientation itself as a rotation vector, where it is fitted
-        let (mut ijk, mut rot) = ([0.0, 0.0, 1.0], None);
+        // the tool axis: the z axis of the measured orientation, where there is one
+        // (else zero: nothing measured, `Observation::measures_axis`); and the
+        // orientation itself as a rotation vector, where it is fitted
+        let (mut ijk, mut rot) = ([0.0, 0.0, 0.0], None);
         if let Some((conv, unit, cols)) = &self.orientation {
             let mut a = [0.0; 4];
             for (k, c) in cols.iter().enumerate() {

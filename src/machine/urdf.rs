@@ -87,12 +87,17 @@ fn joint(node: roxmltree::Node, line: u32) -> Result<UrdfJoint, String> {
         Some("revolute") => JointType::Revolute,
         Some("continuous") => JointType::Continuous,
         Some("prismatic") => JointType::Prismatic,
-        Some(t) => {
-            return Err(format!(
-                "{what}: type \"{t}\" is not a serial joint meta models (fixed, revolute, continuous, prismatic)"
-            ));
-        }
+        // a floating or planar joint elsewhere in the robot (a mobile base's odometry,
+        // an object in the scene) is no reason to refuse the chain asked for
+        Some(_) => JointType::Fixed,
         None => return Err(format!("{what}: no type")),
+    };
+    let mut fault = match node.attribute("type") {
+        Some("fixed" | "revolute" | "continuous" | "prismatic") => None,
+        t => Some(format!(
+            "{what}: type \"{}\" is not a serial joint meta models (fixed, revolute, continuous, prismatic): choose a --base beyond it",
+            t.unwrap_or_default()
+        )),
     };
     let child_of = |tag: &str| node.children().find(|n| n.has_tag_name(tag));
     let link_of = |tag: &str| -> Result<String, String> {
@@ -108,7 +113,6 @@ fn joint(node: roxmltree::Node, line: u32) -> Result<UrdfJoint, String> {
     };
     let (xyz, rpy) = (triple("xyz", [0.0; 3])?, triple("rpy", [0.0; 3])?);
     let mut axis = [1.0, 0.0, 0.0];
-    let mut fault = None;
     if kind != JointType::Fixed {
         if let Some(s) = child_of("axis").and_then(|a| a.attribute("xyz")) {
             let a = numbers(s).ok_or_else(|| format!("{what}: <axis xyz=\"{s}\"> is not three numbers"))?;
@@ -120,7 +124,9 @@ fn joint(node: roxmltree::Node, line: u32) -> Result<UrdfJoint, String> {
             }
         }
         if child_of("mimic").is_some() {
-            fault = Some(format!("{what}: a <mimic> joint follows another one; meta needs each joint measured"));
+            fault = Some(format!(
+                "{what}: a <mimic> joint follows another one; meta needs each joint measured: choose a --tip before it, or make it a fixed joint at its value"
+            ));
         }
     }
     let limit = child_of("limit");

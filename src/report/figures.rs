@@ -220,6 +220,9 @@ where
 {
     let n = series.iter().map(|s| s.2.len()).max().unwrap_or(0);
     let ys = headroom(with_zero(span(series.iter().flat_map(|s| s.2.iter().copied()))));
+    // a table of positions measures no orientation: its rows are NaN, not drawn
+    let measured = series.iter().any(|s| s.2.iter().any(|v| v.is_finite()));
+    let caption = if measured || n == 0 { caption.to_string() } else { format!("{caption}: not measured") };
     let mut chart = ChartBuilder::on(area)
         .caption(caption, (FONT, 18))
         .margin(10)
@@ -236,7 +239,7 @@ where
     chart.draw_series(std::iter::once(PathElement::new(vec![(-0.5, 0.0), (n as f64 - 0.5, 0.0)], BLACK.mix(0.4))))?;
     for (label, color, v) in series {
         let k = super::plot::stride(v.len());
-        let shown = || v.iter().enumerate().step_by(k).map(|(i, y)| (i as f64, *y));
+        let shown = || v.iter().enumerate().step_by(k).map(|(i, y)| (i as f64, *y)).filter(|p| p.1.is_finite());
         if lines {
             chart.draw_series(LineSeries::new(shown(), color.mix(0.5)))?;
         }

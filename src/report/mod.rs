@@ -129,14 +129,11 @@ fn summary(d: &Dataset) -> Vec<String> {
         let (ob, oa) = (v.before.orientation_mean, v.after.orientation_mean);
         let fitted = crate::identify::axis_measured(&fit.settings.sigma);
         summary.push(format!(
-            "Verification position error {} -> {} mm ({}), {}orientation error {} -> {} rad ({}).",
+            "Verification position error {} -> {} mm ({}), {}.",
             num(pb, 4),
             num(pa, 4),
             change(pb, pa),
-            crate::fit::verify::orientation_note(fitted),
-            num(ob, 4),
-            num(oa, 4),
-            change(ob, oa)
+            crate::fit::verify::orientation_clause(fitted, ob, oa, |v| num(v, 4)),
         ));
     } else {
         summary.push("No verify poses: the result is not verified on unseen points.".into());
