@@ -151,6 +151,14 @@ pub const FOLDERS: [&str; 5] = ["pipelines", "data/raw", "data/nightly", "data/p
 /// overwritten.
 pub fn init(dir: &Path, machine: &str, meta: &Path) -> anyhow::Result<Vec<Done>> {
     let Some(machine) = crate::machine::builtin::canonical(machine) else {
+        if machine.ends_with(".toml") || machine.contains(['/', '\\']) {
+            // init writes pipelines of a built-in; a machine file goes in after
+            return Err(crate::error::UsageError(format!(
+                "meta init takes a built-in machine ({}), not a machine file: init with the closest one, then copy {machine} into pipelines/machines/ and set `machine = \"machines/<its name>.toml\"` in the pipelines",
+                crate::machine::builtin::names()
+            ))
+            .into());
+        }
         return Err(crate::machine::builtin::unknown(machine).into());
     };
     let dir = crate::pipeline::absolute(dir);

@@ -91,6 +91,15 @@ fn init_then_run_on_a_copied_session_and_the_nightly_pipeline_from_root() {
         .stderr(predicate::str::contains("cannot read pipelines/table3-truth.toml: no such file or folder in "))
         .stderr(predicate::str::contains("check the path (a relative one starts from the current folder)"));
     assert!(!proj.join("data/raw/sim").exists());
+    // a machine file is not a built-in: init says how to use it
+    meta_in(dir.path())
+        .args(["init", "cell2", "--machine", "machines/arm.toml"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("not a machine file"))
+        .stderr(predicate::str::contains("copy machines/arm.toml into pipelines/machines/"))
+        .stderr(predicate::str::contains("or give a machine file's path").not());
+    assert!(!dir.path().join("cell2").exists());
     // a second init keeps everything
     meta_in(&proj)
         .arg("init")

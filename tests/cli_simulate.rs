@@ -55,6 +55,16 @@ fn simulate_writes_a_session_and_fits_it() {
         .assert()
         .success();
     assert_eq!(first, std::fs::read(out.join("points.txt")).unwrap());
+    // the session's own truth.toml given back: the same session
+    let again = dir.path().join("again");
+    meta()
+        .args(["simulate", "--truth"])
+        .arg(out.join("truth.toml"))
+        .args(["--identify", "40", "--verify", "8", "--seed", "5", "--out"])
+        .arg(&again)
+        .assert()
+        .success();
+    assert_eq!(first, std::fs::read(again.join("points.txt")).unwrap());
 }
 
 #[test]

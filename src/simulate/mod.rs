@@ -287,6 +287,19 @@ pub struct TruthFile {
     #[serde(default)]
     pub parameters: std::collections::BTreeMap<String, f64>,
     pub tracker: Option<Placement>,
+    /// What a session's own truth.toml records of how it was written (the machine,
+    /// the seed, the noise, the retraction, the dialect): read so that it can be given
+    /// back to `--truth`, and not used (the command's flags set them).
+    #[serde(default, skip_serializing, rename = "machine")]
+    _machine: Option<serde::de::IgnoredAny>,
+    #[serde(default, skip_serializing, rename = "seed")]
+    _seed: Option<serde::de::IgnoredAny>,
+    #[serde(default, skip_serializing, rename = "noise_mm")]
+    _noise_mm: Option<serde::de::IgnoredAny>,
+    #[serde(default, skip_serializing, rename = "retract_mm")]
+    _retract_mm: Option<serde::de::IgnoredAny>,
+    #[serde(default, skip_serializing, rename = "dialect")]
+    _dialect: Option<serde::de::IgnoredAny>,
 }
 
 impl TruthFile {
