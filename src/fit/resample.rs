@@ -93,12 +93,12 @@ pub fn cross_validate(
                 Err(e) => out.termination = format!("error: {e}"),
                 Ok(fit) => {
                     let r = identify::residuals(machine, &fit.params, &test);
-                    let s = verify::stats(&super::axes_unmeasured(&test, r.clone()));
+                    out.test_chi2_per_residual = weighted_chi2(&r, &settings.sigma) / (6 * r.len().max(1)) as f64;
+                    let s = verify::stats(&super::axes_unmeasured(&test, r));
                     out.termination = fit.termination.as_str().into();
                     out.converged = fit.converged();
                     out.iterations = fit.iterations;
                     out.reduced_chi2 = fit.reduced_chi2;
-                    out.test_chi2_per_residual = weighted_chi2(&r, &settings.sigma) / (6 * r.len().max(1)) as f64;
                     out.test_position_mean = s.position_mean;
                     out.test_position_max = s.position_max;
                     out.test_orientation_mean = s.orientation_mean;

@@ -82,22 +82,21 @@ pub fn parse(text: &str, path: &Path) -> Result<Robot, MachineError> {
 fn joint(node: roxmltree::Node, line: u32) -> Result<UrdfJoint, String> {
     let name = node.attribute("name").ok_or("a <joint> without a name")?.to_string();
     let what = format!("joint \"{name}\"");
-    let kind = match node.attribute("type") {
-        Some("fixed") => JointType::Fixed,
-        Some("revolute") => JointType::Revolute,
-        Some("continuous") => JointType::Continuous,
-        Some("prismatic") => JointType::Prismatic,
+    let (kind, mut fault) = match node.attribute("type") {
+        Some("fixed") => (JointType::Fixed, None),
+        Some("revolute") => (JointType::Revolute, None),
+        Some("continuous") => (JointType::Continuous, None),
+        Some("prismatic") => (JointType::Prismatic, None),
         // a floating or planar joint elsewhere in the robot (a mobile base's odometry,
-        // an object in the scene) is no reason to refuse the chain asked for
-        Some(_) => JointType::Fixed,
+        // an object in the scene) is no reason to refuse the chain asked for: only a
+        // chain through it is refused
+        Some(t) => (
+            JointType::Fixed,
+            Some(format!(
+                "{what}: type \"{t}\" is not a serial joint meta models (fixed, revolute, continuous, prismatic): choose a --base beyond it"
+            )),
+        ),
         None => return Err(format!("{what}: no type")),
-    };
-    let mut fault = match node.attribute("type") {
-        Some("fixed" | "revolute" | "continuous" | "prismatic") => None,
-        t => Some(format!(
-            "{what}: type \"{}\" is not a serial joint meta models (fixed, revolute, continuous, prismatic): choose a --base beyond it",
-            t.unwrap_or_default()
-        )),
     };
     let child_of = |tag: &str| node.children().find(|n| n.has_tag_name(tag));
     let link_of = |tag: &str| -> Result<String, String> {
