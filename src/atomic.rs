@@ -153,7 +153,8 @@ fn lock_free(path: &Path) -> bool {
 
 /// Remove what runs which died left beside `target`: staging and swapped-out folders,
 /// and temporary files of a write. One whose lock is held belongs to a live run and
-/// stays; a temporary file younger than a minute may be a write about to lock it.
+/// stays; a temporary file younger than a minute may be a write about to lock it,
+/// unless the process it names is gone ([`writer_gone`]).
 pub fn clean_leftovers(target: &Path) {
     let Some(name) = target.file_name().map(|n| n.to_string_lossy().into_owned()) else { return };
     let stem = sibling(target, "x").file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
@@ -188,11 +189,20 @@ pub fn clean_leftovers(target: &Path) {
                 .ok()
                 .and_then(|t| t.elapsed().ok())
                 .is_some_and(|d| d.as_secs() >= 60);
-            if old && lock_free(&path) {
+            if (old || writer_gone(&entry)) && lock_free(&path) {
                 let _ = fs::remove_file(&path);
             }
         }
     }
+}
+
+/// Whether the process that named a temporary file (the pid its name ends with) is
+/// gone: its write can then never take the lock, however young the file. A run killed
+/// while it writes leaves one, and the rerun of a minute later must not keep it. Linux
+/// only (`/proc`); elsewhere, and where the pid runs again, the file's age decides.
+fn writer_gone(entry: &str) -> bool {
+    let Some(pid) = entry.rsplit('.').next().and_then(|p| p.parse::<u32>().ok()) else { return false };
+    cfg!(target_os = "linux") && pid != std::process::id() && !Path::new("/proc").join(pid.to_string()).exists()
 }
 
 /// Put the folder `staging` where `target` is, in one step. What was at `target`

@@ -145,12 +145,21 @@ fn a_killed_writes_temporary_file_is_removed_by_the_next_write() {
     fs::write(&stale, "half").unwrap();
     let old = std::time::SystemTime::now() - std::time::Duration::from_secs(3600);
     fs::File::options().write(true).open(&stale).unwrap().set_modified(old).unwrap();
-    // a fresh one may be a live write that has not locked it yet
-    let fresh = dir.path().join(".history.parquet.tmp.4000004");
+    // a fresh one of a live process may be a write that has not locked it yet
+    let mut live = std::process::Command::new("sleep").arg("30").spawn().unwrap();
+    let fresh = dir.path().join(format!(".history.parquet.tmp.{}", live.id()));
     fs::write(&fresh, "live").unwrap();
+    // a fresh one of a process that has ended is a killed write's, and goes
+    let mut ended = std::process::Command::new("true").spawn().unwrap();
+    ended.wait().unwrap();
+    let killed = dir.path().join(format!(".history.parquet.tmp.{}", ended.id()));
+    fs::write(&killed, "half").unwrap();
     write(&target, b"whole").unwrap();
     assert!(!stale.exists(), "the killed write's file is removed");
+    live.kill().unwrap();
+    live.wait().unwrap();
     assert!(fresh.exists(), "a young one is left");
+    assert_eq!(!killed.exists(), cfg!(target_os = "linux"), "a young one of an ended process goes (Linux)");
     assert_eq!(fs::read(&target).unwrap(), b"whole");
 }
 
